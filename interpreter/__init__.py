@@ -1,0 +1,1 @@
+"""armscript.interpreter: parse, check, plan, compile, diagnostics and the ``arm`` CLI."""

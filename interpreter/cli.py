@@ -1,0 +1,94 @@
+"""The ``arm`` command: one subcommand per pipeline stage.
+
+Exit codes: 0 ok, 1 the program has errors or the run failed, 2 bad usage or unreadable input.
+No traceback reaches a user; set ``ARM_DEBUG=1`` to see one for an internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from importlib import metadata
+
+from armscript.robot.errors import ArmError
+
+from . import commands_kinematics
+
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
+
+
+def version() -> str:
+    try:
+        return metadata.version("armscript")
+    except metadata.PackageNotFoundError:  # running from a source tree that is not installed
+        return "0+unknown"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with 2 and a one-line hint, as every other usage error does."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"error: {message}\n  help: run '{self.prog} --help' for the options\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="arm", description="armscript: programs for Dynamixel robot arms "
+                     "(parse, check, compile, run).")
+    parser.add_argument("--version", action="version", version=f"armscript {version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    commands_kinematics.register(sub)
+    for register in _optional_commands():
+        register(sub)
+    return parser
+
+
+def _optional_commands():
+    """Subcommand modules of later stages; each has ``register(subparsers)``."""
+    import importlib
+
+    names = ["commands_program", "commands_emulator"]
+    for name in names:
+        try:
+            module = importlib.import_module(f"armscript.interpreter.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"armscript.interpreter.{name}":
+                continue
+            raise
+        yield module.register
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "handler", None):
+            parser.print_help(sys.stderr)
+            return EXIT_USAGE
+        code = args.handler(args)
+    except SystemExit as exc:  # argparse, --help, --version
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
+    except ArmError as exc:
+        sys.stderr.write(exc.render() + "\n")
+        code = exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        code = EXIT_ERRORS
+    except BrokenPipeError:
+        code = EXIT_OK
+    except Exception as exc:  # pragma: no cover - the last line of defence
+        if os.environ.get("ARM_DEBUG"):
+            traceback.print_exc()
+        sys.stderr.write(f"internal error: {type(exc).__name__}: {exc}\n"
+                         "  help: this is a bug in armscript; run again with ARM_DEBUG=1 and report it\n")
+        code = EXIT_ERRORS
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        pass
+    return code
+
+

@@ -1,0 +1,287 @@
+"""Forward and analytic inverse kinematics of a 4-DOF arm (base yaw + three pitch joints).
+
+Pure numpy functions on arrays; ``Robot`` in ``model.py`` is the thin object over them.
+
+Array layouts (documented once, used everywhere):
+- joint angles ``q``: (N, 4) radians, columns are joints 1-4; ROBOTIS's convention: joint 1 about
+  +z, joints 2-4 about +y, so a positive angle tilts the arm down;
+- targets: (N, 3) millimetres in the robot frame (origin on the base axis at the mounting surface,
+  x forward, z up);
+- pitch: (N,) radians, the tool's x axis against the horizontal: 0 horizontal, -pi/2 straight down;
+- frames: (N, 5, 4, 4) homogeneous transforms of base, shoulder, elbow, wrist and tool.
+
+The inverse is the report's closed form (its section 1.1 and appendix 1.4): the base angle from
+atan2(y, x), the wrist point from the chosen pitch, the law of cosines for the elbow with elbow up
+or down, the last joint from the pitch. It works in the arm's vertical plane with the elevation
+angles of the report's DH model: ``theta1 = alpha0 - q2``, ``theta2 = -alpha0 - q3``,
+``theta3 = -q4`` where ``alpha0`` is the upper arm's elevation at q2 = 0 (docs/kinematics.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from .profile import RobotProfile
+
+FRAME_NAMES = ("base", "shoulder", "elbow", "wrist", "tool")
+
+
+class IKStatus(IntEnum):
+    """Why a target has (or has no) solution. ``excess`` says by how much, in the unit named."""
+
+    OK = 0
+    BEYOND_REACH = 1  # excess: mm beyond the farthest the wrist can be
+    TOO_CLOSE = 2  # excess: mm nearer than the wrist can fold
+    JOINT_LIMIT = 3  # excess: radians past the limit of ``limit_joint``
+    NOT_FINITE = 4  # a NaN or infinite coordinate or pitch
+    TICK_RANGE = 5  # excess: ticks past the servo's position range (set by the servo mapping)
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """The planar parameters the closed form needs, derived from a profile. Lengths in mm."""
+
+    shoulder_r_mm: float  # shoulder joint's distance from the base axis
+    shoulder_z_mm: float  # shoulder joint's height above the origin
+    upper_x_mm: float  # upper arm vector at q2 = 0, in the shoulder frame
+    upper_z_mm: float
+    forearm_mm: float
+    tool_mm: float
+    limits_rad: np.ndarray  # (4, 2)
+
+    @property
+    def upper_mm(self) -> float:
+        return float(np.hypot(self.upper_x_mm, self.upper_z_mm))
+
+    @property
+    def alpha0_rad(self) -> float:
+        """Elevation of the upper arm at q2 = 0 (79.38 deg on the OpenManipulator-X)."""
+        return float(np.arctan2(self.upper_z_mm, self.upper_x_mm))
+
+    @classmethod
+    def from_profile(cls, profile: RobotProfile) -> "ArmGeometry":
+        j = profile.joints
+        return cls(
+            shoulder_r_mm=j[0].origin_mm[0] + j[1].origin_mm[0],
+            shoulder_z_mm=j[0].origin_mm[2] + j[1].origin_mm[2],
+            upper_x_mm=j[2].origin_mm[0],
+            upper_z_mm=j[2].origin_mm[2],
+            forearm_mm=j[3].origin_mm[0],
+            tool_mm=profile.tool_mm[0],
+            limits_rad=profile.joint_limits_rad,
+        )
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap radians into (-pi, pi]."""
+    w = np.mod(a + np.pi, 2 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
+
+
+def _planar_chain(geo: ArmGeometry, q: np.ndarray):
+    """Positions (r, z) of shoulder, elbow, wrist, tool and the cumulative pitch sums, each (N,)."""
+    q2, q3, q4 = q[:, 1], q[:, 2], q[:, 3]
+    s2, s3, s4 = q2, q2 + q3, q2 + q3 + q4
+    r1, z1 = np.full_like(q2, geo.shoulder_r_mm), np.full_like(q2, geo.shoulder_z_mm)
+    # A vector (x, z) in a frame pitched by s maps to (x cos s + z sin s, -x sin s + z cos s).
+    c2, n2 = np.cos(s2), np.sin(s2)
+    r2 = r1 + geo.upper_x_mm * c2 + geo.upper_z_mm * n2
+    z2 = z1 - geo.upper_x_mm * n2 + geo.upper_z_mm * c2
+    r3 = r2 + geo.forearm_mm * np.cos(s3)
+    z3 = z2 - geo.forearm_mm * np.sin(s3)
+    r4 = r3 + geo.tool_mm * np.cos(s4)
+    z4 = z3 - geo.tool_mm * np.sin(s4)
+    return (r1, z1, r2, z2, r3, z3, r4, z4), (s2, s3, s4)
+
+
+def forward(geo: ArmGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tool point (N, 3) mm and pitch (N,) rad for joint angles q (N, 4) rad."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    (_, _, _, _, _, _, r4, z4), (_, _, s4) = _planar_chain(geo, q)
+    c1, n1 = np.cos(q[:, 0]), np.sin(q[:, 0])
+    return np.stack([r4 * c1, r4 * n1, z4], axis=1), wrap_angle(-s4)
+
+
+def forward_frames(geo: ArmGeometry, q: np.ndarray, base_z_mm: float = 0.0) -> np.ndarray:
+    """Every frame (N, 5, 4, 4): base, shoulder, elbow, wrist, tool, for q (N, 4) rad.
+
+    ``base_z_mm`` is the height of the base joint's own frame (the first joint's origin).
+    Each frame's rotation is Rz(q1) Ry(s) with s the sum of the pitch joints before it.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    n = q.shape[0]
+    (r1, z1, r2, z2, r3, z3, r4, z4), (s2, s3, s4) = _planar_chain(geo, q)
+    c1, n1 = np.cos(q[:, 0]), np.sin(q[:, 0])
+    rs = np.stack([np.zeros(n), r1, r2, r3, r4], axis=1)  # (N, 5)
+    zs = np.stack([np.full(n, base_z_mm), z1, z2, z3, z4], axis=1)
+    ss = np.stack([np.zeros(n), s2, s3, s4, s4], axis=1)
+    cs, ns = np.cos(ss), np.sin(ss)
+    c1b, n1b = c1[:, None], n1[:, None]
+    frames = np.zeros((n, 5, 4, 4))
+    # Rz(q1) @ Ry(s) = [[c1 cs, -n1, c1 ns], [n1 cs, c1, n1 ns], [-ns, 0, cs]]
+    frames[:, :, 0, 0] = c1b * cs
+    frames[:, :, 0, 1] = -n1b
+    frames[:, :, 0, 2] = c1b * ns
+    frames[:, :, 1, 0] = n1b * cs
+    frames[:, :, 1, 1] = c1b
+    frames[:, :, 1, 2] = n1b * ns
+    frames[:, :, 2, 0] = -ns
+    frames[:, :, 2, 2] = cs
+    frames[:, :, 0, 3] = rs * c1b
+    frames[:, :, 1, 3] = rs * n1b
+    frames[:, :, 2, 3] = zs
+    frames[:, :, 3, 3] = 1.0
+    return frames
+
+
+@dataclass(frozen=True)
+class IKRaw:
+    """The closed form's answer for N targets. ``q`` rows are NaN where ``status`` is not OK."""
+
+    q: np.ndarray  # (N, 4) rad
+    status: np.ndarray  # (N,) IKStatus values
+    excess: np.ndarray  # (N,) mm or rad, see IKStatus
+    limit_joint: np.ndarray  # (N,) joint index 0-3 for JOINT_LIMIT, else -1
+
+
+def inverse(
+    geo: ArmGeometry,
+    targets_mm: np.ndarray,
+    pitch_rad: np.ndarray | float,
+    elbow_up: np.ndarray | bool = True,
+    base_hint_rad: np.ndarray | float = 0.0,
+) -> IKRaw:
+    """Solve joint angles for targets (N, 3) mm at pitch (scalar or (N,)) rad.
+
+    ``elbow_up`` picks the branch (scalar or (N,) bool). ``base_hint_rad`` is the base angle used
+    for targets on the base axis, where atan2(y, x) is undefined. Arrays broadcast against each
+    other, so targets (N, 1, 3) with pitch (1, M) solve an N x M grid.
+    """
+    t = np.asarray(targets_mm, dtype=float)
+    x, y, z = t[..., 0], t[..., 1], t[..., 2]
+    phi = wrap_angle(np.asarray(pitch_rad, dtype=float))
+    up = np.asarray(elbow_up, dtype=bool)
+    x, y, z, phi, up, hint = np.broadcast_arrays(x, y, z, phi, up, np.asarray(base_hint_rad, dtype=float))
+    shape = x.shape
+    finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & np.isfinite(phi)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        r = np.hypot(x, y)
+        on_axis = r < 1e-9
+        q1 = np.where(on_axis, hint, np.arctan2(y, x))
+        # Wrist point in the arm's plane, relative to the shoulder.
+        rw = r - geo.shoulder_r_mm - geo.tool_mm * np.cos(phi)
+        zw = z - geo.shoulder_z_mm - geo.tool_mm * np.sin(phi)
+        l1, l2 = geo.upper_mm, geo.forearm_mm
+        d = np.hypot(rw, zw)
+        cos_beta = (d * d - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+        too_far = cos_beta > 1 + 1e-12
+        too_close = cos_beta < -1 - 1e-12
+        beta = np.arccos(np.clip(cos_beta, -1.0, 1.0))
+        beta = np.where(up, -beta, beta)  # elbow up: forearm bends down from the upper arm's line
+        phi1 = np.arctan2(zw, rw) - np.arctan2(l2 * np.sin(beta), l1 + l2 * np.cos(beta))
+        a0 = geo.alpha0_rad
+        q2 = wrap_angle(a0 - phi1)
+        q3 = wrap_angle(-a0 - beta)
+        q4 = wrap_angle(-phi - q2 - q3)
+        q = np.stack([q1, q2, q3, q4], axis=-1)
+
+        lo, hi = geo.limits_rad[:, 0], geo.limits_rad[:, 1]
+        tol = 1e-9
+        over = np.maximum(q - hi - tol, lo - tol - q)  # > 0 where a limit is violated
+        over = np.where(np.isnan(over), -np.inf, over)
+        worst = np.argmax(over, axis=-1)
+        worst_over = np.take_along_axis(over, worst[..., None], axis=-1)[..., 0]
+        limit_hit = worst_over > 0
+
+    status = np.full(shape, IKStatus.OK, dtype=np.int8)
+    excess = np.zeros(shape)
+    limit_joint = np.full(shape, -1, dtype=np.int8)
+    geometric = finite & ~too_far & ~too_close
+    jl = geometric & limit_hit
+    status[jl] = IKStatus.JOINT_LIMIT
+    excess[jl] = worst_over[jl] + tol
+    limit_joint[jl] = worst[jl]
+    status[finite & too_close] = IKStatus.TOO_CLOSE
+    excess[finite & too_close] = (abs(l1 - l2) - d)[finite & too_close]
+    status[finite & too_far] = IKStatus.BEYOND_REACH
+    excess[finite & too_far] = (d - (l1 + l2))[finite & too_far]
+    status[~finite] = IKStatus.NOT_FINITE
+    q = np.where((status == IKStatus.OK)[..., None], q, np.nan)
+    return IKRaw(q=q, status=status, excess=excess, limit_joint=limit_joint)
+
+
+PITCH_GRID_STEP_DEG = 0.5
+_PITCH_GRID_RAD = np.radians(np.arange(-180.0, 180.0 + PITCH_GRID_STEP_DEG / 2, PITCH_GRID_STEP_DEG))
+
+
+def reachable_pitch_intervals(
+    geo: ArmGeometry,
+    targets_mm: np.ndarray,
+    elbow_up: np.ndarray | bool = True,
+    feasible=None,
+    chunk: int = 4096,
+) -> list[list[tuple[float, float]]]:
+    """For each target (N, 3) mm, the pitch intervals [(low_deg, high_deg), ...] that reach it.
+
+    Scans pitch from -180 to 180 deg on a 0.5 deg grid for all targets at once, then refines every
+    interval end by bisection to 0.001 deg. An empty list means no pitch reaches the target.
+    ``feasible(targets, pitch_rad, elbow_up) -> bool array`` may add constraints (the servo range);
+    by default it is the closed form's own verdict. Intervals narrower than the grid step can be
+    missed.
+    """
+    t = np.atleast_2d(np.asarray(targets_mm, dtype=float))
+    up = np.broadcast_to(np.asarray(elbow_up, dtype=bool), t.shape[:1])
+    if feasible is None:
+        def feasible(tt, pp, uu):
+            return inverse(geo, tt, pp, uu).status == IKStatus.OK
+    grid = _PITCH_GRID_RAD
+    ok_rows = []
+    for start in range(0, len(t), chunk):
+        tt, uu = t[start:start + chunk, None, :], up[start:start + chunk, None]
+        ok_rows.append(feasible(tt, grid[None, :], uu))
+    ok = np.concatenate(ok_rows, axis=0) if ok_rows else np.zeros((0, grid.size), bool)
+
+    # Interval ends: rising edges (infeasible -> feasible) and falling edges, on the grid.
+    padded = np.pad(ok, ((0, 0), (1, 1)), constant_values=False)
+    edges = np.diff(padded.astype(np.int8), axis=1)  # +1 rise before col, -1 fall after col-1
+    rise_rows, rise_cols = np.nonzero(edges == 1)
+    fall_rows, fall_cols = np.nonzero(edges == -1)
+    lows = _refine(feasible, t, up, grid, rise_rows, rise_cols, rising=True)
+    highs = _refine(feasible, t, up, grid, fall_rows, fall_cols - 1, rising=False)
+    result: list[list[tuple[float, float]]] = [[] for _ in range(len(t))]
+    for row, lo, hi in zip(rise_rows.tolist(), np.degrees(lows).tolist(), np.degrees(highs).tolist()):
+        # Rounded inwards to 0.001 deg, so every pitch of a printed interval reaches the target.
+        result[row].append((math.ceil(lo * 1000 - 1e-6) / 1000, math.floor(hi * 1000 + 1e-6) / 1000))
+    return result
+
+
+def _refine(feasible, t, up, grid, rows, cols, rising: bool) -> np.ndarray:
+    """Bisect each interval end between a feasible grid pitch and its infeasible neighbour."""
+    inside = grid[cols]
+    if rising:
+        outside = np.where(cols > 0, grid[np.maximum(cols - 1, 0)], grid[cols])
+    else:
+        outside = np.where(cols < grid.size - 1, grid[np.minimum(cols + 1, grid.size - 1)], grid[cols])
+    if rows.size == 0:
+        return inside
+    tt, uu = t[rows], up[rows]
+    for _ in range(14):  # 0.5 deg / 2^14 < 0.0001 deg
+        mid = (inside + outside) / 2
+        good = feasible(tt, mid, uu)
+        inside = np.where(good, mid, inside)
+        outside = np.where(good, outside, mid)
+    return inside
+
+
+def nearest_in_intervals(intervals: list[tuple[float, float]], preferred: float) -> float | None:
+    """The value inside the intervals nearest ``preferred`` (same unit), or None if there are none."""
+    best = None
+    for lo, hi in intervals:
+        candidate = min(max(preferred, lo), hi)
+        if best is None or abs(candidate - preferred) < abs(best - preferred):
+            best = candidate
+    return best

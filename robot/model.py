@@ -1,0 +1,190 @@
+"""``Robot``: a loaded profile with its kinematics and servo mapping. The public entry point.
+
+    >>> from armscript.robot import load_robot
+    >>> robot = load_robot("openmanipulator-x")
+    >>> res = robot.ik([[200, 0, 100]], pitch_deg=-60, elbow="up")
+    >>> res.reachable.tolist(), res.ticks.shape
+    ([True], (1, 4))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from . import kinematics as kin
+from . import servo_map
+from .errors import UsageError
+from .profile import RobotProfile, load_profile
+
+
+def load_robot(name_or_path: str | Path = "openmanipulator-x") -> "Robot":
+    """Load a robot by built-in profile name or by path to a ``.toml`` profile."""
+    return Robot(load_profile(name_or_path))
+
+
+def _elbow_up(elbow) -> np.ndarray:
+    values = np.atleast_1d(np.asarray(elbow, dtype=object))
+    out = np.empty(values.shape, dtype=bool)
+    for i, v in enumerate(values.ravel()):  # a handful of strings, not samples
+        if v in ("up", True):
+            out.flat[i] = True
+        elif v in ("down", False):
+            out.flat[i] = False
+        else:
+            raise UsageError(f"elbow must be 'up' or 'down', not {v!r}")
+    return out if np.ndim(elbow) else out[0]
+
+
+@dataclass
+class IKResult:
+    """Inverse kinematics for N targets. Rows of ``joints``/``ticks`` are NaN / -1 where unreachable.
+
+    - ``joints``: (N, 4) rad; ``ticks``: (N, 4) int64; ``reachable``: (N,) bool;
+    - ``status``: (N,) ``IKStatus``; ``excess``: mm for reach, degrees for joint limits, ticks for
+      the servo range; ``limit_joint``: joint index 0-3 or -1;
+    - ``reasons``: a sentence per target (None where reachable);
+    - ``pitch_intervals_deg``: per target, the pitch intervals at which the same elbow reaches it.
+    """
+
+    robot: "Robot"
+    targets_mm: np.ndarray
+    pitch_deg: np.ndarray
+    elbow_up: np.ndarray
+    joints: np.ndarray
+    ticks: np.ndarray
+    status: np.ndarray
+    excess: np.ndarray
+    limit_joint: np.ndarray
+    _intervals: list | None = field(default=None, repr=False)
+
+    @property
+    def reachable(self) -> np.ndarray:
+        return self.status == kin.IKStatus.OK
+
+    @property
+    def pitch_intervals_deg(self) -> list[list[tuple[float, float]]]:
+        if self._intervals is None:
+            self._intervals = self.robot.pitch_intervals(self.targets_mm, self.elbow_up)
+        return self._intervals
+
+    def reason(self, i: int) -> str | None:
+        """Why target i has no solution, in words; None if it has one."""
+        return describe_status(self.robot.profile, int(self.status[i]), float(self.excess[i]),
+                               int(self.limit_joint[i]), float(self.pitch_deg[i]))
+
+    @property
+    def reasons(self) -> list[str | None]:
+        return [self.reason(i) for i in range(len(self.status))]
+
+
+def describe_status(profile: RobotProfile, status: int, excess: float, joint: int, pitch_deg: float) -> str | None:
+    """One sentence for an IK status, with the amount and its unit."""
+    s = kin.IKStatus(status)
+    if s is kin.IKStatus.OK:
+        return None
+    if s is kin.IKStatus.BEYOND_REACH:
+        return f"{excess:.1f} mm beyond reach at pitch {pitch_deg:g}°"
+    if s is kin.IKStatus.TOO_CLOSE:
+        return f"{excess:.1f} mm too close to the shoulder at pitch {pitch_deg:g}°"
+    if s is kin.IKStatus.JOINT_LIMIT:
+        name = profile.joints[joint].name
+        return f"joint {joint + 1} ({name}) {np.degrees(excess):.1f}° past its limit at pitch {pitch_deg:g}°"
+    if s is kin.IKStatus.TICK_RANGE:
+        name = profile.joints[joint].name
+        return f"joint {joint + 1} ({name}) {excess:.0f} ticks outside the servo range at pitch {pitch_deg:g}°"
+    return "the target or pitch is not a finite number"
+
+
+def format_intervals_deg(intervals: list[tuple[float, float]]) -> str:
+    """'-35°…10°' style text for pitch intervals, or 'no pitch' when empty."""
+    if not intervals:
+        return "no pitch"
+    return ", ".join(f"{lo:.0f}°…{hi:.0f}°" if round(lo) != round(hi) else f"{lo:.0f}°" for lo, hi in intervals)
+
+
+class Robot:
+    """A robot profile with forward/inverse kinematics and the tick mapping (thin over numpy)."""
+
+    def __init__(self, profile: RobotProfile):
+        self.profile = profile
+        self.geometry = kin.ArmGeometry.from_profile(profile)
+
+    @property
+    def name(self) -> str:
+        return self.profile.name
+
+    @cached_property
+    def joint_limits_rad(self) -> np.ndarray:
+        """(4, 2) effective limits, rad: the profile's joint limits within the servo's tick range."""
+        lo_t, hi_t = self.profile.servo.tick_range
+        ends = servo_map.ticks_to_joints(self.profile, np.array([[lo_t] * 4, [hi_t] * 4]), check=False)
+        tick_lo, tick_hi = ends.min(axis=0), ends.max(axis=0)
+        lim = self.profile.joint_limits_rad
+        return np.stack([np.maximum(lim[:, 0], tick_lo), np.minimum(lim[:, 1], tick_hi)], axis=1)
+
+    # -- forward ---------------------------------------------------------------------------------
+    def fk(self, joints_rad=None, *, ticks=None) -> tuple[np.ndarray, np.ndarray]:
+        """Tool point (N, 3) mm and pitch (N,) deg, from joints (N, 4) rad or ``ticks=`` (N, 4)."""
+        q = self._joints_from(joints_rad, ticks)
+        pos, pitch = kin.forward(self.geometry, q)
+        return pos, np.degrees(pitch)
+
+    def frames(self, joints_rad=None, *, ticks=None) -> np.ndarray:
+        """Every frame (N, 5, 4, 4), mm: base, shoulder, elbow, wrist, tool (kinematics.FRAME_NAMES)."""
+        q = self._joints_from(joints_rad, ticks)
+        return kin.forward_frames(self.geometry, q, base_z_mm=self.profile.joints[0].origin_mm[2])
+
+    def _joints_from(self, joints_rad, ticks) -> np.ndarray:
+        if (joints_rad is None) == (ticks is None):
+            raise UsageError("give either joint angles or ticks")
+        if ticks is not None:
+            return servo_map.ticks_to_joints(self.profile, ticks)
+        return np.atleast_2d(np.asarray(joints_rad, dtype=float))
+
+    # -- inverse ---------------------------------------------------------------------------------
+    def ik(self, targets_mm, pitch_deg=0.0, elbow="up", base_hint_rad=0.0) -> IKResult:
+        """Solve targets (N, 3) mm at pitch (scalar or (N,)) deg with elbow "up"/"down" (or (N,))."""
+        t = np.atleast_2d(np.asarray(targets_mm, dtype=float))
+        if t.ndim != 2 or t.shape[1] != 3:
+            raise UsageError(f"targets must be (N, 3) millimetres, got shape {t.shape}")
+        n = t.shape[0]
+        pitch = np.broadcast_to(np.asarray(pitch_deg, dtype=float), (n,)).copy()
+        up = np.broadcast_to(_elbow_up(elbow), (n,)).copy()
+        raw = kin.inverse(self.geometry, t, np.radians(pitch), up, base_hint_rad)
+        status, excess, limit_joint = raw.status.copy(), raw.excess.copy(), raw.limit_joint.copy()
+        ticks_f = servo_map.joints_to_ticks_float(self.profile, np.nan_to_num(raw.q))
+        lo, hi = self.profile.servo.tick_range
+        out = np.maximum(ticks_f - hi, lo - ticks_f)
+        out_joint = np.argmax(out, axis=1)
+        out_by = out[np.arange(n), out_joint]
+        bad = (status == kin.IKStatus.OK) & (out_by > 0.5)
+        status[bad], excess[bad], limit_joint[bad] = kin.IKStatus.TICK_RANGE, out_by[bad], out_joint[bad]
+        ok = status == kin.IKStatus.OK
+        joints = np.where(ok[:, None], raw.q, np.nan)
+        ticks = np.where(ok[:, None], np.rint(ticks_f), -1).astype(np.int64)
+        return IKResult(self, t, pitch, up, joints, ticks, status, excess, limit_joint)
+
+    def feasible(self, targets_mm, pitch_rad, elbow_up) -> np.ndarray:
+        """Bool array: the target is reachable at that pitch, within joint limits and servo range."""
+        raw = kin.inverse(self.geometry, targets_mm, pitch_rad, elbow_up)
+        ok = raw.status == kin.IKStatus.OK
+        ticks = servo_map.joints_to_ticks_float(self.profile, np.nan_to_num(raw.q))
+        lo, hi = self.profile.servo.tick_range
+        return ok & np.all((ticks >= lo - 0.5) & (ticks <= hi + 0.5), axis=-1)
+
+    def pitch_intervals(self, targets_mm, elbow="up") -> list[list[tuple[float, float]]]:
+        """Per target (N, 3) mm, the pitch intervals [(low_deg, high_deg)] that reach it."""
+        t = np.atleast_2d(np.asarray(targets_mm, dtype=float))
+        up = np.broadcast_to(_elbow_up(elbow), (t.shape[0],))
+        return kin.reachable_pitch_intervals(self.geometry, t, up, feasible=self.feasible)
+
+    # -- servo mapping ---------------------------------------------------------------------------
+    def joints_to_ticks(self, joints_rad, check: bool = True) -> np.ndarray:
+        return servo_map.joints_to_ticks(self.profile, joints_rad, check)
+
+    def ticks_to_joints(self, ticks, check: bool = True) -> np.ndarray:
+        return servo_map.ticks_to_joints(self.profile, ticks, check)

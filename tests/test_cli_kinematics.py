@@ -1,0 +1,83 @@
+"""`arm fk` / `arm ik` as a user runs them: output, JSON, exit codes, CSV batches."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from armscript.interpreter.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_fk_json_zero_pose(capsys):
+    code, out, _ = run(capsys, "fk", "2048", "2048", "2048", "2048", "--json")
+    data = json.loads(out)
+    assert code == 0
+    assert (data["x"], data["y"], data["z"], data["pitch_deg"]) == (274.0, 0.0, 204.5, 0.0)
+    assert set(data["frames"]) == {"base", "shoulder", "elbow", "wrist", "tool"}
+    assert data["frames"]["shoulder"]["position_mm"] == [0.0, 0.0, 76.5]
+
+
+def test_fk_refuses_out_of_range(capsys):
+    code, _, err = run(capsys, "fk", "2048", "2048", "5000", "2048")
+    assert code == 1 and "joint 3" in err and "0..4095" in err
+    code, _, err = run(capsys, "fk", "0", "0", "2", "0", "--rad")
+    assert code == 1 and "outside its limits" in err
+
+
+def test_ik_round_trips_through_fk(capsys):
+    code, out, _ = run(capsys, "ik", "200", "-50", "80", "--pitch", "-60", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["reachable"]
+    code, out, _ = run(capsys, "fk", *map(str, data["ticks"]), "--json")
+    back = json.loads(out)
+    assert abs(back["x"] - 200) < 1 and abs(back["y"] + 50) < 1 and abs(back["z"] - 80) < 1
+
+
+def test_ik_unreachable_gives_reason_and_interval(capsys):
+    code, _, err = run(capsys, "ik", "372", "0", "0", "--pitch", "0")
+    assert code == 1
+    assert "mm beyond reach at pitch 0°" in err
+    assert "reachable with pitch -16°…-9°" in err or "reachable with pitch -15°…-9°" in err
+
+
+def test_ik_unreachable_everywhere(capsys):
+    code, _, err = run(capsys, "ik", "600", "0", "0")
+    assert code == 1 and "no pitch and no elbow" in err
+
+
+def test_ik_batch(tmp_path, capsys):
+    src = tmp_path / "in.csv"
+    src.write_text("x,y,z,pitch_deg,elbow\n200,0,100,-60,up\n600,0,0,0,up\n150,80,30,-90,up\n")
+    dst = tmp_path / "out.csv"
+    code, _, err = run(capsys, "ik", "--batch", str(src), "-o", str(dst))
+    rows = list(csv.DictReader(dst.open()))
+    assert code == 1 and "1 of 3 targets" in err
+    assert [r["reachable"] for r in rows] == ["1", "0", "1"]
+    assert "beyond reach" in rows[1]["reason"] and rows[0]["t1"] == "2048"
+
+
+def test_usage_errors_exit_2(tmp_path, capsys):
+    assert run(capsys, "ik", "1", "2")[0] == 2
+    assert run(capsys, "nonsense")[0] == 2
+    assert run(capsys, "ik", "--batch", str(tmp_path / "missing.csv"))[0] == 2
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,z\n1,two,3\n")
+    code, _, err = run(capsys, "ik", "--batch", str(bad))
+    assert code == 2 and "bad.csv:2" in err
+    code, _, err = run(capsys, "fk", "1", "2", "3", "4", "--robot", "nope")
+    assert code == 2 and "unknown robot profile" in err
+
+
+def test_installed_entry_point_version_and_help():
+    out = subprocess.run([sys.executable, "-m", "armscript.interpreter", "--version"], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.startswith("armscript ")
+    helped = subprocess.run([sys.executable, "-m", "armscript.interpreter", "--help"], capture_output=True, text=True)
+    assert helped.returncode == 0 and "fk" in helped.stdout and "ik" in helped.stdout

@@ -1,0 +1,79 @@
+"""Robot profiles: the built-in one loads; malformed ones are refused naming the file and key."""
+
+import math
+import re
+from importlib import resources
+
+import pytest
+
+from armscript.robot import ProfileError, builtin_profiles, load_profile
+
+BUILTIN = (resources.files("armscript.robot.profiles") / "openmanipulator-x.toml").read_text()
+
+
+def test_builtin_profile_has_the_openmanipulator_facts():
+    p = load_profile("openmanipulator-x")
+    assert "openmanipulator-x" in builtin_profiles()
+    assert p.servo_ids == (11, 12, 13, 14, 15)
+    assert p.baud_rate == 1_000_000 and p.model_number == 1020
+    assert p.joint_limits_rad[1].tolist() == [-2.05, math.pi / 2]
+    assert p.limits.max_speed_rad_s == pytest.approx(46 * 2 * math.pi / 60, rel=1e-3)
+    assert p.control_period_s == 0.010
+    assert len(p.digest) == 64
+
+
+def test_profile_by_path_is_the_same(tmp_path):
+    f = tmp_path / "mine.toml"
+    f.write_text(BUILTIN)
+    assert load_profile(f).digest == load_profile("openmanipulator-x").digest
+
+
+def _write(tmp_path, text):
+    f = tmp_path / "arm.toml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.parametrize("edit, key, words", [
+    (lambda t: t.replace("baud_rate = 1000000\n", ""), "bus.baud_rate", "missing key"),
+    (lambda t: t.replace("[-2.05, 1.5707963267948966]", "[1.5707963267948966, -2.05]"),
+     "joints[1].limits_rad", "out of order"),
+    (lambda t: t.replace("[-2.05, 1.5707963267948966]", "[-117.0, 90.0]"), "joints[1].limits_rad", "degrees"),
+    (lambda t: t.replace("max_speed_deg_s = 276.0", 'max_speed_deg_s = "fast"'), "limits.max_speed_deg_s",
+     "expected a number"),
+    (lambda t: t.replace("direction = [1, 1, 1, 1]", "direction = [1, 2, 1, 1]"), "servo.direction", "1 or -1"),
+    (lambda t: t.replace("servo_id = 14", "servo_id = 13"), "joints.servo_id", "repeat"),
+    (lambda t: t.replace('axis = "z"', 'axis = "y"'), "joints[0].axis", "must turn about z"),
+    (lambda t: t.replace("opening_mm = [0.0, 62.0]", "opening_mm = [62.0, 0.0]"), "gripper.opening_mm",
+     "out of order"),
+    (lambda t: t.replace("format = 1", "format = 9"), "format", "unsupported"),
+])
+def test_malformed_profiles_name_file_and_key(tmp_path, edit, key, words):
+    f = _write(tmp_path, edit(BUILTIN))
+    with pytest.raises(ProfileError) as info:
+        load_profile(f)
+    text = info.value.render()
+    assert str(f) in text and key in text and words in text
+
+
+def test_unknown_name_and_bad_toml(tmp_path):
+    with pytest.raises(ProfileError, match="unknown robot profile"):
+        load_profile("no-such-arm")
+    with pytest.raises(ProfileError, match="not valid TOML"):
+        load_profile(_write(tmp_path, "format = = 1"))
+    f = tmp_path / "bin.toml"
+    f.write_bytes(b"\xff\xfe")
+    with pytest.raises(ProfileError, match="not UTF-8"):
+        load_profile(f)
+
+
+def test_calibration_offset_and_direction_move_the_ticks(tmp_path):
+    from armscript.robot import Robot
+
+    text = BUILTIN.replace("offset_deg = [0.0, 0.0, 0.0, 0.0]", "offset_deg = [0.0, 10.0, 0.0, 0.0]")
+    text = text.replace("direction = [1, 1, 1, 1]", "direction = [1, 1, -1, 1]")
+    robot = Robot(load_profile(_write(tmp_path, text)))
+    ticks = robot.joints_to_ticks([[0.0, 0.0, 0.1, 0.0]])
+    assert ticks[0].tolist() == [2048, 2048 + round(10 / 360 * 4096), 2048 - round(0.1 * 4096 / (2 * math.pi)), 2048]
+    back = robot.ticks_to_joints(ticks)
+    assert abs(back[0, 2] - 0.1) < math.pi / 4096
