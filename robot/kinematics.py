@@ -38,7 +38,6 @@ class IKStatus(IntEnum):
     TOO_CLOSE = 2  # excess: mm nearer than the wrist can fold
     JOINT_LIMIT = 3  # excess: radians past the limit of ``limit_joint``
     NOT_FINITE = 4  # a NaN or infinite coordinate or pitch
-    TICK_RANGE = 5  # excess: ticks past the servo's position range (set by the servo mapping)
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,8 @@ class ArmGeometry:
         return float(np.arctan2(self.upper_z_mm, self.upper_x_mm))
 
     @classmethod
-    def from_profile(cls, profile: RobotProfile) -> "ArmGeometry":
+    def from_profile(cls, profile: RobotProfile, limits_rad: np.ndarray | None = None) -> "ArmGeometry":
+        """The geometry of a profile; ``limits_rad`` (4, 2) overrides its joint limits."""
         j = profile.joints
         return cls(
             shoulder_r_mm=j[0].origin_mm[0] + j[1].origin_mm[0],
@@ -72,7 +72,7 @@ class ArmGeometry:
             upper_z_mm=j[2].origin_mm[2],
             forearm_mm=j[3].origin_mm[0],
             tool_mm=profile.tool_mm[0],
-            limits_rad=profile.joint_limits_rad,
+            limits_rad=profile.joint_limits_rad if limits_rad is None else np.asarray(limits_rad, float),
         )
 
 
@@ -162,56 +162,120 @@ def inverse(
     other, so targets (N, 1, 3) with pitch (1, M) solve an N x M grid.
     """
     t = np.asarray(targets_mm, dtype=float)
-    x, y, z = t[..., 0], t[..., 1], t[..., 2]
-    phi = wrap_angle(np.asarray(pitch_rad, dtype=float))
+    phi = np.asarray(pitch_rad, dtype=float)
     up = np.asarray(elbow_up, dtype=bool)
-    x, y, z, phi, up, hint = np.broadcast_arrays(x, y, z, phi, up, np.asarray(base_hint_rad, dtype=float))
-    shape = x.shape
-    finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & np.isfinite(phi)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        r = np.hypot(x, y)
+    hint = np.asarray(base_hint_rad, dtype=float)
+    shape = np.broadcast_shapes(t.shape[:-1], phi.shape, up.shape, hint.shape)
+    n = int(np.prod(shape))
+    x, y, z = (np.broadcast_to(t[..., k], shape).reshape(-1) for k in range(3))  # views when 1-D
+    # Scalars stay scalars: one cos/sin for a whole motion at a fixed pitch.
+    phi = phi if phi.ndim == 0 else np.broadcast_to(phi, shape).reshape(-1)
+    up = up if up.ndim == 0 else np.broadcast_to(up, shape).reshape(-1)
+    hint = hint if hint.ndim == 0 else np.broadcast_to(hint, shape).reshape(-1)
+    q = np.empty((n, 4))
+    c = np.empty(n)
+    d = np.empty(n)
+    ok = np.empty(n, dtype=bool)
+    # Chunks keep every temporary in cache; the work per chunk is a few dozen ufunc calls.
+    step = _CHUNK
+    for a in range(0, n, step):
+        b = min(a + step, n)
+        _solve_chunk(geo, x[a:b], y[a:b], z[a:b], _part(phi, a, b), _part(up, a, b), _part(hint, a, b),
+                     q[a:b], c[a:b], d[a:b], ok[a:b])
+    status, excess, limit_joint = _classify(geo, q, c, d, ok, x, y, z, phi)
+    q[status != IKStatus.OK] = np.nan
+    return IKRaw(q=q.reshape(shape + (4,)), status=status.reshape(shape), excess=excess.reshape(shape),
+                 limit_joint=limit_joint.reshape(shape))
+
+
+_CHUNK = 8192
+_TWO_PI = 2 * np.pi
+
+
+def _part(v: np.ndarray, a: int, b: int):
+    return v if v.ndim == 0 else v[a:b]
+
+
+def _wrap_inplace(v: np.ndarray) -> None:
+    """Wrap values in (-3pi, 3pi) into (-pi, pi] in place."""
+    v -= _TWO_PI * (v > np.pi)
+    v += _TWO_PI * (v <= -np.pi)
+
+
+def _solve_chunk(geo, x, y, z, phi, up, hint, q, c_out, d_out, ok_out) -> None:
+    """The closed form for one chunk; writes q (n, 4), cos(beta) unclipped, the wrist distance and
+    whether the row is a solution within the joint limits (1-D comparisons: cheap)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        r = np.sqrt(x * x + y * y)
+        q1 = np.arctan2(y, x)
         on_axis = r < 1e-9
-        q1 = np.where(on_axis, hint, np.arctan2(y, x))
+        if on_axis.any():
+            q1 = np.where(on_axis, hint, q1)
+        q[:, 0] = q1
         # Wrist point in the arm's plane, relative to the shoulder.
-        rw = r - geo.shoulder_r_mm - geo.tool_mm * np.cos(phi)
-        zw = z - geo.shoulder_z_mm - geo.tool_mm * np.sin(phi)
+        rw = r - (geo.shoulder_r_mm + geo.tool_mm * np.cos(phi))
+        zw = z - (geo.shoulder_z_mm + geo.tool_mm * np.sin(phi))
         l1, l2 = geo.upper_mm, geo.forearm_mm
-        d = np.hypot(rw, zw)
-        cos_beta = (d * d - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-        too_far = cos_beta > 1 + 1e-12
-        too_close = cos_beta < -1 - 1e-12
-        beta = np.arccos(np.clip(cos_beta, -1.0, 1.0))
-        beta = np.where(up, -beta, beta)  # elbow up: forearm bends down from the upper arm's line
-        phi1 = np.arctan2(zw, rw) - np.arctan2(l2 * np.sin(beta), l1 + l2 * np.cos(beta))
-        a0 = geo.alpha0_rad
-        q2 = wrap_angle(a0 - phi1)
-        q3 = wrap_angle(-a0 - beta)
-        q4 = wrap_angle(-phi - q2 - q3)
-        q = np.stack([q1, q2, q3, q4], axis=-1)
+        d2 = rw * rw + zw * zw
+        np.sqrt(d2, out=d_out)
+        np.multiply(d2 - (l1 * l1 + l2 * l2), 1.0 / (2 * l1 * l2), out=c_out)
+        cb = np.clip(c_out, -1.0, 1.0)
+        beta = np.arccos(cb)
+        sb = np.sqrt(1.0 - cb * cb)
+        if up.ndim == 0:
+            if up:  # elbow up: the forearm bends down from the upper arm's line
+                beta = -beta
+                sb = -sb
+        else:
+            beta = np.where(up, -beta, beta)
+            sb = np.where(up, -sb, sb)
+        q2 = np.arctan2(l2 * sb, l1 + l2 * cb)
+        q2 -= np.arctan2(zw, rw)
+        q2 += geo.alpha0_rad  # q2 = alpha0 - phi1
+        _wrap_inplace(q2)
+        q3 = -geo.alpha0_rad - beta
+        _wrap_inplace(q3)
+        q4 = -phi - q2 - q3
+        _wrap_inplace(q4)
+        if np.ndim(phi) == 0:  # pitch itself may be outside (-pi, pi]
+            _wrap_inplace(q4)
+        q[:, 1] = q2
+        q[:, 2] = q3
+        q[:, 3] = q4
+        (lo1, hi1), (lo2, hi2), (lo3, hi3), (lo4, hi4) = geo.limits_rad + [-1e-9, 1e-9]
+        np.less_equal(np.abs(c_out), 1 + 1e-12, out=ok_out)  # False for NaN too
+        ok_out &= (q1 >= lo1) & (q1 <= hi1) & (q2 >= lo2) & (q2 <= hi2)
+        ok_out &= (q3 >= lo3) & (q3 <= hi3) & (q4 >= lo4) & (q4 <= hi4)
 
-        lo, hi = geo.limits_rad[:, 0], geo.limits_rad[:, 1]
-        tol = 1e-9
-        over = np.maximum(q - hi - tol, lo - tol - q)  # > 0 where a limit is violated
+
+def _classify(geo, q, c, d, ok, x, y, z, phi):
+    """Status, excess and offending joint per row; the detailed work is done for failures only."""
+    n = q.shape[0]
+    status = np.zeros(n, dtype=np.int8)
+    excess = np.zeros(n)
+    limit_joint = np.full(n, -1, dtype=np.int8)
+    lo, hi = geo.limits_rad[:, 0] - 1e-9, geo.limits_rad[:, 1] + 1e-9
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return status, excess, limit_joint
+    l1, l2 = geo.upper_mm, geo.forearm_mm
+    qb, cb, db = q[bad], c[bad], d[bad]
+    with np.errstate(invalid="ignore"):
+        over = np.maximum(qb - hi, lo - qb)
         over = np.where(np.isnan(over), -np.inf, over)
-        worst = np.argmax(over, axis=-1)
-        worst_over = np.take_along_axis(over, worst[..., None], axis=-1)[..., 0]
-        limit_hit = worst_over > 0
-
-    status = np.full(shape, IKStatus.OK, dtype=np.int8)
-    excess = np.zeros(shape)
-    limit_joint = np.full(shape, -1, dtype=np.int8)
-    geometric = finite & ~too_far & ~too_close
-    jl = geometric & limit_hit
-    status[jl] = IKStatus.JOINT_LIMIT
-    excess[jl] = worst_over[jl] + tol
-    limit_joint[jl] = worst[jl]
-    status[finite & too_close] = IKStatus.TOO_CLOSE
-    excess[finite & too_close] = (abs(l1 - l2) - d)[finite & too_close]
-    status[finite & too_far] = IKStatus.BEYOND_REACH
-    excess[finite & too_far] = (d - (l1 + l2))[finite & too_far]
-    status[~finite] = IKStatus.NOT_FINITE
-    q = np.where((status == IKStatus.OK)[..., None], q, np.nan)
-    return IKRaw(q=q, status=status, excess=excess, limit_joint=limit_joint)
+    worst = np.argmax(over, axis=1)
+    st = np.full(bad.size, IKStatus.JOINT_LIMIT, dtype=np.int8)
+    ex = over[np.arange(bad.size), worst] + 1e-9
+    lj = worst.astype(np.int8)
+    close = cb < -1 - 1e-12
+    far = cb > 1 + 1e-12
+    st[close], ex[close], lj[close] = IKStatus.TOO_CLOSE, (abs(l1 - l2) - db)[close], -1
+    st[far], ex[far], lj[far] = IKStatus.BEYOND_REACH, (db - (l1 + l2))[far], -1
+    phib = phi if np.ndim(phi) == 0 else phi[bad]
+    finite = np.isfinite(x[bad]) & np.isfinite(y[bad]) & np.isfinite(z[bad]) & np.isfinite(phib)
+    st[~finite], ex[~finite], lj[~finite] = IKStatus.NOT_FINITE, 0.0, -1
+    status[bad], excess[bad], limit_joint[bad] = st, ex, lj
+    return status, excess, limit_joint
 
 
 PITCH_GRID_STEP_DEG = 0.5

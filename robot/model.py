@@ -26,17 +26,18 @@ def load_robot(name_or_path: str | Path = "openmanipulator-x") -> "Robot":
     return Robot(load_profile(name_or_path))
 
 
-def _elbow_up(elbow) -> np.ndarray:
-    values = np.atleast_1d(np.asarray(elbow, dtype=object))
-    out = np.empty(values.shape, dtype=bool)
-    for i, v in enumerate(values.ravel()):  # a handful of strings, not samples
-        if v in ("up", True):
-            out.flat[i] = True
-        elif v in ("down", False):
-            out.flat[i] = False
-        else:
-            raise UsageError(f"elbow must be 'up' or 'down', not {v!r}")
-    return out if np.ndim(elbow) else out[0]
+def _elbow_up(elbow) -> np.ndarray | bool:
+    """'up'/'down' (or True/False), scalar or array, as bool (True = elbow up); vectorized."""
+    values = np.asarray(elbow)
+    if values.dtype == bool:
+        return values if values.ndim else bool(values)
+    if values.dtype.kind in "US":
+        up = values == "up"
+        if not np.all(up | (values == "down")):
+            bad = values[~(up | (values == "down"))].ravel()[0]
+            raise UsageError(f"elbow must be 'up' or 'down', not {str(bad)!r}")
+        return up if up.ndim else bool(up)
+    raise UsageError(f"elbow must be 'up' or 'down', not {elbow!r}")
 
 
 @dataclass
@@ -44,8 +45,8 @@ class IKResult:
     """Inverse kinematics for N targets. Rows of ``joints``/``ticks`` are NaN / -1 where unreachable.
 
     - ``joints``: (N, 4) rad; ``ticks``: (N, 4) int64; ``reachable``: (N,) bool;
-    - ``status``: (N,) ``IKStatus``; ``excess``: mm for reach, degrees for joint limits, ticks for
-      the servo range; ``limit_joint``: joint index 0-3 or -1;
+    - ``status``: (N,) ``IKStatus``; ``excess``: mm for reach, radians for joint limits (the
+      effective limits: the profile's within the servo's tick range); ``limit_joint``: 0-3 or -1;
     - ``reasons``: a sentence per target (None where reachable);
     - ``pitch_intervals_deg``: per target, the pitch intervals at which the same elbow reaches it.
     """
@@ -93,9 +94,6 @@ def describe_status(profile: RobotProfile, status: int, excess: float, joint: in
     if s is kin.IKStatus.JOINT_LIMIT:
         name = profile.joints[joint].name
         return f"joint {joint + 1} ({name}) {np.degrees(excess):.1f}° past its limit at pitch {pitch_deg:g}°"
-    if s is kin.IKStatus.TICK_RANGE:
-        name = profile.joints[joint].name
-        return f"joint {joint + 1} ({name}) {excess:.0f} ticks outside the servo range at pitch {pitch_deg:g}°"
     return "the target or pitch is not a finite number"
 
 
@@ -111,7 +109,7 @@ class Robot:
 
     def __init__(self, profile: RobotProfile):
         self.profile = profile
-        self.geometry = kin.ArmGeometry.from_profile(profile)
+        self.geometry = kin.ArmGeometry.from_profile(profile, limits_rad=self.joint_limits_rad)
 
     @property
     def name(self) -> str:
@@ -119,9 +117,13 @@ class Robot:
 
     @cached_property
     def joint_limits_rad(self) -> np.ndarray:
-        """(4, 2) effective limits, rad: the profile's joint limits within the servo's tick range."""
+        """(4, 2) effective limits, rad: the profile's joint limits within the servo's tick range.
+
+        The tick range is widened by just under half a tick, the rounding a goal goes through.
+        """
         lo_t, hi_t = self.profile.servo.tick_range
-        ends = servo_map.ticks_to_joints(self.profile, np.array([[lo_t] * 4, [hi_t] * 4]), check=False)
+        ends = servo_map.ticks_to_joints(self.profile, np.array([[lo_t - 0.499] * 4, [hi_t + 0.499] * 4]),
+                                         check=False)
         tick_lo, tick_hi = ends.min(axis=0), ends.max(axis=0)
         lim = self.profile.joint_limits_rad
         return np.stack([np.maximum(lim[:, 0], tick_lo), np.minimum(lim[:, 1], tick_hi)], axis=1)
@@ -152,29 +154,19 @@ class Robot:
         if t.ndim != 2 or t.shape[1] != 3:
             raise UsageError(f"targets must be (N, 3) millimetres, got shape {t.shape}")
         n = t.shape[0]
-        pitch = np.broadcast_to(np.asarray(pitch_deg, dtype=float), (n,)).copy()
-        up = np.broadcast_to(_elbow_up(elbow), (n,)).copy()
+        pitch = np.broadcast_to(np.asarray(pitch_deg, dtype=float), (n,))
+        up = np.broadcast_to(_elbow_up(elbow), (n,))
+        # The geometry's limits are the effective ones, so every solution maps inside the tick range.
         raw = kin.inverse(self.geometry, t, np.radians(pitch), up, base_hint_rad)
-        status, excess, limit_joint = raw.status.copy(), raw.excess.copy(), raw.limit_joint.copy()
-        ticks_f = servo_map.joints_to_ticks_float(self.profile, np.nan_to_num(raw.q))
-        lo, hi = self.profile.servo.tick_range
-        out = np.maximum(ticks_f - hi, lo - ticks_f)
-        out_joint = np.argmax(out, axis=1)
-        out_by = out[np.arange(n), out_joint]
-        bad = (status == kin.IKStatus.OK) & (out_by > 0.5)
-        status[bad], excess[bad], limit_joint[bad] = kin.IKStatus.TICK_RANGE, out_by[bad], out_joint[bad]
-        ok = status == kin.IKStatus.OK
-        joints = np.where(ok[:, None], raw.q, np.nan)
-        ticks = np.where(ok[:, None], np.rint(ticks_f), -1).astype(np.int64)
-        return IKResult(self, t, pitch, up, joints, ticks, status, excess, limit_joint)
+        ticks_f = servo_map.joints_to_ticks_float(self.profile, raw.q)
+        np.rint(ticks_f, out=ticks_f)
+        ticks_f[raw.status != kin.IKStatus.OK] = -1
+        return IKResult(self, t, pitch, up, raw.q, ticks_f.astype(np.int64), raw.status, raw.excess,
+                        raw.limit_joint)
 
     def feasible(self, targets_mm, pitch_rad, elbow_up) -> np.ndarray:
         """Bool array: the target is reachable at that pitch, within joint limits and servo range."""
-        raw = kin.inverse(self.geometry, targets_mm, pitch_rad, elbow_up)
-        ok = raw.status == kin.IKStatus.OK
-        ticks = servo_map.joints_to_ticks_float(self.profile, np.nan_to_num(raw.q))
-        lo, hi = self.profile.servo.tick_range
-        return ok & np.all((ticks >= lo - 0.5) & (ticks <= hi + 0.5), axis=-1)
+        return kin.inverse(self.geometry, targets_mm, pitch_rad, elbow_up).status == kin.IKStatus.OK
 
     def pitch_intervals(self, targets_mm, elbow="up") -> list[list[tuple[float, float]]]:
         """Per target (N, 3) mm, the pitch intervals [(low_deg, high_deg)] that reach it."""

@@ -20,7 +20,10 @@ def _scale(profile: RobotProfile) -> tuple[np.ndarray, np.ndarray, float]:
 def joints_to_ticks_float(profile: RobotProfile, q_rad: np.ndarray) -> np.ndarray:
     """Exact (unrounded) ticks (N, 4) for joint angles (N, 4) rad; no limit check."""
     direction, offset, per_rad = _scale(profile)
-    return profile.servo.zero_tick + direction * (np.asarray(q_rad, float) + offset) * per_rad
+    gain = direction * per_rad
+    out = np.multiply(q_rad, gain, dtype=float)
+    out += profile.servo.zero_tick + gain * offset
+    return out
 
 
 def joints_to_ticks(profile: RobotProfile, q_rad: np.ndarray, check: bool = True) -> np.ndarray:
