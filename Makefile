@@ -20,9 +20,7 @@ demo: $(STAMP)
 	$(ARM) fk 2048 2048 2048 2048
 	$(ARM) ik 200 0 100 --pitch -60
 	@echo "== a target out of reach: the reason and the pitches that would work =="
-	-$(ARM) ik 330 0 40 --pitch 0
-	@echo "== the example programs, checked =="
-	$(ARM) check programs/*.arm
+	-$(ARM) ik 372 0 0 --pitch 0
 
 test: $(STAMP)
 	$(PY) -m pytest
