@@ -1,0 +1,422 @@
+"""A chain of emulated XM430 servos behind a pseudo-terminal.
+
+The unmodified ``dynamixel-sdk`` (or any program written for a U2D2) opens ``chain.port`` and
+cannot tell it from real servos: Protocol 2.0 bytes in, status packets out, in the order and with
+the silences of real hardware (``shared/reference/dynamixel.md``).
+
+    with ServoChain([11, 12, 13, 14, 15]) as chain:
+        port = PortHandler(chain.port)
+        ...
+        chain.wait_processed()        # barrier: everything sent so far has been handled
+        chain.servo(11).get("Goal_Position")
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import threading
+import time
+import tty
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import protocol as p
+from ..control_table import HW_OVERHEATING, HW_OVERLOAD, XM430_W350, ControlTable
+from .clock import RealClock
+from .faults import FaultSpec
+from .servo import EmulatedServo, Realism
+
+#: An inter-byte gap longer than this drops a partial packet (the e-Manual says 1.5 ms on a real
+#: bus; a pty between threads can stall longer, so we wait more before giving up on a packet).
+PARTIAL_PACKET_TIMEOUT_S = 0.1
+MAX_TRACE = 2_000_000
+
+
+@dataclass(frozen=True)
+class TraceEvent:
+    """One thing the chain saw or did. ``kind``: "rx" (an instruction), "goal" (a Goal Position
+    write reaching a servo, ``accepted`` or refused), "fault" (an injected fault firing)."""
+
+    t_s: float
+    kind: str
+    servo_id: int
+    instruction: str = ""
+    value: int = 0
+    accepted: bool = True
+    detail: str = ""
+
+
+class ServoChain:
+    """Emulated servos on one bus. Start with ``start()`` (or ``with``); ``port`` is the pty path."""
+
+    def __init__(
+        self,
+        servo_ids=(11, 12, 13, 14, 15),
+        table: ControlTable = XM430_W350,
+        ideal: bool = False,
+        faults: FaultSpec | None = None,
+        clock=None,
+        initial_ticks: dict[int, float] | None = None,
+        realism: dict[int, Realism] | None = None,
+    ):
+        self.table = table
+        self.clock = clock or RealClock()
+        self.faults = faults or FaultSpec()
+        self.rng = np.random.default_rng(self.faults.seed)
+        base_id = min(servo_ids) if servo_ids else 0
+        self.servos: dict[int, EmulatedServo] = {}
+        for sid in servo_ids:
+            r = (realism or {}).get(sid) or (Realism() if ideal else Realism.typical(sid, base_id))
+            self.servos[sid] = EmulatedServo(sid, table, r, np.random.default_rng([self.faults.seed, sid]),
+                                             (initial_ticks or {}).get(sid, 2048.0))
+        self.trace: list[TraceEvent] = []
+        self.lock = threading.RLock()
+        self._reader = p.PacketReader()
+        self._processed = 0
+        self._received_bytes = 0
+        self._handled_bytes = 0
+        self._cond = threading.Condition(self.lock)
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._master = self._slave = -1
+        self.port = ""
+        self.unplugged = False
+        self._pending_faults = sorted(
+            [(t, "silence", sid) for sid, t in self.faults.silence]
+            + [(t, "overload", sid) for sid, t in self.faults.overload]
+            + [(t, "overheat", sid) for sid, t in self.faults.overheat]
+            + ([(self.faults.unplug_at, "unplug", -1)] if self.faults.unplug_at is not None else []))
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    def start(self) -> str:
+        """Open the pty and serve in a daemon thread; returns the port path."""
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # raw before anyone opens it; we keep this fd open (see reference §1)
+        tty.setraw(self._master)
+        self.port = os.ttyname(self._slave)
+        self._t_start = self.clock.now()
+        self._thread = threading.Thread(target=self._serve, name="servo-chain", daemon=True)
+        self._thread.start()
+        return self.port
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+            self._thread = None
+        self._close_fds()
+
+    def __enter__(self) -> "ServoChain":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def _close_fds(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._master = self._slave = -1
+
+    # -- test API ---------------------------------------------------------------------------------
+    def servo(self, servo_id: int) -> EmulatedServo:
+        return self.servos[servo_id]
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def wait_processed(self, timeout: float = 2.0) -> bool:
+        """Block until every byte written to the port so far has been read and handled."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._cond:
+                pending = self._pending_input()
+                if not pending and self._handled_bytes == self._received_bytes:
+                    return True
+                self._cond.wait(0.005)
+        return False
+
+    def _pending_input(self) -> int:
+        if self._master < 0:
+            return 0
+        try:
+            import fcntl
+            import termios
+
+            buf = fcntl.ioctl(self._master, termios.FIONREAD, b"\0\0\0\0")
+            return struct.unpack("i", buf)[0]
+        except OSError:
+            return 0
+
+    def grip_object(self, servo_id: int, tick: float, closing: int = -1) -> None:
+        """Put an object between the fingers: the servo stalls at ``tick`` moving in ``closing``."""
+        with self.lock:
+            self.servos[servo_id].obstacle = (float(tick), closing)
+
+    def release_object(self, servo_id: int) -> None:
+        with self.lock:
+            self.servos[servo_id].obstacle = None
+            self.servos[servo_id].stalled = False
+
+    def goals(self, servo_id: int) -> list[tuple[float, int, int]]:
+        """(time s, goal tick, accepted) for every Goal Position write that reached the servo."""
+        with self.lock:
+            return list(self.servos[servo_id].goal_log)
+
+    def positions(self) -> dict[int, float]:
+        """Present (motor) positions in ticks, brought up to now."""
+        with self.lock:
+            now = self.clock.now()
+            for s in self.servos.values():
+                s.update(now)
+            return {sid: s.motor for sid, s in self.servos.items()}
+
+    # -- serving ----------------------------------------------------------------------------------
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            self._fire_faults()
+            if self.unplugged:
+                return
+            try:
+                ready, _, _ = select.select([self._master], [], [], 0.01)
+            except (OSError, ValueError):
+                return
+            if not ready:
+                if self._reader.buffer and time.monotonic() - self._last_rx > PARTIAL_PACKET_TIMEOUT_S:
+                    with self._cond:
+                        self._reader.discard()
+                        self._cond.notify_all()
+                continue
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:
+                continue  # EIO while no slave is open: wait for the next open
+            if not data:
+                continue
+            self._last_rx = time.monotonic()
+            with self._cond:
+                self._received_bytes += len(data)
+                for inst in self._reader.feed(data):
+                    self._handle(inst)
+                self._handled_bytes = self._received_bytes
+                self._cond.notify_all()
+
+    _last_rx = 0.0
+
+    def _fire_faults(self) -> None:
+        if not self._pending_faults:
+            return
+        now = self.clock.now() - self._t_start
+        while self._pending_faults and self._pending_faults[0][0] <= now:
+            _, kind, sid = self._pending_faults.pop(0)
+            with self.lock:
+                self.trace.append(TraceEvent(self.clock.now(), "fault", sid, detail=kind))
+                if kind == "unplug":
+                    self.unplugged = True
+                    self._close_fds()
+                    return
+                servo = self.servos.get(sid)
+                if servo is None:
+                    continue
+                if kind == "silence":
+                    servo.silenced = True
+                elif kind == "overload":
+                    servo.hardware_fault(self.clock.now(), HW_OVERLOAD)
+                elif kind == "overheat":
+                    servo.hardware_fault(self.clock.now(), HW_OVERHEATING)
+
+    def _send(self, packet: bytes) -> None:
+        if self.faults.corrupt and self.rng.random() < self.faults.corrupt:
+            i = int(self.rng.integers(0, len(packet)))
+            packet = packet[:i] + bytes([packet[i] ^ (1 << int(self.rng.integers(0, 8)))]) + packet[i + 1:]
+        try:
+            os.write(self._master, packet)
+        except OSError:
+            pass
+
+    def _reply(self, servo: EmulatedServo, error: int, params: bytes = b"", level: int = 2) -> None:
+        """Send a status packet unless the Status Return Level says not to (PING always answers)."""
+        if servo.get("Status_Return_Level") < level:
+            return
+        delay = servo.get("Return_Delay_Time") * 2e-6
+        if delay:
+            time.sleep(delay)
+        self._send(p.status_packet(servo.servo_id, servo.error_byte(error), params))
+
+    def _live(self, servo_id: int) -> EmulatedServo | None:
+        servo = self.servos.get(servo_id)
+        return None if servo is None or servo.silenced else servo
+
+    def _handle(self, inst: p.Instruction) -> None:
+        now = self.clock.now()
+        if len(self.trace) < MAX_TRACE:
+            self.trace.append(TraceEvent(now, "rx", inst.id, inst.name, detail=inst.params.hex()))
+        if self.faults.drop and self.rng.random() < self.faults.drop:
+            return
+        handler = _HANDLERS.get(inst.instruction)
+        if handler is None:
+            servo = self._live(inst.id)
+            if servo is not None:
+                self._reply(servo, p.ERR_INSTRUCTION)
+            return
+        handler(self, inst, now)
+
+    def _targets(self, servo_id: int) -> list[EmulatedServo]:
+        if servo_id == p.BROADCAST_ID:
+            return [s for _, s in sorted(self.servos.items()) if not s.silenced]
+        s = self._live(servo_id)
+        return [s] if s is not None else []
+
+    def _trace_goal(self, servo: EmulatedServo, before: int) -> None:
+        for t, value, accepted in servo.goal_log[before:]:
+            if len(self.trace) < MAX_TRACE:
+                self.trace.append(TraceEvent(t, "goal", servo.servo_id, "Goal_Position", value, bool(accepted)))
+
+    def _write(self, servo: EmulatedServo, now: float, address: int, data: bytes) -> int:
+        before = len(servo.goal_log)
+        error = servo.write(now, address, data)
+        self._trace_goal(servo, before)
+        return error
+
+    # -- instructions -----------------------------------------------------------------------------
+    def _ping(self, inst, now):
+        for servo in self._targets(inst.id):
+            model = servo.get("Model_Number")
+            self._reply(servo, 0, bytes([model & 0xFF, model >> 8, servo.get("Firmware_Version")]), level=0)
+
+    def _read(self, inst, now):
+        if inst.id == p.BROADCAST_ID or len(inst.params) != 4:
+            return
+        servo = self._live(inst.id)
+        if servo is None:
+            return
+        address, length = struct.unpack("<HH", inst.params)
+        error, data = servo.read(now, address, length)
+        self._reply(servo, error, data, level=1)
+
+    def _write_inst(self, inst, now):
+        if len(inst.params) < 3:
+            return
+        address = inst.params[0] | (inst.params[1] << 8)
+        for servo in self._targets(inst.id):
+            level = servo.get("Status_Return_Level")  # a write of the level itself answers at the old one
+            error = self._write(servo, now, address, inst.params[2:])
+            if inst.id != p.BROADCAST_ID and level >= 2:
+                self._reply(servo, error, level=0)
+
+    def _reg_write(self, inst, now):
+        if len(inst.params) < 3:
+            return
+        address = inst.params[0] | (inst.params[1] << 8)
+        for servo in self._targets(inst.id):
+            error = servo.reg_write(address, inst.params[2:])
+            if inst.id != p.BROADCAST_ID:
+                self._reply(servo, error)
+
+    def _action(self, inst, now):
+        for servo in self._targets(inst.id):
+            before = len(servo.goal_log)
+            error = servo.action(now)
+            self._trace_goal(servo, before)
+            if inst.id != p.BROADCAST_ID:
+                self._reply(servo, error)
+
+    def _factory_reset(self, inst, now):
+        option = inst.params[0] if inst.params else 0xFF
+        if inst.id == p.BROADCAST_ID and option == 0xFF:
+            return  # ignored, as the e-Manual says
+        for servo in self._targets(inst.id):
+            if inst.id != p.BROADCAST_ID:
+                self._reply(servo, 0)
+            servo.factory_reset(now, option)
+
+    def _reboot(self, inst, now):
+        for servo in self._targets(inst.id):
+            if inst.id != p.BROADCAST_ID:
+                self._reply(servo, 0)
+            servo.reboot(now)
+
+    def _clear(self, inst, now):
+        if inst.params != b"\x01\x44\x58\x4c\x22":
+            for servo in self._targets(inst.id):
+                if inst.id != p.BROADCAST_ID:
+                    self._reply(servo, p.ERR_DATA_RANGE)
+            return
+        for servo in self._targets(inst.id):
+            error = servo.clear_multi_turn(now)
+            if inst.id != p.BROADCAST_ID:
+                self._reply(servo, error)
+
+    def _sync_read(self, inst, now):
+        if inst.id != p.BROADCAST_ID or len(inst.params) < 5:
+            return
+        address, length = struct.unpack("<HH", inst.params[:4])
+        ids = list(inst.params[4:])
+        fast = inst.instruction == p.FAST_SYNC_READ
+        self._group_read([(sid, address, length) for sid in ids], fast, now)
+
+    def _bulk_read(self, inst, now):
+        if inst.id != p.BROADCAST_ID or len(inst.params) % 5 or not inst.params:
+            return
+        entries = [struct.unpack("<BHH", inst.params[i:i + 5]) for i in range(0, len(inst.params), 5)]
+        self._group_read(entries, inst.instruction == p.FAST_BULK_READ, now)
+
+    def _group_read(self, entries, fast: bool, now: float) -> None:
+        """Replies in parameter order; a fast read sends them in one packet; absent IDs are skipped."""
+        segments = []
+        for sid, address, length in entries:
+            servo = self._live(sid)
+            if servo is None:
+                if fast:
+                    return  # a missing device leaves the fast reply incomplete: the master times out
+                continue
+            if fast and servo.get("Firmware_Version") < 45:
+                return
+            error, data = servo.read(now, address, length)
+            if fast:
+                segments.append((servo.error_byte(error), sid, data if not error else bytes(length)))
+            else:
+                self._reply(servo, error, data, level=1)
+        if fast and segments:
+            self._send(p.fast_status_packet(segments))
+
+    def _sync_write(self, inst, now):
+        if inst.id != p.BROADCAST_ID or len(inst.params) < 4:
+            return
+        address, length = struct.unpack("<HH", inst.params[:4])
+        body = inst.params[4:]
+        if length == 0 or len(body) % (length + 1):
+            return
+        for i in range(0, len(body), length + 1):
+            servo = self._live(body[i])
+            if servo is not None:
+                self._write(servo, now, address, body[i + 1:i + 1 + length])
+
+    def _bulk_write(self, inst, now):
+        if inst.id != p.BROADCAST_ID:
+            return
+        body, i = inst.params, 0
+        while i + 5 <= len(body):
+            sid, address, length = struct.unpack("<BHH", body[i:i + 5])
+            data = body[i + 5:i + 5 + length]
+            i += 5 + length
+            servo = self._live(sid)
+            if servo is not None and len(data) == length:
+                self._write(servo, now, address, data)
+
+
+_HANDLERS = {
+    p.PING: ServoChain._ping, p.READ: ServoChain._read, p.WRITE: ServoChain._write_inst,
+    p.REG_WRITE: ServoChain._reg_write, p.ACTION: ServoChain._action,
+    p.FACTORY_RESET: ServoChain._factory_reset, p.REBOOT: ServoChain._reboot, p.CLEAR: ServoChain._clear,
+    p.SYNC_READ: ServoChain._sync_read, p.FAST_SYNC_READ: ServoChain._sync_read,
+    p.BULK_READ: ServoChain._bulk_read, p.FAST_BULK_READ: ServoChain._bulk_read,
+    p.SYNC_WRITE: ServoChain._sync_write, p.BULK_WRITE: ServoChain._bulk_write,
+}

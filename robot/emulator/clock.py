@@ -1,0 +1,35 @@
+"""Clocks for the emulator: real time by default, or a simulated clock tests advance by hand."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+
+class RealClock:
+    """Seconds since the clock was made (time.monotonic)."""
+
+    def __init__(self):
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+
+class SimClock:
+    """A clock that moves only when told: ``advance(seconds)``. Thread-safe."""
+
+    def __init__(self, start: float = 0.0):
+        self._t = start
+        self._lock = threading.Lock()
+
+    def now(self) -> float:
+        with self._lock:
+            return self._t
+
+    def advance(self, seconds: float) -> float:
+        if seconds < 0:
+            raise ValueError("a clock does not run backwards")
+        with self._lock:
+            self._t += seconds
+            return self._t

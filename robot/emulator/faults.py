@@ -1,0 +1,80 @@
+"""The fault spec shared by ``arm emulator --faults`` and ``arm run --emulator-faults``.
+
+Comma-separated, seeded so a failing test repeats:
+
+- ``drop=P``        ignore a fraction P (0..1) of instruction packets
+- ``corrupt=P``     flip one bit in a fraction P of replies
+- ``silence=ID@T``  servo ID stops answering T seconds after start
+- ``overload=ID@T`` servo ID reports an overload and drops torque at T
+- ``overheat=ID@T`` the same with the overheating bit
+- ``unplug@T``      the port goes away at T
+- ``seed=N``        the random seed (default 0)
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from ..errors import UsageError
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    drop: float = 0.0
+    corrupt: float = 0.0
+    silence: tuple[tuple[int, float], ...] = ()
+    overload: tuple[tuple[int, float], ...] = ()
+    overheat: tuple[tuple[int, float], ...] = ()
+    unplug_at: float | None = None
+    seed: int = 0
+    text: str = field(default="", compare=False)
+
+    @property
+    def any(self) -> bool:
+        return bool(self.drop or self.corrupt or self.silence or self.overload or self.overheat
+                    or self.unplug_at is not None)
+
+
+_ID_AT = re.compile(r"^(\d{1,3})@(\d+(?:\.\d*)?|\.\d+)$")
+_NUMBER = re.compile(r"^(\d+(?:\.\d*)?|\.\d+)$")
+
+
+def parse_faults(text: str | None) -> FaultSpec:
+    """Parse a fault spec; a bad one raises ``UsageError`` naming the part and the form expected."""
+    if not text:
+        return FaultSpec()
+    values: dict = {"silence": [], "overload": [], "overheat": []}
+    for part in (s.strip() for s in text.split(",")):
+        if not part:
+            continue
+        if part.startswith("unplug@"):
+            t = part[len("unplug@"):]
+            if not _NUMBER.match(t):
+                raise UsageError(f"bad fault {part!r}", help="write unplug@SECONDS, e.g. unplug@2.5")
+            values["unplug_at"] = float(t)
+            continue
+        key, sep, value = part.partition("=")
+        if not sep:
+            raise UsageError(f"bad fault {part!r}", help=_HELP)
+        if key in ("drop", "corrupt"):
+            if not _NUMBER.match(value) or not 0 <= float(value) <= 1:
+                raise UsageError(f"bad fault {part!r}: {key} takes a fraction from 0 to 1", help=_HELP)
+            values[key] = float(value)
+        elif key in ("silence", "overload", "overheat"):
+            m = _ID_AT.match(value)
+            if not m or int(m.group(1)) > 252:
+                raise UsageError(f"bad fault {part!r}: write {key}=ID@SECONDS", help=_HELP)
+            values[key].append((int(m.group(1)), float(m.group(2))))
+        elif key == "seed":
+            if not value.isdigit():
+                raise UsageError(f"bad fault {part!r}: seed takes a whole number", help=_HELP)
+            values["seed"] = int(value)
+        else:
+            raise UsageError(f"unknown fault {key!r}", help=_HELP)
+    for key in ("silence", "overload", "overheat"):
+        values[key] = tuple(values[key])
+    return FaultSpec(text=text, **values)
+
+
+_HELP = "faults: drop=P, corrupt=P, silence=ID@T, overload=ID@T, overheat=ID@T, unplug@T, seed=N"

@@ -1,0 +1,394 @@
+"""One emulated XM430 servo: its control table memory, write rules and motion.
+
+Positions are in ticks (float inside, int in registers), times in seconds from the clock.
+Motion follows the e-Manual's profiles (velocity-based rectangle / triangle / trapezoid, or
+time-based), limited by the motor's top speed. The realism knobs (``Realism``) add what real arms
+do and a runtime must cope with: stopping a few ticks short under time-based profiles, backlash
+between the motor (what the encoder reads) and the link, and stalling on a gripped object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import protocol as p
+from ..control_table import (
+    DRIVE_REVERSE, DRIVE_TIME_BASED, DRIVE_TORQUE_ON_BY_GOAL, ControlTable, Item, TICKS_PER_REV, VELOCITY_UNIT_RPM,
+)
+
+#: ticks per ms of one Profile Velocity unit (0.229 rpm) and of one Profile Acceleration unit.
+VELOCITY_UNIT_TICKS_MS = VELOCITY_UNIT_RPM * TICKS_PER_REV / 60_000.0
+ACCELERATION_UNIT_TICKS_MS2 = 1.0 / 4096.0
+
+
+@dataclass(frozen=True)
+class Realism:
+    """Imperfections of one servo. ``Realism()`` is ideal; ``Realism.typical(id)`` is a real arm's."""
+
+    shortfall_ticks: int = 0  # time-based moves end 1..N ticks short of the goal
+    backlash_ticks: float = 0.0  # play between motor and link (the encoder sees the motor)
+    max_speed_rpm: float = 46.0  # no-load speed at 12 V
+
+    @classmethod
+    def typical(cls, servo_id: int, base_id: int = 11) -> "Realism":
+        """The report's observations: a few ticks short, most play at the base joint."""
+        return cls(shortfall_ticks=3, backlash_ticks=8.0 if servo_id == base_id else 1.0)
+
+    @property
+    def max_speed_ticks_s(self) -> float:
+        return self.max_speed_rpm * TICKS_PER_REV / 60.0
+
+
+@dataclass
+class _Profile:
+    """A planned move: from ``start`` to ``end`` ticks, accelerating for ``ta`` s, ``total`` s long."""
+
+    t0: float
+    start: float
+    end: float
+    ta: float
+    total: float
+    kind: int  # Moving Status bits 5:4: 3 trapezoid, 2 triangle, 1 rectangle, 0 step
+
+    def at(self, t: float) -> tuple[float, bool]:
+        """Position at time t and whether the profile is still running."""
+        dt = t - self.t0
+        delta = self.end - self.start
+        if dt >= self.total or self.total <= 0:
+            return self.end, False
+        if dt <= 0:
+            return self.start, True
+        ta, tt = self.ta, self.total
+        if ta <= 0:  # rectangle: constant speed
+            return self.start + delta * dt / tt, True
+        v = delta / (tt - ta)  # cruise speed, ticks/s
+        a = v / ta
+        if dt < ta:
+            return self.start + 0.5 * a * dt * dt, True
+        if dt < tt - ta:
+            return self.start + 0.5 * a * ta * ta + v * (dt - ta), True
+        rest = tt - dt
+        return self.end - 0.5 * a * rest * rest, True
+
+    def velocity(self, t: float) -> float:
+        """Profile speed at time t, ticks/s."""
+        dt = t - self.t0
+        if dt <= 0 or dt >= self.total or self.total <= 0:
+            return 0.0
+        ta, tt = self.ta, self.total
+        delta = self.end - self.start
+        if ta <= 0:
+            return delta / tt
+        v = delta / (tt - ta)
+        return v * min(dt / ta, 1.0, (tt - dt) / ta)
+
+
+@dataclass
+class EmulatedServo:
+    """State of one servo. All methods take the current time ``now`` in seconds."""
+
+    servo_id: int
+    table: ControlTable
+    realism: Realism = field(default_factory=Realism)
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    initial_tick: float = 2048.0
+
+    def __post_init__(self):
+        self.memory = bytearray(self.table.size)
+        self._reset_memory(keep_id=False, keep_baud=False)
+        self._set("ID", self.servo_id)
+        self._set("Baud_Rate", 3)  # the OpenManipulator-X runs its bus at 1 Mbps
+        self.motor = float(self.initial_tick)  # encoder side, ticks (without Homing Offset)
+        self.link = self.motor  # output side, after backlash
+        self.profile: _Profile | None = None
+        self.velocity_ticks_s = 0.0
+        self.last_update = 0.0
+        self.registered: tuple[int, bytes] | None = None
+        self.obstacle: tuple[float, int] | None = None  # (tick, direction that is blocked: -1 or +1)
+        self.stalled = False
+        self.silenced = False
+        self.goal_log: list[tuple[float, int, int]] = []  # (time, goal tick, accepted 1/0)
+
+    # -- memory -----------------------------------------------------------------------------------
+    def _reset_memory(self, keep_id: bool, keep_baud: bool) -> None:
+        sid = self.get("ID") if keep_id else None
+        baud = self.get("Baud_Rate") if keep_baud else None
+        self.memory[:] = bytes(len(self.memory))
+        for item in self.table.items:
+            self._set(item.name, item.default)
+        self._set("Model_Number", self.table.model_number)
+        self._set("Firmware_Version", self.table.firmware_version)
+        if sid is not None:
+            self._set("ID", sid)
+        if baud is not None:
+            self._set("Baud_Rate", baud)
+
+    def get(self, name: str) -> int:
+        item = self.table[name]
+        return int.from_bytes(self.memory[item.address:item.address + item.size], "little", signed=item.signed)
+
+    def _set(self, name: str, value: int) -> None:
+        item = self.table[name]
+        self._store(item, int(value))
+
+    def _store(self, item: Item, value: int) -> None:
+        lo = -(1 << (8 * item.size - 1)) if item.signed else 0
+        hi = (1 << (8 * item.size - 1)) - 1 if item.signed else (1 << 8 * item.size) - 1
+        value = min(max(value, lo), hi)
+        self.memory[item.address:item.address + item.size] = value.to_bytes(item.size, "little", signed=item.signed)
+
+    @property
+    def torque_on(self) -> bool:
+        return self.get("Torque_Enable") == 1
+
+    @property
+    def hardware_error(self) -> int:
+        return self.get("Hardware_Error_Status")
+
+    def error_byte(self, error: int = 0) -> int:
+        return error | (p.ERR_ALERT if self.hardware_error else 0)
+
+    # -- reads ------------------------------------------------------------------------------------
+    def read(self, now: float, address: int, length: int) -> tuple[int, bytes]:
+        """(error number, data). Reading past the table's end is an Access error with no data."""
+        if length <= 0 or address < 0 or address + length > self.table.size:
+            return p.ERR_ACCESS, b""
+        self.update(now)
+        self._refresh_status_registers(now)
+        return 0, bytes(self.memory[address:address + length])
+
+    # -- writes -----------------------------------------------------------------------------------
+    def check_write(self, address: int, data: bytes) -> int:
+        """The error number a write would get (0 if accepted), without applying it."""
+        items = self.table.items_in(address, len(data))
+        if not items:
+            return p.ERR_ACCESS
+        for item in items:
+            if item.address < address or item.address + item.size > address + len(data):
+                return p.ERR_DATA_LENGTH  # the write covers part of an item
+            if not item.writable:
+                return p.ERR_ACCESS
+            if item.eeprom and self.torque_on:
+                return p.ERR_ACCESS  # EEPROM is locked while torque is on
+            value = self._decode(item, address, data)
+            if value < item.low or value > item.high or (item.choices and value not in item.choices):
+                return p.ERR_DATA_RANGE
+            if self._beyond_limit(item, value, address, data):
+                return p.ERR_DATA_LIMIT
+        return 0
+
+    def write(self, now: float, address: int, data: bytes) -> int:
+        """Apply a write if it is accepted; returns the error number (0 = applied)."""
+        self.update(now)
+        error = self.check_write(address, data)
+        goal_item = self.table["Goal_Position"]
+        if goal_item.address >= address and goal_item.address + 4 <= address + len(data):
+            self.goal_log.append((now, self._decode(goal_item, address, data), int(error == 0)))
+        if error:
+            return error
+        for item in self.table.items_in(address, len(data)):
+            old = self.get(item.name)
+            value = self._decode(item, address, data)
+            self._store(item, value)
+            self._after_write(now, item, old, value)
+        return 0
+
+    @staticmethod
+    def _decode(item: Item, address: int, data: bytes) -> int:
+        off = item.address - address
+        return int.from_bytes(data[off:off + item.size], "little", signed=item.signed)
+
+    def _limit_value(self, name: str, address: int, data: bytes) -> int:
+        """A limit item's value, taking the same write's new value if it sets that item too."""
+        item = self.table[name]
+        if item.address >= address and item.address + item.size <= address + len(data):
+            return self._decode(item, address, data)
+        return self.get(name)
+
+    def _beyond_limit(self, item: Item, value: int, address: int, data: bytes) -> bool:
+        if not item.limit_items:
+            return False
+        if item.name == "Goal_Position" and self.get("Operating_Mode") != 3:
+            return False  # extended and current-based position modes take the full range
+        low_name, high_name = item.limit_items
+        high = self._limit_value(high_name, address, data)
+        low = -self._limit_value(low_name[1:], address, data) if low_name.startswith("-") else \
+            self._limit_value(low_name, address, data)
+        return not low <= value <= high
+
+    def _after_write(self, now: float, item: Item, old: int, value: int) -> None:
+        name = item.name
+        if name == "Torque_Enable" and value != old:
+            if value:
+                if self.get("Operating_Mode") == 3:  # re-base into one revolution
+                    self.motor = self.motor % TICKS_PER_REV
+                    self.link = self.motor
+                self._store(self.table["Goal_Position"], round(self._present_register()))
+                self.profile = None
+            else:
+                self.profile = None
+                self.velocity_ticks_s = 0.0
+        elif name == "Operating_Mode" and value != old:
+            for reset in ("Profile_Velocity", "Profile_Acceleration", "Velocity_I_Gain", "Velocity_P_Gain",
+                          "Position_D_Gain", "Position_I_Gain", "Position_P_Gain"):
+                self._set(reset, self.table[reset].default)
+            if value == 3:
+                self.motor = self.motor % TICKS_PER_REV
+                self.link = self.motor
+        elif name == "Goal_Position":
+            if not self.torque_on and self.get("Drive_Mode") & DRIVE_TORQUE_ON_BY_GOAL:
+                self._set("Torque_Enable", 1)
+            if self.torque_on and not self.hardware_error:
+                self._plan(now, value)
+
+    # -- motion -----------------------------------------------------------------------------------
+    def _to_internal(self, register_value: float) -> float:
+        """Goal/Present register value -> motor ticks (Homing Offset, Reverse mode)."""
+        v = register_value - self.get("Homing_Offset")
+        return (TICKS_PER_REV - v) if self.get("Drive_Mode") & DRIVE_REVERSE else v
+
+    def _present_register(self) -> float:
+        v = (TICKS_PER_REV - self.motor) if self.get("Drive_Mode") & DRIVE_REVERSE else self.motor
+        return v + self.get("Homing_Offset")
+
+    def _plan(self, now: float, goal_register: int) -> None:
+        start = self.motor
+        end = self._to_internal(goal_register)
+        delta = abs(end - start)
+        pv, pa = self.get("Profile_Velocity"), self.get("Profile_Acceleration")
+        if self.get("Drive_Mode") & DRIVE_TIME_BASED:
+            short = self.realism.shortfall_ticks
+            if short and delta > 2 * short:
+                end -= math.copysign(int(self.rng.integers(1, short + 1)), end - start)
+            total = pv / 1000.0
+            ta = min(pa / 1000.0, total / 2)
+            kind = 0 if total <= 0 else (2 if ta * 2 >= total and ta > 0 else (3 if ta > 0 else 1))
+        else:
+            vmax = self.realism.max_speed_ticks_s / 1000.0  # ticks/ms
+            v = pv * VELOCITY_UNIT_TICKS_MS if pv else vmax
+            a = pa * ACCELERATION_UNIT_TICKS_MS2
+            if a <= 0:
+                ta_ms, total_ms, kind = 0.0, delta / v, 1
+            elif v * v / a >= delta:  # triangle
+                ta_ms = math.sqrt(delta / a)
+                total_ms, kind = 2 * ta_ms, 2
+            else:
+                ta_ms = v / a
+                total_ms, kind = ta_ms + delta / v, 3
+            ta, total = ta_ms / 1000.0, total_ms / 1000.0
+            if not pv:
+                kind = 0
+        self.profile = _Profile(now, start, end, ta, total, kind)
+
+    def update(self, now: float) -> None:
+        """Advance the motion to ``now``: follow the profile, no faster than the motor can."""
+        dt = now - self.last_update
+        if dt <= 0:
+            return
+        self.last_update = now
+        if self.silenced:
+            return
+        speed = 0.0
+        if self.profile is not None and self.torque_on:
+            target, running = self.profile.at(now)
+            step = self.realism.max_speed_ticks_s * dt
+            if abs(target - self.motor) <= step:  # tracking the profile
+                self.motor = target
+                speed = self.profile.velocity(now)
+            else:  # lagging behind: the motor runs flat out
+                self.motor += step if target > self.motor else -step
+                speed = self.realism.max_speed_ticks_s * (1 if target > self.motor else -1)
+        if self.obstacle is not None:
+            tick, blocked = self.obstacle
+            if (self.motor - tick) * blocked > 0:
+                self.motor = tick
+                self.stalled = True
+                speed = 0.0
+            else:
+                self.stalled = self.stalled and abs(self.motor - tick) < 0.5
+        self.velocity_ticks_s = speed
+        play = self.realism.backlash_ticks / 2
+        self.link = min(max(self.link, self.motor - play), self.motor + play)
+
+    def moving(self, now: float) -> bool:
+        if self.profile is None or not self.torque_on:
+            return False
+        _, running = self.profile.at(now)
+        return running or abs(self.motor - self.profile.end) > 0.5
+
+    def _refresh_status_registers(self, now: float) -> None:
+        present = self._present_register()
+        self._set("Present_Position", round(present))
+        vel = self.velocity_ticks_s / 1000.0 / VELOCITY_UNIT_TICKS_MS
+        self._set("Present_Velocity", round(-vel if self.get("Drive_Mode") & DRIVE_REVERSE else vel))
+        moving = self.moving(now)
+        self._set("Moving", int(moving or abs(vel) > self.get("Moving_Threshold")))
+        kind = self.profile.kind if self.profile is not None and moving else 0
+        in_position = self.torque_on and abs(self.get("Goal_Position") - present) <= 1.0
+        self._set("Moving_Status", (kind << 4) | (2 if moving else 0) | int(in_position and not moving))
+        if self.profile is not None and self.torque_on:
+            traj, _ = self.profile.at(now)
+            self._set("Position_Trajectory", round(traj + self.get("Homing_Offset")))
+        if self.stalled and self.torque_on:
+            goal_current = self.get("Goal_Current") if self.get("Operating_Mode") == 5 else self.get("Current_Limit")
+            self._set("Present_Current", goal_current)
+        else:
+            self._set("Present_Current", round(min(abs(vel) * 0.2, 40)) if moving else 0)
+        self._set("Realtime_Tick", int(now * 1000) % 32768)
+
+    # -- instructions -----------------------------------------------------------------------------
+    def reg_write(self, address: int, data: bytes) -> int:
+        error = self.check_write(address, data)
+        if not error:
+            self.registered = (address, data)
+            self._set("Registered_Instruction", 1)
+        return error
+
+    def action(self, now: float) -> int:
+        if self.registered is None:
+            return p.ERR_INSTRUCTION
+        address, data = self.registered
+        self.registered = None
+        self._set("Registered_Instruction", 0)
+        return self.write(now, address, data)
+
+    def reboot(self, now: float) -> None:
+        """Clear hardware errors and RAM; EEPROM (ID, modes, limits) stays; torque off."""
+        self.update(now)
+        eeprom = {i.name: self.get(i.name) for i in self.table.items if i.eeprom}
+        self._reset_memory(keep_id=True, keep_baud=True)
+        for name, value in eeprom.items():
+            self._set(name, value)
+        self.profile = None
+        self.registered = None
+        self.stalled = False
+        if self.get("Operating_Mode") == 3:
+            self.motor = self.motor % TICKS_PER_REV
+            self.link = self.motor
+
+    def factory_reset(self, now: float, option: int) -> int:
+        if option not in (0x01, 0x02, 0xFF):
+            return p.ERR_DATA_RANGE
+        self.update(now)
+        self._reset_memory(keep_id=option in (0x01, 0x02), keep_baud=option == 0x02)
+        self.profile = None
+        return 0
+
+    def clear_multi_turn(self, now: float) -> int:
+        if self.moving(now):
+            return p.ERR_RESULT_FAIL
+        self.motor = self.motor % TICKS_PER_REV
+        self.link = self.motor
+        return 0
+
+    def hardware_fault(self, now: float, bits: int) -> None:
+        """Raise hardware error bits; a bit listed in Shutdown drops torque."""
+        self.update(now)
+        self._set("Hardware_Error_Status", self.hardware_error | bits)
+        if self.get("Shutdown") & bits:
+            self._set("Torque_Enable", 0)
+            self.profile = None
+            self.velocity_ticks_s = 0.0

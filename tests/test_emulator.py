@@ -1,0 +1,353 @@
+"""The emulator against the real, unmodified dynamixel-sdk over a pty: every instruction and
+group class, the control-table rules, profile timing, realism and faults."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import dynamixel_sdk.port_handler as sdk_port
+import pytest
+from dynamixel_sdk import (
+    COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite, PacketHandler,
+    PortHandler,
+)
+
+from armscript.robot import protocol as p
+from armscript.robot.control_table import HW_OVERLOAD, XM430_W350
+from armscript.robot.emulator import Realism, ServoChain, SimClock, parse_faults
+from armscript.robot.errors import UsageError
+
+T = XM430_W350
+IDS = [11, 12, 13, 14, 15]
+
+
+@pytest.fixture(autouse=True)
+def short_sdk_timeouts(monkeypatch):
+    # The SDK waits 2 x 16 ms of USB latency for an answer; a pty has none. (reference §1)
+    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", 4)
+
+
+def open_port(chain):
+    port = PortHandler(chain.port)
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    return port
+
+
+@pytest.fixture
+def bus():
+    chain = ServoChain(IDS, ideal=True)
+    chain.start()
+    port = open_port(chain)
+    yield chain, port, PacketHandler(2.0)
+    port.closePort()
+    chain.stop()
+
+
+def test_ping_and_model_number(bus):
+    chain, port, ph = bus
+    for sid in IDS:
+        model, result, error = ph.ping(port, sid)
+        assert (model, result, error) == (1020, COMM_SUCCESS, 0)
+    _, result, _ = ph.ping(port, 42)
+    assert result == COMM_RX_TIMEOUT
+
+
+def test_broadcast_ping_finds_every_servo(bus):
+    chain, port, ph = bus
+    found, result = ph.broadcastPing(port)
+    assert result == COMM_SUCCESS
+    assert sorted(found) == IDS and all(v == [1020, 48] for v in found.values())
+
+
+def test_read_write_sizes_and_refusals(bus):
+    chain, port, ph = bus
+    assert ph.read2ByteTxRx(port, 11, T["Model_Number"].address) == (1020, COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 11, T["Return_Delay_Time"].address, 0) == (COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 11, T["Return_Delay_Time"].address)[0] == 0
+    assert ph.write2ByteTxRx(port, 11, T["Position_P_Gain"].address, 900) == (COMM_SUCCESS, 0)
+    assert ph.read2ByteTxRx(port, 11, T["Position_P_Gain"].address)[0] == 900
+    # read-only item, out of range, a part of an item
+    assert ph.write2ByteTxRx(port, 11, T["Model_Number"].address, 1)[1] == p.ERR_ACCESS
+    assert ph.write1ByteTxRx(port, 11, T["Operating_Mode"].address, 2)[1] == p.ERR_DATA_RANGE
+    assert ph.write1ByteTxRx(port, 11, T["Goal_Position"].address, 1)[1] == p.ERR_DATA_LENGTH
+    # an address past the table: Access error, no data (the SDK returns the CRC as data)
+    _, result, error = ph.readTxRx(port, 11, 600, 4)
+    assert (result, error) == (COMM_SUCCESS, p.ERR_ACCESS)
+
+
+def test_eeprom_locks_while_torque_is_on_and_limits_are_enforced(bus):
+    chain, port, ph = bus
+    mode = T["Operating_Mode"].address
+    assert ph.write1ByteTxRx(port, 12, mode, 4) == (COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 12, mode, 3) == (COMM_SUCCESS, 0)
+    assert ph.write4ByteTxRx(port, 12, T["Max_Position_Limit"].address, 3000) == (COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 12, T["Torque_Enable"].address, 1) == (COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 12, mode, 4)[1] == p.ERR_ACCESS
+    assert ph.write4ByteTxRx(port, 12, T["Goal_Position"].address, 3001)[1] == p.ERR_DATA_LIMIT
+    assert ph.write4ByteTxRx(port, 12, T["Goal_Position"].address, 2999) == (COMM_SUCCESS, 0)
+    assert ph.write2ByteTxRx(port, 12, T["Goal_Current"].address, 1194)[1] in (p.ERR_DATA_RANGE, p.ERR_DATA_LIMIT)
+    goals = [e for e in chain.trace if e.kind == "goal" and e.servo_id == 12]
+    assert [(e.value, e.accepted) for e in goals] == [(3001, False), (2999, True)]
+
+
+def test_operating_mode_change_resets_profiles(bus):
+    chain, port, ph = bus
+    assert ph.write4ByteTxRx(port, 13, T["Profile_Velocity"].address, 100) == (COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 13, T["Operating_Mode"].address, 5) == (COMM_SUCCESS, 0)
+    assert ph.read4ByteTxRx(port, 13, T["Profile_Velocity"].address)[0] == 0
+
+
+def test_reg_write_waits_for_action(bus):
+    chain, port, ph = bus
+    led = T["LED"].address
+    assert ph.regWriteTxRx(port, 14, led, 1, [1]) == (COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 14, T["Registered_Instruction"].address)[0] == 1
+    assert ph.read1ByteTxRx(port, 14, led)[0] == 0
+    ph.action(port, 14)
+    # The servo answers a unicast ACTION but the SDK does not wait for it: drain the reply before
+    # the next read, or that read takes it for its own (a real-hardware pitfall too).
+    assert chain.wait_processed()
+    time.sleep(0.01)
+    port.clearPort()
+    assert ph.read1ByteTxRx(port, 14, led)[0] == 1  # the read also orders after the action
+    assert ph.read1ByteTxRx(port, 14, T["Registered_Instruction"].address)[0] == 0
+
+
+def test_factory_reset_and_reboot(bus):
+    chain, port, ph = bus
+    assert ph.write1ByteTxRx(port, 15, T["Return_Delay_Time"].address, 7) == (COMM_SUCCESS, 0)
+    assert ph.factoryReset(port, 15, 0x02) == (COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 15, T["Return_Delay_Time"].address)[0] == 250
+    assert ph.ping(port, 15)[0] == 1020  # ID kept with option 0x02
+    assert ph.write1ByteTxRx(port, 15, T["Torque_Enable"].address, 1) == (COMM_SUCCESS, 0)
+    assert ph.reboot(port, 15) == (COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 15, T["Torque_Enable"].address)[0] == 0
+
+
+def test_group_sync_and_bulk_classes(bus):
+    chain, port, ph = bus
+    torque = GroupSyncWrite(port, ph, T["Torque_Enable"].address, 1)
+    goal = GroupSyncWrite(port, ph, T["Goal_Position"].address, 4)
+    for i, sid in enumerate(IDS):
+        torque.addParam(sid, [1])
+        goal.addParam(sid, list((1000 + 100 * i).to_bytes(4, "little")))
+    assert torque.txPacket() == COMM_SUCCESS and goal.txPacket() == COMM_SUCCESS
+    assert chain.wait_processed()  # sync writes return before the servos have seen them
+    assert [chain.servo(s).get("Goal_Position") for s in IDS] == [1000, 1100, 1200, 1300, 1400]
+
+    read = GroupSyncRead(port, ph, T["Goal_Position"].address, 4)
+    for sid in IDS:
+        read.addParam(sid)
+    assert read.txRxPacket() == COMM_SUCCESS
+    assert [read.getData(s, T["Goal_Position"].address, 4) for s in IDS] == [1000, 1100, 1200, 1300, 1400]
+    assert read.fastSyncRead() == COMM_SUCCESS
+    assert [read.getData(s, T["Goal_Position"].address, 4) for s in IDS] == [1000, 1100, 1200, 1300, 1400]
+
+    bw = GroupBulkWrite(port, ph)
+    bw.addParam(11, T["LED"].address, 1, [1])
+    bw.addParam(12, T["Goal_Position"].address, 4, list((2500).to_bytes(4, "little")))
+    assert bw.txPacket() == COMM_SUCCESS
+    assert chain.wait_processed()
+    br = GroupBulkRead(port, ph)
+    br.addParam(11, T["LED"].address, 1)
+    br.addParam(12, T["Goal_Position"].address, 4)
+    assert br.txRxPacket() == COMM_SUCCESS
+    assert br.getData(11, T["LED"].address, 1) == 1 and br.getData(12, T["Goal_Position"].address, 4) == 2500
+    assert br.fastBulkRead() == COMM_SUCCESS
+    assert br.getData(12, T["Goal_Position"].address, 4) == 2500
+
+
+def test_group_read_replies_come_in_parameter_order(bus):
+    chain, port, ph = bus
+    read = GroupSyncRead(port, ph, T["Model_Number"].address, 2)
+    for sid in reversed(IDS):  # the SDK reads each reply in addParam order and drops others
+        read.addParam(sid)
+    assert read.txRxPacket() == COMM_SUCCESS
+    assert all(read.getData(s, 0, 2) == 1020 for s in IDS)
+
+
+def test_byte_stuffing_both_ways(bus):
+    chain, port, ph = bus
+    addr = T["Goal_Position"].address
+    assert ph.write1ByteTxRx(port, 11, T["Operating_Mode"].address, 4) == (COMM_SUCCESS, 0)  # extended range
+    value = -131073  # little-endian FF FF FD FF: the header pattern inside the data
+    assert list(value.to_bytes(4, "little", signed=True)) == [0xFF, 0xFF, 0xFD, 0xFF]
+    assert ph.write4ByteTxRx(port, 11, addr, value & 0xFFFFFFFF) == (COMM_SUCCESS, 0)
+    assert chain.servo(11).get("Goal_Position") == value
+    raw, result, _ = ph.read4ByteTxRx(port, 11, addr)
+    assert result == COMM_SUCCESS and raw == value & 0xFFFFFFFF
+
+
+def test_corrupt_and_garbage_input_is_dropped_without_harm(bus):
+    chain, port, ph = bus
+    good = p.instruction_packet(11, p.PING)
+    bad_crc = good[:-1] + bytes([good[-1] ^ 0xFF])
+    port.writePort(list(bad_crc))
+    port.writePort(list(os.urandom(300)))
+    port.writePort(list(b"\xff\xff\xfd\x00\x0b\xff\xff"))  # absurd length
+    assert chain.wait_processed()
+    assert chain._reader.dropped >= 2
+    time.sleep(PARTIAL := 0.15)  # a partial packet left by the garbage is dropped after a gap
+    port.clearPort()
+    assert ph.ping(port, 11)[1] == COMM_SUCCESS
+
+
+def test_status_return_level(bus):
+    chain, port, ph = bus
+    srl = T["Status_Return_Level"].address
+    assert ph.write1ByteTxRx(port, 11, srl, 1) == (COMM_SUCCESS, 0)
+    assert ph.write1ByteTxRx(port, 11, T["LED"].address, 1)[0] == COMM_RX_TIMEOUT  # writes: silent
+    assert ph.read1ByteTxRx(port, 11, T["LED"].address)[:2] == (1, COMM_SUCCESS)  # reads: answered
+    ph.write1ByteTxOnly(port, 11, srl, 0)
+    assert ph.read1ByteTxRx(port, 11, T["LED"].address)[1] == COMM_RX_TIMEOUT
+    assert ph.ping(port, 11)[1] == COMM_SUCCESS  # PING always answers
+
+
+def _sim_servo(realism=Realism()):
+    clock = SimClock()
+    chain = ServoChain([11], clock=clock, realism={11: realism})
+    return clock, chain, chain.servo(11)
+
+
+def _write(chain, servo, name, value):
+    item = T[name]
+    return servo.write(chain.clock.now(), item.address, int(value).to_bytes(item.size, "little", signed=item.signed))
+
+
+def test_time_based_profile_of_1000_ms_takes_1000_ms():
+    clock, chain, s = _sim_servo()
+    _write(chain, s, "Drive_Mode", 4)
+    _write(chain, s, "Profile_Velocity", 1000)
+    _write(chain, s, "Profile_Acceleration", 250)
+    _write(chain, s, "Torque_Enable", 1)
+    assert _write(chain, s, "Goal_Position", 3048) == 0
+    clock.advance(0.5)
+    s.read(clock.now(), 0, 147)
+    assert s.get("Moving") == 1 and s.get("Present_Position") == pytest.approx(2548, abs=1)
+    assert (s.get("Moving_Status") >> 4) == 3  # trapezoid
+    clock.advance(0.49)
+    s.read(clock.now(), 0, 147)
+    assert s.get("Moving") == 1
+    clock.advance(0.02)
+    s.read(clock.now(), 0, 147)
+    assert s.get("Moving") == 0 and s.get("Present_Position") == 3048 and s.get("Moving_Status") & 1
+
+
+def test_velocity_based_trapezoid_timing():
+    clock, chain, s = _sim_servo()
+    _write(chain, s, "Profile_Velocity", 100)  # 1.563 ticks/ms
+    _write(chain, s, "Profile_Acceleration", 50)  # 50/4096 ticks/ms^2
+    _write(chain, s, "Torque_Enable", 1)
+    _write(chain, s, "Goal_Position", 3048)
+    v, a = 100 * 0.229 * 4096 / 60000, 50 / 4096
+    total_s = (v / a + 1000 / v) / 1000
+    clock.advance(total_s - 0.01)
+    s.update(clock.now())
+    assert s.moving(clock.now()) and s.motor < 3048
+    clock.advance(0.011)
+    s.update(clock.now())
+    assert not s.moving(clock.now()) and s.motor == pytest.approx(3048)
+
+
+def test_motion_is_limited_by_the_motor_speed():
+    clock, chain, s = _sim_servo()
+    _write(chain, s, "Drive_Mode", 4)
+    _write(chain, s, "Profile_Velocity", 100)  # asks for 2000 ticks in 0.1 s: faster than 46 rpm
+    _write(chain, s, "Torque_Enable", 1)
+    _write(chain, s, "Goal_Position", 48)
+    clock.advance(0.1)
+    s.update(clock.now())
+    assert 2048 - s.motor == pytest.approx(46 / 60 * 4096 * 0.1, rel=1e-6)
+
+
+def test_realism_stops_short_and_the_base_has_play():
+    clock, chain, s = _sim_servo(Realism.typical(11))
+    _write(chain, s, "Drive_Mode", 4)
+    _write(chain, s, "Profile_Velocity", 500)
+    _write(chain, s, "Torque_Enable", 1)
+    _write(chain, s, "Goal_Position", 2548)
+    clock.advance(1.0)
+    s.read(clock.now(), 0, 147)
+    short = 2548 - s.get("Present_Position")
+    assert 1 <= short <= 3 and s.get("Moving") == 0
+    assert s.motor - s.link == pytest.approx(4.0)  # the link trails the motor by half the play
+    _write(chain, s, "Goal_Position", 2548 + short)  # the runtime's correction: aim beyond
+    clock.advance(1.0)
+    s.update(clock.now())
+    assert abs(s.motor - 2548) <= 3
+
+
+def test_gripper_stalls_on_an_object_with_the_goal_current():
+    clock, chain, s = _sim_servo()
+    _write(chain, s, "Operating_Mode", 5)
+    _write(chain, s, "Goal_Current", 300)
+    _write(chain, s, "Torque_Enable", 1)
+    chain.grip_object(11, 1800, closing=-1)
+    _write(chain, s, "Goal_Position", 1400)
+    clock.advance(1.0)
+    s.read(clock.now(), 0, 147)
+    assert s.get("Present_Position") == 1800 and s.get("Present_Current") == 300
+
+
+def test_fault_spec_parsing():
+    f = parse_faults("drop=0.05,corrupt=0.01,silence=12@1.5,overload=11@2,unplug@3,seed=7")
+    assert (f.drop, f.corrupt, f.silence, f.overload, f.unplug_at, f.seed) == (0.05, 0.01, ((12, 1.5),),
+                                                                               ((11, 2.0),), 3.0, 7)
+    for bad in ["drop=2", "silence=12", "fly=1", "unplug@soon", "overload=999@1"]:
+        with pytest.raises(UsageError):
+            parse_faults(bad)
+
+
+def test_faults_drop_and_corrupt_are_seeded():
+    def lost(spec):
+        with ServoChain([11], ideal=True, faults=parse_faults(spec)) as chain:
+            port = open_port(chain)
+            ph = PacketHandler(2.0)
+            results = [ph.ping(port, 11)[1] for _ in range(40)]
+            port.closePort()
+        return results
+
+    a, b = lost("drop=0.3,seed=3"), lost("drop=0.3,seed=3")
+    assert a == b and 0 < a.count(COMM_RX_TIMEOUT) < 40
+    corrupt = lost("corrupt=1")
+    assert COMM_SUCCESS not in corrupt
+
+
+def test_faults_silence_overload_unplug():
+    spec = parse_faults("silence=12@0,overload=11@0,unplug@0.6")
+    with ServoChain(IDS, ideal=True, faults=spec) as chain:
+        port = open_port(chain)
+        ph = PacketHandler(2.0)
+        time.sleep(0.05)
+        assert ph.ping(port, 12)[1] == COMM_RX_TIMEOUT
+        hw, result, error = ph.read1ByteTxRx(port, 11, T["Hardware_Error_Status"].address)
+        assert result == COMM_SUCCESS and hw & HW_OVERLOAD and error & p.ERR_ALERT
+        assert ph.read1ByteTxRx(port, 11, T["Torque_Enable"].address)[0] == 0
+        assert ph.reboot(port, 11)[0] == COMM_SUCCESS
+        assert ph.read1ByteTxRx(port, 11, T["Hardware_Error_Status"].address)[:3] == (0, COMM_SUCCESS, 0)
+        time.sleep(0.7)
+        with pytest.raises(Exception):  # the port is gone: pyserial reports the disconnect
+            for _ in range(3):
+                if ph.ping(port, 13)[1] != COMM_SUCCESS:
+                    raise OSError("no answer")
+        assert any(e.kind == "fault" and e.detail == "unplug" for e in chain.trace)
+
+
+def test_arm_emulator_command_serves_until_sigterm():
+    proc = subprocess.Popen([sys.executable, "-m", "armscript.interpreter", "emulator", "--ideal", "--servos", "11-12"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith("port: /dev/pts/")
+        port = PortHandler(first.split(":", 1)[1].strip())
+        assert port.openPort()
+        ph = PacketHandler(2.0)
+        assert ph.ping(port, 12)[:2] == (1020, COMM_SUCCESS)
+        assert ph.ping(port, 13)[1] == COMM_RX_TIMEOUT
+        port.closePort()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=5)
+    assert proc.returncode == 0 and "Traceback" not in err
