@@ -1,0 +1,123 @@
+"""``arm check`` and ``arm fmt``: the front door for .arm programs."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from .checker import check
+from .diagnostics import Diagnostic, render_concise, render_full, render_json, sort_key, summary_line
+from .formatter import format_program
+from .parser import parse
+from .source import read_source
+
+
+def register(sub) -> None:
+    ck = sub.add_parser("check", help="check programs without moving the arm (a dry run)",
+                        description="Parse and check .arm programs: names, units, world state and, for "
+                        "every sample of every motion, the kinematics. Exit 0 clean (warnings allowed), "
+                        "1 errors, 2 bad usage or an unreadable file.")
+    ck.add_argument("programs", nargs="+", metavar="PROG.arm")
+    ck.add_argument("--format", choices=["full", "concise", "json"], default="full")
+    ck.add_argument("--explain", action="store_true", help="print the plan chosen for each source line")
+    ck.set_defaults(handler=run_check)
+
+    fm = sub.add_parser("fmt", help="rewrite programs in the canonical layout",
+                        description="Rewrite each program in one canonical layout (in place), or with "
+                        "--check list the ones that would change (exit 1).")
+    fm.add_argument("programs", nargs="+", metavar="PROG.arm")
+    fm.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file is not formatted")
+    fm.set_defaults(handler=run_fmt)
+
+
+def check_file(path: str, robot=None):
+    """(parse result, check result or None, diagnostics) for one program file."""
+    source = read_source(path)
+    parsed = parse(source.text, path)
+    if parsed.program is None:
+        return parsed, None, parsed.diagnostics
+    checked = check(parsed.program, robot)
+    diags = list(checked.diagnostics)
+    if checked.program is not None:
+        dryrun = _dryrun()
+        if dryrun is not None:
+            diags += dryrun.diagnostics_for(checked.program)
+    return parsed, checked, sorted(diags, key=sort_key)
+
+
+def run_check(args) -> int:
+    # Read every file first: an unreadable one is bad usage (exit 2), whatever the others say.
+    for path in args.programs:
+        read_source(path)
+    all_diags: list[Diagnostic] = []
+    sources = {}
+    reports = []
+    for path in args.programs:
+        parsed, checked, diags = check_file(path)
+        sources[path] = parsed.source
+        all_diags += diags
+        reports.append((path, checked, diags))
+    if args.format == "json":
+        print(render_json(all_diags))
+    else:
+        for path, checked, diags in reports:
+            for d in diags:
+                text = render_full(d, sources) if args.format == "full" else render_concise(d)
+                sys.stderr.write(text + ("\n\n" if args.format == "full" else "\n"))
+            errors = [d for d in diags if d.is_error]
+            if not errors:
+                extra = f" ({summary_line(diags)})" if diags else ""
+                print(f"{path}: ok{extra}" + _plan_summary(checked))
+                if args.explain:
+                    _explain(checked)
+            else:
+                print(f"{path}: {summary_line(diags)}")
+    return 1 if any(d.is_error for d in all_diags) else 0
+
+
+def _dryrun():
+    """The kinematic dry run (planner stage), when it is part of this build."""
+    import importlib
+
+    try:
+        return importlib.import_module("armscript.interpreter.dryrun")
+    except ModuleNotFoundError as exc:
+        if exc.name != "armscript.interpreter.dryrun":
+            raise
+        return None
+
+
+def _plan_summary(checked) -> str:
+    dryrun = _dryrun()
+    return dryrun.summary(checked.program) if dryrun else ""
+
+
+def _explain(checked) -> None:
+    dryrun = _dryrun()
+    for line in dryrun.explain(checked.program) if dryrun else ():
+        print("  " + line)
+
+
+def run_fmt(args) -> int:
+    for path in args.programs:
+        read_source(path)
+    changed, failed = [], False
+    for path in args.programs:
+        source = read_source(path)
+        parsed = parse(source.text, path)
+        if parsed.program is None:
+            for d in parsed.diagnostics:
+                sys.stderr.write(render_full(d, {path: parsed.source}) + "\n\n")
+            failed = True
+            continue
+        out = format_program(parsed.program)
+        if out != source.text:
+            changed.append(path)
+            if not args.check:
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(out)
+    for path in changed:
+        print(f"{'would reformat' if args.check else 'reformatted'} {path}")
+    if failed:
+        return 1
+    return 1 if (args.check and changed) else 0

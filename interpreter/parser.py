@@ -1,0 +1,547 @@
+"""``parse(text, path) -> ParseResult``: the .arm text to a typed AST, or syntax diagnostics.
+
+The grammar lives only in ``grammar/arm.lark`` (LALR, positions on). We parse first, then turn the
+tree into AST nodes with a non-recursive transformer, so every node keeps its span and deep input
+cannot overflow the stack. Syntax errors are named by example (``match_examples``); after the first
+one, each top-level statement is parsed alone so one run reports several errors.
+"""
+
+from __future__ import annotations
+
+import contextvars
+import re
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+
+from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from . import ast
+from .diagnostics import Diagnostic, error
+from .source import SourceFile, Span
+
+MAX_NESTING = 64  # parentheses and braces
+MAX_EXPRESSION_DEPTH = 200
+MAX_SYNTAX_ERRORS = 20
+
+
+@lru_cache(maxsize=1)
+def arm_parser() -> Lark:
+    """The LALR parser built from grammar/arm.lark (cached; building takes ~50 ms)."""
+    grammar = resources.files("armscript.grammar") / "arm.lark"
+    return Lark(grammar.read_text(encoding="utf-8"), parser="lalr", propagate_positions=True,
+                keep_all_tokens=True, lexer="contextual", start="start",
+                lexer_callbacks={"COMMENT": _on_comment, "_SEP": _on_separator})
+
+
+@dataclass
+class ParseResult:
+    program: ast.Program | None
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    source: SourceFile | None = None
+
+
+def parse(text: str, path: str = "<input>") -> ParseResult:
+    """Parse a whole program. ``program`` is None when there are syntax errors."""
+    source = SourceFile(path, text)
+    too_deep = _nesting_error(source)
+    if too_deep:
+        return ParseResult(None, [too_deep], source)
+    comments: list[ast.Comment] = []
+    token = _comment_sink.set((comments, source))
+    try:
+        tree = arm_parser().parse(text)
+    except UnexpectedInput as exc:
+        _comment_sink.reset(token)
+        return ParseResult(None, _all_syntax_errors(source, exc), source)
+    _comment_sink.reset(token)
+    builder = _AstBuilder(source)
+    program = builder.transform(tree)
+    deep = _expression_depth_error(program, source)
+    if deep:
+        return ParseResult(None, [deep], source)
+    comments.sort(key=lambda c: c.span.start)
+    program = ast.Program(program.statements, comments=tuple(comments), source=source, span=program.span)
+    return ParseResult(program, [], source)
+
+
+# Comments are not in the tree: the lexer hands them to whoever is parsing (the formatter needs them).
+_comment_sink: contextvars.ContextVar = contextvars.ContextVar("comment_sink", default=None)
+
+
+def _on_comment(tok: Token) -> Token:
+    sink = _comment_sink.get()
+    if sink is not None:
+        comments, source = sink
+        body = tok.value.rstrip("\r")
+        comments.append(ast.Comment(body, span=source.span(tok.start_pos, tok.start_pos + len(body))))
+    return tok
+
+
+def _on_separator(tok: Token) -> Token:
+    sink = _comment_sink.get()
+    if sink is not None:
+        comments, source = sink
+        for m in re.finditer(r"#[^\n]*", tok.value):
+            start = tok.start_pos + m.start()
+            body = m.group().rstrip("\r")
+            comments.append(ast.Comment(body, span=source.span(start, start + len(body))))
+    return tok
+
+
+# -- pre-checks --------------------------------------------------------------------------------------
+_OPEN, _CLOSE = "({", ")}"
+
+
+def _nesting_error(source: SourceFile) -> Diagnostic | None:
+    """Refuse nesting deeper than MAX_NESTING before parsing (a clear message, no deep recursion)."""
+    depth, in_string, in_comment = 0, False, False
+    for i, ch in enumerate(source.text):
+        if in_comment:
+            in_comment = ch != "\n"
+        elif in_string:
+            in_string = ch not in '"\n'
+        elif ch == "#":
+            in_comment = True
+        elif ch == '"':
+            in_string = True
+        elif ch in _OPEN:
+            depth += 1
+            if depth > MAX_NESTING:
+                return error("E0004", "nesting is too deep", source.span(i, i + 1),
+                             f"more than {MAX_NESTING} open brackets here",
+                             help="split the expression with `let` or flatten the blocks")
+        elif ch in _CLOSE:
+            depth = max(0, depth - 1)
+    return None
+
+
+def _expression_depth_error(program: ast.Program, source: SourceFile) -> Diagnostic | None:
+    """Expressions longer than MAX_EXPRESSION_DEPTH operators are refused (iteratively measured)."""
+    stack = [(s, 0) for s in program.statements]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_EXPRESSION_DEPTH:
+            return error("E0005", "expression is too long", node.span, f"more than {MAX_EXPRESSION_DEPTH} levels",
+                         help="split it into smaller `let` steps")
+        for value in vars(node).values():
+            items = value if isinstance(value, tuple) else (value,)
+            for child in items:
+                if isinstance(child, ast.Node):
+                    stack.append((child, depth + 1))
+    return None
+
+
+# -- syntax errors -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Example:
+    code: str
+    message: str
+    label: str
+    help: str
+
+
+# Known bad snippets and what to say about them (lark's match_examples). Keep this tested:
+# tests/test_parser.py checks every example still lands on its own message.
+SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
+    _Example("E0010", "expected a point", "expected a point like (x, y, z) here",
+             "write a position in mm as (x, y) or (x, y, z)"): [
+        "spot A at\n", "pen holder at\n", "move to\n", "move by\n", "spot A at cube\n",
+    ],
+    _Example("E0011", "expected the end of the statement", "expected a newline or `;` here",
+             "put each statement on its own line, or separate them with `;`"): [
+        "home home\n", "move to (1, 2, 3) (4, 5, 6)\n", "wait 1 s 2 s\n", "grip open open\n",
+    ],
+    _Example("E0012", "block is not closed", "this block has no closing `}`",
+             "add `}` after the block's last statement"): [
+        "repeat 2 {\nhome\n", "draw on paper {\n", "settings {\n", "task t() {\n",
+    ],
+    _Example("E0013", "expected a block", "expected `{` here", "write the statements between `{` and `}`"): [
+        "repeat 3 home\n", "draw on paper home\n", "settings speed 5\n", "task t() home\n",
+    ],
+    _Example("E0014", "unknown motion option", "not a motion option",
+             "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight"): [
+        "move to (1, 2, 3) quickly\n", "home fast\n", "up 5 mm slowly\n",
+    ],
+    _Example("E0015", "expected `->`", "expected `->` here", "write `move cube A -> B` or `line P -> Q`"): [
+        "move cube A B\n", "line (1, 2) (3, 4)\n",
+    ],
+    _Example("E0016", "expected a unit or an operator", "not a unit",
+             "units are mm, cm, m, deg, rad, s, ms, mm/s, cm/s, m/s, deg/s, rad/s and %"): [
+        "wait 5 kg\n", "move by (1, 2, 3 kg)\n", "let x = 5 inches\n",
+    ],
+    _Example("E0017", "expected what to grip", "expected `open`, `close`, a width or a percentage",
+             "write `grip open`, `grip close`, `grip 20 mm` or `grip 60 %`"): [
+        "grip\n", "grip force 5\n",
+    ],
+    _Example("E0018", "point is not closed", "expected `,` or `)` here",
+             "a point has 2 or 3 coordinates: (x, y) or (x, y, z)"): [
+        "move to (1, 2\n", "move to (1, 2, 3, 4)\n", "spot A at (1 2)\n",
+    ],
+    _Example("E0019", "expected a name", "expected a name here", "names start with a letter or `_`"): [
+        "spot at (1, 2)\n", "let = 5\n", "task (a) {}\n", "place cube at\n", "move cube -> B\n",
+    ],
+    _Example("E0020", "expected an expression", "expected a number, a point or a name here",
+             "for example 25 mm, (150, 0, 20) or a name defined with `let`"): [
+        "wait\n", "up\n", "let x =\n", "repeat {\n}\n", "cube size\n", "move to (1, 2, 3) in\n",
+        "move to (1, 2, 3) pitch\n",
+    ],
+    _Example("E0021", "expected `=`", "expected `=` here", "write `let NAME = VALUE`"): [
+        "let x 5\n",
+    ],
+    _Example("E0022", "expected a parameter list", "expected `(` here", "write `task NAME(a, b) { ... }`"): [
+        "task t { }\n",
+    ],
+    _Example("E0023", "statement not understood", "no statement starts like this",
+             "see docs/language.md for the statements"): [
+        "5\n", "(1, 2)\n", "mov to (1, 2)\n", "-> B\n", "}\n",
+    ],
+}
+
+
+def _all_syntax_errors(source: SourceFile, first: UnexpectedInput) -> list[Diagnostic]:
+    """The first error, then one per later top-level statement that fails on its own."""
+    diags = [_syntax_diagnostic(source, first, 0)]
+    first_offset = _error_offset(source, first, 0)
+    for start, chunk in _top_level_chunks(source.text):
+        if start + len(chunk) <= first_offset or len(diags) >= MAX_SYNTAX_ERRORS:
+            continue
+        if start <= first_offset < start + len(chunk):
+            continue  # the statement with the first error
+        try:
+            arm_parser().parse(chunk)
+        except UnexpectedInput as exc:
+            diags.append(_syntax_diagnostic(source, exc, start, chunk))
+    return diags
+
+
+def _top_level_chunks(text: str):
+    """(offset, text) of each top-level statement: split at newlines outside brackets."""
+    depth, start, in_string, in_comment = 0, 0, False, False
+    for i, ch in enumerate(text):
+        if in_comment:
+            in_comment = ch != "\n"
+            if in_comment:
+                continue
+        if in_string:
+            in_string = ch not in '"\n'
+        elif ch == "#":
+            in_comment = True
+        elif ch == '"':
+            in_string = True
+        elif ch in _OPEN:
+            depth += 1
+        elif ch in _CLOSE:
+            depth = max(0, depth - 1)
+        if ch == "\n" and depth == 0:
+            if text[start:i].strip():
+                yield start, text[start:i + 1]
+            start = i + 1
+    if text[start:].strip():
+        yield start, text[start:] + "\n"
+
+
+def _error_offset(source: SourceFile, exc: UnexpectedInput, base: int) -> int:
+    if isinstance(exc, UnexpectedToken) and exc.token.type == "$END":
+        return len(source.text)
+    pos = getattr(exc, "pos_in_stream", None)
+    if pos is None and isinstance(exc, UnexpectedToken):
+        pos = exc.token.start_pos
+    return base + (pos or 0)
+
+
+_TOKEN_WORDS = {"NAME": "a name", "NUMBER": "a number", "UNIT": "a unit", "STRING": "a string",
+                "_SEP": "a newline", "$END": "the end of the file", "LPAR": "`(`", "RPAR": "`)`",
+                "LBRACE": "`{`", "RBRACE": "`}`", "COMMA": "`,`", "SEMICOLON": "`;`", "PLUS": "`+`",
+                "MINUS": "`-`", "STAR": "`*`", "SLASH": "`/`", "EQUAL": "`=`"}
+
+
+def _describe_token(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    if tok.type == "_SEP":
+        return "end of line"
+    text = tok.value if len(tok.value) <= 20 else tok.value[:20] + "…"
+    return f"`{text}`"
+
+
+def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chunk: str | None = None) -> Diagnostic:
+    text = source.text if chunk is None else chunk
+    offset = _error_offset(source, exc, base)
+    if isinstance(exc, UnexpectedCharacters):
+        ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
+        shown = {"\x00": "NUL", "\t": "tab"}.get(ch, ch if ch.isprintable() else f"U+{ord(ch):04X}")
+        if ch == '"':
+            return error("E0003", "string is not closed", source.span(offset, offset + 1),
+                         "this string has no closing `\"` on its line", help="close the string on the same line")
+        return error("E0001", f"unexpected character `{shown}`", source.span(offset, offset + 1),
+                     "not part of the language", help="remove it; comments start with `#`")
+    example = _match_example(exc)
+    if isinstance(exc, UnexpectedToken):
+        tok = exc.token
+        end = offset + (len(tok.value) if tok.type not in ("$END", "_SEP") else 1)
+        if tok.type == "$END" or offset >= len(source.text):
+            offset = max(0, len(source.text.rstrip()) - 1) if source.text.strip() else 0
+            end = offset + 1
+        span = source.span(offset, min(end, max(offset + 1, len(source.text))))
+        found = _describe_token(tok)
+        if example is not None:
+            return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
+        expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in exc.expected})
+        listed = ", ".join(expected[:8]) + (", …" if len(expected) > 8 else "")
+        return error("E0002", f"unexpected {found}", span, "not expected here",
+                     help=f"expected one of: {listed}")
+    span = source.span(offset, offset + 1)  # UnexpectedEOF
+    return error("E0012", "unexpected end of file", span, "the program ends here",
+                 help="close every `(` and `{`")
+
+
+def _keyword(terminal: str) -> str:
+    try:
+        pattern = arm_parser().get_terminal(terminal).pattern
+        return pattern.value if pattern.type == "str" else terminal.lower()
+    except KeyError:
+        return terminal.lower()
+
+
+def _match_example(exc: UnexpectedInput) -> _Example | None:
+    try:
+        return exc.match_examples(arm_parser().parse, {k: v for k, v in SYNTAX_EXAMPLES.items()},
+                                  use_accepts=True)
+    except Exception:  # noqa: BLE001 - a failed lookup just means the generic message
+        return None
+
+
+# -- tree -> AST -------------------------------------------------------------------------------------
+_KEEP = {"NAME", "NUMBER", "UNIT", "STRING", "UP", "DOWN", "AUTO", "OPEN", "CLOSE", "TOWARD", "AWAY", "CUBE",
+         "CUBES"}
+
+
+def _kids(children):
+    """Children without the grammar's punctuation and keywords."""
+    return [c for c in children if c is not None and (not isinstance(c, Token) or c.type in _KEEP)]
+
+
+@v_args(meta=True)
+class _AstBuilder(Transformer_NonRecursive):
+    def __init__(self, source: SourceFile):
+        super().__init__()
+        self.source = source
+        self.errors: list[Diagnostic] = []
+
+    def _span(self, meta) -> Span:
+        if getattr(meta, "empty", True):
+            return self.source.span(0, 0)
+        return self.source.span(meta.start_pos, meta.end_pos)
+
+    def _tok_span(self, tok: Token) -> Span:
+        return self.source.span(tok.start_pos, tok.end_pos)
+
+    def _name(self, tok: Token) -> ast.Name:
+        return ast.Name(str(tok), span=self._tok_span(tok))
+
+    # program and blocks
+    def start(self, meta, children):
+        return ast.Program(tuple(_kids(children)), span=self._span(meta))
+
+    def block(self, meta, children):
+        return tuple(_kids(children))
+
+    # expressions
+    def quantity(self, meta, children):
+        kids = _kids(children)
+        number, unit = kids[0], (str(kids[1]) if len(kids) > 1 else None)
+        try:
+            value = float(number)
+        except ValueError:
+            value = float("nan")
+        return ast.Quantity(value, str(number), unit, span=self._span(meta))
+
+    def ref(self, meta, children):
+        (tok,) = _kids(children)
+        return ast.Ref(str(tok), span=self._span(meta))
+
+    def point(self, meta, children):
+        return ast.Point(tuple(_kids(children)), span=self._span(meta))
+
+    def _binop(op):
+        def build(self, meta, children):
+            left, right = _kids(children)
+            return ast.BinOp(op, left, right, span=self._span(meta))
+        return build
+
+    add, sub, mul, div = _binop("+"), _binop("-"), _binop("*"), _binop("/")
+
+    def neg(self, meta, children):
+        (operand,) = _kids(children)
+        return ast.Neg(operand, span=self._span(meta))
+
+    def _paren(self, meta, children):
+        (inner,) = _kids(children)
+        return inner
+
+    unary = unary_nn = _paren  # "(" expr ")" keeps its inner expression
+
+    def word(self, meta, children):
+        (tok,) = _kids(children)
+        return ast.Word(str(tok), span=self._span(meta))
+
+    # declarations
+    def robot_decl(self, meta, children):
+        (tok,) = _kids(children)
+        return ast.RobotDecl(str(tok)[1:-1], span=self._span(meta))
+
+    def cube_decl(self, meta, children):
+        return ast.CubeDecl(_kids(children)[-1], span=self._span(meta))
+
+    def spot_decl(self, meta, children):
+        name, at = _kids(children)
+        return ast.SpotDecl(self._name(name), at, span=self._span(meta))
+
+    def place_decl(self, meta, children):
+        kids = _kids(children)
+        count = kids[0] if len(kids) == 3 and not isinstance(kids[0], Token) else None
+        return ast.PlaceDecl(count, self._name(kids[-1]), span=self._span(meta))
+
+    def pen_decl(self, meta, children):
+        return ast.PenHolderDecl(_kids(children)[0], span=self._span(meta))
+
+    def paper_decl(self, meta, children):
+        return ast.PaperDecl(_kids(children)[0], span=self._span(meta))
+
+    def plate_decl(self, meta, children):
+        center, radius, height = _kids(children)
+        return ast.PlateDecl(center, radius, height, span=self._span(meta))
+
+    def settings(self, meta, children):
+        return ast.Settings(tuple(_kids(children)), span=self._span(meta))
+
+    def setting(self, meta, children):
+        kids = _kids(children)
+        words = [k for k in kids if isinstance(k, Token) and k.type == "NAME"]
+        rest = [k for k in kids if not (isinstance(k, Token) and k.type == "NAME")]
+        value = rest[0] if rest else None
+        if value is None and len(words) > 1:
+            last = words.pop()
+            value = ast.Word(str(last), span=self._tok_span(last))
+        key_span = self.source.span(words[0].start_pos, words[-1].end_pos)
+        return ast.Setting(" ".join(str(w) for w in words), value, key_span=key_span, span=self._span(meta))
+
+    def let_decl(self, meta, children):
+        name, value = _kids(children)
+        return ast.Let(self._name(name), value, span=self._span(meta))
+
+    def task_def(self, meta, children):
+        kids = _kids(children)
+        name, *params, body = kids
+        return ast.TaskDef(self._name(name), tuple(self._name(p) for p in params), body, span=self._span(meta))
+
+    # commands
+    def _options(self, items):
+        return tuple(i for i in items if isinstance(i, ast.MotionOption))
+
+    def move_to(self, meta, children):
+        target, *opts = _kids(children)
+        return ast.MoveTo(target, self._options(opts), span=self._span(meta))
+
+    def move_by(self, meta, children):
+        delta, *opts = _kids(children)
+        return ast.MoveBy(delta, self._options(opts), span=self._span(meta))
+
+    def move_cube(self, meta, children):
+        kids = [k for k in _kids(children) if not (isinstance(k, Token) and k.type in ("CUBE", "CUBES"))]
+        src, dst, *rest = kids
+        flip = next((r for r in rest if isinstance(r, ast.FlipOption)), None)
+        return ast.MoveCube(self._name(src), self._name(dst), flip, self._options(rest), span=self._span(meta))
+
+    def flip_option(self, meta, children):
+        (kid,) = _kids(children)
+        if isinstance(kid, Token):
+            return ast.FlipOption(str(kid), None, span=self._span(meta))
+        return ast.FlipOption(None, kid, span=self._span(meta))
+
+    def flip_cube(self, meta, children):
+        kids = [k for k in _kids(children) if not (isinstance(k, Token) and k.type == "CUBE")]
+        spot, angle = kids
+        return ast.FlipCube(self._name(spot), angle, span=self._span(meta))
+
+    def stack(self, meta, children):
+        src, dst = _kids(children)
+        return ast.Stack(self._name(src), self._name(dst), span=self._span(meta))
+
+    def up(self, meta, children):
+        _, distance, *opts = _kids(children)
+        return ast.Up(distance, self._options(opts), span=self._span(meta))
+
+    def down(self, meta, children):
+        _, distance, *opts = _kids(children)
+        return ast.Down(distance, self._options(opts), span=self._span(meta))
+
+    def home(self, meta, children):
+        return ast.Home(self._options(_kids(children)), span=self._span(meta))
+
+    def grip(self, meta, children):
+        kids = _kids(children)
+        first = kids[0]
+        force = kids[1] if len(kids) > 1 else None
+        if isinstance(first, Token) and first.type in ("OPEN", "CLOSE"):
+            return ast.Grip(str(first), None, force, span=self._span(meta))
+        return ast.Grip("amount", first, force, span=self._span(meta))
+
+    def wait(self, meta, children):
+        return ast.Wait(_kids(children)[0], span=self._span(meta))
+
+    def pick_pen(self, meta, children):
+        return ast.PickPen(span=self._span(meta))
+
+    def return_pen(self, meta, children):
+        return ast.ReturnPen(span=self._span(meta))
+
+    def draw(self, meta, children):
+        return ast.Draw(_kids(children)[0], span=self._span(meta))
+
+    def line(self, meta, children):
+        kids = _kids(children)
+        points, closed, opts = [], False, []
+        for k in kids:
+            if isinstance(k, Token) and k.type == "CLOSE":
+                closed = True
+            elif isinstance(k, ast.MotionOption):
+                opts.append(k)
+            else:
+                points.append(k)
+        return ast.Line(tuple(points), closed, tuple(opts), span=self._span(meta))
+
+    def arc(self, meta, children):
+        center, radius, start, end, *opts = _kids(children)
+        return ast.Arc(center, radius, start, end, self._options(opts), span=self._span(meta))
+
+    def _rotate(mode):
+        def build(self, meta, children):
+            value, *opts = _kids(children)
+            return ast.RotatePlate(mode, value, self._options(opts), span=self._span(meta))
+        return build
+
+    rotate_plate_by, rotate_plate_to, rotate_plate_face = _rotate("by"), _rotate("to"), _rotate("face")
+
+    def repeat(self, meta, children):
+        count, body = _kids(children)
+        return ast.Repeat(count, body, span=self._span(meta))
+
+    def call(self, meta, children):
+        name, *args = _kids(children)
+        return ast.Call(self._name(name), tuple(args), span=self._span(meta))
+
+    # motion options
+    def _option(kind):
+        def build(self, meta, children):
+            kids = _kids(children)
+            value = kids[0] if kids else None
+            if isinstance(value, Token):
+                value = ast.Word(str(value), span=self._tok_span(value))
+            return ast.MotionOption(kind, value, span=self._span(meta))
+        return build
+
+    opt_pitch, opt_elbow, opt_duration = _option("pitch"), _option("elbow"), _option("in")
+    opt_speed, opt_profile, opt_straight = _option("at"), _option("profile"), _option("straight")

@@ -1,0 +1,85 @@
+"""Source files and spans. A ``Span`` is a half-open range of one file, with 1-based lines and
+columns (columns count characters); every AST node, plan segment and timeline sample keeps one."""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+from pathlib import Path
+
+from armscript.robot.errors import UsageError
+
+
+@dataclass(frozen=True)
+class Span:
+    file: str
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+    start: int  # character offsets into the source text
+    end: int
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+    def to_json(self) -> dict:
+        return {"file": self.file, "line": self.line, "column": self.column, "end_line": self.end_line,
+                "end_column": self.end_column}
+
+
+@dataclass(frozen=True)
+class SourceFile:
+    """The text of one program and where its lines start."""
+
+    path: str
+    text: str
+
+    def __post_init__(self):
+        starts = [0]
+        starts.extend(i + 1 for i, ch in enumerate(self.text) if ch == "\n")
+        object.__setattr__(self, "_line_starts", starts)
+
+    def line_text(self, line: int) -> str:
+        """The text of a 1-based line, without its newline."""
+        starts = self._line_starts
+        if not 1 <= line <= len(starts):
+            return ""
+        end = starts[line] - 1 if line < len(starts) else len(self.text)
+        return self.text[starts[line - 1]:end].rstrip("\r")
+
+    def span(self, start: int, end: int) -> Span:
+        """The span of character offsets [start, end)."""
+        line, col = self.position(start)
+        end_line, end_col = self.position(max(end, start))
+        return Span(self.path, line, col, end_line, end_col, start, end)
+
+    def position(self, offset: int) -> tuple[int, int]:
+        i = bisect.bisect_right(self._line_starts, offset) - 1
+        return i + 1, offset - self._line_starts[i] + 1
+
+    @property
+    def line_count(self) -> int:
+        return len(self._line_starts)
+
+
+def read_source(path: str) -> SourceFile:
+    """Read a program as UTF-8; a missing file, a folder or other bytes raise ``UsageError`` (exit 2)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{path}: is a folder, not a program", help="give the path of an .arm file")
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise UsageError(f"{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})",
+                         help="save the program as UTF-8") from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return SourceFile(path, text)
