@@ -77,20 +77,19 @@ class _Formatter:
             rest = self._comments_before(end)
             self._emit_leading(rest, indent)
 
-    def _open_block(self, head: str, body, depth: int, close_span_end: int) -> None:
+    def _open_block(self, head: str, body, depth: int, head_line: int, close_span_end: int) -> None:
+        """``head {`` (the brace is always on the head's line), the body, then ``}``."""
         indent = INDENT * depth
         if not body and not self._has_comments_before(close_span_end):
             self.lines.append(f"{indent}{head} {{}}" + self._trailing(self._line_of(close_span_end - 1)))
             return
-        self.lines.append(f"{indent}{head} {{" + self._trailing(self._line_of(self._open_offset(body, close_span_end))))
+        first = body[0].span.start if body else close_span_end
+        self.lines.append(f"{indent}{head} {{" + self._trailing(head_line, before=first))
         self.block(body, depth + 1, end=close_span_end)
         self.lines.append(f"{indent}}}" + self._trailing(self._line_of(close_span_end - 1)))
 
     def _has_comments_before(self, offset: int) -> bool:
         return self._next < len(self.comments) and self.comments[self._next].span.start < offset
-
-    def _open_offset(self, body, end: int) -> int:
-        return body[0].span.start - 1 if body else end - 1
 
     def _line_of(self, offset: int) -> int:
         return self.source.position(max(offset, 0))[0] if self.source else 0
@@ -99,13 +98,13 @@ class _Formatter:
         indent = INDENT * depth
         if isinstance(s, ast.TaskDef):
             params = ", ".join(p.text for p in s.params)
-            self._open_block(f"task {s.name.text}({params})", s.body, depth, s.span.end)
+            self._open_block(f"task {s.name.text}({params})", s.body, depth, s.span.line, s.span.end)
             return
         if isinstance(s, ast.Repeat):
-            self._open_block(f"repeat {expr(s.count)}", s.body, depth, s.span.end)
+            self._open_block(f"repeat {expr(s.count)}", s.body, depth, s.span.line, s.span.end)
             return
         if isinstance(s, ast.Draw):
-            self._open_block("draw on paper", s.body, depth, s.span.end)
+            self._open_block("draw on paper", s.body, depth, s.span.line, s.span.end)
             return
         if isinstance(s, ast.Settings):
             if not s.items:

@@ -22,6 +22,7 @@ from .diagnostics import Diagnostic, error
 from .source import SourceFile, Span
 
 MAX_NESTING = 64  # parentheses and braces
+MAX_LINE_CHARS = 100_000  # a line's length without its comment
 MAX_EXPRESSION_DEPTH = 200
 MAX_SYNTAX_ERRORS = 20
 
@@ -95,7 +96,8 @@ _OPEN, _CLOSE = "({", ")}"
 
 
 def _nesting_error(source: SourceFile) -> Diagnostic | None:
-    """Refuse nesting deeper than MAX_NESTING before parsing (a clear message, no deep recursion)."""
+    """Refuse nesting deeper than MAX_NESTING and lines longer than MAX_LINE_CHARS before parsing:
+    a clear message instead of deep recursion or seconds of parsing."""
     depth, in_string, in_comment = 0, False, False
     for i, ch in enumerate(source.text):
         if in_comment:
@@ -114,6 +116,16 @@ def _nesting_error(source: SourceFile) -> Diagnostic | None:
                              help="split the expression with `let` or flatten the blocks")
         elif ch in _CLOSE:
             depth = max(0, depth - 1)
+    line_start = 0
+    for i, ch in enumerate(source.text):
+        if ch == "\n" or i == len(source.text) - 1:
+            if i - line_start > MAX_LINE_CHARS:
+                code_part = source.text[line_start:i].split("#", 1)[0]
+                if len(code_part) > MAX_LINE_CHARS:
+                    return error("E0006", "line is too long", source.span(line_start, line_start + 1),
+                                 f"{len(code_part):,} characters of code on this line",
+                                 help=f"split it: at most {MAX_LINE_CHARS:,} characters a line")
+            line_start = i + 1
     return None
 
 
@@ -147,7 +159,7 @@ class _Example:
 SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0010", "expected a point", "expected a point like (x, y, z) here",
              "write a position in mm as (x, y) or (x, y, z)"): [
-        "spot A at\n", "pen holder at\n", "move to\n", "move by\n", "spot A at cube\n",
+        "spot A at\n", "pen holder at\n", "move to\n", "move by\n",
     ],
     _Example("E0011", "expected the end of the statement", "expected a newline or `;` here",
              "put each statement on its own line, or separate them with `;`"): [
@@ -217,24 +229,25 @@ def _all_syntax_errors(source: SourceFile, first: UnexpectedInput) -> list[Diagn
 
 
 def _top_level_chunks(text: str):
-    """(offset, text) of each top-level statement: split at newlines outside brackets."""
-    depth, start, in_string, in_comment = 0, 0, False, False
+    """(offset, text) of each top-level statement: split at newlines outside braces.
+
+    Parentheses never span lines in this grammar, so a newline closes any left open.
+    """
+    braces, start, in_string, in_comment = 0, 0, False, False
     for i, ch in enumerate(text):
         if in_comment:
             in_comment = ch != "\n"
-            if in_comment:
-                continue
-        if in_string:
+        elif in_string:
             in_string = ch not in '"\n'
         elif ch == "#":
             in_comment = True
         elif ch == '"':
             in_string = True
-        elif ch in _OPEN:
-            depth += 1
-        elif ch in _CLOSE:
-            depth = max(0, depth - 1)
-        if ch == "\n" and depth == 0:
+        elif ch == "{":
+            braces += 1
+        elif ch == "}":
+            braces = max(0, braces - 1)
+        if ch == "\n" and braces == 0:
             if text[start:i].strip():
                 yield start, text[start:i + 1]
             start = i + 1
@@ -306,11 +319,36 @@ def _keyword(terminal: str) -> str:
 
 
 def _match_example(exc: UnexpectedInput) -> _Example | None:
-    try:
-        return exc.match_examples(arm_parser().parse, {k: v for k, v in SYNTAX_EXAMPLES.items()},
-                                  use_accepts=True)
-    except Exception:  # noqa: BLE001 - a failed lookup just means the generic message
+    """The example whose parse fails in the same parser state (and, best, on the same kind of token).
+
+    Like lark's ``match_examples``, but compares only the state on top of the stack, so an error
+    matches its example whatever statements came before it.
+    """
+    if not isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
         return None
+    position = exc.state.position if getattr(exc, "state", None) is not None else None
+    token_type = getattr(getattr(exc, "token", None), "type", "$END")
+    fallback = None
+    for example, state, tok_type in _example_states():
+        if state == position:
+            if tok_type == token_type:
+                return example
+            fallback = fallback or example
+    return fallback
+
+
+@lru_cache(maxsize=1)
+def _example_states() -> list:
+    out = []
+    for example, snippets in SYNTAX_EXAMPLES.items():
+        for snippet in snippets:
+            try:
+                arm_parser().parse(snippet)
+            except (UnexpectedToken, UnexpectedEOF) as ut:
+                out.append((example, ut.state.position, getattr(getattr(ut, "token", None), "type", "$END")))
+            except UnexpectedInput:
+                pass
+    return out
 
 
 # -- tree -> AST -------------------------------------------------------------------------------------

@@ -132,15 +132,21 @@ class ServoChain:
     def now(self) -> float:
         return self.clock.now()
 
-    def wait_processed(self, timeout: float = 2.0) -> bool:
-        """Block until every byte written to the port so far has been read and handled."""
-        deadline = time.monotonic() + timeout
+    def wait_processed(self, timeout: float = 2.0, quiet_s: float = 0.003) -> bool:
+        """Block until every byte written to the port so far has been read and handled.
+
+        A pty hands bytes to the other side asynchronously, so the port must also have been quiet
+        for ``quiet_s`` (and that long since this call) before it counts as drained.
+        """
+        start = time.monotonic()
+        deadline = start + timeout
         while time.monotonic() < deadline:
             with self._cond:
-                pending = self._pending_input()
-                if not pending and self._handled_bytes == self._received_bytes:
+                now = time.monotonic()
+                drained = not self._pending_input() and self._handled_bytes == self._received_bytes
+                if drained and now - start >= quiet_s and now - self._last_rx >= quiet_s:
                     return True
-                self._cond.wait(0.005)
+                self._cond.wait(0.001)
         return False
 
     def _pending_input(self) -> int:

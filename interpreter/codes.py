@@ -1,0 +1,101 @@
+"""Every diagnostic code armscript emits, with what it means and what to do.
+
+``docs/errors.md`` is generated from this table (``python -m armscript.interpreter.codes``) and a
+test keeps the two, and the codes used in the code, in step.
+"""
+
+from __future__ import annotations
+
+import sys
+
+# code: (title, explanation)
+CODES: dict[str, tuple[str, str]] = {
+    # syntax
+    "E0001": ("unexpected character", "A character that is not part of the language (`@`, a NUL byte, ...)."),
+    "E0002": ("unexpected token", "A word or symbol where the grammar allows something else; the help lists what."),
+    "E0003": ("string is not closed", "A `\"` without its closing `\"` on the same line."),
+    "E0004": ("nesting is too deep", "More than 64 open brackets; split the expression with `let`."),
+    "E0005": ("expression is too long", "More than 200 levels of operators in one expression."),
+    "E0006": ("line is too long", "More than 100,000 characters of code on one line; split it."),
+    "E0010": ("expected a point", "A position goes here: `(x, y)` or `(x, y, z)` in mm."),
+    "E0011": ("expected the end of the statement", "Two statements on one line need a `;` between them."),
+    "E0012": ("block is not closed", "A `{` without its `}`, or the file ends inside a block."),
+    "E0013": ("expected a block", "`repeat`, `draw`, `settings` and `task` take their statements in `{ }`."),
+    "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile` and `straight`."),
+    "E0015": ("expected `->`", "`move cube A -> B` and `line P -> Q` join their ends with `->`."),
+    "E0016": ("expected a unit or an operator", "After a number: a unit (mm, deg, s, mm/s, %, ...) or an operator."),
+    "E0017": ("expected what to grip", "`grip open`, `grip close`, `grip 20 mm` or `grip 60 %`."),
+    "E0018": ("point is not closed", "A point has 2 or 3 coordinates separated by `,` and closed by `)`."),
+    "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names."),
+    "E0020": ("expected an expression", "A number, a point or a name goes here."),
+    "E0021": ("expected `=`", "`let NAME = VALUE`."),
+    "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
+    "E0023": ("statement not understood", "No statement starts like this; see docs/language.md."),
+    # names
+    "E0101": ("name is not defined", "A name used before it is defined (or misspelt); the help suggests a close one."),
+    "E0102": ("name is already defined", "Names are defined once: spots, lets, tasks and parameters share one space."),
+    "E0103": ("wrong number of arguments", "A call gives a task more or fewer arguments than its parameters."),
+    "E0104": ("tasks call each other in a cycle", "Recursion is refused: every call is unrolled before the arm moves."),
+    "E0105": ("not a task", "Only tasks can be called with `name(...)`."),
+    "E0106": ("declaration inside a block", "The scene (`spot`, `cube size`, ...) and tasks are declared at the top level."),
+    "E0108": ("not a stroke", "Inside `draw on paper { }` go `line`, `arc` and `let`."),
+    "E0109": ("scene changed after the first task", "The scene declarations describe the initial state."),
+    "E0110": ("cannot load the robot profile", "The `robot` line names no built-in profile and no readable file."),
+    # values and units
+    "E0201": ("wrong kind of unit", "A length where an angle belongs, a speed where a duration belongs, ..."),
+    "E0202": ("expected a point", "A number where a point belongs, or a point of the wrong size."),
+    "E0203": ("expected a number", "A point or a word where a number belongs."),
+    "E0204": ("number is not finite", "A number too large to represent (1e999) or an overflow."),
+    "E0205": ("absurd magnitude", "A value far beyond any desktop arm (over 10 m, over an hour, ...)."),
+    "E0206": ("division by zero", ""),
+    "E0207": ("value out of range", "A negative length, a percentage over 100, an opening wider than the gripper."),
+    "E0208": ("bad setting or profile value", "A setting without a value, or a word that is not one of its choices."),
+    "E0209": ("not a whole number", "Counts (`repeat N`, `place N cubes`) are 0, 1, 2, ..."),
+    "E0210": ("unknown setting", "The help suggests the closest known setting; docs/language.md lists them all."),
+    "E0211": ("flip not in quarter turns", "Cubes flip by multiples of 90°."),
+    "E0212": ("option given twice", "Each motion option appears at most once per command."),
+    "E0213": ("both a duration and a speed", "A motion takes `in T` or `at SPEED`, not both."),
+    "E0214": ("degenerate stroke", "A line with one point, or an arc from an angle to the same angle."),
+    # world state
+    "E0301": ("no cube at the spot", "Picking from an empty spot; the note says where its last cube went."),
+    "E0302": ("the pen is not held", "Drawing or returning the pen without `pick pen` first."),
+    "E0303": ("not a spot", "Cubes move between declared spots: `spot NAME at (x, y)`."),
+    "E0304": ("the gripper is busy", "Picking the pen twice, or handling a cube or the plate while holding the pen."),
+    "E0305": ("there is no plate", "`rotate_plate` needs `plate center ... radius ... knob height ...`."),
+    "E0306": ("there is no pen holder", "`pick pen` needs `pen holder at (x, y, z)`."),
+    "E0307": ("there is no paper", "`draw on paper` needs `paper at z ...`."),
+    "E0308": ("the program expands too far", "Repeats and calls unroll to more than 200,000 steps."),
+    "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
+    "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
+    "E0312": ("cubes wider than the gripper", "`cube size` exceeds the gripper's opening in the robot profile."),
+    # warnings
+    "W0001": ("unused name", "A `let` that nothing uses."),
+    "W0002": ("unused spot", "A spot no command moves a cube to or from."),
+    "W0003": ("unused task", "A task that is never called."),
+    "W0004": ("setting has no effect", "A pen setting in a program that does not draw, `ramp` without trapezoid, ..."),
+    "W0006": ("no robot declared", "The program assumes the OpenManipulator-X."),
+    "W0008": ("the program ends holding the pen", "Add `return pen`."),
+    "W0009": ("places no cube", "`place 0 cubes`."),
+    "W0010": ("flips by 0°", "The flip does nothing."),
+}
+
+
+def markdown() -> str:
+    out = ["# Error codes", "",
+           "Every diagnostic has a code: `E` for errors (the program does not run), `W` for warnings.",
+           "`arm check --format json` gives the same codes to editors. The full rendering shows the",
+           "source line with a caret under the spot, a label, and `help:` with what to do.", ""]
+    sections = [("E00", "Syntax"), ("E01", "Names"), ("E02", "Values and units"), ("E03", "World state"),
+                ("E04", "Dry run: kinematics and limits"), ("W", "Warnings")]
+    for prefix, title in sections:
+        rows = [(c, t, e) for c, (t, e) in CODES.items() if c.startswith(prefix)]
+        if not rows:
+            continue
+        out += [f"## {title}", "", "| code | meaning | details |", "|---|---|---|"]
+        out += [f"| {c} | {t} | {e} |" for c, t, e in rows]
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.stdout.write(markdown())

@@ -1,0 +1,22 @@
+"""Every diagnostic code is documented, and docs/errors.md is generated from the table."""
+
+import re
+from pathlib import Path
+
+from armscript.interpreter.codes import CODES, markdown
+
+ROOT = Path(__file__).parent.parent
+
+
+def test_every_code_used_in_the_code_is_in_the_table():
+    used = set()
+    for f in (ROOT / "interpreter").glob("*.py"):
+        if f.name != "codes.py":
+            used |= set(re.findall(r'"([EW]\d{4})"', f.read_text()))
+    assert used, "the checker emits codes"
+    assert used <= set(CODES), sorted(used - set(CODES))
+
+
+def test_docs_errors_md_is_up_to_date():
+    assert (ROOT / "docs" / "errors.md").read_text() == markdown(), \
+        "regenerate: python -m armscript.interpreter.codes > docs/errors.md"

@@ -1,0 +1,61 @@
+"""Parsing: spans, syntax errors named by example, several errors per run, the AST's shape."""
+
+import pytest
+
+from armscript.interpreter import ast
+from armscript.interpreter.parser import SYNTAX_EXAMPLES, parse
+
+
+@pytest.mark.parametrize("example, snippet", [(e, s) for e, snippets in SYNTAX_EXAMPLES.items() for s in snippets],
+                         ids=lambda v: v if isinstance(v, str) else v.code)
+def test_every_syntax_example_gets_its_own_message(example, snippet):
+    result = parse(snippet, "ex.arm")
+    assert result.program is None
+    assert result.diagnostics[0].code == example.code, (snippet, result.diagnostics[0])
+
+
+def test_examples_match_after_other_statements():
+    src = 'robot "openmanipulator-x"\nhome\nrepeat 3 home\n'
+    (d,) = parse(src, "p.arm").diagnostics
+    assert d.code == "E0013" and (d.span.line, d.span.column) == (3, 10)
+
+
+def test_spans_point_at_the_source():
+    src = 'robot "openmanipulator-x"\nlet c = (200, 0, 50)\nmove to c + (50, 0, 0) pitch -90 deg\n'
+    prog = parse(src, "p.arm").program
+    move = prog.statements[2]
+    assert isinstance(move, ast.MoveTo)
+    assert (move.span.line, move.span.column, move.span.end_column) == (3, 1, 37)
+    target = move.target
+    assert src[target.span.start:target.span.end] == "c + (50, 0, 0)"
+    pitch = move.options[0]
+    assert pitch.kind == "pitch" and src[pitch.value.span.start:pitch.value.span.end] == "-90 deg"
+
+
+def test_several_errors_in_one_run():
+    src = "spot A at\nhome\nwait 5 kg\nmove to (1, 2\nhome home\n"
+    codes = [(d.code, d.span.line) for d in parse(src, "p.arm").diagnostics]
+    assert codes == [("E0010", 1), ("E0016", 3), ("E0018", 4), ("E0011", 5)]
+
+
+def test_settings_words_and_values():
+    prog = parse("settings {\n  pen lift 15 mm\n  profile quintic\n  elbow up; pitch auto\n}\n").program
+    items = prog.statements[0].items
+    assert [(i.key, type(i.value).__name__) for i in items] == [
+        ("pen lift", "Quantity"), ("profile", "Word"), ("elbow", "Word"), ("pitch", "Word")]
+
+
+def test_equality_ignores_spans_and_layout():
+    a = parse("move to (1,2,3)  in 2 s\n").program
+    b = parse("\n\nmove to ( 1 , 2 , 3 ) in 2 s # comment\n").program
+    assert a == b
+
+
+def test_comments_are_collected_for_the_formatter():
+    prog = parse("# one\nhome  # two\n\n# three\nhome\n").program
+    assert [c.text for c in prog.comments] == ["# one", "# two", "# three"]
+
+
+def test_keywords_can_be_names_where_unambiguous():
+    prog = parse("let z = 5 mm\nup z\n").program
+    assert prog is not None and prog.statements[0].name.text == "z"

@@ -1,0 +1,45 @@
+"""tests/programs/{valid,invalid}: each program with its exact expected diagnostics (concise form).
+
+Run ``tests/programs/update_expected.py`` after an intended change and review the diff.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from armscript.interpreter.cli import main
+
+HERE = Path(__file__).parent / "programs"
+VALID = sorted((HERE / "valid").glob("*.arm"))
+INVALID = sorted((HERE / "invalid").glob("*.arm"))
+
+
+def run_check(path, capsys, monkeypatch):
+    monkeypatch.chdir(HERE)
+    code = main(["check", "--format", "concise", str(path.relative_to(HERE))])
+    return code, capsys.readouterr()
+
+
+@pytest.mark.parametrize("path", INVALID, ids=lambda p: p.stem)
+def test_invalid_program_gets_exactly_its_diagnostics(path, capsys, monkeypatch):
+    code, out = run_check(path, capsys, monkeypatch)
+    assert code == 1
+    assert out.err == path.with_suffix(".expected").read_text()
+    expected_code = path.stem.split("_")[0]
+    if expected_code.startswith("E"):
+        assert f"error[{expected_code}]" in out.err  # the file is named after the error it shows
+
+
+@pytest.mark.parametrize("path", VALID, ids=lambda p: p.stem)
+def test_valid_program_checks_clean(path, capsys, monkeypatch):
+    code, out = run_check(path, capsys, monkeypatch)
+    assert code == 0, out.err
+    assert out.err == path.with_suffix(".expected").read_text()
+    assert "error[" not in out.err
+
+
+def test_every_example_program_checks(capsys, monkeypatch):
+    programs = sorted((HERE.parent.parent / "programs").glob("*.arm"))
+    assert {p.stem for p in programs} >= {"squares", "cubes", "draw", "sushi"}
+    for p in programs:
+        assert main(["check", str(p)]) == 0, capsys.readouterr().err
