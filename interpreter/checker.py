@@ -65,13 +65,13 @@ class SettingSpec:
 SETTINGS: dict[str, SettingSpec] = {
     "clearance": SettingSpec("length", 30.0, help="travel height above the tallest stack"),
     "speed": SettingSpec("speed", 50.0, help="tool speed of Cartesian motions and drawing"),
-    "joint speed": SettingSpec("angular speed", math.radians(60), help="joint speed of joint-space moves"),
+    "joint speed": SettingSpec("angular speed", math.radians(90), help="joint speed of joint-space moves"),
     "profile": SettingSpec("word", "quintic", O.PROFILES, help="velocity profile"),
     "ramp": SettingSpec("percent", 25.0, help="share of a trapezoid's time spent accelerating"),
     "pitch": SettingSpec("angle", math.radians(-90), ("auto",), help="gripper pitch; auto picks a reachable one"),
     "elbow": SettingSpec("word", "up", ("up", "down")),
     "pen lift": SettingSpec("length", 15.0, help="how high the pen rises between strokes"),
-    "pen pitch": SettingSpec("angle", 0.0, help="gripper pitch while drawing"),
+    "pen pitch": SettingSpec("angle", math.radians(-60), help="gripper pitch while drawing"),
     "pen speed": SettingSpec("speed", 10.0, help="speed of the pen-down ramp"),
     "grip force": SettingSpec("percent", 40.0, help="gripper force, percent of the maximum current"),
 }

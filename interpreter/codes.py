@@ -68,6 +68,20 @@ CODES: dict[str, tuple[str, str]] = {
     "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
     "E0312": ("cubes wider than the gripper", "`cube size` exceeds the gripper's opening in the robot profile."),
+    # dry run
+    "E0401": ("out of reach", "A target, or a sample along a motion, that no joint angles reach at the pitch and "
+              "elbow asked; the label says by how much, the help which pitches would work there."),
+    "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "
+              "each end; the note lists the pitches reachable at each spot."),
+    "E0403": ("joint limit", "A sample outside a joint's limits (the profile's, within the servo's tick range)."),
+    "E0404": ("the arm would hit the table", "The tool below z = 0, or the elbow or wrist below the profile's "
+              "table clearance."),
+    "E0405": ("too fast for a joint", "A joint would turn faster than the servo's no-load speed; the help gives a "
+              "duration that fits."),
+    "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
+              "smoother profile."),
+    "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
+              "the base axis or a branch of the inverse kinematics."),
     # warnings
     "W0001": ("unused name", "A `let` that nothing uses."),
     "W0002": ("unused spot", "A spot no command moves a cube to or from."),
@@ -77,6 +91,7 @@ CODES: dict[str, tuple[str, str]] = {
     "W0008": ("the program ends holding the pen", "Add `return pen`."),
     "W0009": ("places no cube", "`place 0 cubes`."),
     "W0010": ("flips by 0°", "The flip does nothing."),
+    "W0011": ("cubes turn with the plate", "armscript tracks spots, not places on the plate; keep cubes at its centre."),
 }
 
 

@@ -93,7 +93,9 @@ def describe_status(profile: RobotProfile, status: int, excess: float, joint: in
         return f"{excess:.1f} mm too close to the shoulder at pitch {pitch_deg:g}°"
     if s is kin.IKStatus.JOINT_LIMIT:
         name = profile.joints[joint].name
-        return f"joint {joint + 1} ({name}) {np.degrees(excess):.1f}° past its limit at pitch {pitch_deg:g}°"
+        past = np.degrees(excess)
+        amount = f"{past:.1f}°" if past >= 0.05 else "just"
+        return f"joint {joint + 1} ({name}) {amount} past its limit at pitch {pitch_deg:g}°"
     return "the target or pitch is not a finite number"
 
 

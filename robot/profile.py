@@ -52,6 +52,7 @@ class Gripper:
     opening_mm: tuple[float, float]
     max_current_ma: float
     default_force_percent: float
+    move_time_s: float = 0.6
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,8 @@ class RobotProfile:
     servo: ServoMapping
     limits: Limits
     gripper: Gripper
+    home_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    base_play_gain: float = 0.0
 
     @property
     def joint_limits_rad(self) -> np.ndarray:
@@ -195,6 +198,7 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
         opening_mm=(opening[0], opening[1]),
         max_current_ma=g.number("max_current_ma", low=1.0),
         default_force_percent=g.number("default_force_percent", low=1.0, high=100.0),
+        move_time_s=g.number("move_time_s", low=0.01, high=10.0),
     )
     if gripper.closed_tick == gripper.open_tick:
         raise ProfileError(source, "gripper.open_tick", "open and closed ticks are the same")
@@ -202,6 +206,14 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
     if len(set(all_ids)) != len(all_ids):
         raise ProfileError(source, "joints.servo_id", f"servo IDs repeat: {all_ids}",
                            help="every servo on the bus needs its own ID")
+
+    home = tuple(r.sub("home").vector("joints_rad", 4))
+    for i, (v, j) in enumerate(zip(home, joints)):
+        if not j.limits_rad[0] <= v <= j.limits_rad[1]:
+            raise ProfileError(source, "home.joints_rad", f"joint {i + 1} of the home pose is outside its limits",
+                               help=f"give an angle within {j.limits_rad[0]}..{j.limits_rad[1]} rad")
+    drawing = r.sub("drawing")
+    base_play_gain = drawing.number("base_play_gain", low=0.0, high=1.0)
 
     bus = r.sub("bus")
     protocol = bus.number("protocol")
@@ -222,6 +234,8 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
         servo=servo,
         limits=limits,
         gripper=gripper,
+        home_rad=home,
+        base_play_gain=base_play_gain,
     )
 
 

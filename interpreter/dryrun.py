@@ -1,0 +1,191 @@
+"""The dry run: plan a checked program, sample every motion and prove every sample feasible.
+
+On every sample, vectorized: reachability (IK), joint limits, the table (the tool and every frame
+above it), joint speed and acceleration against the servo's limits, and jumps between IK branches.
+Each violation becomes one diagnostic at the command's span saying where along the motion (percent
+and xyz), which constraint binds and what would fix it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from armscript.robot import kinematics as kin
+from armscript.robot.model import describe_status, format_intervals_deg
+
+from .diagnostics import Diagnostic, error
+from .planner import Plan, plan
+from .sampler import Samples, sample
+
+JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches
+
+
+@dataclass
+class DryRun:
+    plan: Plan
+    samples: Samples
+    diagnostics: list[Diagnostic]
+
+    @property
+    def ok(self) -> bool:
+        return not any(d.is_error for d in self.diagnostics)
+
+
+def dry_run(checked) -> DryRun:
+    """Plan, sample and check (cached on the checked program)."""
+    cached = getattr(checked, "_dry_run", None)
+    if cached is not None:
+        return cached
+    p = plan(checked)
+    s = sample(p, checked.robot)
+    diags = list(p.diagnostics) + _check_samples(p, s, checked.robot)
+    result = DryRun(p, s, diags)
+    checked._dry_run = result
+    return result
+
+
+def diagnostics_for(checked) -> list[Diagnostic]:
+    return dry_run(checked).diagnostics
+
+
+# -- the checks ------------------------------------------------------------------------------------
+def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
+    out: list[Diagnostic] = []
+    reported: set[tuple] = set()
+    prof = robot.profile
+
+    def report(code: str, row: int, message: str, label: str, help: str | None, kind: str):
+        seg = p.segments[s.segment[row]]
+        key = (seg.op_index, kind)
+        if key in reported:
+            return
+        reported.add(key)
+        notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s"]
+        notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
+        out.append(error(code, message, seg.span, label, notes=notes, help=help))
+
+    # 1. reachability of Cartesian samples
+    bad = np.flatnonzero(s.status != kin.IKStatus.OK)
+    first_per_segment = _first_per_segment(bad, s.segment)
+    for row in first_per_segment:
+        reason = describe_status(prof, int(s.status[row]), float(s.excess[row]), int(s.limit_joint[row]),
+                                 math.degrees(float(s.pitch_rad[row])))
+        seg = p.segments[s.segment[row]]
+        where = _xyz(s.target_mm[row])
+        intervals = robot.pitch_intervals(s.target_mm[row][None, :], "up" if seg.elbow_up else "down")[0]
+        help = (f"at that point the pitch must be {format_intervals_deg(intervals)}" if intervals
+                else "no pitch reaches that point: keep the path nearer the robot")
+        report("E0401", row, "motion leaves the reachable space", f"at {100 * s.share[row]:.0f}% ({where}): {reason}",
+               help, "reach")
+    valid = np.all(np.isfinite(s.q), axis=1)
+
+    # 2. joint limits (joint-space moves between in-limit poses stay inside; checked all the same)
+    lim = robot.joint_limits_rad
+    over = (s.q < lim[:, 0] - 1e-9) | (s.q > lim[:, 1] + 1e-9)
+    for row in _first_per_segment(np.flatnonzero(over.any(axis=1) & valid), s.segment):
+        j = int(np.argmax(over[row]))
+        report("E0403", row, f"joint {j + 1} leaves its limits", f"{math.degrees(s.q[row, j]):.1f}° at "
+               f"{100 * s.share[row]:.0f}% (limits {math.degrees(lim[j, 0]):.0f}°…{math.degrees(lim[j, 1]):.0f}°)",
+               "choose another pitch or elbow", "limit")
+
+    # 3. the table: the tool and every frame above it
+    frames = np.full((len(s), 5, 4, 4), np.nan)
+    frames[valid] = robot.frames(s.q[valid])
+    z = frames[:, :, 2, 3]  # (N, 5): base, shoulder, elbow, wrist, tool
+    clearance = prof.limits.table_clearance_mm
+    low_frames = (z[:, 2:4] < clearance - 1e-6).any(axis=1)
+    low_tool = z[:, 4] < -0.5
+    for row in _first_per_segment(np.flatnonzero((low_frames | low_tool) & valid), s.segment):
+        which = ["elbow", "wrist"][int(np.argmin(z[row, 2:4]))] if low_frames[row] else "tool"
+        height = z[row, {"elbow": 2, "wrist": 3, "tool": 4}[which]]
+        report("E0404", row, "the arm would hit the table",
+               f"the {which} at z {height:.1f} mm at {100 * s.share[row]:.0f}% (tool at {_xyz(frames[row, 4, :3, 3])})",
+               f"keep the {which} above {clearance if which != 'tool' else 0:g} mm: raise the target, or use "
+               "another pitch or elbow", "table")
+
+    # 4. speed, acceleration and branch jumps, by finite differences along the timeline; the arm
+    #    is at rest before the first sample and after the last
+    dt = prof.control_period_s
+    dq = np.diff(s.q, axis=0)
+    rows = np.arange(1, len(s))
+    finite = np.all(np.isfinite(dq), axis=1)
+    jump = finite & (np.abs(dq) > JUMP_RAD).any(axis=1)
+    for r in _first_per_segment(rows[jump], s.segment):
+        j = int(np.argmax(np.abs(dq[r - 1])))
+        report("E0407", r, "the arm would jump between solutions",
+               f"joint {j + 1} turns {math.degrees(abs(dq[r - 1, j])):.0f}° in one step at {100 * s.share[r]:.0f}%",
+               "keep the path away from the base axis and from the reach limit, or change the elbow", "jump")
+    speed = np.abs(dq) / dt
+    vmax = prof.limits.max_speed_rad_s
+    fast = finite & ~jump & (speed > vmax * (1 + 1e-6)).any(axis=1)
+    for r in _first_per_segment(rows[fast], s.segment):
+        seg_rows = np.flatnonzero(s.segment[1:] == s.segment[r]) if s.segment[r] >= 0 else np.array([r - 1])
+        peak = float(np.nanmax(speed[seg_rows])) if seg_rows.size else float(speed[r - 1].max())
+        j = int(np.argmax(speed[r - 1]))
+        seg = p.segments[s.segment[r]]
+        need = seg.duration_s * peak / vmax
+        report("E0405", r, f"too fast for joint {j + 1}",
+               f"needs {math.degrees(peak):.0f}°/s at {100 * s.share[r]:.0f}% (the servo manages {math.degrees(vmax):.0f}°/s)",
+               f"slow it down: `in {math.ceil(need * 10) / 10:g} s` or more", "speed")
+    if len(s) > 1:
+        zero = np.zeros((1, 4))
+        vel = np.vstack([zero, dq / dt, zero])  # vel[k]: from sample k-1 to k (at rest before and after)
+        acc = np.diff(vel, axis=0) / dt  # acc[k]: the change of velocity at sample k
+        near_jump = np.concatenate([[False], jump]) | np.concatenate([jump, [False]])
+        amax = prof.limits.max_acceleration_rad_s2
+        hard = np.all(np.isfinite(acc), axis=1) & ~near_jump & (np.abs(acc) > amax * (1 + 1e-6)).any(axis=1)
+        for r in _first_per_segment(np.flatnonzero(hard), np.maximum(s.segment, np.roll(s.segment, -1))):
+            j = int(np.argmax(np.abs(acc[r])))
+            row = r if s.segment[r] >= 0 else r + 1
+            report("E0406", row, f"too sudden for joint {j + 1}",
+                   f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% (limit "
+                   f"{math.degrees(amax):.0f}°/s²)", "give it more time, or a smoother profile (quintic)", "accel")
+    return out
+
+
+def _first_per_segment(rows: np.ndarray, segment: np.ndarray) -> list[int]:
+    """The first row of each segment among ``rows`` (a handful: one per failing segment)."""
+    if rows.size == 0:
+        return []
+    segs = segment[rows]
+    keep = np.ones(rows.size, dtype=bool)
+    keep[1:] = segs[1:] != segs[:-1]
+    return [int(r) for r in rows[keep] if segment[r] >= 0]
+
+
+def _xyz(p) -> str:
+    p = np.asarray(p, dtype=float).ravel()
+    return f"{p[0]:.0f}, {p[1]:.0f}, {p[2]:.0f}"
+
+
+# -- reporting -------------------------------------------------------------------------------------
+def summary(checked) -> str:
+    """': 12 motions, 34.2 s, 3,421 samples; closest to limits: j1 40°, ...' for the ok line."""
+    d = dry_run(checked)
+    s = d.samples
+    if not d.ok or len(s) < 2:
+        return ""
+    lim = checked.robot.joint_limits_rad
+    margin = np.minimum(s.q - lim[:, 0], lim[:, 1] - s.q).min(axis=0)
+    closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
+    motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
+    return f" — {motions} motions, {s.t_s[-1]:.1f} s, {len(s):,} samples; closest to the joint limits: {closest}"
+
+
+def explain(checked) -> list[str]:
+    """Per source line: what the planner chose (strategy, heights, durations)."""
+    d = dry_run(checked)
+    lines = []
+    src = checked.source
+    durations: dict[int, float] = {}
+    for seg in d.plan.segments:
+        durations[seg.op_index] = durations.get(seg.op_index, 0.0) + seg.duration_s
+    for i, op in enumerate(checked.ops):
+        text = src.line_text(op.span.line).strip() if src else ""
+        lines.append(f"{op.span.line:>4} | {text}   [{durations.get(i, 0.0):.2f} s]")
+        for e in d.plan.explain.get(i, []):
+            lines.append(f"     = {e}")
+    return lines

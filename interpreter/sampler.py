@@ -1,0 +1,84 @@
+"""``sample(plan, robot) -> Samples``: every segment at the control period, all Cartesian samples
+solved by IK in one vectorized call.
+
+Rows are samples, columns are joints (or servos): ``q`` is (N, 4) rad, ``gripper_mm`` (N,),
+``segment`` (N,) the index of the segment each sample belongs to. The first row is the plan's
+start pose at t = 0; segment i's samples follow at its own times, its last one at its end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from armscript.robot import kinematics as kin
+
+from .trajectory import time_scaling
+
+
+@dataclass
+class Samples:
+    t_s: np.ndarray  # (N,)
+    q: np.ndarray  # (N, 4) rad; NaN where a Cartesian sample has no solution
+    gripper_mm: np.ndarray  # (N,)
+    force_percent: np.ndarray  # (N,)
+    segment: np.ndarray  # (N,) int; -1 for the start row
+    share: np.ndarray  # (N,) how far along its segment, 0..1
+    target_mm: np.ndarray  # (N, 3) the Cartesian target, NaN for joint-space samples
+    pitch_rad: np.ndarray  # (N,) the Cartesian pitch, NaN for joint-space samples
+    status: np.ndarray  # (N,) IKStatus (OK for joint-space samples)
+    excess: np.ndarray
+    limit_joint: np.ndarray
+
+    def __len__(self) -> int:
+        return self.t_s.size
+
+
+def sample(plan, robot) -> Samples:
+    period = robot.profile.control_period_s
+    counts = [int(round(s.duration_s / period)) for s in plan.segments]
+    n = 1 + sum(counts)
+    q = np.empty((n, 4))
+    grip = np.empty(n)
+    force = np.empty(n)
+    seg = np.empty(n, dtype=np.int32)
+    share = np.zeros(n)
+    targets = np.full((n, 3), np.nan)
+    pitch = np.full(n, np.nan)
+    cart_rows, cart_up, cart_hint = [], [], []
+    q[0] = plan.start_q
+    grip[0] = plan.start_gripper_mm
+    force[0] = plan.segments[0].force_percent if plan.segments else 0.0
+    seg[0] = -1
+    row = 1
+    for i, (s, k) in enumerate(zip(plan.segments, counts)):
+        if k == 0:
+            continue
+        rows = slice(row, row + k)
+        tau = np.arange(1, k + 1) / k
+        frac = time_scaling(s.profile, tau, s.ramp)
+        seg[rows] = i
+        share[rows] = tau
+        grip[rows] = s.gripper_start_mm + (s.gripper_end_mm - s.gripper_start_mm) * frac
+        force[rows] = s.force_percent
+        if s.space == "cartesian":
+            pts, pit = s.path(frac)
+            targets[rows] = pts
+            pitch[rows] = pit
+            cart_rows.append(np.arange(row, row + k))
+            cart_up.append(np.full(k, s.elbow_up))
+            cart_hint.append(np.full(k, s.q_start[0]))
+        else:
+            q[rows] = s.q_start + (s.q_end - s.q_start) * frac[:, None]
+        row += k
+    status = np.zeros(n, dtype=np.int8)
+    excess = np.zeros(n)
+    limit_joint = np.full(n, -1, dtype=np.int8)
+    if cart_rows:
+        idx = np.concatenate(cart_rows)
+        raw = kin.inverse(robot.geometry, targets[idx], pitch[idx], np.concatenate(cart_up), np.concatenate(cart_hint))
+        q[idx] = raw.q
+        status[idx], excess[idx], limit_joint[idx] = raw.status, raw.excess, raw.limit_joint
+    t = np.arange(n) * period
+    return Samples(t, q, grip, force, seg, share, targets, pitch, status, excess, limit_joint)
