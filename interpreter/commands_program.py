@@ -22,6 +22,14 @@ def register(sub) -> None:
     ck.add_argument("--explain", action="store_true", help="print the plan chosen for each source line")
     ck.set_defaults(handler=run_check)
 
+    co = sub.add_parser("compile", help="compile a program to a servo timeline (.npz, .csv or .json)",
+                        description="Check a program and write its timeline; the output's extension picks "
+                        "the format: .npz (native, what `arm run` plays), .csv (ticks), .json.")
+    co.add_argument("program", metavar="PROG.arm")
+    co.add_argument("-o", "--output", required=True, metavar="OUT")
+    co.add_argument("--format", choices=["full", "concise", "json"], default="full", help="diagnostics format")
+    co.set_defaults(handler=run_compile)
+
     fm = sub.add_parser("fmt", help="rewrite programs in the canonical layout",
                         description="Rewrite each program in one canonical layout (in place), or with "
                         "--check list the ones that would change (exit 1).")
@@ -96,6 +104,36 @@ def _explain(checked) -> None:
     dryrun = _dryrun()
     for line in dryrun.explain(checked.program) if dryrun else ():
         print("  " + line)
+
+
+def build(path: str, robot=None, diagnostics_format: str = "full"):
+    """Check a program and dry-run it; print its diagnostics. Returns (checked, dry run) or None
+    when it has errors."""
+    parsed, checked, diags = check_file(path, robot)
+    for d in diags:
+        text = render_full(d, {path: parsed.source}) if diagnostics_format == "full" else render_concise(d)
+        sys.stderr.write(text + ("\n\n" if diagnostics_format == "full" else "\n"))
+    if any(d.is_error for d in diags):
+        sys.stderr.write(f"{path}: {summary_line(diags)}\n")
+        return None
+    from .dryrun import dry_run
+
+    return checked.program, dry_run(checked.program)
+
+
+def run_compile(args) -> int:
+    from . import timeline as tl
+
+    read_source(args.program)
+    built = build(args.program, diagnostics_format=args.format)
+    if built is None:
+        return 1
+    checked, dry = built
+    t = tl.compile_timeline(checked, dry)
+    tl.save(t, args.output)
+    print(f"{args.output}: {len(t):,} samples, {t.duration_s:.2f} s, {len(t.segments)} segments, "
+          f"digest {t.digest[:12]}")
+    return 0
 
 
 def run_fmt(args) -> int:

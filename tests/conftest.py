@@ -6,3 +6,60 @@ from armscript.robot import load_robot
 @pytest.fixture(scope="session")
 def robot():
     return load_robot("openmanipulator-x")
+
+
+def run_on_emulator(program, faults="", speed=8.0, ideal=False, **options):
+    """Compile a program and run it through the real SDK on an emulated chain over a pty.
+
+    Returns (report, chain, timeline); the chain (stopped) keeps its trace for the test to inspect.
+    """
+    from armscript.interpreter import timeline as tl
+    from armscript.interpreter.commands_run import _EmulatorHooks
+    from armscript.interpreter.dryrun import dry_run
+    from armscript.interpreter.checker import check
+    from armscript.interpreter.parser import parse
+    from armscript.robot.bus import DynamixelBus
+    from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
+    from armscript.robot.runtime import RunOptions, Runtime
+
+    text = open(program).read() if not program.startswith("robot") else program
+    parsed = parse(text, str(program)[:40])
+    checked = check(parsed.program)
+    assert checked.ok, checked.diagnostics
+    dry = dry_run(checked.program)
+    assert dry.ok, dry.diagnostics
+    t = tl.compile_timeline(checked.program, dry)
+    robot = checked.program.robot
+    home = robot.joints_to_ticks([robot.profile.home_rad])[0]
+    initial = {sid: float(v) for sid, v in zip(robot.profile.servo_ids, list(home) + [robot.profile.gripper.open_tick])}
+    chain = ServoChain(robot.profile.servo_ids, ideal=ideal, faults=parse_faults(faults), initial_ticks=initial,
+                       clock=ScaledClock(speed))
+    port = chain.start()
+    try:
+        bus = DynamixelBus(port, robot.profile)
+        rt = Runtime(t, robot, bus, RunOptions(progress="none", time_scale=speed, **options),
+                     hooks=_EmulatorHooks(chain, robot.profile))
+        report = rt.run()
+    finally:
+        chain.stop()
+    return report, chain, t
+
+
+def assert_no_goal_outside_limits(chain, robot):
+    """Every Goal Position that reached an emulated servo was accepted and inside the profile's limits."""
+    import numpy as np
+
+    from armscript.robot import servo_map
+
+    lim = robot.joint_limits_rad
+    lo = servo_map.joints_to_ticks_float(robot.profile, lim[:, 0][None, :])[0]
+    hi = servo_map.joints_to_ticks_float(robot.profile, lim[:, 1][None, :])[0]
+    g = robot.profile.gripper
+    bounds = list(zip(np.floor(np.minimum(lo, hi)), np.ceil(np.maximum(lo, hi)))) + [sorted((g.closed_tick, g.open_tick))]
+    checked = 0
+    for sid, (low, high) in zip(robot.profile.servo_ids, bounds):
+        for _, value, accepted in chain.goals(sid):
+            assert accepted, f"servo {sid} refused goal {value}"
+            assert low <= value <= high, f"servo {sid} got goal {value} outside {low}..{high}"
+            checked += 1
+    assert checked > 0

@@ -73,6 +73,7 @@ class ServoChain:
             self.servos[sid] = EmulatedServo(sid, table, r, np.random.default_rng([self.faults.seed, sid]),
                                              (initial_ticks or {}).get(sid, 2048.0))
         self.trace: list[TraceEvent] = []
+        self.errors: list[str] = []  # exceptions inside the emulator (a bug if any)
         self.lock = threading.RLock()
         self._reader = p.PacketReader()
         self._processed = 0
@@ -210,7 +211,10 @@ class ServoChain:
             with self._cond:
                 self._received_bytes += len(data)
                 for inst in self._reader.feed(data):
-                    self._handle(inst)
+                    try:
+                        self._handle(inst)
+                    except Exception as exc:  # noqa: BLE001 - a bug must not kill the chain silently
+                        self.errors.append(f"{inst.name} to {inst.id}: {type(exc).__name__}: {exc}")
                 self._handled_bytes = self._received_bytes
                 self._cond.notify_all()
 

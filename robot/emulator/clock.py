@@ -16,6 +16,20 @@ class RealClock:
         return time.monotonic() - self._t0
 
 
+class ScaledClock:
+    """Real time sped up ``scale`` times: the emulated servos move that much faster, so a run at
+    ``arm run --emulator-speed N`` takes 1/N of the time (the built-in emulator only)."""
+
+    def __init__(self, scale: float = 1.0):
+        if scale <= 0:
+            raise ValueError("the scale must be positive")
+        self.scale = scale
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return (time.monotonic() - self._t0) * self.scale
+
+
 class SimClock:
     """A clock that moves only when told: ``advance(seconds)``. Thread-safe."""
 

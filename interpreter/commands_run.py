@@ -1,0 +1,177 @@
+"""``arm run`` and ``arm ports``: make the arm do a program, on hardware or on the emulator."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from armscript.robot.errors import UsageError
+
+
+def register(sub) -> None:
+    rn = sub.add_parser("run", help="run a program (or a compiled timeline) on the arm or the built-in emulator",
+                        description="Check and compile a program (or load a .npz timeline), validate it against "
+                        "the robot profile, then stream it to the servos. With no --port it runs on the built-in "
+                        "emulator of the servo chain. Ctrl-C stops and holds the arm where it is.")
+    rn.add_argument("program", metavar="PROG.arm|TIMELINE.npz")
+    rn.add_argument("--port", help="serial port of the U2D2 (see `arm ports`); default: the built-in emulator")
+    rn.add_argument("--baud", type=int, help="baud rate (default: the profile's, 1,000,000)")
+    rn.add_argument("--robot", help="robot profile for a timeline file (default: the one it was compiled for)")
+    rn.add_argument("--emulator-faults", metavar="SPEC", help="faults for the built-in emulator, e.g. drop=0.05")
+    rn.add_argument("--ideal-emulator", action="store_true", help="an emulator without imperfections")
+    rn.add_argument("--emulator-speed", type=float, default=1.0, metavar="N",
+                    help="run the built-in emulator and the stream N times faster than real time")
+    rn.add_argument("--log", metavar="RUN.npz", help="save every goal sent and every position read")
+    rn.add_argument("--release", action="store_true", help="turn torque off at the end (default: hold)")
+    rn.add_argument("--progress", choices=["auto", "line", "json", "none"], default="auto")
+    rn.add_argument("--quiet", action="store_true", help="no progress, only errors and the summary")
+    rn.add_argument("--json", action="store_true", help="print the closing summary as JSON on stdout")
+    rn.set_defaults(handler=run_run)
+
+    ps = sub.add_parser("ports", help="list the serial ports, marking likely U2D2 adapters")
+    ps.add_argument("--json", action="store_true")
+    ps.set_defaults(handler=run_ports)
+
+
+def _timeline_for(path: str, robot_name: str | None):
+    from armscript.robot import load_robot
+
+    from . import timeline as tl
+    from .commands_program import build
+    from .source import read_source
+
+    if Path(path).suffix.lower() == ".arm":
+        read_source(path)
+        built = build(path)
+        if built is None:
+            return None, None
+        checked, dry = built
+        return tl.compile_timeline(checked, dry), checked.robot
+    t = tl.load(path)
+    robot = load_robot(robot_name or t.meta.get("robot", "openmanipulator-x"))
+    return t, robot
+
+
+class _EmulatorHooks:
+    """Puts the object the plan grips between the emulated fingers."""
+
+    def __init__(self, chain, profile):
+        self.chain, self.profile = chain, profile
+
+    def on_grip(self, width_mm: float) -> None:
+        from armscript.robot import servo_map
+
+        g = self.profile.gripper
+        tick = float(servo_map.gripper_mm_to_ticks(g, width_mm))
+        closing = -1 if g.closed_tick < g.open_tick else 1
+        self.chain.grip_object(g.servo_id, tick, closing)
+
+    def on_release(self) -> None:
+        self.chain.release_object(self.profile.gripper.servo_id)
+
+
+def run_run(args) -> int:
+    from armscript.robot.bus import DynamixelBus, latency_timer_warnings
+    from armscript.robot.runtime import RunOptions, Runtime, install_interrupt
+
+    from . import timeline as tl
+
+    if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0):
+        raise UsageError("--emulator-faults, --ideal-emulator and --emulator-speed are for the built-in emulator, "
+                         "not --port")
+    if not 0.1 <= args.emulator_speed <= 20:
+        raise UsageError("--emulator-speed takes 0.1 to 20")
+    if args.emulator_faults:
+        from armscript.robot.emulator import parse_faults
+
+        parse_faults(args.emulator_faults)  # a bad spec is bad usage, before anything runs
+    timeline, robot = _timeline_for(args.program, args.robot)
+    if timeline is None:
+        return 1
+    tl.validate(timeline, robot, args.program)
+    chain = None
+    port = args.port
+    if port is None:
+        from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
+
+        home = robot.joints_to_ticks([robot.profile.home_rad])[0]
+        initial = {sid: float(t) for sid, t in zip(robot.profile.servo_ids, list(home) + [robot.profile.gripper.open_tick])}
+        chain = ServoChain(robot.profile.servo_ids, ideal=args.ideal_emulator,
+                           faults=parse_faults(args.emulator_faults), initial_ticks=initial,
+                           clock=ScaledClock(args.emulator_speed))
+        port = chain.start()
+        kind = "ideal" if args.ideal_emulator else "realistic"
+        sys.stderr.write(f"no --port: running on the built-in emulator ({kind} XM430 chain at {port})\n")
+    else:
+        for w in latency_timer_warnings():
+            sys.stderr.write(f"warning: {w}\n")
+    bus = DynamixelBus(port, robot.profile, baud=args.baud)
+    options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
+                         time_scale=args.emulator_speed if chain is not None else 1.0)
+    hooks = _EmulatorHooks(chain, robot.profile) if chain is not None else None
+    runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
+    restore = install_interrupt(runtime)
+    try:
+        report = runtime.run()
+    finally:
+        restore()
+        if chain is not None:
+            chain.stop()
+    if args.log:
+        try:
+            report.save_log(args.log, {"program": args.program, "timeline_digest": timeline.digest,
+                                       "port": port, "emulator": chain is not None})
+        except OSError as exc:
+            sys.stderr.write(f"warning: could not write the log {args.log}: {exc.strerror}\n")
+    _print_summary(args, timeline, report)
+    return report.exit_code
+
+
+def _print_summary(args, timeline, report) -> None:
+    worst_settle = max(report.settles, key=lambda s: abs(s.error_ticks).max(), default=None)
+    summary = {
+        "completed": report.completed, "stopped_at": report.stopped_at or None, "reason": report.stop_reason or None,
+        "planned_s": round(timeline.duration_s, 3), "run_s": round(report.duration_s, 3), "cycles": report.cycles,
+        "lateness_p99_ms": round(report.lateness_ms(99), 3), "lateness_max_ms": round(report.lateness_ms(100), 3),
+        "settle_points": len(report.settles),
+        "settle_worst_ticks": int(abs(worst_settle.error_ticks).max()) if worst_settle else 0,
+        "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
+        "max_deviation_mm": round(report.max_deviation_mm, 3),
+    }
+    if args.json:
+        print(json.dumps(summary))
+    if not report.completed:
+        where = f" at {report.stopped_at}" if report.stopped_at else ""
+        if report.stop_reason == "interrupted":
+            sys.stderr.write(f"stopped{where}: interrupted; the arm holds where it is\n")
+        else:
+            sys.stderr.write(f"error: the run stopped{where}: {report.stop_reason}\n")
+    if args.json:
+        return
+    out = sys.stdout if report.completed else sys.stderr
+    out.write(f"{'done' if report.completed else 'ran'}: {report.duration_s:.1f} s ({timeline.duration_s:.1f} s planned), "
+              f"{report.cycles:,} cycles; lateness p99 {summary['lateness_p99_ms']:.2f} ms, worst "
+              f"{summary['lateness_max_ms']:.2f} ms\n")
+    if report.settles:
+        out.write(f"settled {len(report.settles)} points, worst {summary['settle_worst_ticks']} ticks "
+                  f"({summary['settle_worst_mm']:.2f} mm at the tool) at {worst_settle.line}\n")
+    out.write(f"largest tool deviation from the plan: {report.max_deviation_mm:.1f} mm\n")
+
+
+def run_ports(args) -> int:
+    from armscript.robot.bus import latency_timer_warnings, list_ports
+
+    ports = list_ports()
+    if args.json:
+        print(json.dumps(ports, indent=2))
+        return 0
+    if not ports:
+        print("no serial ports found (is the U2D2 plugged in?)")
+    for p in ports:
+        mark = "  <- likely a U2D2" if p["likely_u2d2"] else ""
+        ids = f" [{p['vid']:04x}:{p['pid']:04x}]" if p["vid"] is not None else ""
+        print(f"{p['device']}  {p['description']}{ids}{mark}")
+    for w in latency_timer_warnings():
+        print(f"warning: {w}")
+    return 0

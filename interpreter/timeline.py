@@ -1,0 +1,246 @@
+"""The servo timeline: what the runtime plays, one row of goals per control period.
+
+Layout (docs/timeline.md): ``t_s`` (N,) seconds; ``ticks`` (N, 5) int32, columns j1-j4 then the
+gripper; ``goal_current`` (N,) int16, the gripper's Goal Current in 2.69 mA units; ``segment``
+(N,) int32, the segment each row belongs to (-1 for the start row); ``segments``, one entry per
+segment with its source span, label, whether the arm must settle at its end, and the width of the
+object a grip should close on; ``meta`` with the format version, robot profile name and digest,
+source digest, control period and armscript version. The same program compiles to byte-identical
+files; ``digest`` covers everything and the runtime re-checks it.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import zipfile
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from armscript.robot import servo_map
+from armscript.robot.errors import ArmError, UsageError
+
+FORMAT_VERSION = 1
+CSV_HEADER = ["t_s", "j1", "j2", "j3", "j4", "gripper"]
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+class TimelineError(ArmError):
+    """A timeline that cannot be loaded or does not fit the robot (exit 1)."""
+
+
+@dataclass
+class Timeline:
+    t_s: np.ndarray
+    ticks: np.ndarray
+    goal_current: np.ndarray
+    segment: np.ndarray
+    segments: list[dict]
+    meta: dict
+    digest: str = field(default="")
+
+    def __post_init__(self):
+        self.t_s = np.ascontiguousarray(self.t_s, dtype=np.float64)
+        self.ticks = np.ascontiguousarray(self.ticks, dtype=np.int32)
+        self.goal_current = np.ascontiguousarray(self.goal_current, dtype=np.int16)
+        self.segment = np.ascontiguousarray(self.segment, dtype=np.int32)
+        if not self.digest:
+            self.digest = self.compute_digest()
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1]) if len(self) else 0.0
+
+    def compute_digest(self) -> str:
+        h = hashlib.sha256()
+        for arr in (self.t_s, self.ticks, self.goal_current, self.segment):
+            h.update(arr.tobytes())
+        h.update(_canonical(self.segments).encode())
+        h.update(_canonical({k: v for k, v in self.meta.items() if k != "digest"}).encode())
+        return h.hexdigest()
+
+    def line_of(self, row: int) -> str:
+        """'file:line' of the source line a row came from (or 'the start')."""
+        seg = int(self.segment[min(max(row, 0), len(self) - 1)])
+        if seg < 0:
+            return "the start pose"
+        s = self.segments[seg]
+        return f"{s['file']}:{s['line']}"
+
+
+def _canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+
+
+def armscript_version() -> str:
+    try:
+        return metadata.version("armscript")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def compile_timeline(checked, dry) -> Timeline:
+    """The timeline of a checked, dry-run program (``dryrun.dry_run``); refuses if it has errors."""
+    if not dry.ok:
+        raise TimelineError("the program has errors; run `arm check` to see them")
+    robot = checked.robot
+    prof = robot.profile
+    s = dry.samples
+    joints = servo_map.joints_to_ticks(prof, s.q, check=True)
+    grip = servo_map.gripper_mm_to_ticks(prof.gripper, s.gripper_mm)
+    current = servo_map.force_percent_to_current_units(prof.gripper, s.force_percent)
+    ticks = np.column_stack([joints, grip]).astype(np.int32)
+    segments = []
+    for seg in dry.plan.segments:
+        sp = seg.span
+        segments.append({
+            "file": sp.file, "line": sp.line, "column": sp.column, "end_line": sp.end_line,
+            "end_column": sp.end_column, "label": seg.label, "space": seg.space, "settle": bool(seg.settle),
+            "duration_s": round(seg.duration_s, 6), "expect_object_mm": seg.expect_object_mm,
+            "calls": [f"{c.file}:{c.line}" for c in seg.call_stack],
+        })
+    source_text = checked.source.text if checked.source is not None else ""
+    meta = {
+        "format": FORMAT_VERSION,
+        "robot": prof.name,
+        "profile_digest": prof.digest,
+        "source": checked.source.path if checked.source is not None else "",
+        "source_digest": hashlib.sha256(source_text.encode("utf-8")).hexdigest(),
+        "control_period_s": prof.control_period_s,
+        "servo_ids": list(prof.servo_ids),
+        "armscript_version": armscript_version(),
+        "samples": int(len(s)),
+    }
+    return Timeline(s.t_s.copy(), ticks, current, s.segment.copy(), segments, meta)
+
+
+# -- files -------------------------------------------------------------------------------------------
+def save(timeline: Timeline, path: str) -> None:
+    """Write .npz (native), .csv (ticks only) or .json, chosen by the extension."""
+    suffix = Path(path).suffix.lower()
+    writers = {".npz": _save_npz, ".csv": _save_csv, ".json": _save_json}
+    if suffix not in writers:
+        raise UsageError(f"{path}: unknown timeline format {suffix or '(none)'}",
+                         help="name the output .npz (to run), .csv or .json")
+    try:
+        writers[suffix](timeline, path)
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+def _save_npz(t: Timeline, path: str) -> None:
+    arrays = {"t_s": t.t_s, "ticks": t.ticks, "goal_current": t.goal_current, "segment": t.segment,
+              "segments_json": np.frombuffer(_canonical(t.segments).encode(), dtype=np.uint8),
+              "meta_json": np.frombuffer(_canonical({**t.meta, "digest": t.digest}).encode(), dtype=np.uint8)}
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, arr in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.ascontiguousarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)  # no clock: byte-identical output
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, buf.getvalue())
+
+
+def _save_csv(t: Timeline, path: str) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(CSV_HEADER)
+        for ts, row in zip(t.t_s.tolist(), t.ticks.tolist()):
+            w.writerow([f"{ts:.3f}", *row])
+
+
+def _save_json(t: Timeline, path: str) -> None:
+    doc = {"meta": {**t.meta, "digest": t.digest}, "segments": t.segments, "t_s": [round(v, 6) for v in t.t_s.tolist()],
+           "ticks": t.ticks.tolist(), "goal_current": t.goal_current.tolist(), "segment": t.segment.tolist()}
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(doc, f, separators=(",", ":"), ensure_ascii=False)
+        f.write("\n")
+
+
+def load(path: str) -> Timeline:
+    """Load a .npz or .json timeline; any damage is a TimelineError naming the file."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        raise UsageError(f"{path}: a CSV timeline has ticks only, not what the runtime checks",
+                         help="run the program itself, or its .npz timeline")
+    try:
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            meta = json.loads(bytes(arrays["meta_json"]).decode())
+            segments = json.loads(bytes(arrays["segments_json"]).decode())
+            t = Timeline(arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"], segments,
+                         {k: v for k, v in meta.items() if k != "digest"}, digest=meta.get("digest", ""))
+        elif suffix == ".json":
+            with open(path, encoding="utf-8") as f:
+                doc = json.load(f)
+            meta = doc["meta"]
+            t = Timeline(np.array(doc["t_s"]), np.array(doc["ticks"]), np.array(doc["goal_current"]),
+                         np.array(doc["segment"]), doc["segments"], {k: v for k, v in meta.items() if k != "digest"},
+                         digest=meta.get("digest", ""))
+        else:
+            raise UsageError(f"{path}: not a timeline (.npz or .json)")
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise TimelineError(f"{path}: not a readable timeline ({type(exc).__name__}: {exc})",
+                            help="compile it again with `arm compile`") from None
+    return t
+
+
+def validate(t: Timeline, robot, source: str = "the timeline") -> None:
+    """Refuse a timeline that was tampered with or does not fit this robot, before anything moves."""
+    prof = robot.profile
+    if t.meta.get("format") != FORMAT_VERSION:
+        raise TimelineError(f"{source}: timeline format {t.meta.get('format')!r}, this armscript reads {FORMAT_VERSION}",
+                            help="compile the program again")
+    if t.digest != t.compute_digest():
+        raise TimelineError(f"{source}: the digest does not match its contents (the file was changed)",
+                            help="compile the program again; never edit a timeline by hand")
+    if t.meta.get("robot") != prof.name or t.meta.get("profile_digest") != prof.digest:
+        raise TimelineError(f"{source}: compiled for robot profile {t.meta.get('robot')!r} "
+                            f"(digest {str(t.meta.get('profile_digest'))[:12]}), not for {prof.name!r} "
+                            f"(digest {prof.digest[:12]})", help="compile it again for this robot")
+    n = len(t)
+    if n == 0 or t.ticks.shape != (n, 5) or t.goal_current.shape != (n,) or t.segment.shape != (n,):
+        raise TimelineError(f"{source}: the arrays do not have matching shapes")
+    if abs(float(t.meta.get("control_period_s", 0)) - prof.control_period_s) > 1e-12:
+        raise TimelineError(f"{source}: control period {t.meta.get('control_period_s')} s, the profile's is "
+                            f"{prof.control_period_s} s")
+    if np.any(np.diff(t.t_s) <= 0):
+        raise TimelineError(f"{source}: sample times do not increase")
+    lim = robot.joint_limits_rad
+    lo_t = servo_map.joints_to_ticks_float(prof, lim[:, 0][None, :])[0]
+    hi_t = servo_map.joints_to_ticks_float(prof, lim[:, 1][None, :])[0]
+    lo, hi = np.minimum(lo_t, hi_t), np.maximum(lo_t, hi_t)
+    bad = (t.ticks[:, :4] < np.floor(lo + 0.5 - 1e-9)) | (t.ticks[:, :4] > np.ceil(hi - 0.5 + 1e-9))
+    if bad.any():
+        row, col = map(int, np.argwhere(bad)[0])
+        raise TimelineError(f"{source}: row {row} ({t.line_of(row)}) sends joint {col + 1} to tick "
+                            f"{t.ticks[row, col]}, outside {lo[col]:.0f}..{hi[col]:.0f}",
+                            help="compile the program again; never edit a timeline by hand")
+    g = prof.gripper
+    glo, ghi = sorted((g.closed_tick, g.open_tick))
+    if np.any((t.ticks[:, 4] < glo) | (t.ticks[:, 4] > ghi)):
+        row = int(np.flatnonzero((t.ticks[:, 4] < glo) | (t.ticks[:, 4] > ghi))[0])
+        raise TimelineError(f"{source}: row {row} sends the gripper to tick {t.ticks[row, 4]}, outside {glo}..{ghi}")
+    max_units = servo_map.force_percent_to_current_units(g, 100.0)
+    if np.any(np.abs(t.goal_current.astype(np.int32)) > max_units):
+        raise TimelineError(f"{source}: a gripper goal current beyond {max_units} units")
+    per_tick = prof.servo.ticks_per_rev / (2 * np.pi)
+    max_step = prof.limits.max_speed_rad_s * prof.control_period_s * per_tick + 1.0  # +1: rounding
+    steps = np.abs(np.diff(t.ticks[:, :4].astype(np.int64), axis=0))
+    if steps.size and steps.max() > max_step:
+        row, col = map(int, np.argwhere(steps > max_step)[0])
+        raise TimelineError(f"{source}: joint {col + 1} jumps {steps[row, col]} ticks in one period at row {row + 1} "
+                            f"({t.line_of(row + 1)}); the servo manages {max_step:.0f}",
+                            help="compile the program again; never edit a timeline by hand")

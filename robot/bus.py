@@ -1,0 +1,313 @@
+"""The Dynamixel bus: the only module that imports ``dynamixel_sdk``.
+
+Opens the port, pings every servo of the profile and checks its model number, sets the servos up
+(return delay, operating modes, drive mode and profiles, the gripper's goal current, torque on),
+then streams goals with sync writes and reads state with (fast) sync reads. Addresses come from
+the control table (``control_table.py``). Every call retries a bounded number of times; a final
+failure names the servo IDs, the register, the number of tries and what to check.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
+
+from .control_table import (
+    DRIVE_TIME_BASED, HW_ERROR_NAMES, XM430_W350, ControlTable, hardware_error_text,
+)
+from .errors import ArmError
+from .profile import RobotProfile
+
+ERROR_TEXT = {1: "result fail", 2: "instruction error", 3: "CRC error", 4: "data out of range",
+              5: "data length error", 6: "data beyond a limit", 7: "access error"}
+
+
+class BusError(ArmError):
+    """A bus failure after retries, or a servo reporting an error; names the servos and register."""
+
+    def __init__(self, message: str, help: str | None = None, servo_ids=(), register: str = "", hardware: int = 0):
+        super().__init__(message, help)
+        self.servo_ids = tuple(servo_ids)
+        self.register = register
+        self.hardware = hardware
+
+
+CHECK_HELP = "is the U2D2 powered and plugged in? are the servos powered (12 V)? is the baud rate 1,000,000?"
+
+
+@dataclass
+class ServoState:
+    """One sync read: present positions (ticks), moving flags and present currents, per servo."""
+
+    t_s: float
+    position: np.ndarray  # (n,) int
+    moving: np.ndarray  # (n,) bool
+    current: np.ndarray  # (n,) int, 2.69 mA units
+
+
+class DynamixelBus:
+    """The servos of one robot profile on one port, through the official SDK."""
+
+    def __init__(self, port: str, profile: RobotProfile, baud: int | None = None, retries: int = 3,
+                 table: ControlTable = XM430_W350):
+        self.port_path = port
+        self.profile = profile
+        self.baud = baud or profile.baud_rate
+        self.retries = retries
+        self.table = table
+        self.ids = list(profile.servo_ids)
+        self.joint_ids = self.ids[:4]
+        self.gripper_id = profile.gripper.servo_id
+        self.port: PortHandler | None = None
+        self.ph = PacketHandler(profile.protocol)
+        self.fast_read = False
+        self._goal_writer = None
+        self._current_writer = None
+        self._state_reader = None
+        self._error_reader = None
+        self.tx_bytes = 0
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    def open(self) -> None:
+        if not os.path.exists(self.port_path):
+            raise BusError(f"no serial port at {self.port_path}", help="run `arm ports` to see the ports present")
+        self.port = PortHandler(self.port_path)
+        try:
+            opened = self.port.openPort()
+        except Exception as exc:  # pyserial's SerialException, OSError
+            raise BusError(f"could not open {self.port_path}: {exc}",
+                           help="is another program using the port? run `arm ports` to see the ports") from None
+        if not opened or not self.port.setBaudRate(self.baud):
+            raise BusError(f"could not set {self.port_path} to {self.baud} baud",
+                           help="the SDK takes 9600 .. 4,000,000 baud; the OpenManipulator-X uses 1,000,000")
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.closePort()
+            except Exception:  # noqa: BLE001 - closing a port that went away
+                pass
+            self.port = None
+
+    def __enter__(self) -> "DynamixelBus":
+        self.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- one register, with retries -----------------------------------------------------------------
+    def _call(self, what: str, ids, register: str, fn):
+        """Run ``fn()`` returning (value..., comm, error) until it succeeds or tries run out."""
+        last = None
+        for _ in range(self.retries):
+            try:
+                result = fn()
+            except (OSError, IndexError) as exc:
+                raise BusError(f"the port {self.port_path} failed while {what}: {exc}", help=CHECK_HELP,
+                               servo_ids=ids, register=register) from None
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException when the port goes away
+                raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
+                               help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
+            comm, err = result[-2], result[-1]
+            if comm == COMM_SUCCESS:
+                if err & 0x7F:
+                    raise BusError(f"servo {ids[0]} refused {register}: {ERROR_TEXT.get(err & 0x7F, err)}",
+                                   servo_ids=ids, register=register)
+                if err & 0x80:
+                    self._raise_hardware(ids[0])
+                return result[:-2]
+            last = comm
+            self._clear_busy()
+        raise BusError(f"no answer from servo{'s' if len(ids) > 1 else ''} {', '.join(map(str, ids))} "
+                       f"{what} ({register}) after {self.retries} tries ({self.ph.getTxRxResult(last)})",
+                       help=CHECK_HELP, servo_ids=ids, register=register)
+
+    def _clear_busy(self) -> None:
+        if self.port is not None:
+            self.port.is_using = False  # the SDK leaves it set if an exception escaped (reference §1)
+
+    def write(self, servo_id: int, name: str, value: int) -> None:
+        item = self.table[name]
+        fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[item.size]
+        raw = int(value) & ((1 << (8 * item.size)) - 1)
+        self._call(f"writing {name}", [servo_id], name, lambda: fn(self.port, servo_id, item.address, raw))
+
+    def read(self, servo_id: int, name: str) -> int:
+        item = self.table[name]
+        fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[item.size]
+        (value,) = self._call(f"reading {name}", [servo_id], name, lambda: fn(self.port, servo_id, item.address))
+        if item.signed and value >= 1 << (8 * item.size - 1):
+            value -= 1 << (8 * item.size)
+        return value
+
+    def _raise_hardware(self, servo_id: int) -> None:
+        bits = self.ph.read1ByteTxRx(self.port, servo_id, self.table["Hardware_Error_Status"].address)[0]
+        raise BusError(f"servo {servo_id} reports a hardware error: {hardware_error_text(bits)}",
+                       help="the servo dropped its torque; find the cause (a blocked joint, heat), then power-cycle "
+                            "or reboot it", servo_ids=[servo_id], register="Hardware_Error_Status", hardware=bits)
+
+    # -- setup ------------------------------------------------------------------------------------
+    def ping_all(self) -> dict[int, int]:
+        """Model number of every servo; refuses a missing servo or a wrong model."""
+        models = {}
+        for sid in self.ids:
+            (model,) = self._call("answering PING", [sid], "PING", lambda sid=sid: self.ph.ping(self.port, sid))
+            if model != self.profile.model_number:
+                raise BusError(f"servo {sid} is model {model}, the profile expects {self.profile.model_number}",
+                               help="check the servo IDs and the robot profile", servo_ids=[sid], register="Model_Number")
+            models[sid] = model
+        firmware = [self.read(sid, "Firmware_Version") for sid in self.ids]
+        self.fast_read = min(firmware) >= 45
+        return models
+
+    def setup(self, period_s: float) -> None:
+        """Return delay 0, joints in position mode and the gripper in current-based position mode,
+        time-based profiles two periods long, the gripper's current limit, torque on."""
+        ms = max(1, int(round(period_s * 1000)))
+        for sid in self.ids:
+            self.write(sid, "Torque_Enable", 0)
+            self.write(sid, "Return_Delay_Time", 0)
+            self.write(sid, "Operating_Mode", 5 if sid == self.gripper_id else 3)
+            self.write(sid, "Drive_Mode", DRIVE_TIME_BASED)
+            self.write(sid, "Profile_Velocity", 2 * ms)
+            self.write(sid, "Profile_Acceleration", ms)
+        self.write(self.gripper_id, "Goal_Current", 0)
+        self._goal_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Position"].address, 4)
+        self._current_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Current"].address, 2)
+        start, end = self.table["Moving"].address, self.table["Present_Position"].address + 4
+        self._state_reader = GroupSyncRead(self.port, self.ph, start, end - start)
+        self._error_reader = GroupSyncRead(self.port, self.ph, self.table["Hardware_Error_Status"].address, 1)
+        for sid in self.ids:
+            self._state_reader.addParam(sid)
+            self._error_reader.addParam(sid)
+
+    def torque(self, on: bool) -> None:
+        for sid in self.ids:
+            self.write(sid, "Torque_Enable", 1 if on else 0)
+
+    # -- streaming --------------------------------------------------------------------------------
+    def write_goals(self, ticks) -> None:
+        """One sync write of Goal Position to every servo (no reply)."""
+        w = self._goal_writer
+        w.clearParam()
+        for sid, value in zip(self.ids, ticks):
+            v = int(value) & 0xFFFFFFFF
+            w.addParam(sid, [v & 0xFF, (v >> 8) & 0xFF, (v >> 16) & 0xFF, (v >> 24) & 0xFF])
+        self._tx("writing Goal_Position", self.ids, "Goal_Position", w.txPacket)
+
+    def write_gripper_current(self, units: int) -> None:
+        w = self._current_writer
+        w.clearParam()
+        v = int(units) & 0xFFFF
+        w.addParam(self.gripper_id, [v & 0xFF, v >> 8])
+        self._tx("writing Goal_Current", [self.gripper_id], "Goal_Current", w.txPacket)
+
+    def _tx(self, what, ids, register, fn) -> None:
+        for _ in range(self.retries):
+            try:
+                comm = fn()
+            except Exception as exc:  # noqa: BLE001 - the port went away
+                raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
+                               help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
+            if comm == COMM_SUCCESS:
+                return
+            self._clear_busy()
+        raise BusError(f"could not send {register} to servos {', '.join(map(str, ids))} after {self.retries} tries",
+                       help=CHECK_HELP, servo_ids=ids, register=register)
+
+    def read_state(self) -> ServoState:
+        """Present position, moving and current of every servo in one (fast) sync read."""
+        r = self._state_reader
+        fn = r.fastSyncRead if self.fast_read else r.txRxPacket
+        for _ in range(self.retries):
+            try:
+                comm = fn()
+            except Exception as exc:  # noqa: BLE001 - the port went away
+                raise BusError(f"the port {self.port_path} went away while reading Present_Position "
+                               f"({type(exc).__name__})", help="is the USB cable plugged in?", servo_ids=self.ids,
+                               register="Present_Position") from None
+            if comm == COMM_SUCCESS:
+                break
+            self._clear_busy()
+        else:
+            missing = self.silent_servos() or self.ids
+            raise BusError(f"no answer from servo{'s' if len(missing) != 1 else ''} {', '.join(map(str, missing))} "
+                           f"reading Present_Position after {self.retries} tries", help=CHECK_HELP,
+                           servo_ids=missing, register="Present_Position")
+        pos = np.empty(len(self.ids), dtype=np.int64)
+        moving = np.empty(len(self.ids), dtype=bool)
+        current = np.empty(len(self.ids), dtype=np.int64)
+        a_pos, a_mov, a_cur = (self.table[n].address for n in ("Present_Position", "Moving", "Present_Current"))
+        for i, sid in enumerate(self.ids):
+            p = r.getData(sid, a_pos, 4)
+            pos[i] = p - (1 << 32) if p >= 1 << 31 else p
+            moving[i] = bool(r.getData(sid, a_mov, 1))
+            c = r.getData(sid, a_cur, 2)
+            current[i] = c - (1 << 16) if c >= 1 << 15 else c
+        return ServoState(time.perf_counter(), pos, moving, current)
+
+    def silent_servos(self) -> list[int]:
+        """The servos that do not answer a PING (after a group read failed: which one is it?)."""
+        silent = []
+        for sid in self.ids:
+            try:
+                _, comm, _ = self.ph.ping(self.port, sid)
+            except Exception:  # noqa: BLE001 - the port itself failed: every servo is silent
+                return list(self.ids)
+            if comm != COMM_SUCCESS:
+                self._clear_busy()
+                silent.append(sid)
+        return silent
+
+    def hardware_errors(self) -> dict[int, int]:
+        """Hardware Error Status of every servo that reports one."""
+        r = self._error_reader
+        for _ in range(self.retries):
+            try:
+                comm = r.txRxPacket()
+            except Exception as exc:  # noqa: BLE001
+                raise BusError(f"the port {self.port_path} went away while reading Hardware_Error_Status "
+                               f"({type(exc).__name__})", help="is the USB cable plugged in?", servo_ids=self.ids,
+                               register="Hardware_Error_Status") from None
+            if comm == COMM_SUCCESS:
+                addr = self.table["Hardware_Error_Status"].address
+                return {sid: r.getData(sid, addr, 1) for sid in self.ids if r.getData(sid, addr, 1)}
+            self._clear_busy()
+        raise BusError(f"no answer from the servos reading Hardware_Error_Status after {self.retries} tries",
+                       help=CHECK_HELP, servo_ids=self.ids, register="Hardware_Error_Status")
+
+
+def latency_timer_warnings() -> list[str]:
+    """FTDI adapters (the U2D2) default to a 16 ms USB latency timer, far too slow for 100 Hz."""
+    out = []
+    for path in glob.glob("/sys/bus/usb-serial/devices/*/latency_timer"):
+        try:
+            value = int(open(path).read().strip())
+        except (OSError, ValueError):
+            continue
+        if value > 1:
+            dev = path.split("/")[-2]
+            out.append(f"the USB latency timer of {dev} is {value} ms; for 100 Hz control set it to 1 ms: "
+                       f"echo 1 | sudo tee {path}")
+    return out
+
+
+def list_ports() -> list[dict]:
+    """The serial ports present, marking likely U2D2 adapters (FTDI 0403:6014)."""
+    from serial.tools import list_ports as lp
+
+    out = []
+    for p in sorted(lp.comports(), key=lambda p: p.device):
+        u2d2 = p.vid == 0x0403 and p.pid == 0x6014
+        out.append({"device": p.device, "description": p.description or "", "vid": p.vid, "pid": p.pid,
+                    "serial": p.serial_number, "likely_u2d2": u2d2})
+    return out
+
+
+__all__ = ["BusError", "DynamixelBus", "ServoState", "latency_timer_warnings", "list_ports", "HW_ERROR_NAMES"]

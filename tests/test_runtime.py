@@ -1,0 +1,169 @@
+"""`arm run` end to end: the real SDK streaming to the emulator over a pty, faults, Ctrl-C,
+tampered timelines, and the emulator's trace proving no goal outside the limits reached a servo."""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armscript.robot import load_robot
+
+from conftest import assert_no_goal_outside_limits, run_on_emulator
+
+ROOT = Path(__file__).parent.parent
+PROGRAMS = sorted((ROOT / "programs").glob("*.arm"))
+ROBOT = load_robot()
+
+
+@pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.stem)
+def test_every_example_program_runs_to_the_end(program):
+    report, chain, timeline = run_on_emulator(str(program), speed=8)
+    assert report.completed, report.stop_reason
+    assert len(report.sent) >= len(timeline)  # every row went out (plus approach and corrections)
+    assert report.settles and max(abs(s.error_ticks).max() for s in report.settles) <= 2
+    assert_no_goal_outside_limits(chain, ROBOT)
+    # the emulated arm ends where the plan ends
+    final = np.array([chain.positions()[sid] for sid in ROBOT.profile.servo_ids[:4]])
+    assert np.abs(final - timeline.ticks[-1, :4]).max() <= 3
+
+
+SHORT = 'robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nmove to (180, 80, 80)\nhome\n'
+
+
+def test_dropped_packets_are_retried_and_the_run_completes():
+    report, chain, _ = run_on_emulator(SHORT, faults="drop=0.05,seed=4", speed=4)
+    assert report.completed, report.stop_reason
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
+def arm_run(*args, timeout=120):
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", *args], capture_output=True,
+                          text=True, timeout=timeout)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
+@pytest.fixture
+def short_program(tmp_path):
+    p = tmp_path / "short.arm"
+    p.write_text(SHORT)
+    return p
+
+
+@pytest.mark.parametrize("fault, words", [
+    ("silence=12@2", "no answer from servo 12 "),
+    ("overload=11@2", "servo 11 reports a hardware error: overload"),
+    ("unplug@2", "went away"),
+])
+def test_faults_stop_safely_naming_the_servo_and_line(short_program, fault, words):
+    proc = arm_run(str(short_program), "--emulator-faults", fault, "--quiet")
+    assert proc.returncode == 1
+    assert words in proc.stderr
+    assert "the run stopped at" in proc.stderr and "short.arm:" in proc.stderr
+
+
+def test_fault_runs_send_no_goal_outside_limits():
+    for fault in ("silence=13@0.3", "overload=14@0.3", "unplug@0.3"):
+        report, chain, _ = run_on_emulator(SHORT, faults=fault, speed=2)
+        assert not report.completed
+        assert_no_goal_outside_limits(chain, ROBOT)
+
+
+def test_ctrl_c_stops_within_a_second(tmp_path):
+    prog = tmp_path / "long.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nrepeat 20 {\n  move to (200, 0, 60)\n'
+                    '  move to (180, 80, 80)\n}\n')
+    proc = subprocess.Popen([sys.executable, "-m", "armscript.interpreter", "run", str(prog), "--progress", "json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:  # wait until it streams
+            if json.loads(line).get("event") == "progress":
+                break
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        proc.wait(timeout=5)
+        stopped_after = time.monotonic() - sent
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert proc.returncode == 1 and "Traceback" not in err
+    assert "stopped at" in err and "long.arm:" in err and "holds where it is" in err
+    assert stopped_after < 1.0
+
+
+def test_tampered_or_mismatched_timelines_are_refused(tmp_path, short_program):
+    out = tmp_path / "t.npz"
+    assert subprocess.run([sys.executable, "-m", "armscript.interpreter", "compile", str(short_program), "-o", str(out)],
+                          capture_output=True).returncode == 0
+    with np.load(out) as z:
+        arrays = {k: z[k] for k in z.files}
+
+    def write(path, **changes):
+        with zipfile.ZipFile(path, "w") as zf:
+            for k, v in {**arrays, **changes}.items():
+                with zf.open(f"{k}.npy", "w") as f:
+                    np.lib.format.write_array(f, v)
+        return str(path)
+
+    ticks = arrays["ticks"].copy()
+    ticks[40, 1] += 5
+    proc = arm_run(write(tmp_path / "edited.npz", ticks=ticks), "--quiet")
+    assert proc.returncode == 1 and "digest does not match" in proc.stderr
+
+    meta = json.loads(bytes(arrays["meta_json"]))
+    meta["profile_digest"] = "0" * 64
+    from armscript.interpreter.timeline import Timeline
+
+    retagged = Timeline(arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"],
+                        json.loads(bytes(arrays["segments_json"])), {k: v for k, v in meta.items() if k != "digest"})
+    meta["digest"] = retagged.digest
+    proc = arm_run(write(tmp_path / "other.npz", meta_json=np.frombuffer(json.dumps(meta).encode(), np.uint8)), "--quiet")
+    assert proc.returncode == 1 and "compiled for robot profile" in proc.stderr
+
+    # a goal beyond a limit with a digest made to match is still refused, before anything moves
+    far = arrays["ticks"].copy()
+    far[10, 0] = 5000
+    meta = json.loads(bytes(arrays["meta_json"]))
+    forged = Timeline(arrays["t_s"], far, arrays["goal_current"], arrays["segment"],
+                      json.loads(bytes(arrays["segments_json"])), {k: v for k, v in meta.items() if k != "digest"})
+    meta["digest"] = forged.digest
+    proc = arm_run(write(tmp_path / "forged.npz", ticks=far, meta_json=np.frombuffer(json.dumps(meta).encode(),
+                                                                                     np.uint8)), "--quiet")
+    assert proc.returncode == 1 and "outside" in proc.stderr and "joint 1" in proc.stderr
+
+    shutil.copy(out, tmp_path / "good.npz")
+    proc = arm_run(str(tmp_path / "good.npz"), "--quiet", "--emulator-speed", "4")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_run_log_and_summary(tmp_path, short_program):
+    log = tmp_path / "run.npz"
+    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "4", "--log", str(log), "--json")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["completed"] and summary["settle_points"] >= 3 and summary["cycles"] > 100
+    with np.load(log) as z:
+        assert z["sent"].shape[1] == 5 and z["read"].shape[1] == 5 and len(z["read_t"]) == len(z["read_row"])
+
+
+def test_usage_errors_of_run(short_program):
+    proc = arm_run(str(short_program), "--port", "/dev/nonexistent-u2d2")
+    assert proc.returncode == 1 and "no serial port" in proc.stderr and "arm ports" in proc.stderr
+    proc = arm_run(str(short_program), "--emulator-faults", "explode=1")
+    assert proc.returncode == 2 and "unknown fault" in proc.stderr
+    proc = arm_run(str(short_program), "--port", "/dev/null", "--emulator-faults", "drop=0.1")
+    assert proc.returncode == 2
+
+
+def test_arm_ports_lists_without_failing():
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "ports", "--json"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0 and isinstance(json.loads(proc.stdout), list)
