@@ -307,11 +307,13 @@ def test_faults_drop_and_corrupt_are_seeded():
             ph = PacketHandler(2.0)
             results = [ph.ping(port, 11)[1] for _ in range(40)]
             port.closePort()
-        return results
+            decisions = [e.kind for e in chain.trace if e.kind in ("rx", "drop")]
+        return results, decisions
 
-    a, b = lost("drop=0.3,seed=3"), lost("drop=0.3,seed=3")
-    assert a == b and 0 < a.count(COMM_RX_TIMEOUT) < 40
-    corrupt = lost("corrupt=1")
+    (a, drops_a), (_, drops_b) = lost("drop=0.3,seed=3"), lost("drop=0.3,seed=3")
+    assert drops_a == drops_b  # the same seed drops the same packets
+    assert 0 < drops_a.count("drop") < 40 and a.count(COMM_RX_TIMEOUT) >= drops_a.count("drop")
+    corrupt, _ = lost("corrupt=1")
     assert COMM_SUCCESS not in corrupt
 
 

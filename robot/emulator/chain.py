@@ -37,8 +37,9 @@ MAX_TRACE = 2_000_000
 
 @dataclass(frozen=True)
 class TraceEvent:
-    """One thing the chain saw or did. ``kind``: "rx" (an instruction), "goal" (a Goal Position
-    write reaching a servo, ``accepted`` or refused), "fault" (an injected fault firing)."""
+    """One thing the chain saw or did. ``kind``: "rx" (an instruction), "drop" (one ignored by the
+    drop fault), "goal" (a Goal Position write reaching a servo, ``accepted`` or refused), "fault"
+    (an injected fault firing)."""
 
     t_s: float
     kind: str
@@ -269,6 +270,7 @@ class ServoChain:
         if len(self.trace) < MAX_TRACE:
             self.trace.append(TraceEvent(now, "rx", inst.id, inst.name, detail=inst.params.hex()))
         if self.faults.drop and self.rng.random() < self.faults.drop:
+            self.trace.append(TraceEvent(now, "drop", inst.id, inst.name))
             return
         handler = _HANDLERS.get(inst.instruction)
         if handler is None:
