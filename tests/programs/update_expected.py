@@ -16,7 +16,29 @@ def concise(path: Path) -> str:
     return out.stderr
 
 
+def timeline_digests() -> dict:
+    import json
+    import tempfile
+
+    root = HERE.parent.parent
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for prog in sorted((root / "programs").glob("*.arm")):
+            rel = prog.relative_to(root)
+            target = Path(tmp) / (prog.stem + ".npz")
+            subprocess.run([sys.executable, "-m", "armscript.interpreter", "compile", str(rel), "-o", str(target)],
+                           cwd=root, check=True, capture_output=True)
+            from armscript.interpreter import timeline
+
+            out[str(rel)] = timeline.load(str(target)).digest
+    return json.loads(json.dumps(out))
+
+
 if __name__ == "__main__":
+    import json
+
     for prog in sorted(HERE.glob("*/*.arm")):
         prog.with_suffix(".expected").write_text(concise(prog))
         print("wrote", prog.with_suffix(".expected").relative_to(HERE))
+    (HERE / "timeline_digests.json").write_text(json.dumps(timeline_digests(), indent=2, sort_keys=True) + "\n")
+    print("wrote timeline_digests.json")

@@ -1,0 +1,132 @@
+"""The planner and the dry run: strategies, heights, strokes, timing, and what they report."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from armscript.interpreter.checker import check
+from armscript.interpreter.dryrun import dry_run, explain
+from armscript.interpreter.parser import parse
+from armscript.interpreter.planner import object_alignment
+from armscript.interpreter.trajectory import accel_factor, peak_factor, time_scaling
+
+HEAD = 'robot "openmanipulator-x"\n'
+
+
+def planned(src):
+    checked = check(parse(HEAD + src, "t.arm").program)
+    assert checked.ok, checked.diagnostics
+    d = dry_run(checked.program)
+    return checked.program, d
+
+
+def test_flip_strategies_are_chosen_from_reachable_grasps():
+    prog, d = planned("spot A at (150, -100)\nspot C at (150, 100)\nspot F at (260, 0)\nplace 2 cubes at A\n"
+                      "move cube A -> C flip toward\nflip cube at C by 180 deg\nmove cube A -> F\n")
+    assert d.ok, d.diagnostics
+    text = "\n".join(explain(prog))
+    assert "flip while moving" in text
+    assert "flip on the spot" in text or "detour" in text
+    assert "no flip" in text
+
+
+def test_cubes_are_placed_at_the_height_of_their_stack():
+    prog, d = planned("cube size 30 mm\nspot A at (200, -80)\nspot B at (200, 80)\nplace 3 cubes at A\nstack A onto B\n")
+    assert d.ok, d.diagnostics
+    # the tool's lowest point at each 'place' segment is the cube's centre at its level on B
+    places = [i for i, s in enumerate(d.plan.segments) if s.label == "place"]
+    assert len(places) == 3
+    frames_z = []
+    for i in places:
+        rows = np.flatnonzero(d.samples.segment == i)
+        frames_z.append(prog.robot.fk(d.samples.q[rows[-1:]])[0][0, 2])
+    assert frames_z == pytest.approx([15, 45, 75], abs=0.5)
+
+
+def test_pen_lifts_only_between_strokes_that_do_not_join():
+    _, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\ndraw on paper {\n"
+                   "  line (180, -30) -> (220, -30)\n  line (220, -30) -> (220, 30)\n  line (180, 40) -> (150, 40)\n}\n"
+                   "return pen\n")
+    assert d.ok, d.diagnostics
+    labels = [s.label for s in d.plan.segments]
+    draw = labels[labels.index("pen down"):len(labels) - labels[::-1].index("pen up")]
+    assert draw.count("pen down") == 2 and draw.count("pen up") == 2  # joined strokes keep the pen down
+
+
+def test_pen_down_is_slow():
+    _, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\nsettings { pen speed 5 mm/s; pen lift 10 mm }\n"
+                   "pick pen\ndraw on paper {\n  line (180, -30) -> (220, -30)\n}\nreturn pen\n")
+    seg = next(s for s in d.plan.segments if s.label == "pen down")
+    assert seg.duration_s == pytest.approx(1.875 * 10 / 5, abs=0.011)
+
+
+def test_time_and_speed_based_durations():
+    _, d = planned("settings { pitch -60 deg }\nmove to (200, 0, 60) in 2.5 s\nmove to (200, 50, 60) straight at 25 mm/s "
+                   "profile linear\n")
+    segs = [s for s in d.plan.segments]
+    assert segs[0].duration_s == pytest.approx(2.5)
+    assert segs[1].duration_s == pytest.approx(50 / 25, abs=0.011)
+    # a straight move stays on its line: every sample is on the segment from start to end
+    rows = np.flatnonzero(d.samples.segment == 1)
+    assert np.allclose(d.samples.target_mm[rows, 0], 200) and np.allclose(d.samples.target_mm[rows, 2], 60)
+
+
+def test_pitch_auto_takes_the_reachable_pitch_nearest_the_preferred_one():
+    prog, d = planned("settings { pitch auto }\nmove to (330, 0, 40)\n")
+    assert d.ok
+    _, pitch = prog.robot.fk(d.samples.q[-1:])
+    assert -90 < pitch[0] < -10  # -90 is the preference, beyond reach at 330 mm
+
+
+def test_arc_points_with_base_play_compensation_move_away_from_the_centre_line():
+    prog, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\ndraw on paper {\n"
+                      "  arc center (200, 0) radius 30 from 0 deg to 360 deg\n}\nreturn pen\n")
+    arc = next(i for i, s in enumerate(d.plan.segments) if s.label == "arc")
+    rows = np.flatnonzero(d.samples.segment == arc)
+    pts = d.samples.target_mm[rows]
+    gain = prog.robot.profile.base_play_gain
+    assert gain > 0
+    # the centre lies on the x axis: y (distance from the base-centre line) grows by the gain
+    assert np.max(np.abs(pts[:, 1])) == pytest.approx(30 * (1 + gain), rel=1e-3)
+    assert np.max(pts[:, 0]) == pytest.approx(230, abs=1e-6)
+
+
+def test_object_alignment_is_the_reports_formula():
+    theta, p_new = object_alignment(np.array([30.0, 40.0]), 200.0)
+    assert theta == pytest.approx(math.atan(50 / 200))
+    assert np.linalg.norm(p_new) == pytest.approx(50)
+    theta_neg, _ = object_alignment(np.array([30.0, -40.0]), 200.0)
+    assert theta_neg == pytest.approx(-theta)
+
+
+def test_plate_turns_are_tracked():
+    prog, d = planned("plate center (220, 0, 30) radius 60 knob height 20\nrotate_plate by 90 deg\n"
+                      "rotate_plate to 0 deg\nrotate_plate to 0 deg\n")
+    text = "\n".join(explain(prog))
+    assert "now at 90.0°" in text and "now at 0.0°" in text and "already there" in text
+
+
+def test_dry_run_reports_where_along_the_motion():
+    checked = check(parse(HEAD + "settings { pitch 0 deg }\nmove to (150, 40, 100)\nline (150, 40, 100) -> "
+                          "(-150, 40, 100)\n", "t.arm").program)
+    d = dry_run(checked.program)
+    (diag,) = [x for x in d.diagnostics if x.code == "E0401"]
+    assert diag.span.line == 4 and "% (" in diag.label and "at that point the pitch must be" in diag.help
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(["linear", "cubic", "quintic", "trapezoid"]), st.floats(0.05, 0.5))
+def test_time_scalings_go_from_0_to_1_monotonically_with_their_peak_speed(profile, ramp):
+    tau = np.linspace(0, 1, 20001)
+    s = time_scaling(profile, tau, ramp)
+    assert s[0] == pytest.approx(0) and s[-1] == pytest.approx(1)
+    assert np.all(np.diff(s) >= -1e-12)
+    speed = np.diff(s) / np.diff(tau)
+    assert speed.max() == pytest.approx(peak_factor(profile, ramp), rel=2e-3)
+    factor = accel_factor(profile, ramp)
+    if factor:
+        acc = np.diff(speed) / np.diff(tau)[1:]
+        assert np.abs(acc).max() <= factor * 1.01

@@ -1,0 +1,78 @@
+"""Timelines: deterministic, the three formats, reload and validation, expected digests."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armscript.interpreter import timeline as tl
+from armscript.interpreter.cli import main
+from armscript.robot import load_robot
+
+ROOT = Path(__file__).parent.parent
+DIGESTS = Path(__file__).parent / "programs" / "timeline_digests.json"
+
+
+def compile_to(tmp_path, program, name):
+    out = tmp_path / name
+    assert main(["compile", str(program), "-o", str(out)]) == 0
+    return out
+
+
+def test_same_program_gives_byte_identical_files(tmp_path):
+    for ext in ("npz", "json", "csv"):
+        a = compile_to(tmp_path, ROOT / "programs" / "draw.arm", f"a.{ext}")
+        b = compile_to(tmp_path, ROOT / "programs" / "draw.arm", f"b.{ext}")
+        assert a.read_bytes() == b.read_bytes(), ext
+
+
+def test_csv_header_and_rows(tmp_path):
+    out = compile_to(tmp_path, ROOT / "programs" / "squares.arm", "s.csv")
+    rows = list(csv.reader(out.open()))
+    assert rows[0] == ["t_s", "j1", "j2", "j3", "j4", "gripper"]
+    t = np.array([float(r[0]) for r in rows[1:]])
+    assert np.allclose(np.diff(t), 0.01)
+    assert all(len(r) == 6 and all(v.lstrip("-").isdigit() for v in r[1:]) for r in rows[1:])
+
+
+def test_npz_and_json_reload_to_the_same_validated_timeline(tmp_path):
+    a = tl.load(str(compile_to(tmp_path, ROOT / "programs" / "cubes.arm", "c.npz")))
+    b = tl.load(str(compile_to(tmp_path, ROOT / "programs" / "cubes.arm", "c.json")))
+    assert a.digest == b.digest == a.compute_digest()
+    tl.validate(a, load_robot())
+    assert a.ticks.shape == (len(a), 5) and a.segment.min() == -1
+    assert a.meta["robot"] == "openmanipulator-x" and a.meta["control_period_s"] == 0.01
+    settle = [s for s in a.segments if s["settle"]]
+    assert settle and all(s["file"].endswith("cubes.arm") for s in a.segments)
+    grips = [s for s in a.segments if s["expect_object_mm"]]
+    assert grips and {g["expect_object_mm"] for g in grips} == {25.0}
+
+
+def test_unknown_extension_and_csv_input_are_usage_errors(tmp_path, capsys):
+    assert main(["compile", str(ROOT / "programs" / "draw.arm"), "-o", str(tmp_path / "x.txt")]) == 2
+    out = compile_to(tmp_path, ROOT / "programs" / "draw.arm", "x.csv")
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(out)], capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and "CSV" in proc.stderr
+
+
+def test_a_program_with_errors_compiles_to_nothing(tmp_path):
+    bad = tmp_path / "bad.arm"
+    bad.write_text('robot "openmanipulator-x"\nmove to (500, 0, 0)\n')
+    assert main(["compile", str(bad), "-o", str(tmp_path / "bad.npz")]) == 1
+    assert not (tmp_path / "bad.npz").exists()
+
+
+def test_expected_digests_of_the_example_programs(tmp_path, monkeypatch):
+    """Any change to planning shows up here; update with tests/programs/update_expected.py."""
+    monkeypatch.chdir(ROOT)
+    expected = json.loads(DIGESTS.read_text())
+    got = {}
+    for program in sorted((ROOT / "programs").glob("*.arm")):
+        rel = program.relative_to(ROOT)
+        got[str(rel)] = tl.load(str(compile_to(tmp_path, rel, program.stem + ".npz"))).digest
+    assert got == expected
