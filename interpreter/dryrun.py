@@ -92,9 +92,8 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
                "choose another pitch or elbow", "limit")
 
     # 3. the table: the tool and every frame above it
-    frames = np.full((len(s), 5, 4, 4), np.nan)
-    frames[valid] = robot.frames(s.q[valid])
-    z = frames[:, :, 2, 3]  # (N, 5): base, shoulder, elbow, wrist, tool
+    z = np.full((len(s), 5), np.nan)  # base, shoulder, elbow, wrist, tool
+    z[valid] = kin.frame_heights(robot.geometry, s.q[valid], prof.joints[0].origin_mm[2])
     clearance = prof.limits.table_clearance_mm
     low_frames = (z[:, 2:4] < clearance - 1e-6).any(axis=1)
     low_tool = z[:, 4] < -0.5
@@ -102,7 +101,7 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
         which = ["elbow", "wrist"][int(np.argmin(z[row, 2:4]))] if low_frames[row] else "tool"
         height = z[row, {"elbow": 2, "wrist": 3, "tool": 4}[which]]
         report("E0404", row, "the arm would hit the table",
-               f"the {which} at z {height:.1f} mm at {100 * s.share[row]:.0f}% (tool at {_xyz(frames[row, 4, :3, 3])})",
+               f"the {which} at z {height:.1f} mm at {100 * s.share[row]:.0f}% (tool at {_xyz(robot.fk(s.q[row:row + 1])[0][0])})",
                f"keep the {which} above {clearance if which != 'tool' else 0:g} mm: raise the target, or use "
                "another pitch or elbow", "table")
 

@@ -33,7 +33,27 @@ def arm_parser() -> Lark:
     grammar = resources.files("armscript.grammar") / "arm.lark"
     return Lark(grammar.read_text(encoding="utf-8"), parser="lalr", propagate_positions=True,
                 keep_all_tokens=True, lexer="contextual", start="start",
-                lexer_callbacks={"COMMENT": _on_comment, "_SEP": _on_separator})
+                lexer_callbacks={"COMMENT": _on_comment, "_SEP": _on_separator}, cache=_cache_path())
+
+
+def _cache_path() -> str | bool:
+    """Where lark keeps the analysed grammar between runs (halves start-up); False if unwritable."""
+    import os
+    import tempfile
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "armscript")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        folder = tempfile.gettempdir()
+    if not os.access(folder, os.W_OK):
+        return False
+    from armscript.interpreter.timeline import armscript_version
+
+    import lark
+
+    return os.path.join(folder, f"arm-grammar-{armscript_version()}-lark{lark.__version__}.cache")
 
 
 @dataclass

@@ -140,14 +140,14 @@ def _save_npz(t: Timeline, path: str) -> None:
     arrays = {"t_s": t.t_s, "ticks": t.ticks, "goal_current": t.goal_current, "segment": t.segment,
               "segments_json": np.frombuffer(_canonical(t.segments).encode(), dtype=np.uint8),
               "meta_json": np.frombuffer(_canonical({**t.meta, "digest": t.digest}).encode(), dtype=np.uint8)}
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         for name, arr in arrays.items():
             buf = io.BytesIO()
             np.lib.format.write_array(buf, np.ascontiguousarray(arr), allow_pickle=False)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)  # no clock: byte-identical output
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
-            zf.writestr(info, buf.getvalue())
+            zf.writestr(info, buf.getvalue(), compresslevel=1)
 
 
 def _save_csv(t: Timeline, path: str) -> None:

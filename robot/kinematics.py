@@ -106,6 +106,13 @@ def forward(geo: ArmGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([r4 * c1, r4 * n1, z4], axis=1), wrap_angle(-s4)
 
 
+def frame_heights(geo: ArmGeometry, q: np.ndarray, base_z_mm: float = 0.0) -> np.ndarray:
+    """Heights z (N, 5) mm of base, shoulder, elbow, wrist and tool: the table check needs no more."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    (_, z1, _, z2, _, z3, _, z4), _ = _planar_chain(geo, q)
+    return np.stack([np.full_like(z1, base_z_mm), z1, z2, z3, z4], axis=1)
+
+
 def forward_frames(geo: ArmGeometry, q: np.ndarray, base_z_mm: float = 0.0) -> np.ndarray:
     """Every frame (N, 5, 4, 4): base, shoulder, elbow, wrist, tool, for q (N, 4) rad.
 

@@ -1,0 +1,72 @@
+"""Compile a long drawing (>= 60,000 samples) and compare with the CLI's own start-up, same run.
+
+Prints samples per second and the ratio of compile time to `arm --version` start-up time
+(target <= 2x), and checks that `arm check` does not import matplotlib.
+
+    python bench/compile.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DRAWING = """robot "openmanipulator-x"
+pen holder at (60, -160, 45)
+paper at z 15 mm
+settings {
+  speed 10 mm/s
+  pen lift 10 mm
+}
+pick pen
+repeat 2 {
+  draw on paper {
+    arc center (200, 0) radius 40 from 0 deg to 720 deg
+    line (160, -60) -> (240, -60) -> (240, 60) -> (160, 60) -> close
+    arc center (200, 0) radius 20 from 0 deg to 720 deg
+    line (170, -50) -> (230, -50) -> (230, 50) -> (170, 50) -> close
+    arc center (200, 0) radius 50 from 0 deg to 360 deg
+  }
+}
+return pen
+"""
+
+
+def timed(cmd, repeats=5) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    arm = [sys.executable, "-m", "armscript.interpreter"]
+    with tempfile.TemporaryDirectory() as tmp:
+        prog = Path(tmp) / "long.arm"
+        prog.write_text(DRAWING)
+        out = Path(tmp) / "long.npz"
+        startup = timed(arm + ["--version"])
+        compile_s = timed(arm + ["compile", str(prog), "-o", str(out)])
+        from armscript.interpreter import timeline
+
+        n = len(timeline.load(str(out)))
+        assert n >= 60_000, n
+        check_imports = subprocess.run(arm[:1] + ["-X", "importtime", "-m", "armscript.interpreter", "check",
+                                                  str(prog)], capture_output=True, text=True).stderr
+    print(f"samples: {n:,}")
+    print(f"CLI start-up (arm --version): {startup * 1000:.0f} ms")
+    print(f"arm compile (whole process):  {compile_s * 1000:.0f} ms = {n / compile_s:,.0f} samples/s")
+    ratio = compile_s / startup
+    print(f"ratio compile / start-up: {ratio:.2f} (target <= 2: {'met' if ratio <= 2 else 'NOT met'})")
+    heavy = [m for m in ("matplotlib", "scipy", "pandas") if f" {m}" in check_imports]
+    print(f"arm check imports matplotlib: {'yes (BAD)' if 'matplotlib' in heavy else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
