@@ -101,6 +101,9 @@ def run_run(args) -> int:
                            faults=parse_faults(args.emulator_faults), initial_ticks=initial,
                            clock=ScaledClock(args.emulator_speed))
         port = chain.start()
+        # The emulator shares this process: hand the interpreter over to its thread quickly, as a
+        # separate servo would answer at once (the default 5 ms switch interval adds lateness).
+        sys.setswitchinterval(2e-4)
         kind = "ideal" if args.ideal_emulator else "realistic"
         sys.stderr.write(f"no --port: running on the built-in emulator ({kind} XM430 chain at {port})\n")
     else:
