@@ -16,11 +16,14 @@ $(STAMP): pyproject.toml | $(PY)
 	touch $(STAMP)
 
 demo: $(STAMP)
-	@echo "== the zero pose, forward and inverse =="
-	$(ARM) fk 2048 2048 2048 2048
-	$(ARM) ik 200 0 100 --pitch -60
-	@echo "== a target out of reach: the reason and the pitches that would work =="
-	-$(ARM) ik 372 0 0 --pitch 0
+	@echo "== check every example program (a dry run of every motion sample) =="
+	$(ARM) check programs/*.arm
+	@echo "== run the drawing on the built-in emulator of the servo chain (4x real time) =="
+	@mkdir -p out
+	$(ARM) run programs/draw.arm --emulator-speed 4 --log out/draw-run.npz
+	@echo "== the plan, with the executed path over it =="
+	$(ARM) plot programs/draw.arm --log out/draw-run.npz -o out/draw.png
+	$(ARM) reach --z 15 --pitch -60 programs/draw.arm -o out/draw-reach.png
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -28,6 +31,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'
 	$(PY) bench/ik.py
+	$(PY) bench/compile.py
+	$(PY) bench/runtime.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis
+	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis out

@@ -50,7 +50,7 @@ def _optional_commands():
     """Subcommand modules of later stages; each has ``register(subparsers)``."""
     import importlib
 
-    names = ["commands_program", "commands_run", "commands_emulator"]
+    names = ["commands_program", "commands_run", "commands_plot", "commands_emulator"]
     for name in names:
         try:
             module = importlib.import_module(f"armscript.interpreter.{name}")

@@ -1,0 +1,117 @@
+"""``arm plot``, ``arm animate`` and ``arm reach``: seeing the plan (matplotlib, imported lazily)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from armscript.robot.errors import UsageError
+
+IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def register(sub) -> None:
+    pl = sub.add_parser("plot", help="draw the plan: the arm in 3-D, the table from above, the joints in time",
+                        description="One figure: (a) the arm at key poses with each frame's axes and the tool "
+                        "path, (b) the table from above with what the pen draws and where cubes end up, (c) joint "
+                        "angles against time with their limits shaded. With --log, the executed path over it.")
+    pl.add_argument("program", metavar="PROG.arm")
+    pl.add_argument("-o", "--output", required=True, metavar="OUT.png|svg|pdf")
+    pl.add_argument("--log", metavar="RUN.npz", help="a run log (`arm run --log`) to draw over the plan")
+    pl.set_defaults(handler=run_plot)
+
+    an = sub.add_parser("animate", help="an animated GIF of the arm moving through the program")
+    an.add_argument("program", metavar="PROG.arm")
+    an.add_argument("-o", "--output", required=True, metavar="OUT.gif")
+    an.add_argument("--fps", type=float, default=10.0, help="frames per second of program time (default 10)")
+    an.set_defaults(handler=run_animate)
+
+    rc = sub.add_parser("reach", help="the reachable region of a plane at a pitch, with a program's points",
+                        description="Where the tool can be at height z with the gripper at a pitch: so a user "
+                        "can see why a drawing does not fit.")
+    rc.add_argument("program", nargs="?", metavar="PROG.arm", help="draw this program's points on it")
+    rc.add_argument("--z", type=float, required=True, metavar="MM")
+    rc.add_argument("--pitch", type=float, default=0.0, metavar="DEG")
+    rc.add_argument("--elbow", choices=["up", "down"], default="up")
+    rc.add_argument("--robot", default="openmanipulator-x")
+    rc.add_argument("-o", "--output", default="reach.png", metavar="OUT.png|svg|pdf")
+    rc.set_defaults(handler=run_reach)
+
+
+def _suffix(path: str, allowed) -> None:
+    if Path(path).suffix.lower() not in allowed:
+        raise UsageError(f"{path}: the output must end in {' or '.join(allowed)}")
+
+
+def _built(path: str):
+    from .commands_program import build
+    from .source import read_source
+
+    read_source(path)
+    return build(path)
+
+
+def _save(fig, path: str) -> None:
+    try:
+        fig.savefig(path)
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+def run_plot(args) -> int:
+    _suffix(args.output, IMAGE_SUFFIXES)
+    built = _built(args.program)
+    if built is None:
+        return 1
+    checked, dry = built
+    from . import plotting
+
+    log = plotting.executed_tool_path(checked.robot, args.log) if args.log else None
+    fig, axes = plotting.plot_program(checked, dry, f"{args.program} — {dry.samples.t_s[-1]:.1f} s", log=log)
+    if log is not None:
+        planned = checked.robot.fk(np.nan_to_num(dry.samples.q))[0]
+        dev = np.min(np.linalg.norm(log[:, None, :] - planned[None, ::5, :], axis=2), axis=1)
+        axes["top"].set_title(f"seen from above; executed path deviates up to {dev.max():.1f} mm", fontsize=9)
+    _save(fig, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def run_animate(args) -> int:
+    _suffix(args.output, (".gif",))
+    if not 0.5 <= args.fps <= 50:
+        raise UsageError("--fps takes 0.5 to 50")
+    built = _built(args.program)
+    if built is None:
+        return 1
+    checked, dry = built
+    from . import plotting
+
+    n = plotting.animate_program(checked, dry, args.output, fps=args.fps, title=Path(args.program).name)
+    print(f"wrote {args.output} ({n} frames)")
+    return 0
+
+
+def run_reach(args) -> int:
+    _suffix(args.output, IMAGE_SUFFIXES)
+    points = None
+    if args.program:
+        built = _built(args.program)
+        if built is None:
+            return 1
+        checked, dry = built
+        robot = checked.robot
+        tool = robot.fk(np.nan_to_num(dry.samples.q))[0]
+        points = tool[np.abs(tool[:, 2] - args.z) < 1.0]
+    else:
+        from armscript.robot import load_robot
+
+        robot = load_robot(args.robot)
+    from . import plotting
+
+    fig, ok = plotting.reach_map(robot, args.z, args.pitch, args.elbow, points)
+    _save(fig, args.output)
+    extra = f", {len(points)} program points at that height" if points is not None else ""
+    print(f"wrote {args.output}: {ok.mean() * 100:.0f}% of the 800 x 800 mm square is reachable{extra}")
+    return 0

@@ -1,0 +1,207 @@
+"""Pictures of a plan: the arm in 3-D with its frames, the table from above, the joints in time;
+the reach map of a plane; an animation. matplotlib is imported here only (``arm plot``,
+``arm animate``, ``arm reach``), never by ``arm check``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from armscript.robot import kinematics as kin
+
+PEN_COLOR = "#1f3fbf"
+PATH_COLOR = "#888888"
+EXECUTED_COLOR = "#d62728"
+AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")  # x red, y green, z blue
+
+
+def _mpl():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def key_rows(dry, count: int = 8) -> np.ndarray:
+    """Rows at the ends of motions, thinned to about ``count`` poses."""
+    ends = []
+    for i, seg in enumerate(dry.plan.segments):
+        rows = np.flatnonzero(dry.samples.segment == i)
+        if rows.size and seg.space != "hold":
+            ends.append(int(rows[-1]))
+    ends = [0] + ends
+    if len(ends) > count:
+        ends = [ends[int(round(k))] for k in np.linspace(0, len(ends) - 1, count)]
+    return np.array(sorted(set(ends)))
+
+
+def pen_down_mask(checked, dry) -> np.ndarray:
+    """Samples where the pen touches the paper (the tool at paper height inside a drawing)."""
+    z_paper = checked.scene.paper_z_mm
+    s = dry.samples
+    if z_paper is None:
+        return np.zeros(len(s), dtype=bool)
+    labels = np.array([seg.label for seg in dry.plan.segments] + ["start"])
+    drawing = np.isin(labels[s.segment], ["line", "arc"])
+    tool = checked.robot.fk(np.nan_to_num(s.q))[0]
+    return drawing & (np.abs(tool[:, 2] - z_paper) < 0.5)
+
+
+def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100):
+    """The three-panel figure. Returns (figure, {"arm": ax3d, "top": ax, "joints": ax})."""
+    plt = _mpl()
+    robot = checked.robot
+    s = dry.samples
+    q = np.nan_to_num(s.q)
+    tool = robot.fk(q)[0]
+    fig = plt.figure(figsize=size, dpi=dpi)
+    fig.suptitle(title, fontsize=12)
+    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    top = fig.add_subplot(1, 3, 2)
+    jt = fig.add_subplot(1, 3, 3)
+
+    # (a) the arm at key poses with every frame's axes, and the tool path
+    ax3.plot(tool[:, 0], tool[:, 1], tool[:, 2], color=PATH_COLOR, lw=0.8, label="tool path")
+    for row in key_rows(dry):
+        frames = robot.frames(q[row:row + 1])[0]
+        pts = frames[:, :3, 3]
+        ax3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color="#333333", lw=2, ms=3, alpha=0.7)
+        for f in frames[1:]:
+            for k in range(3):
+                end = f[:3, 3] + f[:3, k] * 20
+                ax3.plot(*zip(f[:3, 3], end), color=AXIS_COLORS[k], lw=1)
+    if log is not None:
+        ax3.plot(log[:, 0], log[:, 1], log[:, 2], color=EXECUTED_COLOR, lw=0.8, label="executed")
+    ax3.set_xlabel("x (mm)")
+    ax3.set_ylabel("y (mm)")
+    ax3.set_zlabel("z (mm)")
+    ax3.set_title("the arm at key poses (x red, y green, z blue)", fontsize=9)
+    lim = 300
+    ax3.set_xlim(-50, lim)
+    ax3.set_ylim(-lim / 2 - 25, lim / 2 + 25)
+    ax3.set_zlim(0, 300)
+    ax3.legend(loc="upper left", fontsize=7)
+
+    # (b) the table from above: what the pen draws, the spots and where the cubes end up
+    down = pen_down_mask(checked, dry)
+    top.plot(tool[:, 0], tool[:, 1], color=PATH_COLOR, lw=0.5, alpha=0.6, label="tool path")
+    if down.any():
+        drawn = np.where(down, tool[:, 1], np.nan)
+        top.plot(tool[:, 0], drawn, color=PEN_COLOR, lw=2, label="pen on paper")
+    if log is not None:
+        top.plot(log[:, 0], log[:, 1], color=EXECUTED_COLOR, lw=0.8, label="executed")
+    size = checked.scene.cube_size_mm
+    for name, spot in checked.scene.spots.items():
+        x, y = spot.position_mm[:2]
+        n = checked.final_stacks.get(name, 0)
+        top.add_patch(plt.Rectangle((x - size / 2, y - size / 2), size, size, fill=n > 0, alpha=0.5 if n else 1,
+                                    ec="#aa6600", fc="#ffbb55"))
+        top.annotate(f"{name} ({n})", (x, y + size * 0.7), ha="center", fontsize=7)
+    plate = checked.scene.plate
+    if plate is not None:
+        top.add_patch(plt.Circle(plate.center_mm[:2], plate.radius_mm, fill=False, ec="#556b2f", ls="--"))
+    if checked.scene.pen_holder_mm is not None:
+        hx, hy = checked.scene.pen_holder_mm[:2]
+        top.plot([hx], [hy], "s", color="#444444", label="pen holder")
+    top.plot([0], [0], "k+", ms=12, label="robot base")
+    top.set_aspect("equal")
+    top.set_xlim(-50, 350)
+    top.set_ylim(-200, 200)
+    top.set_xlabel("x (mm)")
+    top.set_ylabel("y (mm)")
+    top.set_title("seen from above: drawing, spots (cubes at the end)", fontsize=9)
+    top.grid(alpha=0.3)
+    top.legend(loc="lower right", fontsize=7)
+
+    # (c) joint angles against time with each joint's limits shaded
+    lim_deg = np.degrees(robot.joint_limits_rad)
+    colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd"]
+    for j in range(4):
+        jt.plot(s.t_s, np.degrees(q[:, j]), color=colors[j], lw=1, label=f"j{j + 1} {robot.profile.joints[j].name}")
+        jt.axhspan(lim_deg[j, 1], 200, color=colors[j], alpha=0.06)
+        jt.axhspan(-200, lim_deg[j, 0], color=colors[j], alpha=0.06)
+    jt.set_ylim(-190, 190)
+    jt.set_xlabel("time (s)")
+    jt.set_ylabel("joint angle (°)")
+    jt.set_title("joints against time (limits shaded)", fontsize=9)
+    jt.grid(alpha=0.3)
+    jt.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    return fig, {"arm": ax3, "top": top, "joints": jt}
+
+
+def executed_tool_path(robot, log_path: str) -> np.ndarray:
+    """The tool positions (K, 3) mm computed from a run log's positions read back."""
+    with np.load(log_path) as z:
+        read = z["read"]
+    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0]
+
+
+def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "") -> int:
+    """Write a GIF of the arm moving through the program; returns the number of frames."""
+    plt = _mpl()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    robot = checked.robot
+    s = dry.samples
+    q = np.nan_to_num(s.q)
+    step = max(1, int(round(1.0 / (fps * robot.profile.control_period_s))))
+    rows = np.arange(0, len(s), step)
+    tool = robot.fk(q)[0]
+    fig = plt.figure(figsize=(5, 4.5), dpi=80)
+    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    ax.set_xlim(-50, 300)
+    ax.set_ylim(-175, 175)
+    ax.set_zlim(0, 300)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.plot(tool[:, 0], tool[:, 1], tool[:, 2], color=PATH_COLOR, lw=0.6)
+    (arm_line,) = ax.plot([], [], [], "-o", color="#333333", lw=2, ms=3)
+    label = ax.set_title(title, fontsize=9)
+    frames_all = robot.frames(q[rows])[:, :, :3, 3]
+
+    def update(k):
+        pts = frames_all[k]
+        arm_line.set_data(pts[:, 0], pts[:, 1])
+        arm_line.set_3d_properties(pts[:, 2])
+        label.set_text(f"{title}  t = {s.t_s[rows[k]]:.1f} s")
+        return arm_line, label
+
+    anim = FuncAnimation(fig, update, frames=len(rows), blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return len(rows)
+
+
+def reach_map(robot, z_mm: float, pitch_deg: float, elbow: str = "up", points=None, title: str = "",
+              resolution_mm: float = 2.0, span_mm: float = 400.0):
+    """The reachable region of the plane z at a pitch: a figure and the boolean grid."""
+    plt = _mpl()
+    xs = np.arange(-span_mm, span_mm + resolution_mm / 2, resolution_mm)
+    ys = np.arange(-span_mm, span_mm + resolution_mm / 2, resolution_mm)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, z_mm)], axis=1)
+    ok = robot.feasible(pts, math.radians(pitch_deg), elbow == "up").reshape(gx.shape)
+    fig, ax = plt.subplots(figsize=(6.5, 6), dpi=100)
+    ax.imshow(ok, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="Greens", alpha=0.6, vmin=0, vmax=1.6)
+    ax.contour(gx, gy, ok.astype(float), levels=[0.5], colors="#2e7d32", linewidths=1)
+    if points is not None and len(points):
+        p = np.asarray(points)
+        inside = robot.feasible(p, math.radians(pitch_deg), elbow == "up")
+        ax.plot(p[inside, 0], p[inside, 1], ".", color=PEN_COLOR, ms=2, label="program points, reachable")
+        if (~inside).any():
+            ax.plot(p[~inside, 0], p[~inside, 1], ".", color=EXECUTED_COLOR, ms=3, label="program points, NOT reachable")
+        ax.legend(loc="lower right", fontsize=8)
+    ax.plot([0], [0], "k+", ms=12)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(title or f"reachable at z = {z_mm:g} mm, pitch {pitch_deg:g}°, elbow {elbow}", fontsize=10)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig, ok

@@ -1,0 +1,113 @@
+"""Pictures: real images, a drawn square where the program puts it, animation frame counts."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armscript.interpreter.checker import check
+from armscript.interpreter.cli import main
+from armscript.interpreter.dryrun import dry_run
+from armscript.interpreter.parser import parse
+
+PIL = pytest.importorskip("PIL.Image")
+
+SQUARE = """robot "openmanipulator-x"
+pen holder at (60, -160, 45)
+paper at z 15 mm
+pick pen
+draw on paper {
+  line (160, -40) -> (240, -40) -> (240, 40) -> (160, 40) -> close
+}
+return pen
+"""
+
+
+@pytest.fixture(scope="module")
+def square_plan():
+    checked = check(parse(SQUARE, "square.arm").program)
+    assert checked.ok
+    return checked.program, dry_run(checked.program)
+
+
+def test_plot_is_a_real_image(tmp_path):
+    out = tmp_path / "cubes.png"
+    assert main(["plot", "programs/cubes.arm", "-o", str(out)]) == 0
+    with PIL.open(out) as img:
+        assert img.size[0] >= 1200 and img.size[1] >= 400
+        colors = len(set(map(tuple, np.asarray(img.convert("RGB"))[::7, ::7].reshape(-1, 3).tolist())))
+        assert colors > 20  # a picture, not a blank canvas
+
+
+def test_drawn_square_appears_where_the_program_puts_it(square_plan, tmp_path):
+    from armscript.interpreter import plotting
+
+    checked, dry = square_plan
+    fig, axes = plotting.plot_program(checked, dry, "square")
+    out = tmp_path / "square.png"
+    fig.savefig(out)  # same dpi as the figure: display pixels are image pixels
+    top = axes["top"]
+    height = fig.canvas.get_width_height()[1]
+    pen = np.array([int(plotting.PEN_COLOR[i:i + 2], 16) for i in (1, 3, 5)])
+    with PIL.open(out) as img:
+        rgb = np.asarray(img.convert("RGB")).astype(int)
+
+    def pen_near(x_mm, y_mm):
+        px, py = top.transData.transform((x_mm, y_mm))
+        col, row = int(round(px)), int(round(height - py))
+        patch = rgb[row - 2:row + 3, col - 2:col + 3].reshape(-1, 3)
+        return np.min(np.abs(patch - pen).sum(axis=1)) < 60
+
+    for point in [(200, -40), (240, 0), (200, 40), (160, 0), (160, -40)]:  # on the square
+        assert pen_near(*point), point
+    for point in [(200, 0), (100, 0), (200, 80)]:  # inside it and away from it: no ink
+        assert not pen_near(*point), point
+
+
+def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
+    from armscript.interpreter import plotting
+
+    checked, dry = square_plan
+    out = tmp_path / "square.gif"
+    n = plotting.animate_program(checked, dry, str(out), fps=1.0, title="square")
+    expected = int(np.ceil(len(dry.samples) / round(1.0 / (1.0 * checked.robot.profile.control_period_s))))
+    assert n == expected
+    with PIL.open(out) as img:
+        assert img.n_frames == n and img.size[0] >= 300
+
+
+def test_reach_map_with_and_without_a_program(tmp_path, capsys):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert main(["reach", "--z", "15", "--pitch", "-60", "-o", str(a)]) == 0
+    assert main(["reach", "--z", "15", "--pitch", "-60", "programs/draw.arm", "-o", str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "reachable" in out and "program points" in out
+    for p in (a, b):
+        with PIL.open(p) as img:
+            assert img.size[0] >= 500
+
+
+def test_plot_with_a_run_log(tmp_path):
+    prog = tmp_path / "short.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nhome\n')
+    log = tmp_path / "run.npz"
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(prog), "--quiet", "--log", str(log),
+                           "--emulator-speed", "4"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "with-log.png"
+    assert main(["plot", str(prog), "--log", str(log), "-o", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+
+
+def test_check_does_not_import_matplotlib():
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "armscript.interpreter", "check",
+                           "programs/draw.arm"], capture_output=True, text=True)
+    assert proc.returncode == 0
+    assert "matplotlib" not in proc.stderr
+
+
+def test_bad_output_names_are_usage_errors(tmp_path):
+    assert main(["plot", "programs/draw.arm", "-o", str(tmp_path / "x.jpg")]) == 2
+    assert main(["animate", "programs/draw.arm", "-o", str(tmp_path / "x.png")]) == 2
