@@ -14,6 +14,7 @@ detour to a free point where it can flip.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -37,6 +38,7 @@ APPROACH_MM = 22.0  # the fingers come in along the tool's direction from this f
 FLIP_TOLERANCE_DEG = 10.0
 SQUEEZE_MM = 3.0  # the gripper is asked to close this much past the object's width
 MIN_MOVE_S = 0.1
+ARC_RAMP_MM = 5.0  # an arc speeds up and slows down over this much of its length at each end
 TOOL_LEVER_MM = 120.0  # a tool acceleration budget: joint acceleration times this lever
 
 @dataclass
@@ -597,9 +599,16 @@ class _Planner:
 
         end, _ = path(np.array([1.0]))
         length = abs(a1 - a0) * r
-        self.cartesian(path, length, end[0], pitch, arc.motion if arc.motion.duration_s else motion, "arc")
+        # Report §3.3: points at constant spacing along the arc, so constant speed round the
+        # curve: a trapezoid whose ramps cover the first and last ARC_RAMP_MM.
+        base = arc.motion if arc.motion.duration_s else motion
+        ramp = min(0.25, max(0.01, ARC_RAMP_MM / max(length, 1e-9)))
+        steady = dataclasses.replace(base, profile="trapezoid", ramp_share=ramp)
+        self.cartesian(path, length, end[0], pitch, steady, "arc")
+        seg = self.out.segments[-1]
+        spacing = length / max(1.0, seg.duration_s / self.period)
         self.explain(f"arc r {r:g} mm from {math.degrees(a0):g}° to {math.degrees(a1):g}°, "
-                     f"{max(2, int(math.ceil(length / 1.0)))} points at 1 mm spacing"
+                     f"{int(round(seg.duration_s / self.period))} points about {spacing:.2f} mm apart"
                      + (f", base-play gain {gain:g}" if gain else ""))
         return end[0], length
 

@@ -130,3 +130,15 @@ def test_time_scalings_go_from_0_to_1_monotonically_with_their_peak_speed(profil
     if factor:
         acc = np.diff(speed) / np.diff(tau)[1:]
         assert np.abs(acc).max() <= factor * 1.01
+
+
+def test_arcs_are_split_at_constant_spacing():
+    _, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\ndraw on paper {\n"
+                   "  arc center (200, 0) radius 40 from 0 deg to 270 deg\n}\nreturn pen\n")
+    arc = next(i for i, s in enumerate(d.plan.segments) if s.label == "arc")
+    pts = d.samples.target_mm[d.samples.segment == arc]
+    spacing = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    middle = spacing[len(spacing) // 10: -len(spacing) // 10]
+    # constant speed round the curve (report §3.3); the base-play compensation stretches it by its gain
+    assert middle.max() / middle.min() < 1 + 2 * 0.04 + 0.005
+    assert abs(np.sum(spacing) - 40 * 1.5 * np.pi * (1 + 0.02)) < 40 * 1.5 * np.pi * 0.05
