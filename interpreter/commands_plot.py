@@ -67,12 +67,17 @@ def run_plot(args) -> int:
     checked, dry = built
     from . import plotting
 
-    log = plotting.executed_tool_path(checked.robot, args.log) if args.log else None
+    log = read = rows = None
+    if args.log:
+        log, read, rows = plotting.executed_tool_path(checked.robot, args.log)
     fig, axes = plotting.plot_program(checked, dry, f"{args.program} — {dry.samples.t_s[-1]:.1f} s", log=log)
     if log is not None:
-        planned = checked.robot.fk(np.nan_to_num(dry.samples.q))[0]
-        dev = np.min(np.linalg.norm(log[:, None, :] - planned[None, ::5, :], axis=2), axis=1)
-        axes["top"].set_title(f"seen from above; executed path deviates up to {dev.max():.1f} mm", fontsize=9)
+        from armscript.robot import servo_map
+        from armscript.robot.runtime import tool_deviation_mm
+
+        planned = servo_map.joints_to_ticks(checked.robot.profile, np.nan_to_num(dry.samples.q), check=False)
+        dev = tool_deviation_mm(checked.robot, read[:, :4], rows, planned)
+        axes["top"].set_title(f"seen from above; the executed path deviates up to {dev.max():.1f} mm", fontsize=9)
     _save(fig, args.output)
     print(f"wrote {args.output}")
     return 0

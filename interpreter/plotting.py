@@ -134,11 +134,18 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100):
     return fig, {"arm": ax3, "top": top, "joints": jt}
 
 
-def executed_tool_path(robot, log_path: str) -> np.ndarray:
-    """The tool positions (K, 3) mm computed from a run log's positions read back."""
-    with np.load(log_path) as z:
-        read = z["read"]
-    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0]
+def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """From a run log: the tool positions (K, 3) mm of the positions read back, those positions
+    (K, 5) ticks, and the timeline row each was read at (K,)."""
+    from armscript.robot.errors import UsageError
+
+    try:
+        with np.load(log_path) as z:
+            read, rows = z["read"], z["read_row"]
+    except (OSError, KeyError, ValueError) as exc:
+        raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
+                         help="make one with `arm run ... --log RUN.npz`") from None
+    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows
 
 
 def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "") -> int:

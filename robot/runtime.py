@@ -354,22 +354,27 @@ class Runtime:
             self.out.write("\n")
 
     # -- after ------------------------------------------------------------------------------------
-    FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
-
     def _deviation(self, report: RunReport) -> float:
-        """Largest distance between the tool the servos reported and the planned tool, allowing
-        the servos their follow-up time: each read is compared with the nearest of the last few
-        planned rows."""
         if not report.read.size:
             return 0.0
-        q_read = self.robot.ticks_to_joints(report.read[:, :4], check=False)
-        tool_read = self.robot.fk(q_read)[0]
-        best = np.full(len(tool_read), np.inf)
-        for lag in range(self.FOLLOW_ROWS + 1):
-            rows = np.clip(report.read_row - lag, 0, len(self.t) - 1)
-            q_plan = self.robot.ticks_to_joints(self.t.ticks[rows, :4], check=False)
-            best = np.minimum(best, np.linalg.norm(tool_read - self.robot.fk(q_plan)[0], axis=1))
-        return float(best.max())
+        return float(tool_deviation_mm(self.robot, report.read[:, :4], report.read_row, self.t.ticks[:, :4]).max())
+
+
+FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
+
+
+def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:
+    """Distance (K,) mm between the tool the servos reported and the planned tool, allowing the
+    servos their follow-up time: each read is compared with the nearest of the last few planned
+    rows before it."""
+    tool_read = robot.fk(robot.ticks_to_joints(np.asarray(read_ticks)[:, :4], check=False))[0]
+    best = np.full(len(tool_read), np.inf)
+    n = len(planned_ticks)
+    for lag in range(FOLLOW_ROWS + 1):
+        rows = np.clip(np.asarray(read_row) - lag, 0, n - 1)
+        q_plan = robot.ticks_to_joints(np.asarray(planned_ticks)[rows, :4], check=False)
+        best = np.minimum(best, np.linalg.norm(tool_read - robot.fk(q_plan)[0], axis=1))
+    return best
 
 
 def install_interrupt(runtime: Runtime):
