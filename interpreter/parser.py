@@ -115,20 +115,31 @@ def _on_separator(tok: Token) -> Token:
 _OPEN, _CLOSE = "({", ")}"
 
 
-def _nesting_error(source: SourceFile) -> Diagnostic | None:
-    """Refuse nesting deeper than MAX_NESTING and lines longer than MAX_LINE_CHARS before parsing:
-    a clear message instead of deep recursion or seconds of parsing."""
-    depth, in_string, in_comment = 0, False, False
-    for i, ch in enumerate(source.text):
-        if in_comment:
-            in_comment = ch != "\n"
+def _code_chars(text: str):
+    """(offset, character) of the text outside strings and comments, and of every newline."""
+    in_string = in_comment = False
+    for i, ch in enumerate(text):
+        if ch == "\n":
+            in_string = in_comment = False
+            yield i, ch
+        elif in_comment:
+            continue
         elif in_string:
-            in_string = ch not in '"\n'
+            in_string = ch != '"'
         elif ch == "#":
             in_comment = True
         elif ch == '"':
             in_string = True
-        elif ch in _OPEN:
+        else:
+            yield i, ch
+
+
+def _nesting_error(source: SourceFile) -> Diagnostic | None:
+    """Refuse nesting deeper than MAX_NESTING and lines longer than MAX_LINE_CHARS before parsing:
+    a clear message instead of deep recursion or seconds of parsing."""
+    depth = 0
+    for i, ch in _code_chars(source.text):
+        if ch in _OPEN:
             depth += 1
             if depth > MAX_NESTING:
                 return error("E0004", "nesting is too deep", source.span(i, i + 1),
@@ -253,17 +264,9 @@ def _top_level_chunks(text: str):
 
     Parentheses never span lines in this grammar, so a newline closes any left open.
     """
-    braces, start, in_string, in_comment = 0, 0, False, False
-    for i, ch in enumerate(text):
-        if in_comment:
-            in_comment = ch != "\n"
-        elif in_string:
-            in_string = ch not in '"\n'
-        elif ch == "#":
-            in_comment = True
-        elif ch == '"':
-            in_string = True
-        elif ch == "{":
+    braces, start = 0, 0
+    for i, ch in _code_chars(text):
+        if ch == "{":
             braces += 1
         elif ch == "}":
             braces = max(0, braces - 1)
