@@ -137,6 +137,7 @@ class _Frame:
 
     task: str
     call_span: Span
+    probe: bool = False  # checking a task nothing calls
 
 
 class _Checker:
@@ -168,7 +169,8 @@ class _Checker:
 
     # -- reporting --------------------------------------------------------------------------------
     def _notes(self) -> tuple[str, ...]:
-        return tuple(f"in task `{f.task}`, called at {f.call_span}" for f in reversed(self.frames))
+        return tuple(f"in task `{f.task}`, which nothing calls" if f.probe else
+                     f"in task `{f.task}`, called at {f.call_span}" for f in reversed(self.frames))
 
     def err(self, code, message, span, label="", help=None, notes=(), related=()):
         self.diagnostics.append(error(code, message, span, label, notes=tuple(notes) + self._notes(), help=help,
@@ -202,9 +204,35 @@ class _Checker:
         try:
             for s in stmts:
                 self._statement(s, top_level=True)
+            self._probe_uncalled_tasks()
         except _Expansion:
             return
         self._final_warnings()
+
+    def _probe_uncalled_tasks(self) -> None:
+        """Check the bodies of tasks nothing calls, with unknown arguments, for mistakes of names
+        and units; what they would do to the world is not known, so nothing of it is kept."""
+        for name, task in self.tasks.items():
+            if self.task_bindings[name].used or name in self.cycle_tasks:
+                continue
+            saved = (len(self.ops), {k: list(v) for k, v in self.stacks.items()}, dict(self.emptied_at),
+                     self.pen_held_since, dict(self.settings), self.commands_seen, len(self.diagnostics))
+            scopes = self.scopes
+            self.scopes = [scopes[0], {p.text: _Binding("param", Unknown(p.span), p.span, used=True)
+                                       for p in task.params}]
+            self.frames.append(_Frame(name, task.name.span, probe=True))
+            try:
+                self._block(task.body)
+            finally:
+                self.frames.pop()
+                self.scopes = scopes
+            n_ops, stacks, emptied, pen, settings, seen, n_diags = saved
+            del self.ops[n_ops:]
+            self.stacks, self.emptied_at, self.pen_held_since = stacks, emptied, pen
+            self.settings, self.commands_seen = settings, seen
+            found = self.diagnostics[n_diags:]
+            del self.diagnostics[n_diags:]
+            self.diagnostics += [d for d in found if d.code[:3] in ("E01", "E02")]
 
     def _load_robot(self) -> None:
         if self.robot is not None:
