@@ -43,6 +43,77 @@ def bus_bytes(n_servos: int, goal_len: int = 4, state_len: int = 14, fast: bool 
     return sync_write + read_request + reply
 
 
+class InstantPort:
+    """A stand-in for the serial port that answers every read request at once with the bytes the
+    emulator answered it with (recorded in the same run): what is left is pure software."""
+
+    def __init__(self, real, replies: dict):
+        self.real, self.replies, self.pending = real, replies, b""
+
+    def __getattr__(self, name):
+        return getattr(self.real, name)
+
+    def clearPort(self):
+        self.pending = b""
+
+    def writePort(self, packet):
+        self.pending = self.replies.get(bytes(packet[7:8]), b"")
+        return len(packet)
+
+    def readPort(self, length):
+        out, self.pending = self.pending[:length], self.pending[length:]
+        return out
+
+    def getBytesAvailable(self):
+        return len(self.pending)
+
+
+def record_replies(port_path: str) -> dict:
+    """The emulator's reply to each kind of read the loop sends, by instruction byte."""
+    import os
+    import select
+
+    from armscript.robot import protocol as p
+
+    fd = os.open(port_path, os.O_RDWR | os.O_NOCTTY)
+    replies = {}
+    try:
+        import tty
+
+        tty.setraw(fd)
+        start, length = 122, 14
+        ids = bytes([11, 12, 13, 14, 15])
+        for inst in (p.FAST_SYNC_READ, p.SYNC_READ):
+            os.write(fd, p.instruction_packet(p.BROADCAST_ID, inst, bytes([start, 0, length, 0]) + ids))
+            data, deadline = b"", time.monotonic() + 0.5
+            while time.monotonic() < deadline:
+                if select.select([fd], [], [], 0.05)[0]:
+                    data += os.read(fd, 4096)
+            replies[bytes([inst])] = data
+    finally:
+        os.close(fd)
+    return replies
+
+
+def software_only(bus, replies: dict, cycles: int) -> float:
+    """Median cycle time with the instant port: the SDK's and armscript's own work."""
+    real = bus.port
+    bus.port = InstantPort(real, replies)
+    for attr in ("_goal_writer", "_current_writer", "_state_reader", "_error_reader"):
+        getattr(bus, attr).port = bus.port
+    goals = np.full(5, 2048)
+    times = []
+    for _ in range(cycles):
+        t0 = time.perf_counter()
+        bus.write_goals(goals)
+        bus.read_state()
+        times.append(time.perf_counter() - t0)
+    bus.port = real
+    for attr in ("_goal_writer", "_current_writer", "_state_reader", "_error_reader"):
+        getattr(bus, attr).port = real
+    return float(np.median(times))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=int, default=2000)
@@ -70,12 +141,15 @@ def main() -> None:
             bus.write_goals(goals)
             bus.read_state()
             per_cycle.append(time.perf_counter() - t0)
+        with_emulator = float(np.median(per_cycle))
+        replies = record_replies(port)
+        software = software_only(bus, replies, args.cycles)
         bus.close()
-        software = float(np.median(per_cycle))
         wire = bus_bytes(5, fast=bus.fast_read) * 10 / robot.profile.baud_rate
         print(f"one cycle (sync write + {'fast ' if bus.fast_read else ''}sync read, 5 servos):")
-        print(f"  software with an emulator answering at once: median {software * 1e6:.0f} us, "
+        print(f"  through the pty to the emulator in its own process: median {with_emulator * 1e6:.0f} us, "
               f"p99 {np.percentile(per_cycle, 99) * 1e6:.0f} us")
+        print(f"  software alone (the SDK and armscript, replies at once): median {software * 1e6:.0f} us")
         print(f"  the same bytes on a 1 Mbps bus: {wire * 1e6:.0f} us ({bus_bytes(5, fast=bus.fast_read)} bytes)")
         ratio = software / wire
         print(f"  software / bus time: {ratio:.0%} (target <= 10%: {'met' if ratio <= 0.10 else 'NOT met'})")
