@@ -14,7 +14,7 @@ from importlib import metadata
 
 from armscript.robot.errors import ArmError
 
-from . import commands_kinematics
+from . import commands_emulator, commands_kinematics, commands_plot, commands_program, commands_run
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 
@@ -40,25 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "(parse, check, compile, run).")
     parser.add_argument("--version", action="version", version=f"armscript {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    commands_kinematics.register(sub)
-    for register in _optional_commands():
-        register(sub)
+    for module in (commands_kinematics, commands_program, commands_run, commands_plot, commands_emulator):
+        module.register(sub)  # each module imports what its commands need only when they run
     return parser
-
-
-def _optional_commands():
-    """Subcommand modules of later stages; each has ``register(subparsers)``."""
-    import importlib
-
-    names = ["commands_program", "commands_run", "commands_plot", "commands_emulator"]
-    for name in names:
-        try:
-            module = importlib.import_module(f"armscript.interpreter.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"armscript.interpreter.{name}":
-                continue
-            raise
-        yield module.register
 
 
 def main(argv: list[str] | None = None) -> int:

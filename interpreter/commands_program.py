@@ -47,9 +47,9 @@ def check_file(path: str, robot=None):
     checked = check(parsed.program, robot)
     diags = list(checked.diagnostics)
     if checked.program is not None:
-        dryrun = _dryrun()
-        if dryrun is not None:
-            diags += dryrun.diagnostics_for(checked.program)
+        from . import dryrun  # the kinematic dry run: every sample of every motion
+
+        diags += dryrun.diagnostics_for(checked.program)
     return parsed, checked, sorted(diags, key=sort_key)
 
 
@@ -83,26 +83,16 @@ def run_check(args) -> int:
     return 1 if any(d.is_error for d in all_diags) else 0
 
 
-def _dryrun():
-    """The kinematic dry run (planner stage), when it is part of this build."""
-    import importlib
-
-    try:
-        return importlib.import_module("armscript.interpreter.dryrun")
-    except ModuleNotFoundError as exc:
-        if exc.name != "armscript.interpreter.dryrun":
-            raise
-        return None
-
-
 def _plan_summary(checked) -> str:
-    dryrun = _dryrun()
-    return dryrun.summary(checked.program) if dryrun else ""
+    from . import dryrun
+
+    return dryrun.summary(checked.program)
 
 
 def _explain(checked) -> None:
-    dryrun = _dryrun()
-    for line in dryrun.explain(checked.program) if dryrun else ():
+    from . import dryrun
+
+    for line in dryrun.explain(checked.program):
         print("  " + line)
 
 
