@@ -17,6 +17,11 @@ def register(sub) -> None:
     em.add_argument("--ideal", action="store_true", help="no imperfections (no shortfall, no backlash)")
     em.add_argument("--faults", metavar="SPEC", help="e.g. drop=0.05,silence=12@3,overload=11@5,unplug@9,seed=1")
     em.add_argument("--servos", default="11-15", metavar="IDS", help="IDs: 11-15 or 11,12,15 (default 11-15)")
+    em.add_argument("--initial", metavar="TICKS", help="start positions, one per servo: 2048,1396,2700,2048,3159")
+    em.add_argument("--speed", type=float, default=1.0, metavar="N", help="run N times faster than real time")
+    em.add_argument("--control", action="store_true",
+                    help="read commands from standard input, one JSON object a line: "
+                         '{"grip": [ID, TICK, -1|1]} puts an object between the fingers, {"release": ID} takes it')
     em.set_defaults(handler=run_emulator)
 
 
@@ -36,9 +41,22 @@ def parse_ids(text: str) -> list[int]:
 
 
 def run_emulator(args) -> int:
-    from armscript.robot.emulator import ServoChain, parse_faults
+    from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
 
-    chain = ServoChain(parse_ids(args.servos), ideal=args.ideal, faults=parse_faults(args.faults))
+    ids = parse_ids(args.servos)
+    initial = None
+    if args.initial:
+        try:
+            ticks = [float(v) for v in args.initial.split(",")]
+        except ValueError:
+            raise UsageError(f"bad --initial {args.initial!r}", help="give one tick per servo: 2048,2048,...") from None
+        if len(ticks) != len(ids):
+            raise UsageError(f"--initial gives {len(ticks)} positions for {len(ids)} servos")
+        initial = dict(zip(ids, ticks))
+    if not 0.1 <= args.speed <= 20:
+        raise UsageError("--speed takes 0.1 to 20")
+    chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults), initial_ticks=initial,
+                       clock=ScaledClock(args.speed))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -46,11 +64,30 @@ def run_emulator(args) -> int:
     print(f"port: {port}", flush=True)
     kind = "ideal" if args.ideal else "realistic"
     sys.stderr.write(f"emulating {kind} XM430-W350 servos {args.servos} at {port}; Ctrl-C to stop\n")
+    if args.control:
+        threading.Thread(target=_read_control, args=(chain, stop), daemon=True).start()
     try:
-        while not stop.wait(0.2):
+        while not stop.wait(0.05):
             if chain.unplugged:
                 sys.stderr.write("the emulated port was unplugged (fault spec); stopping\n")
                 break
     finally:
         chain.stop()
     return 0
+
+
+def _read_control(chain, stop: threading.Event) -> None:
+    """Commands from standard input (``--control``); the end of input stops the emulator."""
+    import json
+
+    for line in sys.stdin:
+        try:
+            cmd = json.loads(line)
+            if "grip" in cmd:
+                sid, tick, closing = cmd["grip"]
+                chain.grip_object(int(sid), float(tick), int(closing))
+            elif "release" in cmd:
+                chain.release_object(int(cmd["release"]))
+        except (ValueError, KeyError, TypeError) as exc:
+            sys.stderr.write(f"emulator: ignored a bad control line ({exc})\n")
+    stop.set()

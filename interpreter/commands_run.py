@@ -54,7 +54,8 @@ def _timeline_for(path: str, robot_name: str | None):
 
 
 class _EmulatorHooks:
-    """Puts the object the plan grips between the emulated fingers."""
+    """Puts the object the plan grips between the emulated fingers (``chain`` is a ServoChain or
+    an ``_EmulatorProcess``: both take grip_object and release_object)."""
 
     def __init__(self, chain, profile):
         self.chain, self.profile = chain, profile
@@ -69,6 +70,54 @@ class _EmulatorHooks:
 
     def on_release(self) -> None:
         self.chain.release_object(self.profile.gripper.servo_id)
+
+
+class _EmulatorProcess:
+    """`arm emulator --control` in its own process: a servo chain that does not share this
+    interpreter, as real servos do not."""
+
+    def __init__(self, robot, ideal: bool, faults: str | None, speed: float):
+        import subprocess
+
+        home = robot.joints_to_ticks([robot.profile.home_rad])[0]
+        initial = list(home) + [robot.profile.gripper.open_tick]
+        ids = ",".join(str(i) for i in robot.profile.servo_ids)
+        cmd = [sys.executable, "-m", "armscript.interpreter", "emulator", "--control", "--servos", ids,
+               "--initial", ",".join(str(int(t)) for t in initial), "--speed", repr(speed)]
+        if ideal:
+            cmd.append("--ideal")
+        if faults:
+            cmd += ["--faults", faults]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+        first = self.proc.stdout.readline()
+        if not first.startswith("port: "):
+            err = self.proc.stderr.read()
+            raise UsageError(f"the built-in emulator did not start: {err.strip() or first.strip()}")
+        self.port = first.split(":", 1)[1].strip()
+
+    def _send(self, obj) -> None:
+        try:
+            self.proc.stdin.write(json.dumps(obj) + "\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            pass  # the emulator is gone (an unplug fault): the runtime finds out on the bus
+
+    def grip_object(self, servo_id: int, tick: float, closing: int) -> None:
+        self._send({"grip": [servo_id, tick, closing]})
+
+    def release_object(self, servo_id: int) -> None:
+        self._send({"release": servo_id})
+
+    def stop(self) -> None:
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=3)
+        except Exception:  # noqa: BLE001
+            self.proc.kill()
 
 
 def run_run(args) -> int:
@@ -93,17 +142,8 @@ def run_run(args) -> int:
     chain = None
     port = args.port
     if port is None:
-        from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
-
-        home = robot.joints_to_ticks([robot.profile.home_rad])[0]
-        initial = {sid: float(t) for sid, t in zip(robot.profile.servo_ids, list(home) + [robot.profile.gripper.open_tick])}
-        chain = ServoChain(robot.profile.servo_ids, ideal=args.ideal_emulator,
-                           faults=parse_faults(args.emulator_faults), initial_ticks=initial,
-                           clock=ScaledClock(args.emulator_speed))
-        port = chain.start()
-        # The emulator shares this process: hand the interpreter over to its thread quickly, as a
-        # separate servo would answer at once (the default 5 ms switch interval adds lateness).
-        sys.setswitchinterval(2e-4)
+        chain = _EmulatorProcess(robot, args.ideal_emulator, args.emulator_faults, args.emulator_speed)
+        port = chain.port
         kind = "ideal" if args.ideal_emulator else "realistic"
         sys.stderr.write(f"no --port: running on the built-in emulator ({kind} XM430 chain at {port})\n")
     else:

@@ -353,3 +353,29 @@ def test_arm_emulator_command_serves_until_sigterm():
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=5)
     assert proc.returncode == 0 and "Traceback" not in err
+
+
+def test_arm_emulator_control_channel_puts_an_object_between_the_fingers():
+    proc = subprocess.Popen([sys.executable, "-m", "armscript.interpreter", "emulator", "--ideal", "--servos", "15",
+                             "--initial", "3000", "--control"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        port = PortHandler(proc.stdout.readline().split(":", 1)[1].strip())
+        assert port.openPort()
+        ph = PacketHandler(2.0)
+        assert ph.read4ByteTxRx(port, 15, T["Present_Position"].address)[:2] == (3000, COMM_SUCCESS)
+        assert ph.write1ByteTxRx(port, 15, T["Operating_Mode"].address, 5) == (COMM_SUCCESS, 0)
+        assert ph.write2ByteTxRx(port, 15, T["Goal_Current"].address, 200) == (COMM_SUCCESS, 0)
+        assert ph.write1ByteTxRx(port, 15, T["Torque_Enable"].address, 1) == (COMM_SUCCESS, 0)
+        proc.stdin.write('{"grip": [15, 2500, -1]}\n')
+        proc.stdin.flush()
+        time.sleep(0.1)
+        assert ph.write4ByteTxRx(port, 15, T["Goal_Position"].address, 1500) == (COMM_SUCCESS, 0)
+        time.sleep(1.0)
+        assert ph.read4ByteTxRx(port, 15, T["Present_Position"].address)[0] == 2500
+        assert ph.read2ByteTxRx(port, 15, T["Present_Current"].address)[0] == 200
+        port.closePort()
+        proc.stdin.close()  # the end of its input stops it
+        assert proc.wait(timeout=5) == 0
+    finally:
+        proc.kill()
