@@ -181,6 +181,9 @@ def _print_summary(args, timeline, report) -> None:
         "settle_worst_ticks": int(abs(worst_settle.error_ticks).max()) if worst_settle else 0,
         "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
         "max_deviation_mm": round(report.max_deviation_mm, 3),
+        "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
+                     "corrections": st.tries} for st in report.settles],
+        "missed_reads": getattr(report, "missed_reads", 0),
     }
     if args.json:
         print(json.dumps(summary))

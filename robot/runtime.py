@@ -61,6 +61,7 @@ class RunReport:
     read: np.ndarray = field(default_factory=lambda: np.zeros((0, 5), dtype=np.int32))
     read_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
     warnings: list = field(default_factory=list)
+    missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
 
     @property
     def exit_code(self) -> int:
@@ -181,6 +182,7 @@ class Runtime:
         report.read_t, report.read_row = np.array(self._read_t), np.array(self._read_row, dtype=np.int32)
         report.read = np.array(self._read, dtype=np.int32).reshape(-1, 5)
         report.max_deviation_mm = self._deviation(report)
+        report.missed_reads = self.missed_reads
         return report
 
     def _hold(self, row: int) -> None:

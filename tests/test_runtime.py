@@ -150,6 +150,8 @@ def test_run_log_and_summary(tmp_path, short_program):
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["completed"] and summary["settle_points"] >= 3 and summary["cycles"] > 100
+    assert len(summary["settles"]) == summary["settle_points"]
+    assert all(len(s["error_ticks"]) == 4 and s["line"].startswith(str(short_program)) for s in summary["settles"])
     with np.load(log) as z:
         assert z["sent"].shape[1] == 5 and z["read"].shape[1] == 5 and len(z["read_t"]) == len(z["read_row"])
 
