@@ -112,9 +112,21 @@ def main() -> None:
           f"{int((~reached).sum())} missed the target by > 1 mm, {int(other_branch.sum())} on another branch; "
           f"median miss {np.median(miss_mm):.3f} mm (its default tol 1e-6 is on 0.5|e|^2, in metres)")
     print("  armscript: every solution within limits, on the elbow asked for (asserted above)")
+    # The documented call on a Robot object builds its ETS every time: slower, shown for reference.
+    import roboticstoolbox as rtb
+
+    robot_obj = rtb.Robot(ets, name="OpenManipulator-X")
+    m = min(k, 500)
+    t0 = time.perf_counter()
+    for p in poses[:m]:
+        robot_obj.ik_LM(p, joint_limits=True)
+    robot_rate = m / (time.perf_counter() - t0)
+    print(f"roboticstoolbox Robot.ik_LM (the documented call): {robot_rate:12,.0f} targets/s "
+          f"({1e6 / robot_rate:.1f} us each)")
     ratio, fixed_ratio = ours_rate / rtb_rate, fixed_rate / rtb_rate
-    print(f"ratio, pitch per target: {ratio:,.0f}x   one pitch: {fixed_ratio:,.0f}x   (target >= 1000x: "
-          f"{'met' if ratio >= 1000 else 'NOT met'} / {'met' if fixed_ratio >= 1000 else 'NOT met'})")
+    print(f"ratio to ETS.ik_LM, pitch per target: {ratio:,.0f}x   one pitch: {fixed_ratio:,.0f}x   (target >= 1000x: "
+          f"{'met' if ratio >= 1000 else 'NOT met'} / {'met' if fixed_ratio >= 1000 else 'NOT met'}); "
+          f"to Robot.ik_LM: {ours_rate / robot_rate:,.0f}x")
 
 
 if __name__ == "__main__":
