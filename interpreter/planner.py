@@ -38,6 +38,10 @@ APPROACH_MM = 22.0  # the fingers come in along the tool's direction from this f
 FLIP_TOLERANCE_DEG = 10.0
 SQUEEZE_MM = 3.0  # the gripper is asked to close this much past the object's width
 MIN_MOVE_S = 0.1
+PEN_WIDTH_MM = 10.0  # the pen's barrel, where the fingers hold it
+PEN_CLEARANCE_MM = 40.0  # the pen comes out of (and goes into) its holder along this much of its length
+PEN_HANDLING_MM_S = 30.0  # the speed of taking and returning the pen
+KNOB_WIDTH_MM = 12.0  # the plate's knob, where the fingers hold it
 ARC_RAMP_MM = 5.0  # an arc speeds up and slows down over this much of its length at each end
 TOOL_LEVER_MM = 120.0  # a tool acceleration budget: joint acceleration times this lever
 
@@ -513,21 +517,21 @@ class _Planner:
         pitch = self._pen_pitch()
         g = self.profile.gripper
         self.grip(g.opening_mm[1], self._force(), "open for the pen")
-        above = holder + np.array([0.0, 0.0, 40.0])
+        above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
         self.joint_move(self.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
-        self.straight(holder, pitch, self._pen_motion(30.0), "down to the pen", settle=True)
-        self.grip(8.0, self._force(), "grip the pen", expect_object_mm=10.0)
-        self.straight(above, pitch, self._pen_motion(30.0), "lift the pen out")
+        self.straight(holder, pitch, self._pen_motion(PEN_HANDLING_MM_S), "down to the pen", settle=True)
+        self.grip(PEN_WIDTH_MM - SQUEEZE_MM, self._force(), "grip the pen", expect_object_mm=PEN_WIDTH_MM)
+        self.straight(above, pitch, self._pen_motion(PEN_HANDLING_MM_S), "lift the pen out")
         self.explain(f"pen taken from ({_fmt_point(holder)}) at pitch {math.degrees(pitch):.0f}°")
 
     def _op_ReturnPenOp(self, op: O.ReturnPenOp):
         holder = self.scene.pen_holder_mm
         pitch = self._pen_pitch()
-        above = holder + np.array([0.0, 0.0, 40.0])
+        above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
         self.joint_move(self.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
-        self.straight(holder, pitch, self._pen_motion(30.0), "pen into the holder", settle=True)
+        self.straight(holder, pitch, self._pen_motion(PEN_HANDLING_MM_S), "pen into the holder", settle=True)
         self.grip(self.profile.gripper.opening_mm[1], self._force(), "release the pen")
-        self.straight(above, pitch, self._pen_motion(30.0), "up from the holder")
+        self.straight(above, pitch, self._pen_motion(PEN_HANDLING_MM_S), "up from the holder")
         self.explain(f"pen returned to ({_fmt_point(holder)})")
 
     def _pen_pitch(self) -> float:
@@ -678,7 +682,7 @@ class _Planner:
             self.grip(g.opening_mm[1], op.force_percent, "open for the knob")
             self.joint_move(self.solve(above, pitch, True, "above the knob"), carry, "above the knob")
             self.straight(knob, pitch, lin, "down to the knob", settle=True)
-            self.grip(10.0, op.force_percent, "grip the knob", expect_object_mm=12.0)
+            self.grip(KNOB_WIDTH_MM - SQUEEZE_MM, op.force_percent, "grip the knob", expect_object_mm=KNOB_WIDTH_MM)
             self.plate_angle += step
             end = self._knob(self.plate_angle)
             self.cartesian(lambda s, path=path, pitch=pitch: (path(s), np.full(np.shape(s), pitch)),
