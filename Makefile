@@ -18,9 +18,9 @@ $(STAMP): pyproject.toml | $(PY)
 demo: $(STAMP)
 	@echo "== check every example program (a dry run of every motion sample) =="
 	$(ARM) check programs/*.arm
-	@echo "== run the drawing on the built-in emulator of the servo chain (4x real time) =="
+	@echo "== run the drawing on the built-in emulator of the servo chain (2x real time) =="
 	@mkdir -p out
-	$(ARM) run programs/draw.arm --emulator-speed 4 --log out/draw-run.npz
+	$(ARM) run programs/draw.arm --emulator-speed 2 --log out/draw-run.npz
 	@echo "== the plan, with the executed path over it =="
 	$(ARM) plot programs/draw.arm --log out/draw-run.npz -o out/draw.png
 	$(ARM) reach --z 15 --pitch -60 programs/draw.arm -o out/draw-reach.png
