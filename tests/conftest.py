@@ -1,3 +1,5 @@
+import sys
+
 import pytest
 
 from armscript.robot import load_robot
@@ -35,6 +37,9 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, **options):
     chain = ServoChain(robot.profile.servo_ids, ideal=ideal, faults=parse_faults(faults), initial_ticks=initial,
                        clock=ScaledClock(speed))
     port = chain.start()
+    # The chain shares this interpreter with the stream (so the test can read its trace): hand the
+    # interpreter over quickly, as a separate servo would answer at once.
+    sys.setswitchinterval(2e-4)
     try:
         bus = DynamixelBus(port, robot.profile)
         rt = Runtime(t, robot, bus, RunOptions(progress="none", time_scale=speed, **options),
@@ -42,6 +47,7 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, **options):
         report = rt.run()
     finally:
         chain.stop()
+        sys.setswitchinterval(0.005)
     return report, chain, t
 
 
