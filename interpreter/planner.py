@@ -101,6 +101,7 @@ class _Planner:
         self.out = Plan(ops=checked.ops, start_q=self.q.copy(), start_gripper_mm=self.gripper_mm)
         self.op_index = 0
         self.op = None
+        self._current_force = g.default_force_percent
 
     # -- driver -----------------------------------------------------------------------------------
     def run(self) -> Plan:
@@ -256,9 +257,8 @@ class _Planner:
             q_start=self.q.copy(), q_end=self.q.copy(), gripper_start_mm=self.gripper_mm,
             gripper_end_mm=self.gripper_mm, force_percent=self._force()))
 
-    _current_force = 40.0
-
     def _force(self) -> float:
+        """The grip force (percent) the gripper holds with now: the last one asked for."""
         return self._current_force
 
     # -- ops: moving ------------------------------------------------------------------------------
