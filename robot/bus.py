@@ -283,10 +283,10 @@ class DynamixelBus:
                        help=CHECK_HELP, servo_ids=self.ids, register="Hardware_Error_Status")
 
 
-def latency_timer_warnings() -> list[str]:
+def latency_timer_warnings(devices: str = "/sys/bus/usb-serial/devices") -> list[str]:
     """FTDI adapters (the U2D2) default to a 16 ms USB latency timer, far too slow for 100 Hz."""
     out = []
-    for path in glob.glob("/sys/bus/usb-serial/devices/*/latency_timer"):
+    for path in sorted(glob.glob(os.path.join(devices, "*", "latency_timer"))):
         try:
             value = int(open(path).read().strip())
         except (OSError, ValueError):

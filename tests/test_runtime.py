@@ -169,3 +169,20 @@ def test_arm_ports_lists_without_failing():
     proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "ports", "--json"], capture_output=True,
                           text=True)
     assert proc.returncode == 0 and isinstance(json.loads(proc.stdout), list)
+
+
+def test_release_turns_torque_off_at_the_end_and_the_default_holds():
+    for release, torque in ((True, 0), (False, 1)):
+        report, chain, _ = run_on_emulator(SHORT, speed=4, release=release)
+        assert report.completed
+        assert {chain.servo(sid).get("Torque_Enable") for sid in ROBOT.profile.servo_ids} == {torque}
+
+
+def test_latency_timer_warning_names_the_fix(tmp_path):
+    from armscript.robot.bus import latency_timer_warnings
+
+    for dev, value in (("ttyUSB0", "16"), ("ttyUSB1", "1")):
+        (tmp_path / dev).mkdir()
+        (tmp_path / dev / "latency_timer").write_text(value + "\n")
+    (warning,) = latency_timer_warnings(str(tmp_path))
+    assert "ttyUSB0" in warning and "16 ms" in warning and "echo 1 | sudo tee" in warning
