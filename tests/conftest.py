@@ -10,10 +10,11 @@ def robot():
     return load_robot("openmanipulator-x")
 
 
-def run_on_emulator(program, faults="", speed=8.0, ideal=False, **options):
+def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, **options):
     """Compile a program and run it through the real SDK on an emulated chain over a pty.
 
     Returns (report, chain, timeline); the chain (stopped) keeps its trace for the test to inspect.
+    ``on_chain(chain)`` is called once the chain serves, before the run starts.
     """
     from armscript.interpreter import timeline as tl
     from armscript.interpreter.commands_run import _EmulatorHooks
@@ -37,6 +38,8 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, **options):
     chain = ServoChain(robot.profile.servo_ids, ideal=ideal, faults=parse_faults(faults), initial_ticks=initial,
                        clock=ScaledClock(speed))
     port = chain.start()
+    if on_chain is not None:
+        on_chain(chain)
     # The chain shares this interpreter with the stream (so the test can read its trace): hand the
     # interpreter over quickly, as a separate servo would answer at once.
     sys.setswitchinterval(2e-4)

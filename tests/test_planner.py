@@ -12,6 +12,7 @@ from armscript.interpreter.dryrun import dry_run, explain
 from armscript.interpreter.parser import parse
 from armscript.interpreter.planner import object_alignment
 from armscript.interpreter.trajectory import accel_factor, peak_factor, time_scaling
+from armscript.robot import load_robot
 
 HEAD = 'robot "openmanipulator-x"\n'
 
@@ -140,5 +141,5 @@ def test_arcs_are_split_at_constant_spacing():
     spacing = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     middle = spacing[len(spacing) // 10: -len(spacing) // 10]
     # constant speed round the curve (report §3.3); the base-play compensation stretches it by its gain
-    assert middle.max() / middle.min() < 1 + 2 * 0.04 + 0.005
+    assert middle.max() / middle.min() < 1 + 2 * load_robot().profile.base_play_gain + 0.005
     assert abs(np.sum(spacing) - 40 * 1.5 * np.pi * (1 + 0.02)) < 40 * 1.5 * np.pi * 0.05
