@@ -25,8 +25,9 @@ IDS = [11, 12, 13, 14, 15]
 
 @pytest.fixture(autouse=True)
 def short_sdk_timeouts(monkeypatch):
-    # The SDK waits 2 x 16 ms of USB latency for an answer; a pty has none. (reference §1)
-    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", 4)
+    # The SDK waits 2 x 16 ms of USB latency for an answer; a pty has none (reference §1). 10 ms
+    # leaves room for a garbage-collection pause of the test process (a 4 ms timer made tests flaky).
+    monkeypatch.setattr(sdk_port, "LATENCY_TIMER", 10)
 
 
 def open_port(chain):
