@@ -200,7 +200,8 @@ def _print_summary(args, timeline, report) -> None:
               f"{report.cycles:,} cycles; lateness p99 {summary['lateness_p99_ms']:.2f} ms, worst "
               f"{summary['lateness_max_ms']:.2f} ms\n")
     if report.settles:
-        out.write(f"settled {len(report.settles)} points, worst {summary['settle_worst_ticks']} ticks "
+        worst = summary["settle_worst_ticks"]
+        out.write(f"settled {len(report.settles)} points, worst {worst} tick{'s' if worst != 1 else ''} "
                   f"({summary['settle_worst_mm']:.2f} mm at the tool) at {worst_settle.line}\n")
     out.write(f"largest tool deviation from the plan: {report.max_deviation_mm:.1f} mm\n")
 

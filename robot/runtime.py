@@ -156,6 +156,7 @@ class Runtime:
             self.bus.torque(True)
             self._approach(present)
             row = self._stream(report)
+            self._progress(row, force=True)
             report.completed = not self.stop_event.is_set()
             if self.stop_event.is_set():
                 report.stop_reason = "interrupted"
@@ -326,12 +327,12 @@ class Runtime:
                              f"the plan expected an object {expect:.0f} mm wide")
 
     # -- progress ---------------------------------------------------------------------------------
-    def _progress(self, row: int) -> None:
+    def _progress(self, row: int, force: bool = False) -> None:
         mode = self.opt.progress
         if mode == "none":
             return
         now = time.perf_counter()
-        if now - self._last_progress < 0.2:
+        if now - self._last_progress < 0.2 and not force:
             return
         self._last_progress = now
         total = self.t.duration_s
