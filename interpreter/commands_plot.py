@@ -46,9 +46,7 @@ def _suffix(path: str, allowed) -> None:
 
 def _built(path: str):
     from .commands_program import build
-    from .source import read_source
 
-    read_source(path)
     return build(path)
 
 

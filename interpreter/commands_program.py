@@ -38,9 +38,10 @@ def register(sub) -> None:
     fm.set_defaults(handler=run_fmt)
 
 
-def check_file(path: str, robot=None):
-    """(parse result, check result or None, diagnostics) for one program file."""
-    source = read_source(path)
+def check_file(path: str, robot=None, source=None):
+    """(parse result, check result or None, diagnostics) for one program file (``source``: its
+    text, if already read)."""
+    source = source or read_source(path)
     parsed = parse(source.text, path)
     if parsed.program is None:
         return parsed, None, parsed.diagnostics
@@ -55,13 +56,12 @@ def check_file(path: str, robot=None):
 
 def run_check(args) -> int:
     # Read every file first: an unreadable one is bad usage (exit 2), whatever the others say.
-    for path in args.programs:
-        read_source(path)
+    texts = {path: read_source(path) for path in args.programs}
     all_diags: list[Diagnostic] = []
     sources = {}
     reports = []
     for path in args.programs:
-        parsed, checked, diags = check_file(path)
+        parsed, checked, diags = check_file(path, source=texts[path])
         sources[path] = parsed.source
         all_diags += diags
         reports.append((path, checked, diags))
@@ -97,8 +97,8 @@ def _explain(checked) -> None:
 
 
 def build(path: str, robot=None, diagnostics_format: str = "full"):
-    """Check a program and dry-run it; print its diagnostics. Returns (checked, dry run) or None
-    when it has errors."""
+    """Read, check and dry-run a program; print its diagnostics. Returns (checked, dry run), or
+    None when it has errors; an unreadable file raises UsageError (exit 2)."""
     parsed, checked, diags = check_file(path, robot)
     for d in diags:
         text = render_full(d, {path: parsed.source}) if diagnostics_format == "full" else render_concise(d)
@@ -114,7 +114,6 @@ def build(path: str, robot=None, diagnostics_format: str = "full"):
 def run_compile(args) -> int:
     from . import timeline as tl
 
-    read_source(args.program)
     built = build(args.program, diagnostics_format=args.format)
     if built is None:
         return 1
@@ -127,11 +126,9 @@ def run_compile(args) -> int:
 
 
 def run_fmt(args) -> int:
-    for path in args.programs:
-        read_source(path)
+    texts = {path: read_source(path) for path in args.programs}  # all readable, or exit 2 first
     changed, failed = [], False
-    for path in args.programs:
-        source = read_source(path)
+    for path, source in texts.items():
         parsed = parse(source.text, path)
         if parsed.program is None:
             for d in parsed.diagnostics:

@@ -39,10 +39,8 @@ def _timeline_for(path: str, robot_name: str | None):
 
     from . import timeline as tl
     from .commands_program import build
-    from .source import read_source
 
     if Path(path).suffix.lower() == ".arm":
-        read_source(path)
         built = build(path)
         if built is None:
             return None, None

@@ -218,18 +218,15 @@ def validate(t: Timeline, robot, source: str = "the timeline") -> None:
                             f"{prof.control_period_s} s")
     if np.any(np.diff(t.t_s) <= 0):
         raise TimelineError(f"{source}: sample times do not increase")
-    lim = robot.joint_limits_rad
-    lo_t = servo_map.joints_to_ticks_float(prof, lim[:, 0][None, :])[0]
-    hi_t = servo_map.joints_to_ticks_float(prof, lim[:, 1][None, :])[0]
-    lo, hi = np.minimum(lo_t, hi_t), np.maximum(lo_t, hi_t)
-    bad = (t.ticks[:, :4] < np.floor(lo + 0.5 - 1e-9)) | (t.ticks[:, :4] > np.ceil(hi - 0.5 + 1e-9))
+    lo, hi = robot.joint_tick_limits
+    bad = (t.ticks[:, :4] < lo) | (t.ticks[:, :4] > hi)
     if bad.any():
         row, col = map(int, np.argwhere(bad)[0])
         raise TimelineError(f"{source}: row {row} ({t.line_of(row)}) sends joint {col + 1} to tick "
-                            f"{t.ticks[row, col]}, outside {lo[col]:.0f}..{hi[col]:.0f}",
+                            f"{t.ticks[row, col]}, outside {lo[col]}..{hi[col]}",
                             help="compile the program again; never edit a timeline by hand")
     g = prof.gripper
-    glo, ghi = sorted((g.closed_tick, g.open_tick))
+    glo, ghi = robot.gripper_tick_limits
     if np.any((t.ticks[:, 4] < glo) | (t.ticks[:, 4] > ghi)):
         row = int(np.flatnonzero((t.ticks[:, 4] < glo) | (t.ticks[:, 4] > ghi))[0])
         raise TimelineError(f"{source}: row {row} sends the gripper to tick {t.ticks[row, 4]}, outside {glo}..{ghi}")

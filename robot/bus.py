@@ -208,34 +208,30 @@ class DynamixelBus:
         w.addParam(self.gripper_id, [v & 0xFF, v >> 8])
         self._tx("writing Goal_Current", [self.gripper_id], "Goal_Current", w.txPacket)
 
-    def _tx(self, what, ids, register, fn) -> None:
+    def _group(self, fn, what: str, ids, register: str) -> bool:
+        """Run a group packet (``fn()`` returns the SDK's result) up to ``retries`` times: True once
+        it succeeds, False if it never does; a port that fails outright raises BusError."""
         for _ in range(self.retries):
             try:
                 comm = fn()
-            except Exception as exc:  # noqa: BLE001 - the port went away
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException when the port goes away
                 raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
                                help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
             if comm == COMM_SUCCESS:
-                return
+                return True
             self._clear_busy()
-        raise BusError(f"could not send {register} to servos {', '.join(map(str, ids))} after {self.retries} tries",
-                       help=CHECK_HELP, servo_ids=ids, register=register)
+        return False
+
+    def _tx(self, what, ids, register, fn) -> None:
+        if not self._group(fn, what, ids, register):
+            raise BusError(f"could not send {register} to servos {', '.join(map(str, ids))} after {self.retries} "
+                           "tries", help=CHECK_HELP, servo_ids=ids, register=register)
 
     def read_state(self) -> ServoState:
         """Present position, moving and current of every servo in one (fast) sync read."""
         r = self._state_reader
         fn = r.fastSyncRead if self.fast_read else r.txRxPacket
-        for _ in range(self.retries):
-            try:
-                comm = fn()
-            except Exception as exc:  # noqa: BLE001 - the port went away
-                raise BusError(f"the port {self.port_path} went away while reading Present_Position "
-                               f"({type(exc).__name__})", help="is the USB cable plugged in?", servo_ids=self.ids,
-                               register="Present_Position") from None
-            if comm == COMM_SUCCESS:
-                break
-            self._clear_busy()
-        else:
+        if not self._group(fn, "reading Present_Position", self.ids, "Present_Position"):
             missing = self.silent_servos() or self.ids
             raise BusError(f"no answer from servo{'s' if len(missing) != 1 else ''} {', '.join(map(str, missing))} "
                            f"reading Present_Position after {self.retries} tries", help=CHECK_HELP,
@@ -268,19 +264,11 @@ class DynamixelBus:
     def hardware_errors(self) -> dict[int, int]:
         """Hardware Error Status of every servo that reports one."""
         r = self._error_reader
-        for _ in range(self.retries):
-            try:
-                comm = r.txRxPacket()
-            except Exception as exc:  # noqa: BLE001
-                raise BusError(f"the port {self.port_path} went away while reading Hardware_Error_Status "
-                               f"({type(exc).__name__})", help="is the USB cable plugged in?", servo_ids=self.ids,
-                               register="Hardware_Error_Status") from None
-            if comm == COMM_SUCCESS:
-                addr = self.table["Hardware_Error_Status"].address
-                return {sid: r.getData(sid, addr, 1) for sid in self.ids if r.getData(sid, addr, 1)}
-            self._clear_busy()
-        raise BusError(f"no answer from the servos reading Hardware_Error_Status after {self.retries} tries",
-                       help=CHECK_HELP, servo_ids=self.ids, register="Hardware_Error_Status")
+        if not self._group(r.txRxPacket, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status"):
+            raise BusError(f"no answer from the servos reading Hardware_Error_Status after {self.retries} tries",
+                           help=CHECK_HELP, servo_ids=self.ids, register="Hardware_Error_Status")
+        addr = self.table["Hardware_Error_Status"].address
+        return {sid: bits for sid in self.ids if (bits := r.getData(sid, addr, 1))}
 
 
 def latency_timer_warnings(devices: str = "/sys/bus/usb-serial/devices") -> list[str]:

@@ -130,6 +130,18 @@ class Robot:
         lim = self.profile.joint_limits_rad
         return np.stack([np.maximum(lim[:, 0], tick_lo), np.minimum(lim[:, 1], tick_hi)], axis=1)
 
+    @cached_property
+    def joint_tick_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) int64 (4,): the ticks a goal inside the joint limits can take, once rounded."""
+        ends = servo_map.joints_to_ticks_float(self.profile, self.joint_limits_rad.T)  # (2, 4)
+        return np.rint(ends.min(axis=0)).astype(np.int64), np.rint(ends.max(axis=0)).astype(np.int64)
+
+    @property
+    def gripper_tick_limits(self) -> tuple[int, int]:
+        """(low, high): the gripper's stroke in ticks."""
+        g = self.profile.gripper
+        return min(g.closed_tick, g.open_tick), max(g.closed_tick, g.open_tick)
+
     # -- forward ---------------------------------------------------------------------------------
     def fk(self, joints_rad=None, *, ticks=None) -> tuple[np.ndarray, np.ndarray]:
         """Tool point (N, 3) mm and pitch (N,) deg, from joints (N, 4) rad or ``ticks=`` (N, 4)."""

@@ -104,7 +104,7 @@ class PacketReader:
         self.buffer += data
         out: list[Instruction] = []
         while True:
-            start = self._find_header()
+            start = self.buffer.find(HEADER)
             if start < 0:
                 # keep a possible partial header at the end
                 keep = 3 if len(self.buffer) >= 3 else len(self.buffer)
@@ -136,7 +136,3 @@ class PacketReader:
     def discard(self) -> None:
         """Forget a partial packet (after an inter-byte gap, as a servo does)."""
         self.buffer.clear()
-
-    def _find_header(self) -> int:
-        i = self.buffer.find(HEADER)
-        return i

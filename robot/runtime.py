@@ -101,13 +101,8 @@ class Runtime:
         self._last_progress = 0.0
         self.missed_reads = 0
         self._t0 = 0.0
-        lim = robot.joint_limits_rad
-        lo = servo_map.joints_to_ticks_float(self.profile, lim[:, 0][None, :])[0]
-        hi = servo_map.joints_to_ticks_float(self.profile, lim[:, 1][None, :])[0]
-        self._lo = np.ceil(np.minimum(lo, hi) - 1e-9).astype(np.int64)
-        self._hi = np.floor(np.maximum(lo, hi) + 1e-9).astype(np.int64)
-        g = self.profile.gripper
-        self._glo, self._ghi = sorted((g.closed_tick, g.open_tick))
+        self._lo, self._hi = robot.joint_tick_limits
+        self._glo, self._ghi = robot.gripper_tick_limits
 
     # -- safety -----------------------------------------------------------------------------------
     def _safe(self, ticks) -> np.ndarray:

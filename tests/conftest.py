@@ -56,15 +56,8 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, *
 
 def assert_no_goal_outside_limits(chain, robot):
     """Every Goal Position that reached an emulated servo was accepted and inside the profile's limits."""
-    import numpy as np
-
-    from armscript.robot import servo_map
-
-    lim = robot.joint_limits_rad
-    lo = servo_map.joints_to_ticks_float(robot.profile, lim[:, 0][None, :])[0]
-    hi = servo_map.joints_to_ticks_float(robot.profile, lim[:, 1][None, :])[0]
-    g = robot.profile.gripper
-    bounds = list(zip(np.floor(np.minimum(lo, hi)), np.ceil(np.maximum(lo, hi)))) + [sorted((g.closed_tick, g.open_tick))]
+    lo, hi = robot.joint_tick_limits
+    bounds = list(zip(lo, hi)) + [robot.gripper_tick_limits]
     checked = 0
     for sid, (low, high) in zip(robot.profile.servo_ids, bounds):
         for _, value, accepted in chain.goals(sid):
