@@ -158,203 +158,216 @@ class IKRaw:
 def inverse(
     geo: ArmGeometry,
     targets_mm: np.ndarray,
-    pitch_rad: np.ndarray | float,
+    pitch: np.ndarray | float,
     elbow_up: np.ndarray | bool = True,
     base_hint_rad: np.ndarray | float = 0.0,
+    pitch_unit_rad: float = 1.0,
 ) -> IKRaw:
-    """Solve joint angles for targets (N, 3) mm at pitch (scalar or (N,)) rad.
+    """Solve joint angles for targets (N, 3) mm at pitch (scalar or (N,)), in radians unless
+    ``pitch_unit_rad`` says otherwise (``math.pi / 180`` for degrees, converted chunk by chunk).
 
     ``elbow_up`` picks the branch (scalar or (N,) bool). ``base_hint_rad`` is the base angle used
     for targets on the base axis, where atan2(y, x) is undefined. Arrays broadcast against each
-    other, so targets (N, 1, 3) with pitch (1, M) solve an N x M grid.
+    other, so targets (N, 1, 3) with pitch (1, M) solve an N x M grid. Joint angles are wrapped
+    into [-pi, pi].
     """
     t = np.asarray(targets_mm, dtype=float)
-    phi = np.asarray(pitch_rad, dtype=float)
+    phi = np.asarray(pitch, dtype=float)
+    if phi.ndim == 0:
+        phi, pitch_unit_rad = phi * pitch_unit_rad, 1.0
     up = np.asarray(elbow_up, dtype=bool)
     hint = np.asarray(base_hint_rad, dtype=float)
     shape = np.broadcast_shapes(t.shape[:-1], phi.shape, up.shape, hint.shape)
     n = int(np.prod(shape))
     x, y, z = (np.broadcast_to(t[..., k], shape).reshape(-1) for k in range(3))  # views when 1-D
-    # Scalars stay scalars: one cos/sin for a whole motion at a fixed pitch.
+    # Scalars stay scalars: one tan for a whole motion at a fixed pitch.
     phi = phi if phi.ndim == 0 else np.broadcast_to(phi, shape).reshape(-1)
     up = up if up.ndim == 0 else np.broadcast_to(up, shape).reshape(-1)
     hint = hint if hint.ndim == 0 else np.broadcast_to(hint, shape).reshape(-1)
     q_t = np.empty((4, n))  # joint-major inside: every write below is contiguous
-    c = np.empty(n)
-    d = np.empty(n)
     ok = np.empty(n, dtype=bool)
-    scratch = _Scratch(min(n, _CHUNK))
-    # Chunks keep every temporary in cache, in buffers reused from chunk to chunk; the work per
-    # chunk is a few dozen in-place ufunc calls.
+    kernel = _Kernel(geo, min(n, _CHUNK), pitch_unit_rad)
+    # Chunks keep every temporary in cache, in buffers reused from chunk to chunk.
     for a in range(0, n, _CHUNK):
         b = min(a + _CHUNK, n)
-        _solve_chunk(geo, x[a:b], y[a:b], z[a:b], _part(phi, a, b), _part(up, a, b), _part(hint, a, b),
-                     q_t[:, a:b], c[a:b], d[a:b], ok[a:b], scratch)
+        kernel.solve(x[a:b], y[a:b], z[a:b], _part(phi, a, b), _part(up, a, b), _part(hint, a, b),
+                     q_t[:, a:b], ok[a:b])
     q = q_t.T  # (n, 4), column-major
-    status, excess, limit_joint = _classify(geo, q, c, d, ok, x, y, z, phi)
-    q[status != IKStatus.OK] = np.nan
+    status, excess, limit_joint = _classify(geo, q, ok, x, y, z, phi, pitch_unit_rad)
     return IKRaw(q=q.reshape(shape + (4,)), status=status.reshape(shape), excess=excess.reshape(shape),
                  limit_joint=limit_joint.reshape(shape))
 
 
-_CHUNK = 8192
+_CHUNK = 16384
 _TWO_PI = 2 * np.pi
-
-
-class _Scratch:
-    """Work buffers of one chunk's size, reused across chunks."""
-
-    def __init__(self, size: int):
-        self.f = [np.empty(size) for _ in range(7)]
-        self.b = np.empty(size, dtype=bool)
-
-    def take(self, n: int):
-        return [f[:n] for f in self.f], self.b[:n]
+_COS_TOLERANCE = 1e-12  # a wrist this far (as cos of the elbow angle) past full reach still counts
 
 
 def _part(v: np.ndarray, a: int, b: int):
     return v if v.ndim == 0 else v[a:b]
 
 
-def _wrap_inplace(v: np.ndarray, flag: np.ndarray) -> None:
-    """Wrap values in (-3pi, 3pi) into (-pi, pi] in place (``flag`` is a bool work buffer)."""
-    np.greater(v, np.pi, out=flag)
-    np.subtract(v, _TWO_PI, out=v, where=flag)
-    np.less_equal(v, -np.pi, out=flag)
-    np.add(v, _TWO_PI, out=v, where=flag)
+class _Kernel:
+    """The closed form as a fixed sequence of in-place ufunc calls on one chunk.
+
+    Work buffers of one chunk's size are made once and reused, so every temporary stays in cache.
+    The wrist W (relative to the shoulder, in the arm's plane) comes from the pitch by the half-angle
+    tangent, which numpy evaluates an order of magnitude faster than cos and sin: with u = tan(phi/2),
+    cos phi = 2/(1+u^2) - 1 and sin phi = u 2/(1+u^2). With D^2 = |W|^2 the elbow triangle gives
+
+        c = D^2 - l1^2 - l2^2 = 2 l1 l2 cos(beta)          (law of cosines; beta is the elbow's bend)
+        h = sqrt((2 l1 l2)^2 - c^2) = 2 l1 l2 |sin(beta)|  (4 x the triangle's area; h^2 < 0: none)
+        beta = atan2(s h, c)                              (s = -1 elbow up, +1 down)
+        elbow E ~ (c + 2 l1^2) W - s h W_perp             (E's direction is all that is needed)
+
+    and the joints q2 = alpha0 - atan2(E), q3 = -alpha0 - beta, q4 = atan2(E) + beta - phi.
+    """
+
+    def __init__(self, geo: ArmGeometry, size: int, pitch_unit_rad: float = 1.0):
+        self.geo = geo
+        self.pitch_unit_rad = pitch_unit_rad
+        l1, l2, l3 = geo.upper_mm, geo.forearm_mm, geo.tool_mm
+        self.l3 = l3
+        self.k_bend = l1 * l1 + l2 * l2
+        self.k_elbow = 2 * l1 * l1  # D^2 + l1^2 - l2^2 from D^2 - l1^2 - l2^2
+        self.w2 = (2 * l1 * l2) ** 2
+        # |cos beta| <= 1 + tol  <=>  h^2 >= -tol * 8 (l1 l2)^2, to first order
+        self.h2_tolerance = _COS_TOLERANCE * 8 * (l1 * l2) ** 2
+        self.alpha0 = geo.alpha0_rad
+        limits = geo.limits_rad + [-1e-9, 1e-9]
+        self.lo, self.hi = limits[:, :1].copy(), limits[:, 1:].copy()  # (4, 1) for (4, n) rows
+        # q2 = alpha0 - atan2(E) and q3 = -alpha0 - beta each span 2 pi around a constant; a wrap
+        # that cannot bring a value inside its joint's limits is left out (the row fails either way).
+        # _classify wraps the failures it reports on.
+        q3_wraps = _wrap_can_reach_limits(-self.alpha0, *limits[2])
+        self.wrapped_rows = slice(1, 4) if q3_wraps else slice(1, 4, 2)
+        self.f = np.empty((8, size))  # rows are the work arrays; the first three also serve the wrap
+        self.flags = np.empty((2, 4, size), dtype=bool)
+        self.flag = np.empty(size, dtype=bool)
+
+    def solve(self, x, y, z, phi, up, hint, q, ok) -> None:
+        """Write q (4, n) rad joint-major and ok (n,): a solution within the joint limits."""
+        n = x.shape[0]
+        rw, zw, h, c, a, e_r, tmp, phi_rad = self.f[:, :n]
+        flag = self.flag[:n]
+        geo, l3 = self.geo, self.l3
+        q1, q2, q3, q4 = q
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            if not (x.flags.contiguous and y.flags.contiguous):  # atan2 is twice as fast on these
+                np.copyto(e_r, x)
+                np.copyto(a, y)
+                x, y = e_r, a
+            if np.ndim(phi) and self.pitch_unit_rad != 1.0:
+                phi = np.multiply(phi, self.pitch_unit_rad, out=phi_rad)
+            np.arctan2(y, x, out=q1)
+            np.square(x, out=rw)
+            np.square(y, out=tmp)
+            rw += tmp
+            np.sqrt(rw, out=rw)  # r, the target's distance from the base axis
+            np.less(rw, 1e-9, out=flag)
+            if flag.any():  # on the base axis atan2 means nothing: use the hint
+                q1[flag] = hint[flag] if np.ndim(hint) else hint
+            if np.ndim(phi) == 0:
+                rw -= geo.shoulder_r_mm + l3 * math.cos(phi)
+                np.subtract(z, geo.shoulder_z_mm + l3 * math.sin(phi), out=zw)
+            else:
+                np.multiply(phi, 0.5, out=h)
+                np.tan(h, out=h)  # u
+                np.square(h, out=tmp)
+                tmp += 1.0
+                np.divide(2.0 * l3, tmp, out=tmp)  # l3 (cos phi + 1)
+                rw -= tmp
+                rw -= geo.shoulder_r_mm - l3
+                h *= tmp  # l3 sin phi
+                np.subtract(z, h, out=zw)
+                zw -= geo.shoulder_z_mm
+            np.square(rw, out=c)
+            np.square(zw, out=tmp)
+            c += tmp
+            c -= self.k_bend  # D^2 - l1^2 - l2^2 = 2 l1 l2 cos(beta)
+            np.square(c, out=h)
+            np.subtract(self.w2, h, out=h)  # (2 l1 l2 sin(beta))^2
+            np.greater_equal(h, -self.h2_tolerance, out=ok)  # False for NaN too
+            np.maximum(h, 0.0, out=h)
+            np.sqrt(h, out=h)
+            if np.ndim(up) == 0:
+                if up:
+                    np.negative(h, out=h)
+            else:
+                np.subtract(0.5, up, out=tmp)
+                np.copysign(h, tmp, out=h)  # s h: negative for elbow up
+            np.add(c, self.k_elbow, out=a)  # D^2 + l1^2 - l2^2
+            np.multiply(a, rw, out=e_r)
+            np.multiply(h, zw, out=tmp)
+            e_r += tmp
+            a *= zw
+            np.multiply(h, rw, out=tmp)
+            a -= tmp  # E_z
+            np.arctan2(a, e_r, out=q2)  # the upper arm's elevation
+            np.arctan2(h, c, out=q3)  # beta
+            np.add(q2, q3, out=q4)
+            q4 -= phi
+            np.subtract(self.alpha0, q2, out=q2)
+            np.subtract(-self.alpha0, q3, out=q3)
+            blk = q[self.wrapped_rows]  # a view: wrap these rows into [-pi, pi] together
+            w = self.f[:blk.shape[0], :n]
+            np.multiply(blk, 1.0 / _TWO_PI, out=w)
+            np.rint(w, out=w)
+            w *= _TWO_PI
+            blk -= w
+            f_lo, f_hi = self.flags[:, :, :n]
+            np.greater_equal(q, self.lo, out=f_lo)
+            np.less_equal(q, self.hi, out=f_hi)
+            f_lo &= f_hi
+            np.logical_and.reduce(f_lo, axis=0, out=flag)
+            ok &= flag
 
 
-def _cos_sin(phi: np.ndarray, c: np.ndarray, s: np.ndarray, d: np.ndarray, w: np.ndarray) -> None:
-    """cos and sin of ``phi`` into ``c`` and ``s`` to float64 accuracy (~1e-16), twice as fast
-    as numpy's float64 ones: float32 values (an order of magnitude faster) corrected by the
-    angle they miss, d = phi - atan2(s, c), to second order, and normalised. ``d``, ``w``: work."""
-    p32 = phi.astype(np.float32)
-    np.cos(p32, out=c, casting="unsafe")
-    np.sin(p32, out=s, casting="unsafe")
-    np.arctan2(s, c, out=d)
-    np.subtract(phi, d, out=d)
-    np.multiply(d, 1.0 / _TWO_PI, out=w)
-    np.rint(w, out=w)
-    w *= _TWO_PI
-    d -= w  # the missed angle, wrapped near 0 (|d| < 3e-7)
-    # (c, s) rotated by d: c' = c cos d - s sin d with cos d = 1 - d²/2, sin d = d (error < 1e-20)
-    np.multiply(d, d, out=w)
-    w *= -0.5
-    w += 1.0  # cos d
-    cw = c * w
-    sd = s * d
-    c_new = cw - sd
-    np.multiply(s, w, out=s)
-    s += c * d
-    c[...] = c_new
-    np.multiply(c, c, out=w)
-    np.multiply(s, s, out=d)
-    w += d
-    np.sqrt(w, out=w)
-    c /= w
-    s /= w
+def _wrap_can_reach_limits(center_rad: float, lo_rad: float, hi_rad: float) -> bool:
+    """Whether wrapping a value of [center - pi, center + pi] into [-pi, pi] can land it in [lo, hi]."""
+    if center_rad >= 0:  # (pi, center + pi] wraps to (-pi, center - pi]
+        return lo_rad <= center_rad - np.pi
+    return hi_rad >= center_rad + np.pi  # [center - pi, -pi) wraps to [center + pi, pi)
 
 
-def _solve_chunk(geo, x, y, z, phi, up, hint, q, c_out, d_out, ok_out, scratch) -> None:
-    """The closed form for one chunk. Writes q (4, n) joint-major, cos(beta) unclipped, the wrist
-    distance, and whether the row is a solution within the joint limits."""
-    n = x.shape[0]
-    (r, rw, zw, t1, cb, beta, sb), flag = scratch.take(n)
-    l1, l2, l3 = geo.upper_mm, geo.forearm_mm, geo.tool_mm
-    q1, q2, q3, q4 = q
-    with np.errstate(invalid="ignore", over="ignore"):
-        np.multiply(x, x, out=r)
-        np.multiply(y, y, out=t1)
-        r += t1
-        np.sqrt(r, out=r)
-        np.arctan2(y, x, out=q1)
-        np.less(r, 1e-9, out=flag)
-        if flag.any():  # on the base axis atan2 means nothing: use the hint
-            q1[flag] = hint[flag] if np.ndim(hint) else hint
-        # Wrist point in the arm's plane, relative to the shoulder.
-        if np.ndim(phi) == 0:
-            np.subtract(r, geo.shoulder_r_mm + l3 * math.cos(phi), out=rw)
-            np.subtract(z, geo.shoulder_z_mm + l3 * math.sin(phi), out=zw)
-        else:
-            _cos_sin(phi, rw, zw, t1, beta)  # rw = cos(phi), zw = sin(phi)
-            rw *= -l3
-            rw += r
-            rw -= geo.shoulder_r_mm
-            zw *= -l3
-            zw += z
-            zw -= geo.shoulder_z_mm
-        np.multiply(rw, rw, out=t1)
-        np.multiply(zw, zw, out=d_out)
-        d_out += t1  # the squared distance for now
-        np.subtract(d_out, l1 * l1 + l2 * l2, out=c_out)
-        c_out *= 1.0 / (2 * l1 * l2)
-        np.sqrt(d_out, out=d_out)
-        np.clip(c_out, -1.0, 1.0, out=cb)
-        np.arccos(cb, out=beta)
-        np.multiply(cb, cb, out=sb)
-        np.subtract(1.0, sb, out=sb)
-        np.sqrt(sb, out=sb)
-        if np.ndim(up) == 0:
-            if up:  # elbow up: the forearm bends down from the upper arm's line
-                np.negative(beta, out=beta)
-                np.negative(sb, out=sb)
-        else:
-            np.negative(beta, out=beta, where=up)
-            np.negative(sb, out=sb, where=up)
-        # q2 = alpha0 - (atan2(zw, rw) - atan2(l2 sin b, l1 + l2 cos b))
-        sb *= l2
-        cb *= l2
-        cb += l1
-        np.arctan2(sb, cb, out=q2)
-        np.arctan2(zw, rw, out=t1)
-        q2 -= t1
-        q2 += geo.alpha0_rad
-        _wrap_inplace(q2, flag)
-        np.negative(beta, out=q3)  # q3 = -alpha0 - beta
-        q3 -= geo.alpha0_rad
-        _wrap_inplace(q3, flag)
-        np.negative(phi, out=q4)  # q4 = -phi - q2 - q3
-        q4 -= q2
-        q4 -= q3
-        _wrap_inplace(q4, flag)
-        if np.ndim(phi) == 0:  # the pitch itself may be outside (-pi, pi]
-            _wrap_inplace(q4, flag)
-        np.abs(c_out, out=t1)
-        np.less_equal(t1, 1 + 1e-12, out=ok_out)  # False for NaN too
-        for k, (lo, hi) in enumerate(geo.limits_rad + [-1e-9, 1e-9]):
-            np.greater_equal(q[k], lo, out=flag)
-            ok_out &= flag
-            np.less_equal(q[k], hi, out=flag)
-            ok_out &= flag
+def _wrist_distance_mm(geo: ArmGeometry, x, y, z, phi) -> np.ndarray:
+    """The wrist's distance from the shoulder (mm) for targets at pitch phi (rad): for failures."""
+    r = np.hypot(x, y)
+    return np.hypot(r - geo.shoulder_r_mm - geo.tool_mm * np.cos(phi),
+                    z - geo.shoulder_z_mm - geo.tool_mm * np.sin(phi))
 
 
-def _classify(geo, q, c, d, ok, x, y, z, phi):
-    """Status, excess and offending joint per row; the detailed work is done for failures only."""
+def _classify(geo, q, ok, x, y, z, phi, pitch_unit_rad=1.0):
+    """Status, excess and offending joint per row; the detailed work is done for failures only.
+    Sets the joint angles of failures to NaN."""
     n = q.shape[0]
     status = np.zeros(n, dtype=np.int8)
     excess = np.zeros(n)
     limit_joint = np.full(n, -1, dtype=np.int8)
-    lo, hi = geo.limits_rad[:, 0] - 1e-9, geo.limits_rad[:, 1] + 1e-9
     bad = np.flatnonzero(~ok)
     if bad.size == 0:
         return status, excess, limit_joint
     l1, l2 = geo.upper_mm, geo.forearm_mm
-    qb, cb, db = q[bad], c[bad], d[bad]
+    lo, hi = geo.limits_rad[:, 0] - 1e-9, geo.limits_rad[:, 1] + 1e-9
+    phib = phi if np.ndim(phi) == 0 else phi[bad] * pitch_unit_rad
+    qb = wrap_angle(q[bad])
     with np.errstate(invalid="ignore"):
+        db = _wrist_distance_mm(geo, x[bad], y[bad], z[bad], phib)
+        cb = (db * db - l1 * l1 - l2 * l2) / (2 * l1 * l2)
         over = np.maximum(qb - hi, lo - qb)
         over = np.where(np.isnan(over), -np.inf, over)
     worst = np.argmax(over, axis=1)
     st = np.full(bad.size, IKStatus.JOINT_LIMIT, dtype=np.int8)
     ex = over[np.arange(bad.size), worst] + 1e-9
     lj = worst.astype(np.int8)
-    close = cb < -1 - 1e-12
-    far = cb > 1 + 1e-12
+    close = cb < -1 - _COS_TOLERANCE
+    far = cb > 1 + _COS_TOLERANCE
     st[close], ex[close], lj[close] = IKStatus.TOO_CLOSE, (abs(l1 - l2) - db)[close], -1
     st[far], ex[far], lj[far] = IKStatus.BEYOND_REACH, (db - (l1 + l2))[far], -1
-    phib = phi if np.ndim(phi) == 0 else phi[bad]
     finite = np.isfinite(x[bad]) & np.isfinite(y[bad]) & np.isfinite(z[bad]) & np.isfinite(phib)
     st[~finite], ex[~finite], lj[~finite] = IKStatus.NOT_FINITE, 0.0, -1
     status[bad], excess[bad], limit_joint[bad] = st, ex, lj
+    q[bad] = np.nan
     return status, excess, limit_joint
 
 

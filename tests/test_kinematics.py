@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from armscript.robot import IKStatus, load_robot
+from armscript.robot import kinematics as kin
+from armscript.robot.errors import UsageError
 
 ROBOT = load_robot()
 LIMITS = ROBOT.joint_limits_rad  # joint limits within the servo's tick range
@@ -98,6 +100,55 @@ def test_pitch_wraps_around():
     a = ROBOT.ik([[200, 0, 50]], pitch_deg=-90)
     b = ROBOT.ik([[200, 0, 50]], pitch_deg=270)
     np.testing.assert_allclose(a.joints, b.joints)
+
+
+def test_pitch_per_target_wraps_around_by_any_number_of_turns():
+    targets = [[200, 0, 50], [180, 60, 120], [150, -40, 20]]
+    base = ROBOT.ik(targets, pitch_deg=[-90, -30, -70])
+    for turns in (-3, -1, 1, 2, 5):
+        turned = ROBOT.ik(targets, pitch_deg=np.array([-90, -30, -70]) + 360 * turns)
+        assert turned.reachable.all()
+        np.testing.assert_allclose(turned.joints, base.joints, atol=1e-9)
+
+
+WIDE = kin.ArmGeometry.from_profile(ROBOT.profile, limits_rad=[[-math.pi, math.pi]] * 4)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(*[st.floats(-math.pi + 1e-6, math.pi - 1e-6)] * 4))
+def test_ik_of_fk_with_limits_of_a_full_turn(q):
+    # Every joint may take any angle, so every wrap of the closed form matters (joint 3 beyond
+    # pi - alpha0 included, which the stock limits make unreachable).
+    q = np.array([q])
+    pos, pitch = kin.forward(WIDE, q)
+    beta = -ALPHA0 - q[0, 2]
+    r_in_plane = pos[0, 0] * math.cos(q[0, 0]) + pos[0, 1] * math.sin(q[0, 0])
+    if abs(math.remainder(beta, 2 * math.pi)) < 1e-3 or r_in_plane < 1e-3:
+        return
+    raw = kin.inverse(WIDE, pos, pitch, elbow_up=math.sin(beta) < 0)
+    assert raw.status[0] == IKStatus.OK
+    np.testing.assert_allclose(np.remainder(raw.q[0] - q[0] + math.pi, 2 * math.pi) - math.pi, 0, atol=1e-6)
+    assert np.all(np.abs(raw.q[0]) <= math.pi)
+
+
+def test_elbow_text_is_checked_element_by_element():
+    ok = ROBOT.ik([[200, 0, 100]] * 3, pitch_deg=-60, elbow=np.array(["up", "down", "up"]))
+    assert ok.elbow_up.tolist() == [True, False, True]
+    as_bytes = ROBOT.ik([[200, 0, 100]] * 2, pitch_deg=-60, elbow=np.array([b"down", b"up"]))
+    assert as_bytes.elbow_up.tolist() == [False, True]
+    for bad in (np.array(["up", "dow"]), np.array(["up", "upx"]), np.array(["UP"]), ["up", "left"]):
+        with pytest.raises(UsageError, match="elbow must be 'up' or 'down'"):
+            ROBOT.ik([[200, 0, 100]] * len(bad), elbow=bad)
+
+
+def test_ticks_are_the_servo_mapping_of_the_joints():
+    rng = np.random.default_rng(11)
+    targets = rng.uniform([-300, -300, -50], [300, 300, 350], size=(500, 3))
+    res = ROBOT.ik(targets, pitch_deg=rng.uniform(-120, 60, size=500), elbow=rng.random(500) < 0.5)
+    ok = res.reachable
+    assert 0 < ok.sum() < 500
+    np.testing.assert_array_equal(res.ticks[ok], ROBOT.joints_to_ticks(res.joints[ok]))
+    assert (res.ticks[~ok] == -1).all() and res.ticks.dtype == np.int64
 
 
 def test_targets_on_the_base_axis_and_at_x_zero():
