@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -32,12 +33,28 @@ def _elbow_up(elbow) -> np.ndarray | bool:
     if values.dtype == bool:
         return values if values.ndim else bool(values)
     if values.dtype.kind in "US":
-        up = values == "up"
-        if not np.all(up | (values == "down")):
-            bad = values[~(up | (values == "down"))].ravel()[0]
+        up = _equals(values, "up")
+        known = up if up.all() else up | _equals(values, "down")
+        if not known.all():
+            bad = values[~known].ravel()[0]
             raise UsageError(f"elbow must be 'up' or 'down', not {str(bad)!r}")
         return up if up.ndim else bool(up)
     raise UsageError(f"elbow must be 'up' or 'down', not {elbow!r}")
+
+
+def _equals(values: np.ndarray, word: str) -> np.ndarray:
+    """``values == word`` for a str or bytes array, several times faster than numpy's string
+    ``==``: each string's bytes are compared as a few wide integers."""
+    dtype = values.dtype.newbyteorder("<")
+    if len(word) > dtype.itemsize // (4 if dtype.kind == "U" else 1):
+        return np.zeros(values.shape, dtype=bool)
+    unit = np.dtype(f"<u{next(u for u in (8, 4, 2, 1) if dtype.itemsize % u == 0)}")
+    words = np.ascontiguousarray(values, dtype=dtype).view(unit).reshape(values.shape + (-1,))
+    pattern = np.array([word], dtype=dtype).view(unit).tolist()
+    same = words[..., 0] == pattern[0]
+    for k in range(1, len(pattern)):
+        same &= words[..., k] == pattern[k]
+    return same
 
 
 @dataclass
@@ -56,11 +73,29 @@ class IKResult:
     pitch_deg: np.ndarray
     elbow_up: np.ndarray
     joints: np.ndarray
-    ticks: np.ndarray
     status: np.ndarray
     excess: np.ndarray
     limit_joint: np.ndarray
     _intervals: list | None = field(default=None, repr=False)
+    _ticks: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def ticks(self) -> np.ndarray:
+        """(N, 4) int64 goal ticks, -1 where unreachable; mapped from ``joints`` on first use."""
+        if self._ticks is None:
+            gain, zero = servo_map.tick_gain_and_zero(self.robot.profile)
+            joints_t = self.joints.reshape(-1, 4).T  # joint-major: contiguous rows from the solver
+            exact = np.multiply(joints_t, gain[:, None])
+            exact += zero[:, None]
+            np.rint(exact, out=exact)
+            with np.errstate(invalid="ignore"):  # NaN rows, set to -1 below
+                ticks_t = exact.astype(np.int64)
+            ticks = ticks_t.T.reshape(self.joints.shape)
+            bad = np.flatnonzero(self.status.reshape(-1) != kin.IKStatus.OK)
+            if bad.size:
+                ticks.reshape(-1, 4)[bad] = -1
+            self._ticks = ticks
+        return self._ticks
 
     @property
     def reachable(self) -> np.ndarray:
@@ -168,15 +203,13 @@ class Robot:
         if t.ndim != 2 or t.shape[1] != 3:
             raise UsageError(f"targets must be (N, 3) millimetres, got shape {t.shape}")
         n = t.shape[0]
-        pitch = np.broadcast_to(np.asarray(pitch_deg, dtype=float), (n,))
-        up = np.broadcast_to(_elbow_up(elbow), (n,))
+        pitch = np.asarray(pitch_deg, dtype=float)
+        up = _elbow_up(elbow)
         # The geometry's limits are the effective ones, so every solution maps inside the tick range.
-        raw = kin.inverse(self.geometry, t, np.radians(pitch), up, base_hint_rad)
-        ticks_f = servo_map.joints_to_ticks_float(self.profile, raw.q)
-        np.rint(ticks_f, out=ticks_f)
-        ticks_f[raw.status != kin.IKStatus.OK] = -1
-        return IKResult(self, t, pitch, up, raw.q, ticks_f.astype(np.int64), raw.status, raw.excess,
-                        raw.limit_joint)
+        # A scalar pitch or elbow stays scalar: the solver then does its work once for all targets.
+        raw = kin.inverse(self.geometry, t, pitch, up, base_hint_rad, pitch_unit_rad=math.pi / 180)
+        return IKResult(self, t, np.broadcast_to(pitch, (n,)), np.broadcast_to(up, (n,)), raw.q, raw.status,
+                        raw.excess, raw.limit_joint)
 
     def feasible(self, targets_mm, pitch_rad, elbow_up) -> np.ndarray:
         """Bool array: the target is reachable at that pitch, within joint limits and servo range."""

@@ -19,11 +19,17 @@ def _scale(profile: RobotProfile) -> tuple[np.ndarray, np.ndarray, float]:
 
 def joints_to_ticks_float(profile: RobotProfile, q_rad: np.ndarray) -> np.ndarray:
     """Exact (unrounded) ticks (N, 4) for joint angles (N, 4) rad; no limit check."""
+    gain, zero = tick_gain_and_zero(profile)
+    out = np.multiply(q_rad, gain, dtype=float)
+    out += zero
+    return out
+
+
+def tick_gain_and_zero(profile: RobotProfile) -> tuple[np.ndarray, np.ndarray]:
+    """(gain, zero), each (4,): exact ticks are ``gain * q_rad + zero`` per joint."""
     direction, offset, per_rad = _scale(profile)
     gain = direction * per_rad
-    out = np.multiply(q_rad, gain, dtype=float)
-    out += profile.servo.zero_tick + gain * offset
-    return out
+    return gain, profile.servo.zero_tick + gain * offset
 
 
 def joints_to_ticks(profile: RobotProfile, q_rad: np.ndarray, check: bool = True) -> np.ndarray:
