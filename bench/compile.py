@@ -23,7 +23,7 @@ settings {
   pen lift 10 mm
 }
 pick pen
-repeat 2 {
+repeat 3 {
   draw on paper {
     arc center (200, 0) radius 40 from 0 deg to 720 deg
     line (160, -60) -> (240, -60) -> (240, 60) -> (160, 60) -> close

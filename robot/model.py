@@ -83,14 +83,7 @@ class IKResult:
     def ticks(self) -> np.ndarray:
         """(N, 4) int64 goal ticks, -1 where unreachable; mapped from ``joints`` on first use."""
         if self._ticks is None:
-            gain, zero = servo_map.tick_gain_and_zero(self.robot.profile)
-            joints_t = self.joints.reshape(-1, 4).T  # joint-major: contiguous rows from the solver
-            exact = np.multiply(joints_t, gain[:, None])
-            exact += zero[:, None]
-            np.rint(exact, out=exact)
-            with np.errstate(invalid="ignore"):  # NaN rows, set to -1 below
-                ticks_t = exact.astype(np.int64)
-            ticks = ticks_t.T.reshape(self.joints.shape)
+            ticks = servo_map.joints_to_ticks_unchecked(self.robot.profile, self.joints)
             bad = np.flatnonzero(self.status.reshape(-1) != kin.IKStatus.OK)
             if bad.size:
                 ticks.reshape(-1, 4)[bad] = -1
