@@ -135,8 +135,9 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100):
 
 
 def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """From a run log: the tool positions (K, 3) mm of the positions read back, those positions
-    (K, 5) ticks, and the timeline row each was read at (K,)."""
+    """From a run log: the tool positions (K, 3) mm of the positions read back while the program
+    ran, those positions (K, 5) ticks, and the timeline row each was read at (K,). The approach
+    to the first pose (logged at row -1) is left out: it has no plan to be drawn over."""
     from armscript.robot.errors import UsageError
 
     try:
@@ -145,6 +146,8 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
     except (OSError, KeyError, ValueError) as exc:
         raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
                          help="make one with `arm run ... --log RUN.npz`") from None
+    program = rows >= 0
+    read, rows = read[program], rows[program]
     return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows
 
 

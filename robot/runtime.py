@@ -200,8 +200,8 @@ class Runtime:
         tau = np.arange(1, n + 1) / n
         s = tau ** 3 * (10 + tau * (-15 + 6 * tau))
         path = np.rint(start[None, :] + (first - start)[None, :] * s[:, None]).astype(np.int64)
-        self._stream_rows(path, rows=np.zeros(n, dtype=np.int64), settle_rows=(), report=None)
-        self._settle(first, 0, report=None)
+        self._stream_rows(path, rows=np.full(n, APPROACH_ROW), settle_rows=(), report=None)
+        self._settle(first, APPROACH_ROW, report=None)
 
     def _stream(self, report: RunReport) -> int:
         t = self.t
@@ -353,12 +353,16 @@ class Runtime:
 
     # -- after ------------------------------------------------------------------------------------
     def _deviation(self, report: RunReport) -> float:
-        if not report.read.size:
+        """The largest deviation over the program's own rows (the approach has no plan to follow)."""
+        program = report.read_row >= 0
+        if not program.any():
             return 0.0
-        return float(tool_deviation_mm(self.robot, report.read[:, :4], report.read_row, self.t.ticks[:, :4]).max())
+        return float(tool_deviation_mm(self.robot, report.read[program, :4], report.read_row[program],
+                                       self.t.ticks[:, :4]).max())
 
 
 FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
+APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
 
 
 def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:

@@ -10,11 +10,12 @@ def robot():
     return load_robot("openmanipulator-x")
 
 
-def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, **options):
+def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, initial_joints_rad=None, **options):
     """Compile a program and run it through the real SDK on an emulated chain over a pty.
 
     Returns (report, chain, timeline); the chain (stopped) keeps its trace for the test to inspect.
-    ``on_chain(chain)`` is called once the chain serves, before the run starts.
+    ``on_chain(chain)`` is called once the chain serves, before the run starts. The arm starts at
+    the profile's home pose, or at ``initial_joints_rad`` (4,).
     """
     from armscript.interpreter import timeline as tl
     from armscript.interpreter.commands_run import _EmulatorHooks
@@ -33,7 +34,8 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, *
     assert dry.ok, dry.diagnostics
     t = tl.compile_timeline(checked.program, dry)
     robot = checked.program.robot
-    home = robot.joints_to_ticks([robot.profile.home_rad])[0]
+    start = robot.profile.home_rad if initial_joints_rad is None else initial_joints_rad
+    home = robot.joints_to_ticks([start])[0]
     initial = {sid: float(v) for sid, v in zip(robot.profile.servo_ids, list(home) + [robot.profile.gripper.open_tick])}
     chain = ServoChain(robot.profile.servo_ids, ideal=ideal, faults=parse_faults(faults), initial_ticks=initial,
                        clock=ScaledClock(speed))

@@ -37,6 +37,20 @@ def test_every_example_program_runs_to_the_end(program):
 SHORT = 'robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nmove to (180, 80, 80)\nhome\n'
 
 
+def test_the_approach_from_afar_is_not_counted_as_deviation_from_the_plan():
+    # An arm switched on far from the program's first pose: the base turned 70 degrees away.
+    start = np.array(ROBOT.profile.home_rad) + [np.radians(70), 0, 0, 0]
+    report, chain, timeline = run_on_emulator(SHORT, speed=8, initial_joints_rad=start)
+    assert report.completed, report.stop_reason
+    approach = report.read_row == -1
+    assert approach.any() and (report.sent_row == -1).any()
+    far_mm = np.linalg.norm(ROBOT.fk(ROBOT.ticks_to_joints(report.read[approach][:1, :4]))[0]
+                            - ROBOT.fk(ROBOT.ticks_to_joints(timeline.ticks[:1, :4]))[0])
+    assert far_mm > 100  # the approach really started far away
+    assert report.max_deviation_mm < 5  # and the program itself followed its plan
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
 def test_dropped_packets_are_retried_and_the_run_completes():
     report, chain, _ = run_on_emulator(SHORT, faults="drop=0.05,seed=4", speed=4)
     assert report.completed, report.stop_reason
