@@ -350,8 +350,8 @@ def _classify(geo, q, ok, x, y, z, phi, pitch_unit_rad=1.0):
     l1, l2 = geo.upper_mm, geo.forearm_mm
     lo, hi = geo.limits_rad[:, 0] - 1e-9, geo.limits_rad[:, 1] + 1e-9
     phib = phi if np.ndim(phi) == 0 else phi[bad] * pitch_unit_rad
-    qb = wrap_angle(q[bad])
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
+        qb = wrap_angle(q[bad])
         db = _wrist_distance_mm(geo, x[bad], y[bad], z[bad], phib)
         cb = (db * db - l1 * l1 - l2 * l2) / (2 * l1 * l2)
         over = np.maximum(qb - hi, lo - qb)

@@ -1,6 +1,7 @@
 """Kinematics: the zero pose, round trips (hypothesis), reasons and reachable pitch intervals."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -173,6 +174,17 @@ def test_too_close_and_not_finite():
     res = ROBOT.ik([[0, 0, 76.5 + 126], [np.nan, 0, 0]], pitch_deg=[90, 0])  # wrist on the shoulder
     assert res.status.tolist() == [IKStatus.TOO_CLOSE, IKStatus.NOT_FINITE]
     assert "too close" in res.reason(0) and "not a finite number" in res.reason(1)
+
+
+def test_absurd_inputs_get_a_reason_and_no_numpy_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow or NaN warning would reach the user's terminal
+        res = ROBOT.ik([[1e300, 1e300, 0], [np.inf, 0, 0], [200, 0, 100], [-0.0, 0.0, 76.5 + 126]],
+                       pitch_deg=[0, 0, np.nan, 90 + 360 * 1e9], elbow=[True, False, True, False])
+        ticks = res.ticks
+    assert res.status.tolist() == [IKStatus.BEYOND_REACH, IKStatus.NOT_FINITE, IKStatus.NOT_FINITE,
+                                   IKStatus.TOO_CLOSE]
+    assert all(res.reason(i) for i in range(4)) and (ticks == -1).all()
 
 
 def test_joint_limit_names_the_joint_and_degrees():
