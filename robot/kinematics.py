@@ -324,7 +324,10 @@ class _Kernel:
 
 
 def _wrap_can_reach_limits(center_rad: float, lo_rad: float, hi_rad: float) -> bool:
-    """Whether wrapping a value of [center - pi, center + pi] into [-pi, pi] can land it in [lo, hi]."""
+    """Whether wrapping a value of [center - pi, center + pi] into [-pi, pi] can land it in [lo, hi]
+    (or limits reaching past +-pi make an unwrapped value ambiguous: then it must be wrapped)."""
+    if lo_rad < -np.pi or hi_rad > np.pi:
+        return True
     if center_rad >= 0:  # (pi, center + pi] wraps to (-pi, center - pi]
         return lo_rad <= center_rad - np.pi
     return hi_rad >= center_rad + np.pi  # [center - pi, -pi) wraps to [center + pi, pi)
