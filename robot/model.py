@@ -34,9 +34,9 @@ def _elbow_up(elbow) -> np.ndarray | bool:
         return values if values.ndim else bool(values)
     if values.dtype.kind in "US":
         up = _equals(values, "up")
-        known = up if up.all() else up | _equals(values, "down")
-        if not known.all():
-            bad = values[~known].ravel()[0]
+        n_up = np.count_nonzero(up)
+        if n_up < up.size and n_up + np.count_nonzero(_equals(values, "down")) < up.size:
+            bad = values[~(up | _equals(values, "down"))].ravel()[0]
             raise UsageError(f"elbow must be 'up' or 'down', not {str(bad)!r}")
         return up if up.ndim else bool(up)
     raise UsageError(f"elbow must be 'up' or 'down', not {elbow!r}")
