@@ -198,6 +198,9 @@ class Robot:
         n = t.shape[0]
         pitch = np.asarray(pitch_deg, dtype=float)
         up = _elbow_up(elbow)
+        for name, value in (("pitch_deg", pitch), ("elbow", up)):
+            if np.ndim(value) and np.shape(value) != (n,):
+                raise UsageError(f"{name} must be one value or one per target ({n}), got shape {np.shape(value)}")
         # The geometry's limits are the effective ones, so every solution maps inside the tick range.
         # A scalar pitch or elbow stays scalar: the solver then does its work once for all targets.
         raw = kin.inverse(self.geometry, t, pitch, up, base_hint_rad, pitch_unit_rad=math.pi / 180)

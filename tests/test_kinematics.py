@@ -142,6 +142,14 @@ def test_elbow_text_is_checked_element_by_element():
             ROBOT.ik([[200, 0, 100]] * len(bad), elbow=bad)
 
 
+def test_pitch_and_elbow_are_one_value_or_one_per_target():
+    with pytest.raises(UsageError, match="pitch_deg must be one value or one per target"):
+        ROBOT.ik([[200, 0, 100]] * 3, pitch_deg=[[-60], [-50], [-40]])
+    with pytest.raises(UsageError, match="elbow must be one value or one per target"):
+        ROBOT.ik([[200, 0, 100]] * 3, elbow=["up", "down"])
+    assert ROBOT.ik([[200, 0, 100]] * 3, pitch_deg=[-60, -50, -40], elbow="down").pitch_deg.shape == (3,)
+
+
 def test_ticks_are_the_servo_mapping_of_the_joints():
     rng = np.random.default_rng(11)
     targets = rng.uniform([-300, -300, -50], [300, 300, 350], size=(500, 3))
