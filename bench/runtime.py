@@ -6,7 +6,7 @@
 2. Lateness: `arm run --port` of a 10 s program against the same emulator, at the real 100 Hz.
    Target: p99 lateness <= 1 ms.
 
-    python bench/runtime.py [--cycles 2000]
+    python bench/runtime.py [--cycles 2000] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 PROGRAM = """robot "openmanipulator-x"
 settings { pitch -60 deg }
-repeat 3 {
+repeat REPEATS {
   move to (200, 0, 60)
   move to (180, 80, 80)
   move to (160, -80, 100)
@@ -117,6 +117,7 @@ def software_only(bus, replies: dict, cycles: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of the streamed program (about 3 s each)")
     args = ap.parse_args()
 
     from armscript.robot import load_robot
@@ -156,7 +157,7 @@ def main() -> None:
 
         with tempfile.TemporaryDirectory() as tmp:
             prog = Path(tmp) / "bench.arm"
-            prog.write_text(PROGRAM)
+            prog.write_text(PROGRAM.replace("REPEATS", str(args.repeats)))
             out = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(prog), "--port", port,
                                   "--json", "--quiet"], capture_output=True, text=True)
         summary = json.loads(out.stdout.strip().splitlines()[-1])

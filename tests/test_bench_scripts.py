@@ -1,0 +1,23 @@
+"""The benchmark scripts still run (small sizes): they are not part of `make test`'s timing, but a
+script that no longer runs is found here rather than at the next `make bench`. Nothing is timed."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).parent.parent / "bench"
+
+
+@pytest.mark.parametrize("script, args, expect", [
+    # Without the optional roboticstoolbox (`make bench` installs it) the IK script says so.
+    ("ik.py", ["--targets", "3000", "--rtb-targets", "20", "--rounds", "1"],
+     ("ratio to ETS.ik_LM, pitch per target", "roboticstoolbox-python is not installed")),
+    ("compile.py", [], ("ratio compile / start-up: ",)),
+    ("runtime.py", ["--cycles", "100", "--repeats", "1"], ("software / bus time: ",)),
+], ids=["ik", "compile", "runtime"])
+def test_bench_script_runs(script, args, expect):
+    proc = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert any(line in proc.stdout for line in expect), proc.stdout
