@@ -70,9 +70,10 @@ def main() -> None:
     robot = load_robot()
     q, pos, pitch, up = make_targets(robot, args.targets)
     n = len(pos)
+    elbow_text = np.where(up, "up", "down")
     res = robot.ik(pos, pitch_deg=pitch, elbow=up)
     assert res.reachable.all(), "every benchmark target is reachable"
-    assert np.array_equal(res.joints, robot.ik(pos, pitch_deg=pitch, elbow=np.where(up, "up", "down")).joints)
+    assert np.array_equal(res.joints, robot.ik(pos, pitch_deg=pitch, elbow=elbow_text).joints)
     err_mm = np.abs(robot.fk(res.joints)[0] - pos).max()
     err_q = np.abs(res.joints - q).max()
 
@@ -91,7 +92,6 @@ def main() -> None:
         "pitch per target, with .ticks": (n, lambda: robot.ik(pos, pitch_deg=pitch, elbow=up).ticks),
         "pitch per target, elbow as text": (n, lambda: robot.ik(pos, pitch_deg=pitch, elbow=elbow_text)),
     }
-    elbow_text = np.where(up, "up", "down")
     rtb = _rtb_setup(robot, q, args.rtb_targets)
     best = {name: math.inf for name in cases}
     best_rtb = math.inf

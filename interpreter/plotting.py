@@ -146,7 +146,9 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
     except (OSError, KeyError, ValueError) as exc:
         raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
                          help="make one with `arm run ... --log RUN.npz`") from None
-    program = rows >= 0
+    from armscript.robot.runtime import APPROACH_ROW
+
+    program = rows != APPROACH_ROW
     read, rows = read[program], rows[program]
     return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows
 

@@ -23,6 +23,9 @@ from .bus import BusError, DynamixelBus
 from .errors import ArmError
 
 
+APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
+
+
 @dataclass
 class RunOptions:
     release: bool = False  # torque off at the end (default: hold)
@@ -354,7 +357,7 @@ class Runtime:
     # -- after ------------------------------------------------------------------------------------
     def _deviation(self, report: RunReport) -> float:
         """The largest deviation over the program's own rows (the approach has no plan to follow)."""
-        program = report.read_row >= 0
+        program = report.read_row != APPROACH_ROW
         if not program.any():
             return 0.0
         return float(tool_deviation_mm(self.robot, report.read[program, :4], report.read_row[program],
@@ -362,7 +365,6 @@ class Runtime:
 
 
 FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
-APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
 
 
 def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:

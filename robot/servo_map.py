@@ -63,10 +63,10 @@ def joints_to_ticks(profile: RobotProfile, q_rad: np.ndarray, check: bool = True
     q = np.atleast_2d(np.asarray(q_rad, dtype=float))
     if check:
         check_joint_limits(profile, q)
-    ticks = np.rint(joints_to_ticks_float(profile, q))
+    ticks = joints_to_ticks_unchecked(profile, q)
     if check:
         _check_tick_range(profile, ticks)
-    return ticks.astype(np.int64)
+    return ticks
 
 
 def ticks_to_joints(profile: RobotProfile, ticks: np.ndarray, check: bool = True) -> np.ndarray:
