@@ -53,7 +53,7 @@ def main() -> None:
         out = Path(tmp) / "long.npz"
         startup = timed(arm + ["--version"])
         compile_s = timed(arm + ["compile", str(prog), "-o", str(out)])
-        from armscript.interpreter import timeline
+        from armscript.interpreter.planning import timeline
 
         n = len(timeline.load(str(out)))
         assert n >= 60_000, n

@@ -17,11 +17,11 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, i
     ``on_chain(chain)`` is called once the chain serves, before the run starts. The arm starts at
     the profile's home pose, or at ``initial_joints_rad`` (4,).
     """
-    from armscript.interpreter import timeline as tl
-    from armscript.interpreter.commands_run import _EmulatorHooks
-    from armscript.interpreter.dryrun import dry_run
-    from armscript.interpreter.checker import check
-    from armscript.interpreter.parser import parse
+    from armscript.interpreter.planning import timeline as tl
+    from armscript.interpreter.cli.run import _EmulatorHooks
+    from armscript.interpreter.planning.dryrun import dry_run
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
     from armscript.robot.bus import DynamixelBus
     from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
     from armscript.robot.runtime import RunOptions, Runtime

@@ -3,14 +3,14 @@
 import re
 from pathlib import Path
 
-from armscript.interpreter.codes import CODES, markdown
+from armscript.interpreter.language.codes import CODES, markdown
 
 ROOT = Path(__file__).parent.parent
 
 
 def test_every_code_used_in_the_code_is_in_the_table():
     used = set()
-    for f in (ROOT / "interpreter").glob("*.py"):
+    for f in (ROOT / "interpreter").rglob("*.py"):
         if f.name != "codes.py":
             used |= set(re.findall(r'"([EW]\d{4})"', f.read_text()))
     assert used, "the checker emits codes"
@@ -19,4 +19,4 @@ def test_every_code_used_in_the_code_is_in_the_table():
 
 def test_docs_errors_md_is_up_to_date():
     assert (ROOT / "docs" / "errors.md").read_text() == markdown(), \
-        "regenerate: python -m armscript.interpreter.codes > docs/errors.md"
+        "regenerate: python -m armscript.interpreter.language.codes > docs/errors.md"

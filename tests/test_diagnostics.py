@@ -2,8 +2,8 @@
 
 import json
 
-from armscript.interpreter.diagnostics import error, render_concise, render_full, render_json, warning
-from armscript.interpreter.source import SourceFile
+from armscript.interpreter.language.diagnostics import error, render_concise, render_full, render_json, warning
+from armscript.interpreter.language.source import SourceFile
 
 SRC = SourceFile("cubes.arm", 'robot "openmanipulator-x"\nspot A at (150, -100)\nmove cube A -> Q\n\tup 5 deg\n')
 

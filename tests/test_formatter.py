@@ -3,8 +3,8 @@
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from armscript.interpreter.formatter import format_program
-from armscript.interpreter.parser import parse
+from armscript.interpreter.language.formatter import format_program
+from armscript.interpreter.language.parser import parse
 
 NAMES = st.sampled_from(["a", "b", "pt", "c2", "Spot_1", "h"])
 UNITS = st.sampled_from(["", " mm", "mm", " cm", " deg", " s", " ms", " %", " mm/s", " deg/s", " rad"])

@@ -2,8 +2,8 @@
 
 import pytest
 
-from armscript.interpreter import ast
-from armscript.interpreter.parser import SYNTAX_EXAMPLES, parse
+from armscript.interpreter.language import ast
+from armscript.interpreter.language.parser import SYNTAX_EXAMPLES, parse
 
 
 @pytest.mark.parametrize("example, snippet", [(e, s) for e, snippets in SYNTAX_EXAMPLES.items() for s in snippets],

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armscript.interpreter.checker import check
-from armscript.interpreter.dryrun import dry_run, explain
-from armscript.interpreter.parser import parse
-from armscript.interpreter.planner import object_alignment
-from armscript.interpreter.trajectory import accel_factor, peak_factor, time_scaling
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.planning.dryrun import dry_run, explain
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning.planner import object_alignment
+from armscript.interpreter.planning.trajectory import accel_factor, peak_factor, time_scaling
 from armscript.robot import load_robot
 
 HEAD = 'robot "openmanipulator-x"\n'

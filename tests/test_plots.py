@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armscript.interpreter.checker import check
+from armscript.interpreter.language.checker import check
 from armscript.interpreter.cli import main
-from armscript.interpreter.dryrun import dry_run
-from armscript.interpreter.parser import parse
+from armscript.interpreter.planning.dryrun import dry_run
+from armscript.interpreter.language.parser import parse
 
 PIL = pytest.importorskip("PIL.Image")
 
@@ -42,7 +42,7 @@ def test_plot_is_a_real_image(tmp_path):
 
 
 def test_drawn_square_appears_where_the_program_puts_it(square_plan, tmp_path):
-    from armscript.interpreter import plotting
+    from armscript.interpreter.views import plotting
 
     checked, dry = square_plan
     fig, axes = plotting.plot_program(checked, dry, "square")
@@ -67,7 +67,7 @@ def test_drawn_square_appears_where_the_program_puts_it(square_plan, tmp_path):
 
 
 def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
-    from armscript.interpreter import plotting
+    from armscript.interpreter.views import plotting
 
     checked, dry = square_plan
     out = tmp_path / "square.gif"

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armscript.interpreter.checker import check
-from armscript.interpreter.parser import parse
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
 
 
 def arm_check(tmp_path, content: bytes, name="p.arm"):

@@ -134,7 +134,7 @@ def test_tampered_or_mismatched_timelines_are_refused(tmp_path, short_program):
 
     meta = json.loads(bytes(arrays["meta_json"]))
     meta["profile_digest"] = "0" * 64
-    from armscript.interpreter.timeline import Timeline
+    from armscript.interpreter.planning.timeline import Timeline
 
     retagged = Timeline(arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"],
                         json.loads(bytes(arrays["segments_json"])), {k: v for k, v in meta.items() if k != "digest"})

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armscript.interpreter import timeline as tl
+from armscript.interpreter.planning import timeline as tl
 from armscript.interpreter.cli import main
 from armscript.robot import load_robot
 

@@ -28,7 +28,7 @@ def timeline_digests() -> dict:
             target = Path(tmp) / (prog.stem + ".npz")
             subprocess.run([sys.executable, "-m", "armscript.interpreter", "compile", str(rel), "-o", str(target)],
                            cwd=root, check=True, capture_output=True)
-            from armscript.interpreter import timeline
+            from armscript.interpreter.planning import timeline
 
             out[str(rel)] = timeline.load(str(target)).digest
     return json.loads(json.dumps(out))

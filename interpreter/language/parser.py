@@ -49,7 +49,7 @@ def _cache_path() -> str | bool:
         folder = tempfile.gettempdir()
     if not os.access(folder, os.W_OK):
         return False
-    from armscript.interpreter.timeline import armscript_version
+    from armscript.interpreter.planning.timeline import armscript_version
 
     import lark
 

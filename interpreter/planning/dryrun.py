@@ -16,7 +16,7 @@ import numpy as np
 from armscript.robot import kinematics as kin
 from armscript.robot.model import describe_status, format_intervals_deg
 
-from .diagnostics import Diagnostic, error
+from ..language.diagnostics import Diagnostic, error
 from .planner import Plan, plan
 from .sampler import Samples, sample
 

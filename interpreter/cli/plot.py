@@ -45,7 +45,7 @@ def _suffix(path: str, allowed) -> None:
 
 
 def _built(path: str):
-    from .commands_program import build
+    from .program import build
 
     return build(path)
 
@@ -63,7 +63,7 @@ def run_plot(args) -> int:
     if built is None:
         return 1
     checked, dry = built
-    from . import plotting
+    from ..views import plotting
 
     log = read = rows = None
     if args.log:
@@ -89,7 +89,7 @@ def run_animate(args) -> int:
     if built is None:
         return 1
     checked, dry = built
-    from . import plotting
+    from ..views import plotting
 
     n = plotting.animate_program(checked, dry, args.output, fps=args.fps, title=Path(args.program).name)
     print(f"wrote {args.output} ({n} frames)")
@@ -111,7 +111,7 @@ def run_reach(args) -> int:
         from armscript.robot import load_robot
 
         robot = load_robot(args.robot)
-    from . import plotting
+    from ..views import plotting
 
     fig, ok = plotting.reach_map(robot, args.z, args.pitch, args.elbow, points)
     _save(fig, args.output)

@@ -23,8 +23,8 @@ import numpy as np
 from armscript.robot import kinematics as kin
 from armscript.robot.model import format_intervals_deg
 
-from . import ops as O
-from .diagnostics import Diagnostic, error, warning
+from ..language import ops as O
+from ..language.diagnostics import Diagnostic, error, warning
 from .trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2

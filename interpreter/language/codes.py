@@ -1,6 +1,6 @@
 """Every diagnostic code armscript emits, with what it means and what to do.
 
-``docs/errors.md`` is generated from this table (``python -m armscript.interpreter.codes``) and a
+``docs/errors.md`` is generated from this table (``python -m armscript.interpreter.language.codes``) and a
 test keeps the two, and the codes used in the code, in step.
 """
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 import sys
 
-from .checker import check
-from .diagnostics import Diagnostic, render_concise, render_full, render_json, sort_key, summary_line
-from .formatter import format_program
-from .parser import parse
-from .source import read_source
+from ..language.checker import check
+from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, sort_key, summary_line
+from ..language.formatter import format_program
+from ..language.parser import parse
+from ..language.source import read_source
 
 
 def register(sub) -> None:
@@ -48,7 +48,7 @@ def check_file(path: str, robot=None, source=None):
     checked = check(parsed.program, robot)
     diags = list(checked.diagnostics)
     if checked.program is not None:
-        from . import dryrun  # the kinematic dry run: every sample of every motion
+        from ..planning import dryrun  # the kinematic dry run: every sample of every motion
 
         diags += dryrun.diagnostics_for(checked.program)
     return parsed, checked, sorted(diags, key=sort_key)
@@ -84,13 +84,13 @@ def run_check(args) -> int:
 
 
 def _plan_summary(checked) -> str:
-    from . import dryrun
+    from ..planning import dryrun
 
     return dryrun.summary(checked.program)
 
 
 def _explain(checked) -> None:
-    from . import dryrun
+    from ..planning import dryrun
 
     for line in dryrun.explain(checked.program):
         print("  " + line)
@@ -106,13 +106,13 @@ def build(path: str, robot=None, diagnostics_format: str = "full"):
     if any(d.is_error for d in diags):
         sys.stderr.write(f"{path}: {summary_line(diags)}\n")
         return None
-    from .dryrun import dry_run
+    from ..planning.dryrun import dry_run
 
     return checked.program, dry_run(checked.program)
 
 
 def run_compile(args) -> int:
-    from . import timeline as tl
+    from ..planning import timeline as tl
 
     built = build(args.program, diagnostics_format=args.format)
     if built is None:

@@ -37,8 +37,8 @@ def register(sub) -> None:
 def _timeline_for(path: str, robot_name: str | None):
     from armscript.robot import load_robot
 
-    from . import timeline as tl
-    from .commands_program import build
+    from ..planning import timeline as tl
+    from .program import build
 
     if Path(path).suffix.lower() == ".arm":
         built = build(path)
@@ -122,7 +122,7 @@ def run_run(args) -> int:
     from armscript.robot.bus import DynamixelBus, latency_timer_warnings
     from armscript.robot.runtime import RunOptions, Runtime, install_interrupt
 
-    from . import timeline as tl
+    from ..planning import timeline as tl
 
     if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0):
         raise UsageError("--emulator-faults, --ideal-emulator and --emulator-speed are for the built-in emulator, "
