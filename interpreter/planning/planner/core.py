@@ -1,0 +1,243 @@
+"""The planner's shared core: the world as planning goes, and the segment builders.
+
+``PlanContext`` holds what every task domain needs: the robot, the scene, the arm's pose and
+gripper opening, the stacks and the plate angle as the ops so far have left them, and the plan
+being built. Its builders append segments (``joint_move``, ``cartesian``, ``straight``, ``grip``,
+``hold``); ``solve`` turns a point into joint angles or an E0401 diagnostic; ``fail`` records an
+error at the current op's span and abandons that op (``PlanError``). The domain modules
+(``moves``, ``cubes``, ``pen``, ``plate``) are plain functions over a context.
+
+Units: mm, rad, s inside; every segment keeps the span and call stack of its op.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armscript.robot import kinematics as kin
+from armscript.robot.model import format_intervals_deg
+
+from ...language import ops as O
+from ...language.diagnostics import Diagnostic, error, warning
+from ..trajectory import accel_factor, peak_factor
+
+VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
+HORIZONTAL = 0.0
+SQUEEZE_MM = 3.0  # the gripper is asked to close this much past the object's width
+MIN_MOVE_S = 0.1
+TOOL_LEVER_MM = 120.0  # a tool acceleration budget: joint acceleration times this lever
+
+
+@dataclass
+class Segment:
+    """One motion between two poses. ``space``: joint | cartesian | hold."""
+
+    op_index: int
+    span: object
+    call_stack: tuple
+    label: str
+    space: str
+    duration_s: float
+    profile: str = "quintic"
+    ramp: float = 0.25
+    q_start: np.ndarray | None = None
+    q_end: np.ndarray | None = None
+    path: object = None  # callable s (n,) -> (points (n, 3) mm, pitch (n,) rad)
+    elbow_up: bool = True
+    gripper_start_mm: float = 0.0
+    gripper_end_mm: float = 0.0
+    force_percent: float = 40.0
+    settle: bool = False
+    expect_object_mm: float | None = None  # a grip that should stop on an object this wide
+
+
+@dataclass
+class Plan:
+    segments: list[Segment] = field(default_factory=list)
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    explain: dict[int, list[str]] = field(default_factory=dict)  # op index -> lines
+    ops: list = field(default_factory=list)
+    start_q: np.ndarray | None = None
+    start_gripper_mm: float = 0.0
+
+
+class PlanError(Exception):
+    """An op cannot be planned; its diagnostic is already recorded."""
+
+
+class PlanContext:
+    """The world state and the segment builder shared by every task domain (see the module doc)."""
+
+    def __init__(self, checked):
+        """Start at the profile's home pose with the gripper open and the scene's initial stacks."""
+        self.checked = checked
+        self.robot = checked.robot
+        self.profile = checked.robot.profile
+        self.scene: O.Scene = checked.scene
+        self.period = self.profile.control_period_s
+        self.q = np.array(self.profile.home_rad, dtype=float)
+        g = self.profile.gripper
+        self.gripper_mm = g.opening_mm[1]
+        self.stacks = dict(self.scene.initial_stacks)
+        self.plate_angle = 0.0
+        self.out = Plan(ops=checked.ops, start_q=self.q.copy(), start_gripper_mm=self.gripper_mm)
+        self.op_index = 0
+        self.op = None
+        self.current_force = g.default_force_percent
+
+    def explain(self, text: str) -> None:
+        self.out.explain.setdefault(self.op_index, []).append(text)
+
+    def fail(self, code: str, message: str, label: str, help: str | None = None, notes=()) -> None:
+        notes = tuple(notes) + tuple(f"in a task called at {s}" for s in reversed(self.op.call_stack))
+        self.out.diagnostics.append(error(code, message, self.op.span, label, notes=notes, help=help))
+        raise PlanError
+
+    def warn(self, code: str, message: str, label: str, help: str | None = None) -> None:
+        self.out.diagnostics.append(warning(code, message, self.op.span, label, help=help))
+
+    def tool(self) -> tuple[np.ndarray, float]:
+        pos, pitch = kin.forward(self.robot.geometry, self.q[None, :])
+        return pos[0], float(pitch[0])
+
+    def solve(self, point, pitch: float | None, elbow_up: bool, what: str, preferred: float = VERTICAL) -> np.ndarray:
+        """Joint angles reaching ``point`` (mm) at ``pitch`` (rad; None: the reachable pitch nearest
+        ``preferred``), or an E0401 diagnostic saying why not and what pitches would work."""
+        p = np.asarray(point, dtype=float)[None, :]
+        elbow = "up" if elbow_up else "down"
+        if pitch is None:
+            intervals = self.robot.pitch_intervals(p, elbow)[0]
+            best = kin.nearest_in_intervals(intervals, math.degrees(preferred))
+            if best is None:
+                self._unreachable(p[0], None, elbow, what, [])
+            pitch = math.radians(best)
+        res = self.robot.ik(p, pitch_deg=math.degrees(pitch), elbow=elbow, base_hint_rad=self.q[0])
+        if not res.reachable[0]:
+            self._unreachable(p[0], pitch, elbow, what, res.pitch_intervals_deg[0], res.reason(0))
+        return res.joints[0]
+
+    def _unreachable(self, point, pitch, elbow, what, intervals, reason=None) -> None:
+        x, y, z = point
+        where = f"({x:.0f}, {y:.0f}, {z:.0f}) mm"
+        if intervals:
+            help = f"reachable there with pitch {format_intervals_deg(intervals)}"
+        else:
+            other = "down" if elbow == "up" else "up"
+            alt = self.robot.pitch_intervals(point[None, :], other)[0]
+            help = (f"reachable with elbow {other} and pitch {format_intervals_deg(alt)}" if alt
+                    else "no pitch and no elbow reaches it: move it closer to the robot")
+        label = reason or f"no pitch reaches {where}"
+        self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
+
+    def reachable(self, points, pitch: float, elbow_up: bool = True) -> bool:
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        return bool(self.robot.feasible(pts, pitch, elbow_up).all())
+
+    def duration(self, distance: float, speed: float | None, motion: O.Motion | None, profile: str,
+                 ramp: float, accel: float | None = None) -> float:
+        """Whole control periods long enough that the peak speed is ``speed`` and the peak
+        acceleration at most ``accel`` (both in the unit of ``distance`` per s and s²)."""
+        if motion is not None and motion.duration_s is not None:
+            d = motion.duration_s
+        elif speed and distance > 0:
+            d = max(MIN_MOVE_S, peak_factor(profile, ramp) * distance / speed)
+            factor = accel_factor(profile, ramp)
+            if accel and factor:
+                d = max(d, math.sqrt(factor * distance / accel))
+        else:
+            d = 0.0
+        return math.ceil(d / self.period - 1e-9) * self.period
+
+    @property
+    def joint_accel(self) -> float:
+        return self.profile.limits.max_acceleration_rad_s2 * self.profile.limits.speed_margin
+
+    def joint_move(self, q_end: np.ndarray, motion: O.Motion, label: str, settle: bool = False) -> None:
+        q_end = np.asarray(q_end, dtype=float)
+        delta = float(np.max(np.abs(q_end - self.q)))
+        if delta < 1e-9 and (motion.duration_s is None):
+            return
+        speed = motion.joint_speed_rad_s
+        if speed is None and motion.speed_mm_s is not None:  # a tool speed for a joint move: by the tool path
+            p0, _ = self.tool()
+            p1, _ = kin.forward(self.robot.geometry, q_end[None, :])
+            distance, speed = float(np.linalg.norm(p1[0] - p0)), motion.speed_mm_s
+            if distance < 1e-6:
+                distance, speed = delta, self.profile.limits.planning_speed_rad_s
+        else:
+            distance = delta
+            speed = min(speed or self.profile.limits.planning_speed_rad_s, self.profile.limits.planning_speed_rad_s)
+        accel = self.joint_accel if distance == delta else self.joint_accel * TOOL_LEVER_MM
+        duration = self.duration(distance, speed, motion, motion.profile, motion.ramp_share, accel)
+        self.out.segments.append(Segment(
+            self.op_index, self.op.span, self.op.call_stack, label, "joint", duration, motion.profile,
+            motion.ramp_share, q_start=self.q.copy(), q_end=q_end.copy(), elbow_up=motion.elbow_up,
+            gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
+            settle=settle))
+        self.q = q_end.copy()
+
+    def cartesian(self, path, length_mm: float, end_point, end_pitch: float, motion: O.Motion, label: str,
+                  speed: float | None = None, settle: bool = False) -> None:
+        """A Cartesian segment; ``path(s)`` gives points and pitch for s in [0, 1]."""
+        if length_mm < 1e-6 and motion.duration_s is None:
+            return
+        duration = self.duration(length_mm, speed or motion.speed_mm_s, motion, motion.profile, motion.ramp_share,
+                                 self.joint_accel * TOOL_LEVER_MM)
+        q_end = self.solve(end_point, end_pitch, motion.elbow_up, label)
+        self.out.segments.append(Segment(
+            self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
+            motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, elbow_up=motion.elbow_up,
+            gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
+            settle=settle))
+        self.q = q_end.copy()
+
+    def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
+                 settle: bool = False) -> None:
+        """A straight line of the tool from where it is to ``target``, pitch blending to ``pitch``."""
+        p0, pitch0 = self.tool()
+        p1 = np.asarray(target, dtype=float)
+        if pitch is None:
+            pitch = pitch0
+        # keep the pitch continuous: blend by the shorter way round
+        d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+
+        def path(s, p0=p0, p1=p1, pitch0=pitch0, d_pitch=d_pitch):
+            s = np.asarray(s)[:, None]
+            return p0 + (p1 - p0) * s, pitch0 + d_pitch * s[:, 0]
+
+        length = float(np.linalg.norm(p1 - p0)) + abs(d_pitch) * self.profile.tool_mm[0]
+        self.cartesian(path, length, p1, pitch0 + d_pitch, motion, label, speed, settle)
+
+    def grip(self, opening_mm: float, force: float, label: str, expect_object_mm: float | None = None) -> None:
+        g = self.profile.gripper
+        opening = min(max(opening_mm, g.opening_mm[0]), g.opening_mm[1])
+        duration = math.ceil(g.move_time_s / self.period - 1e-9) * self.period
+        self.out.segments.append(Segment(
+            self.op_index, self.op.span, self.op.call_stack, label, "hold", duration, "cubic",
+            q_start=self.q.copy(), q_end=self.q.copy(), gripper_start_mm=self.gripper_mm, gripper_end_mm=opening,
+            force_percent=force, settle=True, expect_object_mm=expect_object_mm))
+        self.gripper_mm = opening
+
+    def hold(self, seconds: float, label: str) -> None:
+        duration = math.ceil(seconds / self.period - 1e-9) * self.period
+        if duration <= 0:
+            return
+        self.out.segments.append(Segment(
+            self.op_index, self.op.span, self.op.call_stack, label, "hold", duration, "linear",
+            q_start=self.q.copy(), q_end=self.q.copy(), gripper_start_mm=self.gripper_mm,
+            gripper_end_mm=self.gripper_mm, force_percent=self.force()))
+
+    def force(self) -> float:
+        """The grip force (percent) the gripper holds with now: the last one asked for."""
+        return self.current_force
+
+    def target_pitch(self, motion: O.Motion) -> float | None:
+        return None if motion.pitch_auto else motion.pitch_rad
+
+
+def fmt_point(p) -> str:
+    """'x, y, z' rounded to whole mm, for explanations and notes."""
+    return ", ".join(f"{v:.0f}" for v in p)

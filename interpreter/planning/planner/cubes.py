@@ -1,0 +1,261 @@
+"""Cubes: ``move cube`` and ``flip cube`` as sequences of grasp transfers (report §2.2).
+
+A transfer opens, rises, goes above the cube, comes in along the tool's own direction, grips,
+lifts, carries, places at the stack's height, releases and retreats. A flip is a sequence of
+transfers, each picking at one gripper pitch and placing at another: placing 90° higher than it
+picked (vertical, -90°, to horizontal, 0°, in the report) turns the cube a quarter towards the
+robot. ``_flip_route`` searches breadth-first for the shortest sequence whose grasps are all
+reachable: flip while moving, on the spot, or by a detour to a free point where it can flip.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from armscript.robot import kinematics as kin
+
+from ...language import ops as O
+from .core import SQUEEZE_MM, PlanContext, fmt_point
+
+GRASP_STEP_DEG = 5.0
+GRASP_PITCHES_DEG = np.arange(-120.0, 30.0 + 1e-9, GRASP_STEP_DEG)  # from above-behind to slightly up
+APPROACH_MM = 22.0  # the fingers come in along the tool's direction from this far back
+# A flipped cube may be let go up to this far short of a quarter turn: released just above the
+# table it settles flat (the stock gripper's reachable pitches span a little less than 90° at
+# table height on most of the OpenManipulator-X's workspace).
+FLIP_TOLERANCE_DEG = 10.0
+
+
+def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
+    ctx.current_force = op.force_percent
+    _move_cube(ctx, op, op.source, op.dest, op.flip_rad, op.level_from, op.level_to)
+    ctx.stacks[op.source] -= 1
+    ctx.stacks[op.dest] += 1
+
+
+def flip_cube(ctx: PlanContext, op: O.FlipCubeOp):
+    ctx.current_force = op.force_percent
+    _move_cube(ctx, op, op.spot, op.spot, op.flip_rad, op.level, op.level)
+
+
+def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_from: int, level_to: int) -> None:
+    spots = ctx.scene.spots
+    a = _grasp_point(ctx, spots[src].position_mm, level_from)
+    b = _grasp_point(ctx, spots[dst].position_mm, level_to)
+    quarter = int(round(flip_rad / (math.pi / 2)))
+    quarter = (quarter + 2) % 4 - 2 if abs(quarter) > 2 else quarter  # 270° is -90°
+    points = {"src": a, "dst": b}
+    masks = {"src": _grasp_mask(ctx, a), "dst": _grasp_mask(ctx, b)}
+    route = _flip_route(ctx, masks, quarter)
+    if route is None:
+        via = _detour_point(ctx, [s.position_mm for s in spots.values()], needs_flip=quarter != 0)
+        if via is not None:
+            points["via"] = _grasp_point(ctx, via, 0)
+            masks["via"] = _grasp_mask(ctx, points["via"])
+            route = _flip_route(ctx, masks, quarter)
+    if route is None:
+        what = {0: "move", 1: "flip towards the robot", -1: "flip away from the robot", 2: "flip by 180°",
+                -2: "flip by 180°"}[quarter]
+        reach = {name: _format_pitch_set(masks[key]) for name, key in ((src, "src"), (dst, "dst"))}
+        ctx.fail("E0402", f"no sequence of grasps can {what} this cube", "no reachable grasps for it",
+                 help="move the spots to where the arm reaches both from above and from the side "
+                       "(200-260 mm out); `arm reach` shows where",
+                  notes=(f"grasp pitches reachable at {src}: {reach[src]}; at {dst}: {reach[dst]}",))
+    width = ctx.scene.cube_size_mm
+    names = {"src": src, "dst": dst, "via": "a detour point"}
+    steps = []
+    for frm, pa, to, pb in route:
+        _transfer(ctx, points[frm], math.radians(pa), points[to], math.radians(pb), op.motion, width,
+                  f"{names[frm]} -> {names[to]}")
+        steps.append(f"{names[frm]} at {pa:.0f}° -> {names[to]} at {pb:.0f}°")
+    if quarter == 0:
+        strategy = "no flip"
+    elif len(route) == 1:
+        strategy = "flip while moving"
+    elif any("via" in (f, t) for f, _, t, _ in route):
+        strategy = f"detour via ({fmt_point(points['via'])}) to flip"
+    else:
+        strategy = "flip on the spot"
+    ctx.explain(f"{strategy}: " + "; ".join(steps) + f"; travel up to z {_travel_z(ctx):.0f} mm")
+
+
+def _travel_z(ctx: PlanContext) -> float:
+    """Above the tallest stack (with the cube carried) plus the clearance."""
+    size = ctx.scene.cube_size_mm
+    tops = [ctx.scene.spots[name].position_mm[2] + n * size for name, n in ctx.stacks.items()]
+    if ctx.scene.plate is not None:
+        tops.append(ctx.scene.plate.center_mm[2] + ctx.scene.plate.knob_height_mm)
+    return max(tops + [0.0]) + size + ctx.op.clearance_mm
+
+
+def _grasp_point(ctx: PlanContext, base, level: int) -> np.ndarray:
+    size = ctx.scene.cube_size_mm
+    return np.asarray(base, dtype=float) + np.array([0.0, 0.0, level * size + size / 2])
+
+
+def _highest_above(ctx: PlanContext, point, pitch: float) -> np.ndarray:
+    """The highest point straight above ``point`` up to the travel height that is reachable at
+    ``pitch`` (``point`` itself when none above it is)."""
+    top = max(_travel_z(ctx), point[2])
+    pts = np.repeat(np.asarray(point, dtype=float)[None, :], 24, axis=0)
+    pts[:, 2] = np.linspace(top, point[2], 24)
+    ok = ctx.robot.feasible(pts, pitch, True)
+    return pts[int(np.argmax(ok))] if ok.any() else np.asarray(point, dtype=float)
+
+
+def _grasp_geometry(ctx: PlanContext, contact, pitch) -> dict:
+    """The points of a grasp at ``pitch`` (rad, scalar or (M,)): the fingers come in along the
+    tool's own direction from ``approach``, and leave straight up to ``lift``."""
+    contact = np.asarray(contact, dtype=float)
+    radial = contact[:2]
+    norm = float(np.linalg.norm(radial))
+    r_hat = radial / norm if norm > 1e-9 else np.array([1.0, 0.0])
+    p = np.atleast_1d(np.asarray(pitch, dtype=float))
+    tool_dir = np.stack([np.cos(p) * r_hat[0], np.cos(p) * r_hat[1], np.sin(p)], axis=1)  # (M, 3)
+    approach = contact - tool_dir * APPROACH_MM
+    rise = np.maximum(0.0, ctx.op.clearance_mm - (approach[:, 2] - contact[2]))
+    pre = approach + np.stack([np.zeros_like(rise), np.zeros_like(rise), rise], axis=1)
+    lift = np.repeat((contact + np.array([0.0, 0.0, ctx.op.clearance_mm]))[None, :], p.size, axis=0)
+    return {"contact": np.repeat(contact[None, :], p.size, axis=0), "approach": approach, "pre": pre, "lift": lift}
+
+
+def _grasp_mask(ctx: PlanContext, contact) -> np.ndarray:
+    """Which of GRASP_PITCHES reach every point of a grasp of a cube at ``contact`` with the
+    elbow and wrist clear of the table."""
+    pitches = np.radians(GRASP_PITCHES_DEG)
+    geo = _grasp_geometry(ctx, contact, pitches)
+    ok = np.ones(pitches.size, dtype=bool)
+    for pts in geo.values():
+        ok &= _clear_reach(ctx, pts, pitches)
+    return ok
+
+
+def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
+    """Reachable at ``pitches`` with the elbow up and every frame above the tool clear of the table."""
+    raw = kin.inverse(ctx.robot.geometry, points, pitches, True)
+    ok = raw.status == kin.IKStatus.OK
+    if ok.any():
+        frames = ctx.robot.frames(raw.q[ok])
+        ok[ok] = (frames[:, 2:4, 2, 3] >= ctx.profile.limits.table_clearance_mm).all(axis=1)
+    return ok
+
+
+def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.Motion, width: float,
+              label: str) -> None:
+    """Pick the cube at point a with the gripper at pitch_a, place it at b at pitch_b."""
+    size = ctx.scene.cube_size_mm
+    g = ctx.profile.gripper
+    open_mm = min(g.opening_mm[1], size + 25.0)
+    if ctx.gripper_mm < open_mm - 1e-6:
+        ctx.grip(open_mm, ctx.op.force_percent, "open")
+    carry = O.Motion(None, False, True, None, None, motion.joint_speed_rad_s, motion.profile, motion.ramp_share,
+                     False)
+    lin = O.Motion(None, False, True, None, motion.speed_mm_s or 50.0, None, motion.profile, motion.ramp_share,
+                   True)
+    ga = {k: v[0] for k, v in _grasp_geometry(ctx, a, pitch_a).items()}
+    gb = {k: v[0] for k, v in _grasp_geometry(ctx, b, pitch_b).items()}
+    pre_a = _highest_above(ctx, ga["pre"], pitch_a)
+    ctx.joint_move(ctx.solve(pre_a, pitch_a, True, f"above the cube ({label})"), carry, f"above {label}")
+    ctx.straight(ga["approach"], pitch_a, lin, "approach")
+    ctx.straight(ga["contact"], pitch_a, lin, "reach in", settle=True)
+    ctx.current_force = ctx.op.force_percent
+    ctx.grip(width - SQUEEZE_MM, ctx.op.force_percent, "grip the cube", expect_object_mm=width)
+    ctx.straight(_highest_above(ctx, ga["lift"], pitch_a), pitch_a, lin, "lift")
+    lift_b = _highest_above(ctx, gb["lift"], pitch_b)
+    ctx.joint_move(ctx.solve(lift_b, pitch_b, True, f"above the place ({label})"), carry, "carry")
+    ctx.straight(gb["contact"], pitch_b, lin, "place", settle=True)
+    ctx.grip(open_mm, ctx.op.force_percent, "release")
+    ctx.straight(gb["approach"], pitch_b, lin, "back out")
+    ctx.straight(_highest_above(ctx, gb["pre"], pitch_b), pitch_b, lin, "retreat")
+
+
+def _flip_route(ctx: PlanContext, masks: dict, quarter_turns: int):
+    """Shortest sequence of transfers from 'src' to 'dst' turning the cube ``quarter_turns``
+    (+1: the place pitch is 90° above the pick pitch, a quarter towards the robot).
+
+    ``masks`` maps each location to its reachable grasp pitches (GRASP_PITCHES_DEG). Returns
+    [(from, pitch_deg, to, pitch_deg), ...] with pick pitches as near -90° as they can be."""
+    n = GRASP_PITCHES_DEG.size
+    shifts = [int(round(d / GRASP_STEP_DEG)) for d in np.arange(90.0, 90.0 - FLIP_TOLERANCE_DEG - 1e-9,
+                                                                -GRASP_STEP_DEG)]
+
+    def pairs(a: str, b: str, step: int):
+        """(pick index mask, place offset in grid steps) for the best turn available."""
+        ma, mb = masks[a], masks[b]
+        for k in ([0] if step == 0 else [step * sh for sh in shifts]):
+            ok = np.zeros(n, dtype=bool)
+            if k >= 0:
+                ok[:n - k] = ma[:n - k] & mb[k:]
+            else:
+                ok[-k:] = ma[-k:] & mb[:n + k]
+            if ok.any():
+                return ok, k
+        return np.zeros(n, dtype=bool), 0
+
+    start = ("src", 0)
+    queue = deque([(start, [])])
+    seen = {start}
+    while queue:
+        (loc, turns), route = queue.popleft()
+        if loc == "dst" and turns == quarter_turns and route:
+            return [_choose_pitches(masks, r, pairs) for r in route]
+        if len(route) >= 4:
+            continue
+        for nxt in masks:
+            for step in (0, 1, -1):
+                if nxt == loc and step == 0:
+                    continue  # putting it back as it was does nothing
+                state = (nxt, turns + step)
+                if abs(state[1]) > 2 or state in seen or not pairs(loc, nxt, step)[0].any():
+                    continue
+                seen.add(state)
+                queue.append((state, route + [(loc, nxt, step)]))
+    return None
+
+
+@staticmethod
+
+
+def _choose_pitches(masks, transfer, pairs):
+    """The pick and place pitches (deg) of one transfer: the pick as near vertical as allowed."""
+    frm, to, step = transfer
+    ok, k = pairs(frm, to, step)
+    candidates = GRASP_PITCHES_DEG[ok]
+    pick = float(candidates[np.argmin(np.abs(candidates + 90.0))])
+    return frm, pick, to, pick + k * GRASP_STEP_DEG
+
+
+def _detour_point(ctx: PlanContext, avoid: list, needs_flip: bool) -> np.ndarray | None:
+    """A free table point, away from every spot and the plate, where a cube can be flipped."""
+    size = ctx.scene.cube_size_mm
+    shift = int(round((90 - FLIP_TOLERANCE_DEG) / GRASP_STEP_DEG))
+    for r in np.arange(180.0, 330.0, 10.0):
+        for deg in sorted(range(-60, 61, 10), key=abs):
+            ang = math.radians(deg)
+            p = np.array([r * math.cos(ang), r * math.sin(ang), 0.0])
+            if any(np.linalg.norm(p[:2] - q[:2]) < 2.5 * size for q in avoid):
+                continue
+            plate = ctx.scene.plate
+            if plate is not None and np.linalg.norm(p[:2] - plate.center_mm[:2]) < plate.radius_mm + size:
+                continue
+            m = _grasp_mask(ctx, _grasp_point(ctx, p, 0))
+            if not needs_flip and m.any() or (m[:-shift] & m[shift:]).any():
+                return p
+    return None
+
+
+def _format_pitch_set(mask: np.ndarray) -> str:
+    """'-120°…-15°' style text for the grasp pitches a mask allows, 'none' when empty."""
+    if not mask.any():
+        return "none"
+    runs, start = [], None
+    for i, ok in enumerate(list(mask) + [False]):
+        if ok and start is None:
+            start = i
+        elif not ok and start is not None:
+            runs.append((GRASP_PITCHES_DEG[start], GRASP_PITCHES_DEG[i - 1]))
+            start = None
+    return ", ".join(f"{lo:.0f}°…{hi:.0f}°" if lo != hi else f"{lo:.0f}°" for lo, hi in runs)
