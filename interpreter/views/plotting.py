@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 
-from armscript.robot import kinematics as kin
 
 PEN_COLOR = "#1f3fbf"
 PATH_COLOR = "#888888"

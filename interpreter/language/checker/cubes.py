@@ -1,0 +1,97 @@
+"""Cube commands: ``move cube``, ``flip cube`` and ``stack``, tracking which spot holds how many cubes
+and where each stack was last emptied (for the error that points there).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .. import ast
+from .. import ops as O
+from ..source import Span
+from .core import Abort, Checker
+
+
+def move_cube(ck: Checker, s):
+    require_free_gripper(ck, s, "move a cube")
+    src, level = _take_cube(ck, s.source)
+    dst = ck.spot(s.dest)
+    flip = 0.0
+    if s.flip is not None:
+        if s.flip.direction is not None:
+            flip = math.pi / 2 if s.flip.direction == "toward" else -math.pi / 2
+        else:
+            flip = _flip_angle(ck, s.flip.angle, s.flip.span)
+    if src.name == dst.name and flip == 0:
+        ck.err("E0310", "the cube would end where it is", s.span, f"`{src.name}` to itself",
+               help=f"to turn it in place write `flip cube at {src.name} by 90 deg`")
+        raise Abort
+    level_to = len(ck.stacks[dst.name]) - (1 if src.name == dst.name else 0)
+    ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, flip, ck.motion(s.options),
+                            level, level_to, ck.settings["clearance"], ck.settings["grip force"]))
+    _move_stack_top(ck, src.name, dst.name, s.span)
+
+
+def flip_cube(ck: Checker, s):
+    require_free_gripper(ck, s, "flip a cube")
+    spot, level = _take_cube(ck, s.spot)
+    flip = _flip_angle(ck, s.angle, s.span)
+    if flip == 0:
+        ck.warn("W0010", "flips by 0°", s.angle.span, "does nothing")
+        return
+    ck.settings_used.add("cubes")
+    ck.command(O.FlipCubeOp(s.span, ck.call_stack, spot.name, flip, level, ck.motion(()),
+                            ck.settings["clearance"], ck.settings["grip force"]))
+
+
+def stack(ck: Checker, s):
+    require_free_gripper(ck, s, "stack cubes")
+    src, _ = _take_cube(ck, s.source)
+    dst = ck.spot(s.dest)
+    if src.name == dst.name:
+        ck.err("E0310", "a stack cannot go onto itself", s.span, f"`{src.name}` onto itself")
+        raise Abort
+    motion = ck.motion(())
+    while ck.stacks[src.name]:  # level by level, top cube first
+        level = len(ck.stacks[src.name]) - 1
+        ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, 0.0, motion, level,
+                                len(ck.stacks[dst.name]), ck.settings["clearance"],
+                                ck.settings["grip force"]))
+        _move_stack_top(ck, src.name, dst.name, s.span)
+
+
+def require_free_gripper(ck: Checker, s, what: str) -> None:
+    if ck.pen_held_since is not None:
+        ck.err("E0304", f"cannot {what} while holding the pen", s.span, "the pen is held",
+               related=((ck.pen_held_since, "picked up here"),), help="`return pen` first")
+        raise Abort
+
+
+def _take_cube(ck: Checker, name: ast.Name) -> tuple[O.Spot, int]:
+    spot = ck.spot(name)
+    stack = ck.stacks[spot.name]
+    if not stack:
+        related = ((ck.emptied_at[spot.name], "its last cube left here"),) if spot.name in ck.emptied_at else ()
+        why = "it was emptied before" if related else "no cube was placed there"
+        ck.err("E0301", f"no cube at `{spot.name}`", name.span, why, related=related,
+               help=f"place one first: `place cube at {spot.name}`" if not related else None)
+        raise Abort
+    return spot, len(stack) - 1
+
+
+def _flip_angle(ck: Checker, e, span) -> float:
+    angle = ck.scalar(e, "angle")
+    quarter = angle / (math.pi / 2)
+    if abs(quarter - round(quarter)) > 1e-9:
+        ck.err("E0211", "a cube flips in quarter turns", e.span, f"{math.degrees(angle):g}° is not a multiple of 90°",
+               help="flip by 90, 180 or 270 deg (negative: away from the robot)")
+        raise Abort
+    return round(quarter) * math.pi / 2
+
+
+def _move_stack_top(ck: Checker, src: str, dst: str, span: Span) -> None:
+    ck.settings_used.add("cubes")
+    ck.stacks[src].pop()
+    if not ck.stacks[src]:
+        ck.emptied_at[src] = span
+    ck.stacks[dst].append(span)

@@ -1,0 +1,75 @@
+"""Commands that move the tool or the gripper: ``move to``, ``move by``, ``up``, ``down``, ``home``,
+``grip`` and ``wait``; each becomes one op with its ``Motion`` options resolved.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import ops as O
+from .. import units as U
+from .core import Abort, Checker
+from .values import Scalar, Unknown
+
+
+def move_to(ck: Checker, s):
+    target = ck.point(s.target, size=3)
+    ck.command(O.MoveToOp(s.span, ck.call_stack, target, ck.motion(s.options)))
+
+
+def move_by(ck: Checker, s):
+    delta = ck.point(s.delta, size=3)
+    ck.command(O.MoveByOp(s.span, ck.call_stack, delta, ck.motion(s.options)))
+
+
+def up(ck: Checker, s):
+    d = ck.scalar(s.distance, "length")
+    ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, d]),
+                          ck.motion(s.options, straight_default=True)))
+
+
+def down(ck: Checker, s):
+    d = ck.scalar(s.distance, "length")
+    ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, -d]),
+                          ck.motion(s.options, straight_default=True)))
+
+
+def home(ck: Checker, s):
+    ck.command(O.HomeOp(s.span, ck.call_stack, ck.motion(s.options)))
+
+
+def grip(ck: Checker, s):
+    force = ck.settings["grip force"] if s.force is None else ck.scalar(s.force, "percent", positive=True)
+    if force > 100:
+        ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {force:g} %")
+        raise Abort
+    if ck.pen_held_since is not None and s.mode == "open":
+        ck.err("E0311", "opening the gripper drops the pen", s.span, "the pen is held",
+               related=((ck.pen_held_since, "picked up here"),), help="use `return pen` to put it back")
+        raise Abort
+    g = ck.robot.profile.gripper
+    if s.mode == "amount":
+        v = ck.eval(s.amount)
+        if isinstance(v, Unknown):
+            raise Abort
+        if isinstance(v, Scalar) and not v.bare and v.dim == U.PERCENT:
+            pct = v.value
+            if not 0 <= pct <= 100:
+                ck.err("E0207", "a grip opening is 0 % to 100 %", s.amount.span, f"this is {pct:g} %")
+                raise Abort
+            op = O.GripOp(s.span, ck.call_stack, g.opening_mm[0] + pct / 100 * (g.opening_mm[1] - g.opening_mm[0]),
+                          "percent", force)
+        else:
+            mm = ck.scalar(s.amount, "length", positive=True)
+            if not g.opening_mm[0] <= mm <= g.opening_mm[1]:
+                ck.err("E0207", "the gripper cannot open that far", s.amount.span,
+                       f"{mm:g} mm; it opens {g.opening_mm[0]:g} to {g.opening_mm[1]:g} mm")
+                raise Abort
+            op = O.GripOp(s.span, ck.call_stack, mm, "width", force)
+    else:
+        op = O.GripOp(s.span, ck.call_stack, None, s.mode, force)
+    ck.command(op)
+
+
+def wait(ck: Checker, s):
+    ck.command(O.WaitOp(s.span, ck.call_stack, ck.scalar(s.duration, "time", positive=True)))

@@ -1,0 +1,116 @@
+"""The pen and the plate: ``pick pen``, ``return pen``, ``draw`` with its strokes, ``line``, ``arc``
+and ``rotate_plate``; strokes on paper are put at the paper's height.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import ast
+from .. import ops as O
+from .core import Abort, Checker, keyword_of
+from .cubes import require_free_gripper
+from .scene import let
+
+
+def pick_pen(ck: Checker, s):
+    if ck.pen_holder is None:
+        ck.err("E0306", "there is no pen holder", s.span, "nothing to pick",
+               help="declare it: `pen holder at (x, y, z)`")
+        raise Abort
+    if ck.pen_held_since is not None:
+        ck.err("E0304", "the pen is already held", s.span, "picked again",
+               related=((ck.pen_held_since, "picked up here"),))
+        raise Abort
+    ck.command(O.PickPenOp(s.span, ck.call_stack, ck.motion(())))
+    ck.pen_held_since = s.span
+
+
+def return_pen(ck: Checker, s):
+    if ck.pen_held_since is None:
+        ck.err("E0302", "the pen is not held", s.span, "nothing to return", help="`pick pen` first")
+        raise Abort
+    ck.command(O.ReturnPenOp(s.span, ck.call_stack, ck.motion(())))
+    ck.pen_held_since = None
+
+
+def draw(ck: Checker, s):
+    if ck.paper_z is None:
+        ck.err("E0307", "there is no paper", s.span, "drawing on nothing", help="declare it: `paper at z 15 mm`")
+        raise Abort
+    if ck.pen_held_since is None:
+        ck.err("E0302", "drawing without holding the pen", s.span, "the pen is not held",
+               help="`pick pen` before drawing")
+        raise Abort
+    ck.settings_used.add("draw")
+    strokes = []
+    ck.scopes.append({})
+    try:
+        for stmt in s.body:
+            try:
+                ck.step(stmt.span)
+                if isinstance(stmt, ast.Let):
+                    let(ck, stmt)
+                elif isinstance(stmt, (ast.Line, ast.Arc)):
+                    strokes.append(_stroke(ck, stmt, on_paper=True))
+                else:
+                    ck.err("E0108", f"`{keyword_of(stmt)}` cannot go inside `draw`", stmt.span,
+                           "not a stroke", help="a drawing holds `line` and `arc` strokes (and `let`)")
+            except Abort:
+                pass
+    finally:
+        ck.scopes.pop()
+    pen_motion = O.Motion(ck.settings["pen pitch"], False, ck.settings["elbow"] == "up", None,
+                          ck.settings["speed"], None, ck.settings["profile"], ck.settings["ramp"] / 100, True)
+    ck.command(O.DrawOp(s.span, ck.call_stack, tuple(strokes), ck.settings["pen lift"],
+                        ck.settings["pen speed"], pen_motion))
+
+
+def line(ck: Checker, s):
+    ck.command(_stroke(ck, s, on_paper=False))
+
+
+def arc(ck: Checker, s):
+    ck.command(_stroke(ck, s, on_paper=False))
+
+
+def rotate_plate(ck: Checker, s):
+    if ck.plate is None:
+        ck.err("E0305", "there is no plate", s.span, "nothing to turn",
+               help="declare it: `plate center (x, y, z) radius R knob height H`")
+        raise Abort
+    require_free_gripper(ck, s, "turn the plate")
+    ck.settings_used.add("cubes")
+    motion = ck.motion(s.options, kind="cartesian")
+    if s.mode == "face":
+        point = ck.point(s.value, size=None)
+        op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],
+                             ck.settings["grip force"])
+    else:
+        op = O.RotatePlateOp(s.span, ck.call_stack, s.mode, ck.scalar(s.value, "angle"), None, motion,
+                             ck.settings["clearance"], ck.settings["grip force"])
+    ck.command(op)
+
+
+def _stroke(ck: Checker, s, on_paper: bool):
+    z = ck.paper_z if on_paper else None
+    if isinstance(s, ast.Line):
+        pts = [ck.point(p, size=2 if on_paper else 3) for p in s.points]
+        pts = np.array(pts)
+        if on_paper:
+            pts[:, 2] = z
+        if len(pts) < 2 and not s.closed:
+            ck.err("E0214", "a line needs two points", s.span, "one point")
+            raise Abort
+        return O.LineOp(s.span, ck.call_stack, pts, s.closed, on_paper,
+                        ck.motion(s.options, straight_default=True, kind="cartesian"))
+    center = ck.point(s.center, size=2 if on_paper else 3)
+    if on_paper:
+        center[2] = z
+    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
+    start, end = ck.scalar(s.start, "angle"), ck.scalar(s.end, "angle")
+    if start == end:
+        ck.err("E0214", "an arc needs two different angles", s.span, "from and to are the same")
+        raise Abort
+    return O.ArcOp(s.span, ck.call_stack, center, radius, start, end, on_paper,
+                   ck.motion(s.options, straight_default=True, kind="cartesian"))

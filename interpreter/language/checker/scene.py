@@ -1,0 +1,108 @@
+"""Declarations of the scene and the settings: ``cube size``, ``spot``, ``place``, ``pen holder``,
+``paper``, ``plate``, ``settings`` and ``let``. The scene is fixed before the first command.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+from .. import ast
+from .. import ops as O
+from .core import Abort, Checker
+from .settings import SETTINGS, example_value
+
+
+def cube_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    size = ck.scalar(s.size, "length", positive=True, allow_zero=False)
+    g = ck.robot.profile.gripper
+    if size > g.opening_mm[1]:
+        ck.err("E0312", "cubes are wider than the gripper opens", s.size.span,
+               f"{size:g} mm; the gripper opens {g.opening_mm[1]:g} mm",
+               help="use smaller cubes, or a robot profile with a wider gripper")
+        raise Abort
+    ck.cube_size = size
+
+
+def spot_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    pos = ck.point(s.at, size=None)
+    spot = O.Spot(s.name.text, pos, s.name.span)
+    ck.define(s.name, "spot", spot)
+    ck.spots.setdefault(s.name.text, spot)
+    ck.stacks.setdefault(s.name.text, [])
+
+
+def place_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    n = 1 if s.count is None else ck.count(s.count, "the number of cubes")
+    if n == 0:
+        ck.warn("W0009", "places no cube", s.span, "zero cubes")
+        return
+    spot = ck.spot(s.spot)
+    ck.stacks[spot.name].extend([s.span] * n)
+    ck.initial_counts[spot.name] = ck.initial_counts.get(spot.name, 0) + n
+
+
+def pen_holder_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    ck.pen_holder = ck.point(s.at, size=3)
+
+
+def paper_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    ck.paper_z = ck.scalar(s.z, "length")
+
+
+def plate_decl(ck: Checker, s):
+    ck.before_scene_change(s)
+    center = ck.point(s.center, size=3)
+    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
+    knob = ck.scalar(s.knob_height, "length", positive=True)
+    ck.plate = O.Plate(center, radius, knob, s.span)
+
+
+def settings(ck: Checker, s):
+    for item in s.items:
+        try:
+            _setting(ck, item)
+        except Abort:
+            pass
+
+
+def _setting(ck: Checker, item: ast.Setting) -> None:
+    spec = SETTINGS.get(item.key)
+    if spec is None:
+        close = difflib.get_close_matches(item.key, list(SETTINGS), n=1)
+        ck.err("E0210", f"unknown setting `{item.key}`", item.key_span, "not a setting",
+               help=f"did you mean `{close[0]}`?" if close else f"settings are: {', '.join(SETTINGS)}")
+        raise Abort
+    if item.value is None:
+        ck.err("E0208", f"setting `{item.key}` needs a value", item.span, "no value",
+               help=f"for example `{item.key} {example_value(spec)}`")
+        raise Abort
+    if isinstance(item.value, ast.Word) or spec.kind == "word":
+        word = item.value.text if isinstance(item.value, ast.Word) else None
+        if word is None or word not in spec.choices:
+            choices = " | ".join(spec.choices) if spec.kind == "word" else "a value or " + " | ".join(spec.choices)
+            ck.err("E0208", f"`{item.key}` takes {choices}", item.value.span,
+                   f"`{word}` is not one of them" if word else "not a word",
+                   help=f"for example `{item.key} {spec.choices[0] if spec.kind == 'word' else example_value(spec)}`")
+            raise Abort
+        value = word
+    else:
+        value = ck.scalar(item.value, spec.kind, positive=spec.kind in ("length", "speed", "angular speed", "percent"),
+                          allow_zero=item.key not in ("speed", "joint speed", "pen speed"))
+        if spec.kind == "percent" and value > 100:
+            ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {value:g} %")
+            raise Abort
+    ck.settings[item.key] = value
+    ck.setting_spans[item.key] = item.span
+    if item.key == "ramp" and ck.settings["profile"] != "trapezoid":
+        ck.warn("W0004", "setting `ramp` has no effect", item.span, "the profile is not trapezoid",
+                help="set `profile trapezoid` first, or remove it")
+
+
+def let(ck: Checker, s):
+    value = ck.eval(s.value)
+    ck.define(s.name, "let", value)

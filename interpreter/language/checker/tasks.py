@@ -1,0 +1,142 @@
+"""Tasks, calls and repeats: declaring tasks, refusing recursion (the cycle shown), expanding calls
+and repeats within ``MAX_STEPS``, and checking the bodies of tasks nothing calls.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+from .. import ast
+from .core import MAX_STEPS, Abort, Binding, Checker, Frame, calls_in
+from .values import Unknown
+
+
+def declare_task(ck: Checker, t: ast.TaskDef) -> None:
+    name = t.name.text
+    if name in ck.tasks:
+        ck.err("E0102", f"task `{name}` is defined twice", t.name.span, "defined again here",
+               related=((ck.tasks[name].name.span, "first defined here"),), help="rename one of them")
+        return
+    seen = {}
+    for p in t.params:
+        if p.text in seen:
+            ck.err("E0102", f"parameter `{p.text}` appears twice", p.span, "repeated here",
+                   related=((seen[p.text], "first here"),))
+        seen[p.text] = p.span
+    ck.tasks[name] = t
+    ck.task_bindings[name] = Binding("task", t, t.name.span)
+
+
+def find_recursion(ck: Checker) -> None:
+    """Calls between tasks form a graph; any cycle is refused with the cycle shown."""
+    graph: dict[str, list[ast.Call]] = {name: list(calls_in(t.body)) for name, t in ck.tasks.items()}
+    state: dict[str, int] = {}
+    path: list[tuple[str, ast.Call | None]] = []
+    reported: set[frozenset] = set()
+
+    def visit(name: str) -> None:  # depth is bounded by the number of tasks
+        state[name] = 1
+        for call in graph.get(name, ()):
+            callee = call.name.text
+            if callee not in graph:
+                continue
+            if state.get(callee) == 1:
+                names = [n for n, _ in path[[n for n, _ in path].index(callee):]]
+                cycle = frozenset(names)
+                if cycle not in reported:
+                    reported.add(cycle)
+                    shown = " → ".join(names + [callee])
+                    ck.err("E0104", "tasks call each other in a cycle", call.span, f"`{name}` calls `{callee}`",
+                           notes=(f"the cycle: {shown}",),
+                           help="armscript unrolls every call before the arm moves; use `repeat N` instead")
+                ck.cycle_tasks.update(names)
+            elif state.get(callee) is None:
+                path.append((callee, call))
+                visit(callee)
+                path.pop()
+        state[name] = 2
+
+    for name in ck.tasks:
+        if state.get(name) is None:
+            path.append((name, None))
+            visit(name)
+            path.pop()
+
+
+def probe_uncalled_tasks(ck: Checker) -> None:
+    """Check the bodies of tasks nothing calls, with unknown arguments, for mistakes of names
+    and units; what they would do to the world is not known, so nothing of it is kept."""
+    for name, task in ck.tasks.items():
+        if ck.task_bindings[name].used or name in ck.cycle_tasks:
+            continue
+        saved = (len(ck.ops), {k: list(v) for k, v in ck.stacks.items()}, dict(ck.emptied_at),
+                 ck.pen_held_since, dict(ck.settings), ck.commands_seen, len(ck.diagnostics))
+        scopes = ck.scopes
+        ck.scopes = [scopes[0], {p.text: Binding("param", Unknown(p.span), p.span, used=True)
+                                 for p in task.params}]
+        ck.frames.append(Frame(name, task.name.span, probe=True))
+        try:
+            ck.block(task.body)
+        finally:
+            ck.frames.pop()
+            ck.scopes = scopes
+        n_ops, stacks, emptied, pen, settings, seen, n_diags = saved
+        del ck.ops[n_ops:]
+        ck.stacks, ck.emptied_at, ck.pen_held_since = stacks, emptied, pen
+        ck.settings, ck.commands_seen = settings, seen
+        found = ck.diagnostics[n_diags:]
+        del ck.diagnostics[n_diags:]
+        ck.diagnostics += [d for d in found if d.code[:3] in ("E01", "E02")]
+
+
+def repeat(ck: Checker, s):
+    n = ck.count(s.count, "a repeat count")
+    if n == 0:
+        return
+    start = ck.steps
+    ck.block(s.body)
+    per_iteration = max(1, ck.steps - start)
+    if per_iteration * n > MAX_STEPS - start:
+        ck.err("E0308", "repeat expands too far", s.count.span,
+               f"{n:,} times {per_iteration:,} steps is more than the limit of {MAX_STEPS:,}",
+               help="repeat fewer times; every repetition is planned and checked before the arm moves")
+        raise Abort
+    for _ in range(n - 1):
+        ck.block(s.body)
+
+
+def call(ck: Checker, s):
+    name = s.name.text
+    task = ck.tasks.get(name)
+    if task is None:
+        other = next((sc[name] for sc in reversed(ck.scopes) if name in sc), None)
+        if other is not None:
+            other.used = True
+            ck.err("E0105", f"`{name}` is not a task", s.name.span, f"a {other.kind}",
+                   related=((other.span, "defined here"),), help="only tasks can be called")
+        else:
+            close = difflib.get_close_matches(name, list(ck.tasks), n=1)
+            ck.err("E0105", f"no task named `{name}`", s.name.span, "not defined",
+                   help=f"did you mean `{close[0]}`?" if close else f"define it: `task {name}(...) {{ ... }}`")
+        raise Abort
+    ck.task_bindings[name].used = True
+    if name in ck.cycle_tasks:
+        raise Abort  # reported once as E0104
+    if len(s.args) != len(task.params):
+        ck.err("E0103", f"`{name}` takes {len(task.params)} argument{'s' if len(task.params) != 1 else ''}, "
+               f"{len(s.args)} given", s.span, "wrong number of arguments",
+               related=((task.name.span, "defined here"),),
+               help=f"call it as `{name}({', '.join(p.text for p in task.params)})`")
+        raise Abort
+    values = [ck.eval(a) for a in s.args]
+    # A task sees the global names and its parameters, not the caller's locals.
+    saved = ck.scopes
+    ck.scopes = [saved[0], {}]
+    for p, v in zip(task.params, values):
+        ck.scopes[-1][p.text] = Binding("param", v, p.span, used=True)
+    ck.frames.append(Frame(name, s.span))
+    try:
+        ck.block(task.body)
+    finally:
+        ck.frames.pop()
+        ck.scopes = saved
