@@ -20,3 +20,12 @@ def test_every_code_used_in_the_code_is_in_the_table():
 def test_docs_errors_md_is_up_to_date():
     assert (ROOT / "docs" / "errors.md").read_text() == markdown(), \
         "regenerate: python -m armscript.interpreter.language.codes > docs/errors.md"
+
+
+def test_the_pipeline_entry_points_import_from_the_package():
+    from armscript import interpreter
+    from armscript.interpreter.language.parser import parse
+
+    assert interpreter.parse is parse
+    for name in interpreter.__all__:
+        assert callable(getattr(interpreter, name)), name
