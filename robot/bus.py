@@ -9,6 +9,7 @@ failure names the servo IDs, the register, the number of tries and what to check
 
 from __future__ import annotations
 
+import errno
 import glob
 import os
 import time
@@ -39,6 +40,40 @@ class BusError(ArmError):
 
 CHECK_HELP = "is the U2D2 powered and plugged in? are the servos powered (12 V)? is the baud rate 1,000,000?"
 
+#: Extra reply time for a peer that the OS can deschedule (the emulator is a process; a real servo
+#: answers in hardware while the host sleeps and its reply waits in the adapter's buffer). Runs on
+#: the built-in emulator and the tests use it; a real port keeps the SDK's own timeouts.
+EMULATOR_REPLY_MARGIN_MS = 500.0
+
+
+class PatientPortHandler(PortHandler):
+    """The SDK's ``PortHandler`` with ``margin_ms`` added to every reply timeout it sets."""
+
+    def __init__(self, port_name: str, margin_ms: float = 0.0):
+        super().__init__(port_name)
+        self.margin_ms = float(margin_ms)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout += self.margin_ms
+
+    def setPacketTimeoutMillis(self, msec):  # noqa: N802 - the SDK's name
+        super().setPacketTimeoutMillis(msec + self.margin_ms)
+
+
+def no_answer_help(silent: list[int], ids: list[int]) -> str:
+    """What to check when ``silent`` of the chain ``ids`` (in wiring order) do not answer."""
+    if not silent or len(silent) == len(ids):
+        return CHECK_HELP
+    first = ids.index(silent[0])
+    if silent == ids[first:]:  # everything from one servo on: the cable into it
+        before = f"servo {ids[first - 1]}" if first else "the U2D2"
+        return (f"the servos from {silent[0]} on are silent while the ones before answer: check the cable from "
+                f"{before} to servo {silent[0]}")
+    names = ", ".join(map(str, silent))
+    return (f"servo{'s' if len(silent) > 1 else ''} {names} do{'es' if len(silent) == 1 else ''} not answer while "
+            "the others do: check that servo's power and connectors, and its ID and baud rate (Dynamixel Wizard)")
+
 
 @dataclass
 class ServoState:
@@ -54,11 +89,12 @@ class DynamixelBus:
     """The servos of one robot profile on one port, through the official SDK."""
 
     def __init__(self, port: str, profile: RobotProfile, baud: int | None = None, retries: int = 3,
-                 table: ControlTable = XM430_W350):
+                 table: ControlTable = XM430_W350, reply_margin_ms: float = 0.0):
         self.port_path = port
         self.profile = profile
         self.baud = baud or profile.baud_rate
         self.retries = retries
+        self.reply_margin_ms = reply_margin_ms
         self.table = table
         self.ids = list(profile.servo_ids)
         self.joint_ids = self.ids[:4]
@@ -76,7 +112,7 @@ class DynamixelBus:
     def open(self) -> None:
         if not os.path.exists(self.port_path):
             raise BusError(f"no serial port at {self.port_path}", help="run `arm ports` to see the ports present")
-        self.port = PortHandler(self.port_path)
+        self.port = PatientPortHandler(self.port_path, self.reply_margin_ms)
         try:
             opened = self.port.openPort()
         except Exception as exc:  # pyserial's SerialException, OSError
@@ -104,16 +140,15 @@ class DynamixelBus:
     # -- one register, with retries -----------------------------------------------------------------
     def _call(self, what: str, ids, register: str, fn):
         """Run ``fn()`` returning (value..., comm, error) until it succeeds or tries run out."""
-        last = None
+        last, failure = None, None
         for _ in range(self.retries):
             try:
                 result = fn()
-            except (OSError, IndexError) as exc:
-                raise BusError(f"the port {self.port_path} failed while {what}: {exc}", help=CHECK_HELP,
-                               servo_ids=ids, register=register) from None
-            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException when the port goes away
-                raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
-                               help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException, OSError, the SDK's IndexError
+                self._raise_if_gone(exc, what, ids, register)
+                failure = exc
+                self._clear_busy()
+                continue
             comm, err = result[-2], result[-1]
             if comm == COMM_SUCCESS:
                 if err & 0x7F:
@@ -124,9 +159,20 @@ class DynamixelBus:
                 return result[:-2]
             last = comm
             self._clear_busy()
+        if last is None and failure is not None:
+            raise BusError(f"the port {self.port_path} failed while {what}: {type(failure).__name__}: {failure}",
+                           help=CHECK_HELP, servo_ids=ids, register=register)
         raise BusError(f"no answer from servo{'s' if len(ids) > 1 else ''} {', '.join(map(str, ids))} "
                        f"{what} ({register}) after {self.retries} tries ({self.ph.getTxRxResult(last)})",
                        help=CHECK_HELP, servo_ids=ids, register=register)
+
+    def _raise_if_gone(self, exc: Exception, what: str, ids, register: str) -> None:
+        """A port whose device node vanished (or that says it has no device) is unplugged; any
+        other failure of one transfer (a late or damaged packet) costs a retry, not the run."""
+        gone = not os.path.exists(self.port_path) or getattr(exc, "errno", None) in (errno.ENODEV, errno.ENXIO)
+        if gone:
+            raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
+                           help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
 
     def _clear_busy(self) -> None:
         if self.port is not None:
@@ -154,14 +200,24 @@ class DynamixelBus:
 
     # -- setup ------------------------------------------------------------------------------------
     def ping_all(self) -> dict[int, int]:
-        """Model number of every servo; refuses a missing servo or a wrong model."""
-        models = {}
+        """Model number of every servo; refuses missing servos (naming all of them) or a wrong model."""
+        models, silent = {}, []
         for sid in self.ids:
-            (model,) = self._call("answering PING", [sid], "PING", lambda sid=sid: self.ph.ping(self.port, sid))
+            try:
+                (model,) = self._call("answering PING", [sid], "PING", lambda sid=sid: self.ph.ping(self.port, sid))
+            except BusError as exc:
+                if exc.register != "PING" or "no answer" not in exc.message:
+                    raise
+                silent.append(sid)
+                continue
             if model != self.profile.model_number:
                 raise BusError(f"servo {sid} is model {model}, the profile expects {self.profile.model_number}",
                                help="check the servo IDs and the robot profile", servo_ids=[sid], register="Model_Number")
             models[sid] = model
+        if silent:
+            raise BusError(f"no answer from servo{'s' if len(silent) > 1 else ''} {', '.join(map(str, silent))} "
+                           f"to PING after {self.retries} tries", help=no_answer_help(silent, self.ids),
+                           servo_ids=silent, register="PING")
         firmware = [self.read(sid, "Firmware_Version") for sid in self.ids]
         self.fast_read = min(firmware) >= 45
         return models
@@ -210,13 +266,14 @@ class DynamixelBus:
 
     def _group(self, fn, what: str, ids, register: str) -> bool:
         """Run a group packet (``fn()`` returns the SDK's result) up to ``retries`` times: True once
-        it succeeds, False if it never does; a port that fails outright raises BusError."""
+        it succeeds, False if it never does; a port that is gone raises BusError."""
         for _ in range(self.retries):
             try:
                 comm = fn()
-            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException when the port goes away
-                raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
-                               help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException, OSError
+                self._raise_if_gone(exc, what, ids, register)
+                self._clear_busy()
+                continue
             if comm == COMM_SUCCESS:
                 return True
             self._clear_busy()
@@ -232,10 +289,7 @@ class DynamixelBus:
         r = self._state_reader
         fn = r.fastSyncRead if self.fast_read else r.txRxPacket
         if not self._group(fn, "reading Present_Position", self.ids, "Present_Position"):
-            missing = self.silent_servos() or self.ids
-            raise BusError(f"no answer from servo{'s' if len(missing) != 1 else ''} {', '.join(map(str, missing))} "
-                           f"reading Present_Position after {self.retries} tries", help=CHECK_HELP,
-                           servo_ids=missing, register="Present_Position")
+            raise self._no_answer("reading", "Present_Position")
         pos = np.empty(len(self.ids), dtype=np.int64)
         moving = np.empty(len(self.ids), dtype=bool)
         current = np.empty(len(self.ids), dtype=np.int64)
@@ -248,16 +302,34 @@ class DynamixelBus:
             current[i] = c - (1 << 16) if c >= 1 << 15 else c
         return ServoState(time.perf_counter(), pos, moving, current)
 
+    def _no_answer(self, verb: str, register: str) -> BusError:
+        """The error for a group read that failed every try: which servos are silent (each is
+        pinged), and what to check for that pattern."""
+        silent = self.silent_servos()
+        if not silent:  # every servo answers a ping: the replies were lost or damaged on the way
+            return BusError(f"no complete answer {verb} {register} after {self.retries} tries, though every servo "
+                            "answers a ping", help="a noisy or overloaded bus: check the connectors, keep the cables "
+                            "short, and make sure no other program uses the port", servo_ids=self.ids,
+                            register=register)
+        return BusError(f"no answer from servo{'s' if len(silent) != 1 else ''} {', '.join(map(str, silent))} "
+                        f"{verb} {register} after {self.retries} tries", help=no_answer_help(silent, self.ids),
+                        servo_ids=silent, register=register)
+
     def silent_servos(self) -> list[int]:
-        """The servos that do not answer a PING (after a group read failed: which one is it?)."""
+        """The servos that do not answer a PING in ``retries`` tries (after a group read failed:
+        which one is it?). A lost or damaged reply is tried again, so a servo that answers is not
+        blamed."""
         silent = []
         for sid in self.ids:
-            try:
-                _, comm, _ = self.ph.ping(self.port, sid)
-            except Exception:  # noqa: BLE001 - the port itself failed: every servo is silent
-                return list(self.ids)
-            if comm != COMM_SUCCESS:
+            for _ in range(self.retries):
+                try:
+                    _, comm, _ = self.ph.ping(self.port, sid)
+                except Exception:  # noqa: BLE001 - the port itself failed: every servo is silent
+                    return list(self.ids)
+                if comm == COMM_SUCCESS:
+                    break
                 self._clear_busy()
+            else:
                 silent.append(sid)
         return silent
 
@@ -265,8 +337,7 @@ class DynamixelBus:
         """Hardware Error Status of every servo that reports one."""
         r = self._error_reader
         if not self._group(r.txRxPacket, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status"):
-            raise BusError(f"no answer from the servos reading Hardware_Error_Status after {self.retries} tries",
-                           help=CHECK_HELP, servo_ids=self.ids, register="Hardware_Error_Status")
+            raise self._no_answer("reading", "Hardware_Error_Status")
         addr = self.table["Hardware_Error_Status"].address
         return {sid: bits for sid in self.ids if (bits := r.getData(sid, addr, 1))}
 
@@ -298,4 +369,5 @@ def list_ports() -> list[dict]:
     return out
 
 
-__all__ = ["BusError", "DynamixelBus", "ServoState", "latency_timer_warnings", "list_ports", "HW_ERROR_NAMES"]
+__all__ = ["EMULATOR_REPLY_MARGIN_MS", "BusError", "DynamixelBus", "PatientPortHandler", "ServoState",
+           "latency_timer_warnings", "list_ports", "no_answer_help", "HW_ERROR_NAMES"]

@@ -24,6 +24,33 @@ from .errors import ArmError
 
 
 APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
+#: A cycle moves the timeline on by the wall time since the previous cycle, but by at most this
+#: many control periods: after a stall the goal takes at most this many of the plan's steps at once
+#: and the rest of the stall becomes slip (the program runs later, never faster than planned).
+MAX_ADVANCE_ROWS = 1.5
+STALL_WARNING_S = 0.1  # on a real port, a stall longer than this is a warning in the summary
+
+
+class HostClock:
+    """The host's clock for the stream (``time.perf_counter``, s). A test may pass a clock whose
+    ``sleep_until`` oversleeps, to stall the stream on purpose."""
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep(self, seconds: float) -> None:
+        time.sleep(seconds)
+
+    def sleep_until(self, deadline: float) -> None:
+        """Sleep to within 1.5 ms of ``deadline``, then yield until it (no oversleeping)."""
+        while True:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return
+            if left > 0.002:
+                time.sleep(left - 0.0015)
+            elif left > 0.0002:
+                time.sleep(0)
 
 
 @dataclass
@@ -34,7 +61,6 @@ class RunOptions:
     settle_timeout_s: float = 1.0
     approach_speed_share: float = 0.25  # of the servo's top speed, for the move to the first pose
     hardware_check_every: int = 10  # cycles between Hardware Error Status reads
-    grip_tolerance_mm: float = 4.0
     time_scale: float = 1.0  # > 1 only against the built-in emulator running as fast (ScaledClock)
 
 
@@ -65,6 +91,10 @@ class RunReport:
     read_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
     warnings: list = field(default_factory=list)
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
+    slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
+    stalls: int = 0  # cycles that came more than MAX_ADVANCE_ROWS periods after the previous one
+    longest_stall_s: float = 0.0  # the longest gap between two cycles, s
+    longest_stall_at: str = ""  # the program line it happened at
 
     @property
     def exit_code(self) -> int:
@@ -88,7 +118,7 @@ class Runtime:
     ``on_release()``: the built-in emulator uses them to put the gripped object between the fingers."""
 
     def __init__(self, timeline, robot, bus: DynamixelBus, options: RunOptions | None = None, hooks=None,
-                 out=sys.stderr):
+                 out=sys.stderr, clock=None):
         self.t = timeline
         self.robot = robot
         self.profile = robot.profile
@@ -97,6 +127,12 @@ class Runtime:
         self.hooks = hooks
         self.out = out
         self.stop_event = threading.Event()
+        self.clock = clock or HostClock()
+        self._cycles = 0
+        self.slip_s = 0.0
+        self.stalls = 0
+        self.longest_stall_s = 0.0
+        self.longest_stall_row = 0
         self.period = self.profile.control_period_s / self.opt.time_scale  # wall-clock seconds per row
         self._sent_t, self._sent, self._sent_row = [], [], []
         self._read_t, self._read, self._read_row = [], [], []
@@ -118,7 +154,7 @@ class Runtime:
     def _send(self, ticks, row: int) -> None:
         goal = self._safe(ticks)
         self.bus.write_goals(goal)
-        self._sent_t.append(time.perf_counter() - self._t0)
+        self._sent_t.append(self.clock.now() - self._t0)
         self._sent.append(goal)
         self._sent_row.append(row)
 
@@ -133,8 +169,8 @@ class Runtime:
                 if "went away" in exc.message or missed == self.MAX_MISSED_READS - 1:
                     raise
                 self.missed_reads += 1
-                time.sleep(self.period)
-        self._read_t.append(state.t_s - self._t0)
+                self.clock.sleep(self.period)
+        self._read_t.append(self.clock.now() - self._t0)
         self._read.append(state.position.copy())
         self._read_row.append(row)
         return state
@@ -142,7 +178,7 @@ class Runtime:
     # -- the run ----------------------------------------------------------------------------------
     def run(self) -> RunReport:
         report = RunReport(completed=False)
-        self._t0 = time.perf_counter()
+        self._t0 = self.clock.now()
         self.current_row = row = 0
         try:
             self.bus.open()
@@ -150,7 +186,7 @@ class Runtime:
             self.bus.setup(self.period)
             state = self.bus.read_state()
             present = state.position
-            self.bus.write_goals(self._safe(present))  # torque on holds where it is
+            self._send(present, APPROACH_ROW)  # torque on holds where it is
             self.bus.torque(True)
             self._approach(present)
             row = self._stream(report)
@@ -167,13 +203,16 @@ class Runtime:
             report.stopped_at = self.t.line_of(self.current_row)
             self._hold(self.current_row)
         except RunStopped as exc:
-            report.stop_reason = exc.message
+            report.stop_reason = exc.message + (f"\n  help: {exc.help}" if exc.help else "")
             report.stopped_at = self.t.line_of(self.current_row)
             self._hold(self.current_row)
         finally:
             self._progress_end()
             self.bus.close()
-        report.duration_s = time.perf_counter() - self._t0
+        report.duration_s = self.clock.now() - self._t0
+        report.slip_s, report.stalls = self.slip_s, self.stalls
+        report.longest_stall_s = self.longest_stall_s
+        report.longest_stall_at = self.t.line_of(self.longest_stall_row) if self.stalls else ""
         report.lateness_s = np.array(self._lateness)
         report.cycles = len(self._lateness)
         report.sent_t, report.sent_row = np.array(self._sent_t), np.array(self._sent_row, dtype=np.int32)
@@ -216,80 +255,123 @@ class Runtime:
         return self._stream_rows(t.ticks, np.arange(len(t)), settle_rows, report)
 
     def _stream_rows(self, ticks, rows, settle_rows, report) -> int:
+        """Play ``ticks`` (K, 5), one row per control period, and return the last row reached.
+
+        Stall-safe: each cycle advances the timeline by the wall time since the previous cycle,
+        but by at most ``MAX_ADVANCE_ROWS`` rows, and sends the goal interpolated there. After a
+        stall the timeline's clock slips (the path goes on as planned, only later); it never
+        catches up, so a goal never advances faster than the plan moves. Settle rows are always
+        reached exactly (the timeline's clock stops there for the correction).
+        """
         period = self.period
-        next_deadline = time.perf_counter()
+        clock = self.clock
+        n = len(ticks)
+        if n == 0:
+            return 0
+        ticks = np.asarray(ticks, dtype=np.int64)
+        settles = [k for k in range(n) if int(rows[k]) in settle_rows]
+        next_settle = 0
+        pos = 0.0  # where on the timeline we are, in rows
+        crossed = -1  # the last row whose start-of-row actions (segment, gripper current) are done
         current_units = None
         last_seg = None
-        for k in range(len(ticks)):
+        last_cycle = None
+        next_deadline = clock.now()
+        while True:
             if self.stop_event.is_set():
-                return int(rows[k])
-            row = int(rows[k])
+                return int(rows[min(int(pos), n - 1)])
+            now = clock.now()
+            late = now - next_deadline
+            if last_cycle is not None:
+                gap = now - last_cycle
+                advance = min(gap / period, MAX_ADVANCE_ROWS)
+                if gap > MAX_ADVANCE_ROWS * period:
+                    self._stall(gap, gap - advance * period, int(rows[min(int(pos), n - 1)]))
+                pos += advance
+            last_cycle = now
+            if report is not None:
+                self._lateness.append(max(0.0, late))
+            if late > period:  # a stall: the schedule restarts from now instead of catching up
+                next_deadline = now
+            at_settle = False
+            if next_settle < len(settles) and pos >= settles[next_settle] - 1e-9:
+                pos, at_settle = float(settles[next_settle]), True
+                next_settle += 1
+            pos = min(pos, n - 1.0)
+            i = int(pos + 1e-9)
+            frac = pos - i
+            if frac < 1e-9 or i >= n - 1:
+                goal = ticks[min(i, n - 1)]
+            else:
+                goal = np.rint(ticks[i] + frac * (ticks[i + 1] - ticks[i])).astype(np.int64)
+            i = min(i, n - 1)
+            row = int(rows[i])
             if report is not None:
                 self.current_row = row
-            now = time.perf_counter()
-            if report is not None:
-                self._lateness.append(max(0.0, now - next_deadline))
-            if report is not None:
-                units = int(self.t.goal_current[row])
-                if units != current_units:
-                    self.bus.write_gripper_current(units)
-                    current_units = units
-                seg = int(self.t.segment[row])
-                if seg != last_seg:
-                    self._segment_started(seg, row)
-                    last_seg = seg
-            self._send(ticks[k], row)
+                for k in range(crossed + 1, i + 1):  # every row passed: its segment start and current
+                    r = int(rows[k])
+                    units = int(self.t.goal_current[r])
+                    if units != current_units:
+                        self.bus.write_gripper_current(units)
+                        current_units = units
+                    seg = int(self.t.segment[r])
+                    if seg != last_seg:
+                        self._segment_started(seg, r)
+                        last_seg = seg
+            crossed = max(crossed, i)
+            self._send(goal, row)
             self._read_state(row)
-            if report is not None and k % self.opt.hardware_check_every == 0:
-                errors = self.bus.hardware_errors()
-                if errors:
-                    sid, bits = next(iter(errors.items()))
-                    from .control_table import hardware_error_text
-
-                    raise BusError(f"servo {sid} reports a hardware error: {hardware_error_text(bits)}",
-                                   help="the servo dropped its torque; find the cause, then power-cycle it",
-                                   servo_ids=[sid], register="Hardware_Error_Status", hardware=bits)
+            self._cycles += 1
+            if report is not None and self._cycles % self.opt.hardware_check_every == 0:
+                self._check_hardware()
             if report is not None:
                 self._progress(row)
-            if report is not None and row in settle_rows:
+            if at_settle and report is not None:
                 self._settle(self.t.ticks[row].astype(np.int64), row, report)
                 self._check_grip(row, report)
-                next_deadline = time.perf_counter()  # the schedule restarts after a settle
+            if at_settle:
+                next_deadline = clock.now()  # the schedule restarts after a settle
+                last_cycle = None
+            if i == n - 1:
+                return row
             next_deadline += period
-            self._sleep_until(next_deadline)
-        return int(rows[-1]) if len(rows) else 0
+            clock.sleep_until(next_deadline)
 
-    def _sleep_until(self, deadline: float) -> None:
-        while True:
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                return
-            if left > 0.002:
-                time.sleep(left - 0.0015)
-            # the last ~1.5 ms: yield without oversleeping
-            elif left > 0.0002:
-                time.sleep(0)
+    def _stall(self, gap_s: float, slip_s: float, row: int) -> None:
+        """Record a cycle that came ``gap_s`` after the previous one (the host stalled)."""
+        self.slip_s += slip_s
+        if gap_s > self.longest_stall_s:
+            self.longest_stall_s, self.longest_stall_row = gap_s, row
+        self.stalls += 1
+
+    def _check_hardware(self) -> None:
+        errors = self.bus.hardware_errors()
+        if errors:
+            from .control_table import hardware_error_text
+
+            sid, bits = next(iter(errors.items()))
+            raise BusError(f"servo {sid} reports a hardware error: {hardware_error_text(bits)}",
+                           help="the servo dropped its torque; find the cause, then power-cycle it",
+                           servo_ids=[sid], register="Hardware_Error_Status", hardware=bits)
 
     # -- settle and grip --------------------------------------------------------------------------
     def _settle(self, target, row: int, report) -> None:
         """The report's correction: aim beyond the target by a shrinking share of the error until
         every joint is within tolerance or the time runs out."""
         tol = self.opt.settle_tolerance_ticks
-        deadline = time.perf_counter() + self.opt.settle_timeout_s
+        deadline = self.clock.now() + self.opt.settle_timeout_s
         share, tries = 1.0, 0
         state = self._read_state(row)
         while True:
             err = target[:4] - state.position[:4]
-            if np.all(np.abs(err) <= tol) or time.perf_counter() > deadline or self.stop_event.is_set():
+            if np.all(np.abs(err) <= tol) or self.clock.now() > deadline or self.stop_event.is_set():
                 break
             goal = target.copy()
             goal[:4] = target[:4] + np.rint(err * share).astype(np.int64)
             self._send(goal, row)
             tries += 1
             share = max(share * 0.6, 0.1)
-            t_wait = time.perf_counter() + 3 * self.period
-            while time.perf_counter() < t_wait:
-                time.sleep(0.001)
+            self.clock.sleep_until(self.clock.now() + 3 * self.period)
             state = self._read_state(row)
         self._send(target, row)
         if report is not None:
@@ -312,33 +394,40 @@ class Runtime:
                 self.hooks.on_release()
 
     def _check_grip(self, row: int, report) -> None:
+        """After a grip that should close on an object: the fingers stop at the object's width, or
+        run on to the goal (the plan asks for a little less than the width) when nothing is there.
+        Nearer the goal than the object's width is a grip on nothing, and the run stops there."""
         seg = int(self.t.segment[row])
         info = self.t.segments[seg] if seg >= 0 else {}
         expect = info.get("expect_object_mm")
         if not expect:
             return
         g = self.profile.gripper
+        goal = float(servo_map.gripper_ticks_to_mm(g, self.t.ticks[row, 4]))
         state = self._read_state(row)
         opening = float(servo_map.gripper_ticks_to_mm(g, state.position[4]))
-        if opening < expect - self.opt.grip_tolerance_mm:
-            raise RunStopped(f"the gripper closed on nothing at {self.t.line_of(row)}: it is {opening:.1f} mm open, "
-                             f"the plan expected an object {expect:.0f} mm wide")
+        if opening < (expect + goal) / 2:
+            raise RunStopped(f"the gripper closed on nothing: it is {opening:.1f} mm open, "
+                             f"the plan expected an object {expect:.0f} mm wide there",
+                             help="is the object where the program says? the arm holds here; check the scene, "
+                                  "then run again")
 
     # -- progress ---------------------------------------------------------------------------------
     def _progress(self, row: int, force: bool = False) -> None:
         mode = self.opt.progress
         if mode == "none":
             return
-        now = time.perf_counter()
+        now = self.clock.now()
         if now - self._last_progress < 0.2 and not force:
             return
         self._last_progress = now
         total = self.t.duration_s
         line = self.t.line_of(row)
         done = float(self.t.t_s[row])
+        left = max(0.0, total - done)
         if mode == "json":
-            print(json.dumps({"event": "progress", "line": line, "t_s": round(done, 2), "total_s": round(total, 2)}),
-                  flush=True)
+            print(json.dumps({"event": "progress", "line": line, "t_s": round(done, 2), "total_s": round(total, 2),
+                              "left_s": round(left, 2)}), flush=True)
             return
         if mode == "auto" and not getattr(self.out, "isatty", lambda: False)():
             return
@@ -346,7 +435,7 @@ class Runtime:
         label = self.t.segments[seg]["label"] if seg >= 0 else "start"
         width = 24
         filled = int(width * done / total) if total else width
-        self.out.write(f"\r{'█' * filled}{'·' * (width - filled)} {done:6.1f}/{total:.1f} s  {line}  {label:<22}")
+        self.out.write(f"\r{'█' * filled}{'·' * (width - filled)} {left:6.1f} s left  {line}  {label:<22}")
         self.out.flush()
 
     def _progress_end(self) -> None:

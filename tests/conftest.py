@@ -10,19 +10,22 @@ def robot():
     return load_robot("openmanipulator-x")
 
 
-def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, initial_joints_rad=None, **options):
+def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, initial_joints_rad=None, clock=None,
+                    objects=True, **options):
     """Compile a program and run it through the real SDK on an emulated chain over a pty.
 
     Returns (report, chain, timeline); the chain (stopped) keeps its trace for the test to inspect.
     ``on_chain(chain)`` is called once the chain serves, before the run starts. The arm starts at
-    the profile's home pose, or at ``initial_joints_rad`` (4,).
+    the profile's home pose, or at ``initial_joints_rad`` (4,). ``clock`` is the stream's clock (a
+    test may stall it); with ``objects`` False the plan's grips find nothing between the fingers.
+    The bus allows the emulator's replies to come late, as a run on the built-in emulator does.
     """
     from armscript.interpreter.planning import timeline as tl
     from armscript.interpreter.cli.run import _EmulatorHooks
     from armscript.interpreter.planning.dryrun import dry_run
     from armscript.interpreter.language.checker import check
     from armscript.interpreter.language.parser import parse
-    from armscript.robot.bus import DynamixelBus
+    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus
     from armscript.robot.emulator import ScaledClock, ServoChain, parse_faults
     from armscript.robot.runtime import RunOptions, Runtime
 
@@ -46,9 +49,9 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, i
     # interpreter over quickly, as a separate servo would answer at once.
     sys.setswitchinterval(2e-4)
     try:
-        bus = DynamixelBus(port, robot.profile)
+        bus = DynamixelBus(port, robot.profile, reply_margin_ms=EMULATOR_REPLY_MARGIN_MS)
         rt = Runtime(t, robot, bus, RunOptions(progress="none", time_scale=speed, **options),
-                     hooks=_EmulatorHooks(chain, robot.profile))
+                     hooks=_EmulatorHooks(chain, robot.profile, objects=objects), clock=clock)
         report = rt.run()
     finally:
         chain.stop()

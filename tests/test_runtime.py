@@ -26,7 +26,12 @@ ROBOT = load_robot()
 def test_every_example_program_runs_to_the_end(program):
     report, chain, timeline = run_on_emulator(str(program), speed=8)
     assert report.completed, report.stop_reason
-    assert len(report.sent) >= len(timeline)  # every row went out (plus approach and corrections)
+    # the stream went through the whole timeline in order, stopping exactly at every settle row
+    rows = report.sent_row[report.sent_row >= 0]
+    assert rows[0] == 0 and rows[-1] == len(timeline) - 1 and np.all(np.diff(rows) >= 0)
+    settle_rows = {int(np.flatnonzero(timeline.segment == i)[-1]) for i, s in enumerate(timeline.segments)
+                   if s["settle"]}
+    assert settle_rows <= set(rows.tolist())
     assert report.settles and max(abs(s.error_ticks).max() for s in report.settles) <= 2
     assert_no_goal_outside_limits(chain, ROBOT)
     # the emulated arm ends where the plan ends

@@ -8,6 +8,9 @@ from pathlib import Path
 
 from armscript.robot.errors import UsageError
 
+#: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
+BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+
 
 def register(sub) -> None:
     rn = sub.add_parser("run", help="run a program (or a compiled timeline) on the arm or the built-in emulator",
@@ -17,9 +20,14 @@ def register(sub) -> None:
     rn.add_argument("program", metavar="PROG.arm|TIMELINE.npz")
     rn.add_argument("--port", help="serial port of the U2D2 (see `arm ports`); default: the built-in emulator")
     rn.add_argument("--baud", type=int, help="baud rate (default: the profile's, 1,000,000)")
-    rn.add_argument("--robot", help="robot profile for a timeline file (default: the one it was compiled for)")
+    rn.add_argument("--robot", metavar="PROFILE",
+                    help="robot profile (a built-in name or a .toml file) to check and run with; for a program it "
+                    "replaces the `robot` line, for a timeline it must be the one it was compiled for "
+                    "(default: the program's `robot` line, or openmanipulator-x for a timeline)")
     rn.add_argument("--emulator-faults", metavar="SPEC", help="faults for the built-in emulator, e.g. drop=0.05")
     rn.add_argument("--ideal-emulator", action="store_true", help="an emulator without imperfections")
+    rn.add_argument("--emulator-without-objects", action="store_true",
+                    help="the built-in emulator's grips find nothing (to see the grip check stop the run)")
     rn.add_argument("--emulator-speed", type=float, default=1.0, metavar="N",
                     help="run the built-in emulator and the stream N times faster than real time")
     rn.add_argument("--log", metavar="RUN.npz", help="save every goal sent and every position read")
@@ -35,32 +43,38 @@ def register(sub) -> None:
 
 
 def _timeline_for(path: str, robot_name: str | None):
+    """(timeline, robot) for a program or a timeline file, with the robot profile the user chose:
+    ``--robot``, else the program's ``robot`` line, else the default profile. A timeline is never
+    trusted to pick its own profile (validation refuses one compiled for another)."""
     from armscript.robot import load_robot
 
+    from ..language.checker.core import DEFAULT_ROBOT
     from ..planning import timeline as tl
     from .program import build
 
+    robot = load_robot(robot_name) if robot_name else None
     if Path(path).suffix.lower() == ".arm":
-        built = build(path)
+        built = build(path, robot)
         if built is None:
             return None, None
         checked, dry = built
         return tl.compile_timeline(checked, dry), checked.robot
     t = tl.load(path)
-    robot = load_robot(robot_name or t.meta.get("robot", "openmanipulator-x"))
-    return t, robot
+    return t, robot or load_robot(DEFAULT_ROBOT)
 
 
 class _EmulatorHooks:
     """Puts the object the plan grips between the emulated fingers (``chain`` is a ServoChain or
     an ``_EmulatorProcess``: both take grip_object and release_object)."""
 
-    def __init__(self, chain, profile):
-        self.chain, self.profile = chain, profile
+    def __init__(self, chain, profile, objects: bool = True):
+        self.chain, self.profile, self.objects = chain, profile, objects
 
     def on_grip(self, width_mm: float) -> None:
         from armscript.robot import servo_map
 
+        if not self.objects:
+            return  # nothing between the fingers: the grip closes on air
         g = self.profile.gripper
         tick = float(servo_map.gripper_mm_to_ticks(g, width_mm))
         closing = -1 if g.closed_tick < g.open_tick else 1
@@ -119,14 +133,19 @@ class _EmulatorProcess:
 
 
 def run_run(args) -> int:
-    from armscript.robot.bus import DynamixelBus, latency_timer_warnings
-    from armscript.robot.runtime import RunOptions, Runtime, install_interrupt
+    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus, latency_timer_warnings
+    from armscript.robot.runtime import STALL_WARNING_S, RunOptions, Runtime, install_interrupt
 
     from ..planning import timeline as tl
 
-    if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0):
-        raise UsageError("--emulator-faults, --ideal-emulator and --emulator-speed are for the built-in emulator, "
-                         "not --port")
+    if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0
+                      or args.emulator_without_objects):
+        raise UsageError("--emulator-faults, --ideal-emulator, --emulator-speed and --emulator-without-objects are "
+                         "for the built-in emulator, not --port")
+    if args.baud is not None and args.baud not in BAUD_RATES:
+        raise UsageError(f"--baud {args.baud} is not a Dynamixel baud rate",
+                         help="use one of " + ", ".join(f"{b:,}" for b in BAUD_RATES) + " (the OpenManipulator-X "
+                         "uses 1,000,000)")
     if not 0.1 <= args.emulator_speed <= 20:
         raise UsageError("--emulator-speed takes 0.1 to 20")
     if args.emulator_faults:
@@ -147,10 +166,12 @@ def run_run(args) -> int:
     else:
         for w in latency_timer_warnings():
             sys.stderr.write(f"warning: {w}\n")
-    bus = DynamixelBus(port, robot.profile, baud=args.baud)
+    # An emulated servo is a process the OS can deschedule: give it room to answer late.
+    margin = EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0
+    bus = DynamixelBus(port, robot.profile, baud=args.baud, reply_margin_ms=margin)
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0)
-    hooks = _EmulatorHooks(chain, robot.profile) if chain is not None else None
+    hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
     restore = install_interrupt(runtime)
     try:
@@ -165,6 +186,10 @@ def run_run(args) -> int:
                                        "port": port, "emulator": chain is not None})
         except OSError as exc:
             sys.stderr.write(f"warning: could not write the log {args.log}: {exc.strerror}\n")
+    if chain is None and report.longest_stall_s > STALL_WARNING_S:
+        report.warnings.append(f"the computer stalled for {report.longest_stall_s * 1000:.0f} ms at "
+                               f"{report.longest_stall_at}: the arm paused there and went on later (no jump); "
+                               "close other programs, or use a less busy computer for the arm")
     _print_summary(args, timeline, report)
     return report.exit_code
 
@@ -181,7 +206,10 @@ def _print_summary(args, timeline, report) -> None:
         "max_deviation_mm": round(report.max_deviation_mm, 3),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
-        "missed_reads": getattr(report, "missed_reads", 0),
+        "missed_reads": report.missed_reads,
+        "slip_s": round(report.slip_s, 3), "stalls": report.stalls,
+        "longest_stall_ms": round(report.longest_stall_s * 1000, 1), "longest_stall_at": report.longest_stall_at or None,
+        "warnings": list(report.warnings),
     }
     if args.json:
         print(json.dumps(summary))
@@ -201,7 +229,13 @@ def _print_summary(args, timeline, report) -> None:
         worst = summary["settle_worst_ticks"]
         out.write(f"settled {len(report.settles)} points, worst {worst} tick{'s' if worst != 1 else ''} "
                   f"({summary['settle_worst_mm']:.2f} mm at the tool) at {worst_settle.line}\n")
+    if report.slip_s >= 0.01:
+        out.write(f"the host stalled {report.stalls} time{'s' if report.stalls != 1 else ''} (longest "
+                  f"{summary['longest_stall_ms']:.0f} ms at {report.longest_stall_at}); the program ran "
+                  f"{report.slip_s:.2f} s later than planned, at its planned speed\n")
     out.write(f"largest tool deviation from the plan: {report.max_deviation_mm:.1f} mm\n")
+    for w in report.warnings:
+        sys.stderr.write(f"warning: {w}\n")
 
 
 def run_ports(args) -> int:

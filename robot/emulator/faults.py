@@ -4,11 +4,14 @@ Comma-separated, seeded so a failing test repeats:
 
 - ``drop=P``        ignore a fraction P (0..1) of instruction packets
 - ``corrupt=P``     flip one bit in a fraction P of replies
-- ``silence=ID@T``  servo ID stops answering T seconds after start
+- ``silence=ID@T``  servo ID stops answering T after start
 - ``overload=ID@T`` servo ID reports an overload and drops torque at T
 - ``overheat=ID@T`` the same with the overheating bit
 - ``unplug@T``      the port goes away at T
 - ``seed=N``        the random seed (default 0)
+
+A time T is seconds, as a bare number or with a unit as the language writes times: ``2.5``,
+``2.5s``, ``2.5 s`` or ``300ms``.
 """
 
 from __future__ import annotations
@@ -36,8 +39,14 @@ class FaultSpec:
                     or self.unplug_at is not None)
 
 
-_ID_AT = re.compile(r"^(\d{1,3})@(\d+(?:\.\d*)?|\.\d+)$")
+_TIME = r"(\d+(?:\.\d*)?|\.\d+)\s*(s|ms)?"
+_ID_AT = re.compile(rf"^(\d{{1,3}})@{_TIME}$")
+_AT = re.compile(rf"^{_TIME}$")
 _NUMBER = re.compile(r"^(\d+(?:\.\d*)?|\.\d+)$")
+
+
+def _seconds(number: str, unit: str | None) -> float:
+    return float(number) / (1000.0 if unit == "ms" else 1.0)
 
 
 def parse_faults(text: str | None) -> FaultSpec:
@@ -49,10 +58,10 @@ def parse_faults(text: str | None) -> FaultSpec:
         if not part:
             continue
         if part.startswith("unplug@"):
-            t = part[len("unplug@"):]
-            if not _NUMBER.match(t):
-                raise UsageError(f"bad fault {part!r}", help="write unplug@SECONDS, e.g. unplug@2.5")
-            values["unplug_at"] = float(t)
+            m = _AT.match(part[len("unplug@"):])
+            if not m:
+                raise UsageError(f"bad fault {part!r}", help="write unplug@TIME, e.g. unplug@2.5s or unplug@300ms")
+            values["unplug_at"] = _seconds(m.group(1), m.group(2))
             continue
         key, sep, value = part.partition("=")
         if not sep:
@@ -64,8 +73,8 @@ def parse_faults(text: str | None) -> FaultSpec:
         elif key in ("silence", "overload", "overheat"):
             m = _ID_AT.match(value)
             if not m or int(m.group(1)) > 252:
-                raise UsageError(f"bad fault {part!r}: write {key}=ID@SECONDS", help=_HELP)
-            values[key].append((int(m.group(1)), float(m.group(2))))
+                raise UsageError(f"bad fault {part!r}: write {key}=ID@TIME, e.g. {key}=12@1.5s", help=_HELP)
+            values[key].append((int(m.group(1)), _seconds(m.group(2), m.group(3))))
         elif key == "seed":
             if not value.isdigit():
                 raise UsageError(f"bad fault {part!r}: seed takes a whole number", help=_HELP)
@@ -77,4 +86,5 @@ def parse_faults(text: str | None) -> FaultSpec:
     return FaultSpec(text=text, **values)
 
 
-_HELP = "faults: drop=P, corrupt=P, silence=ID@T, overload=ID@T, overheat=ID@T, unplug@T, seed=N"
+_HELP = ("faults: drop=P, corrupt=P, silence=ID@T, overload=ID@T, overheat=ID@T, unplug@T, seed=N "
+         "(T in s or ms, e.g. 1.5s or 300ms)")

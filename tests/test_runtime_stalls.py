@@ -1,0 +1,108 @@
+"""A run you can trust on a busy computer: when the host stalls, the arm waits and goes on as
+planned (the timeline's clock slips), it never jumps to catch up; grips on nothing are caught.
+
+The stream's clock is stalled on purpose (its ``sleep_until`` oversleeps) while the emulated servos
+keep time on their own clock, as real servos do; the judge is the emulator's trace of every Goal
+Position write that reached a servo."""
+
+import time
+
+import numpy as np
+import pytest
+
+from armscript.robot import load_robot
+from armscript.robot.runtime import MAX_ADVANCE_ROWS, HostClock
+
+from conftest import assert_no_goal_outside_limits, run_on_emulator
+
+ROBOT = load_robot()
+SPEED = 2.0  # the emulator and the stream at twice real time: a period is 5 ms of wall time
+PROGRAM = """robot "openmanipulator-x"
+settings {
+  pitch -60 deg
+  joint speed 60 deg/s
+}
+move to (200, -80, 60)
+move to (180, 90, 90) straight
+move to (230, 0, 40)
+home
+"""
+
+
+class StallingClock(HostClock):
+    """The host's clock, but the stream oversleeps ``stall_s`` at the given sleep calls."""
+
+    def __init__(self, stall_at, stall_s):
+        self.stall_at, self.stall_s, self.calls = set(stall_at), stall_s, 0
+
+    def sleep_until(self, deadline):
+        self.calls += 1
+        if self.calls in self.stall_at:
+            time.sleep(self.stall_s)
+        super().sleep_until(deadline)
+
+
+def largest_goal_change_per_period(chain, report, sid, column, period_s):
+    """The largest change of servo ``sid``'s goal over any window of one control period.
+
+    The values are the emulator's trace of the Goal Position writes that reached the servo (checked
+    to be exactly what the runtime sent, in order); the times are the runtime's own send times,
+    since the emulator, a thread of this test process, may handle writes late and bunched."""
+    values = np.array([v for _, v, ok in chain.goals(sid) if ok], dtype=np.int64)
+    assert np.array_equal(values, report.sent[:, column])
+    t = report.sent_t
+    before = np.clip(np.searchsorted(t, t - period_s, side="right") - 1, 0, None)  # the goal one period earlier
+    return int(np.abs(values - values[before]).max())
+
+
+def plan_step(timeline, joint):
+    return int(np.abs(np.diff(timeline.ticks[:, joint].astype(np.int64))).max())
+
+
+@pytest.fixture(scope="module")
+def stalled_run():
+    stall_s = 0.25  # 50 periods of wall time at twice real time
+    clock = StallingClock(stall_at=(260, 261, 380, 600), stall_s=stall_s)  # after the approach
+    report, chain, timeline = run_on_emulator(PROGRAM, speed=SPEED, clock=clock)
+    return report, chain, timeline, stall_s
+
+
+def test_a_stalled_stream_never_sends_a_goal_step_larger_than_the_plan(stalled_run):
+    report, chain, timeline, _ = stalled_run
+    assert report.completed, report.stop_reason
+    period = ROBOT.profile.control_period_s / SPEED  # wall time
+    for j, sid in enumerate(ROBOT.profile.servo_ids[:4]):
+        step = plan_step(timeline, j)
+        # one period holds at most one cycle's advance (MAX_ADVANCE_ROWS rows) and the write before
+        # it; the old catch-up burst sent dozens of rows within one period
+        bound = (MAX_ADVANCE_ROWS + 1) * step + 2
+        assert largest_goal_change_per_period(chain, report, sid, j, period) <= bound, sid
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
+def test_the_program_still_ends_at_its_last_pose_and_the_slip_is_reported(stalled_run):
+    report, chain, timeline, stall_s = stalled_run
+    final = np.array([chain.positions()[sid] for sid in ROBOT.profile.servo_ids[:4]])
+    assert np.abs(final - timeline.ticks[-1, :4]).max() <= 3
+    assert report.stalls >= 3
+    assert report.longest_stall_s >= stall_s
+    # every stall became slip: the program ran later by (nearly) the time the stream was stopped
+    assert report.slip_s >= 3 * stall_s * 0.9
+    assert report.longest_stall_at.split(":")[-1].isdigit()  # names the program line
+
+
+def test_a_grip_on_nothing_stops_the_run_at_the_grip_line():
+    program = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (200, -60)\nspot B at (200, 60)\n'
+               'place cube at A\nmove cube A -> B\nhome\n')
+    report, chain, _ = run_on_emulator(program, speed=8, objects=False)
+    assert not report.completed
+    assert "closed on nothing" in report.stop_reason and "25 mm" in report.stop_reason
+    assert report.stopped_at.endswith(":6")  # the `move cube` line
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
+def test_the_same_grip_with_the_cube_there_passes():
+    program = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (200, -60)\nspot B at (200, 60)\n'
+               'place cube at A\nmove cube A -> B\nhome\n')
+    report, _, _ = run_on_emulator(program, speed=8, objects=True)
+    assert report.completed, report.stop_reason
