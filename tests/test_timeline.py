@@ -32,11 +32,11 @@ def test_same_program_gives_byte_identical_files(tmp_path):
 
 def test_csv_header_and_rows(tmp_path):
     out = compile_to(tmp_path, ROOT / "programs" / "squares.arm", "s.csv")
-    rows = list(csv.reader(out.open()))
-    assert rows[0] == ["t_s", "j1", "j2", "j3", "j4", "gripper"]
+    rows = list(csv.reader(line for line in out.open() if not line.startswith("#")))
+    assert rows[0] == ["t_s", "j1", "j2", "j3", "j4", "gripper", "goal_current", "segment"]
     t = np.array([float(r[0]) for r in rows[1:]])
     assert np.allclose(np.diff(t), 0.01)
-    assert all(len(r) == 6 and all(v.lstrip("-").isdigit() for v in r[1:]) for r in rows[1:])
+    assert all(len(r) == 8 and all(v.lstrip("-").isdigit() for v in r[1:]) for r in rows[1:])
 
 
 def test_npz_and_json_reload_to_the_same_validated_timeline(tmp_path):
@@ -52,12 +52,12 @@ def test_npz_and_json_reload_to_the_same_validated_timeline(tmp_path):
     assert grips and {g["expect_object_mm"] for g in grips} == {25.0}
 
 
-def test_unknown_extension_and_csv_input_are_usage_errors(tmp_path, capsys):
+def test_unknown_extension_is_a_usage_error(tmp_path):
     assert main(["compile", str(ROOT / "programs" / "draw.arm"), "-o", str(tmp_path / "x.txt")]) == 2
-    out = compile_to(tmp_path, ROOT / "programs" / "draw.arm", "x.csv")
-    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(out)], capture_output=True,
-                          text=True)
-    assert proc.returncode == 2 and "CSV" in proc.stderr
+    (tmp_path / "x.txt").write_text("t_s\n")
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(tmp_path / "x.txt")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "not a timeline" in proc.stderr
 
 
 def test_a_program_with_errors_compiles_to_nothing(tmp_path):

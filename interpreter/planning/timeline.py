@@ -26,7 +26,10 @@ from armscript.robot import servo_map
 from armscript.robot.errors import ArmError, UsageError
 
 FORMAT_VERSION = 1
-CSV_HEADER = ["t_s", "j1", "j2", "j3", "j4", "gripper"]
+CSV_HEADER = ["t_s", "j1", "j2", "j3", "j4", "gripper", "goal_current", "segment"]
+CSV_MAGIC = "# armscript timeline"
+MAX_TIMELINE_BYTES = 512 * 1024 * 1024  # a timeline file larger than this is refused unread
+DIGEST_CHARS = 64  # SHA-256 in hex
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -151,15 +154,20 @@ def _save_npz(t: Timeline, path: str) -> None:
 
 
 def _save_csv(t: Timeline, path: str) -> None:
+    """Comment lines with the meta (and digest) and the segments as JSON, then a header and one row
+    per sample; times are written exactly (``repr``), so the file loads to the same digest."""
     with open(path, "w", newline="", encoding="utf-8") as f:
+        f.write(f"{CSV_MAGIC} {FORMAT_VERSION}\n")
+        f.write("# meta " + _canonical({**t.meta, "digest": t.digest}) + "\n")
+        f.write("# segments " + _canonical(t.segments) + "\n")
         w = csv.writer(f, lineterminator="\n")
         w.writerow(CSV_HEADER)
-        for ts, row in zip(t.t_s.tolist(), t.ticks.tolist()):
-            w.writerow([f"{ts:.3f}", *row])
+        for ts, row, cur, seg in zip(t.t_s.tolist(), t.ticks.tolist(), t.goal_current.tolist(), t.segment.tolist()):
+            w.writerow([repr(ts), *row, cur, seg])
 
 
 def _save_json(t: Timeline, path: str) -> None:
-    doc = {"meta": {**t.meta, "digest": t.digest}, "segments": t.segments, "t_s": [round(v, 6) for v in t.t_s.tolist()],
+    doc = {"meta": {**t.meta, "digest": t.digest}, "segments": t.segments, "t_s": t.t_s.tolist(),
            "ticks": t.ticks.tolist(), "goal_current": t.goal_current.tolist(), "segment": t.segment.tolist()}
     with open(path, "w", encoding="utf-8") as f:
         json.dump(doc, f, separators=(",", ":"), ensure_ascii=False)
@@ -167,38 +175,118 @@ def _save_json(t: Timeline, path: str) -> None:
 
 
 def load(path: str) -> Timeline:
-    """Load a .npz or .json timeline; any damage is a TimelineError naming the file."""
+    """Load a .npz, .json or .csv timeline; any damage is a TimelineError naming the file.
+
+    Only a regular file is read (not a FIFO or a device), at most ``MAX_TIMELINE_BYTES``; the
+    stored digest is kept as it is (never recomputed), for ``validate`` to compare."""
     suffix = Path(path).suffix.lower()
-    if suffix == ".csv":
-        raise UsageError(f"{path}: a CSV timeline has ticks only, not what the runtime checks",
-                         help="run the program itself, or its .npz timeline")
+    readers = {".npz": _load_npz, ".json": _load_json, ".csv": _load_csv}
+    if suffix not in readers:
+        raise UsageError(f"{path}: not a timeline (.npz, .json or .csv)",
+                         help="run the program itself, or the timeline `arm compile` wrote")
+    _check_readable(path)
     try:
-        if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-            meta = json.loads(bytes(arrays["meta_json"]).decode())
-            segments = json.loads(bytes(arrays["segments_json"]).decode())
-            t = Timeline(arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"], segments,
-                         {k: v for k, v in meta.items() if k != "digest"}, digest=meta.get("digest", ""))
-        elif suffix == ".json":
-            with open(path, encoding="utf-8") as f:
-                doc = json.load(f)
-            meta = doc["meta"]
-            t = Timeline(np.array(doc["t_s"]), np.array(doc["ticks"]), np.array(doc["goal_current"]),
-                         np.array(doc["segment"]), doc["segments"], {k: v for k, v in meta.items() if k != "digest"},
-                         digest=meta.get("digest", ""))
-        else:
-            raise UsageError(f"{path}: not a timeline (.npz or .json)")
+        t_s, ticks, current, segment, segments, meta = readers[suffix](path)
+        if not isinstance(meta, dict):
+            raise ValueError("its meta is not an object")
+        if not isinstance(segments, list) or not all(isinstance(s, dict) for s in segments):
+            raise ValueError("its segments are not a list of objects")
+        digest = meta.get("digest")
+        if not isinstance(digest, str) or len(digest) != DIGEST_CHARS or any(c not in "0123456789abcdef"
+                                                                          for c in digest):
+            raise TimelineError(f"{path}: the timeline has no valid digest, so nothing proves it is what "
+                                "`arm compile` wrote", help="compile the program again; never edit a timeline")
+        arrays = [_numeric(t_s, np.float64, "t_s"), _numeric(ticks, np.int32, "ticks"),
+                  _numeric(current, np.int16, "goal_current"), _numeric(segment, np.int32, "segment")]
+        return Timeline(*arrays, segments, {k: v for k, v in meta.items() if k != "digest"}, digest=digest)
+    except (TimelineError, UsageError):
+        raise
     except FileNotFoundError:
         raise UsageError(f"{path}: no such file") from None
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise TimelineError(f"{path}: not a readable timeline ({type(exc).__name__}: {exc})",
+    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError, IndexError, zipfile.BadZipFile,
+            UnicodeDecodeError, csv.Error) as exc:
+        raise TimelineError(f"{path}: not a readable timeline ({type(exc).__name__}: {str(exc)[:200]})",
                             help="compile it again with `arm compile`") from None
-    return t
+
+
+def _check_readable(path: str) -> None:
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read it: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise UsageError(f"{path}: not a regular file", help="give the path of a timeline file")
+    if st.st_size > MAX_TIMELINE_BYTES:
+        raise UsageError(f"{path}: {st.st_size:,} bytes, more than a timeline can be ({MAX_TIMELINE_BYTES:,})")
+
+
+def _numeric(values, dtype, name: str) -> np.ndarray:
+    """``values`` as an array of ``dtype``, refusing what does not fit it exactly (no wrap-around,
+    no truncated fractions, no objects)."""
+    arr = np.asarray(values)
+    if arr.dtype == object or arr.dtype.kind not in "iufb":
+        raise ValueError(f"`{name}` holds something other than numbers")
+    if np.issubdtype(dtype, np.integer):
+        info = np.iinfo(dtype)
+        if arr.size and (not np.all(np.isfinite(arr)) or arr.min() < info.min or arr.max() > info.max
+                         or np.any(arr != np.round(arr))):
+            raise ValueError(f"`{name}` holds values that are not {np.dtype(dtype).name} integers")
+    return np.ascontiguousarray(arr, dtype=dtype)
+
+
+def _load_npz(path: str):
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(arrays["meta_json"]).decode())
+    segments = json.loads(bytes(arrays["segments_json"]).decode())
+    return arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"], segments, meta
+
+
+def _load_json(path: str):
+    with open(path, encoding="utf-8") as f:
+        doc = json.load(f)
+    if not isinstance(doc, dict):
+        raise ValueError("the document is not an object")
+    return doc["t_s"], doc["ticks"], doc["goal_current"], doc["segment"], doc["segments"], doc["meta"]
+
+
+def _load_csv(path: str):
+    with open(path, encoding="utf-8", newline="") as f:
+        first = f.readline().rstrip("\n")
+        if not first.startswith(CSV_MAGIC):
+            raise ValueError(f"the first line is not `{CSV_MAGIC} {FORMAT_VERSION}`")
+        meta_line, seg_line = f.readline(), f.readline()
+        if not meta_line.startswith("# meta ") or not seg_line.startswith("# segments "):
+            raise ValueError("the meta and segments comment lines are missing")
+        meta = json.loads(meta_line[len("# meta "):])
+        segments = json.loads(seg_line[len("# segments "):])
+        reader = csv.reader(f)
+        if next(reader) != CSV_HEADER:
+            raise ValueError("the header is not " + ",".join(CSV_HEADER))
+        rows = [r for r in reader]
+    if any(len(r) != len(CSV_HEADER) for r in rows):
+        raise ValueError(f"a row does not have {len(CSV_HEADER)} columns")
+    t_s = [float(r[0]) for r in rows]
+    ints = np.array([[int(v) for v in r[1:]] for r in rows], dtype=np.int64).reshape(-1, len(CSV_HEADER) - 1)
+    return t_s, ints[:, :5], ints[:, 5], ints[:, 6], segments, meta
+
+
+_SEGMENT_FIELDS = {"file": str, "line": int, "column": int, "end_line": int, "end_column": int, "label": str,
+                   "space": str, "settle": bool, "duration_s": (int, float), "calls": list}
 
 
 def validate(t: Timeline, robot, source: str = "the timeline") -> None:
-    """Refuse a timeline that was tampered with or does not fit this robot, before anything moves."""
+    """Refuse a timeline that was tampered with or does not fit this robot, before anything moves.
+
+    Every field is checked, so nothing in the file can fail once the arm moves: the digest, the
+    format, the profile (the one the user chose, never one the file names), the shapes, the times,
+    every segment entry, every goal against the limits and every step against the servo's speed.
+    """
     prof = robot.profile
     if t.meta.get("format") != FORMAT_VERSION:
         raise TimelineError(f"{source}: timeline format {t.meta.get('format')!r}, this armscript reads {FORMAT_VERSION}",
@@ -207,17 +295,22 @@ def validate(t: Timeline, robot, source: str = "the timeline") -> None:
         raise TimelineError(f"{source}: the digest does not match its contents (the file was changed)",
                             help="compile the program again; never edit a timeline by hand")
     if t.meta.get("robot") != prof.name or t.meta.get("profile_digest") != prof.digest:
-        raise TimelineError(f"{source}: compiled for robot profile {t.meta.get('robot')!r} "
+        raise TimelineError(f"{source}: compiled for robot profile {str(t.meta.get('robot'))[:80]!r} "
                             f"(digest {str(t.meta.get('profile_digest'))[:12]}), not for {prof.name!r} "
-                            f"(digest {prof.digest[:12]})", help="compile it again for this robot")
+                            f"(digest {prof.digest[:12]}), the profile this run uses",
+                            help="compile the program again for this robot, or name the profile it was compiled "
+                                 "for with --robot if that is the arm's")
     n = len(t)
     if n == 0 or t.ticks.shape != (n, 5) or t.goal_current.shape != (n,) or t.segment.shape != (n,):
         raise TimelineError(f"{source}: the arrays do not have matching shapes")
-    if abs(float(t.meta.get("control_period_s", 0)) - prof.control_period_s) > 1e-12:
-        raise TimelineError(f"{source}: control period {t.meta.get('control_period_s')} s, the profile's is "
+    if abs(float(t.meta.get("control_period_s", 0) or 0) - prof.control_period_s) > 1e-12:
+        raise TimelineError(f"{source}: control period {t.meta.get('control_period_s')!r} s, the profile's is "
                             f"{prof.control_period_s} s")
-    if np.any(np.diff(t.t_s) <= 0):
-        raise TimelineError(f"{source}: sample times do not increase")
+    if not np.all(np.isfinite(t.t_s)) or t.t_s[0] != 0.0:
+        raise TimelineError(f"{source}: sample times are not finite numbers starting at 0")
+    if n > 1 and np.abs(np.diff(t.t_s) - prof.control_period_s).max() > 1e-6:
+        raise TimelineError(f"{source}: sample times are not one control period ({prof.control_period_s} s) apart")
+    _validate_segments(t, source)
     lo, hi = robot.joint_tick_limits
     bad = (t.ticks[:, :4] < lo) | (t.ticks[:, :4] > hi)
     if bad.any():
@@ -241,3 +334,21 @@ def validate(t: Timeline, robot, source: str = "the timeline") -> None:
         raise TimelineError(f"{source}: joint {col + 1} jumps {steps[row, col]} ticks in one period at row {row + 1} "
                             f"({t.line_of(row + 1)}); the servo manages {max_step:.0f}",
                             help="compile the program again; never edit a timeline by hand")
+
+
+def _validate_segments(t: Timeline, source: str) -> None:
+    """Every row's segment exists, segments run in order, and each entry has its fields' types."""
+    count = len(t.segments)
+    if t.segment.min() < -1 or t.segment.max() >= count or np.any(np.diff(t.segment) < 0):
+        raise TimelineError(f"{source}: the rows' segment numbers do not run 0..{count - 1} in order")
+    for i, seg in enumerate(t.segments):
+        for key, kind in _SEGMENT_FIELDS.items():
+            value = seg.get(key)
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise TimelineError(f"{source}: segment {i} has no valid `{key}`")
+        expect = seg.get("expect_object_mm")
+        if expect is not None and (isinstance(expect, bool) or not isinstance(expect, (int, float))
+                                   or not 0 < expect < 1000):
+            raise TimelineError(f"{source}: segment {i} has no valid `expect_object_mm`")
+        if not all(isinstance(c, str) for c in seg["calls"]):
+            raise TimelineError(f"{source}: segment {i} has no valid `calls`")
