@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 ARM    := $(VENV)/bin/arm
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-loaded bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# The suite must pass on a busy machine: the same tests with two CPU-bound processes beside them.
+test-loaded: $(STAMP)
+	@echo "== every test, with two CPU-bound processes running beside the suite =="
+	@sh -c 'for i in 1 2; do $(PY) -c "while True: pass" & done; \
+	        trap "kill \$$(jobs -p) 2>/dev/null" EXIT INT TERM; $(PY) -m pytest'
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'

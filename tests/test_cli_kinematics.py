@@ -5,7 +5,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 
 from armscript.interpreter.cli import main
 

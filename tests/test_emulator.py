@@ -11,10 +11,10 @@ import dynamixel_sdk.port_handler as sdk_port
 import pytest
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite, PacketHandler,
-    PortHandler,
 )
 
 from armscript.robot import protocol as p
+from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, PatientPortHandler
 from armscript.robot.control_table import HW_OVERLOAD, XM430_W350
 from armscript.robot.emulator import Realism, ServoChain, SimClock, parse_faults
 from armscript.robot.errors import UsageError
@@ -23,15 +23,21 @@ T = XM430_W350
 IDS = [11, 12, 13, 14, 15]
 
 
+#: Replies the test waits for: the emulator is a thread of this process, which the OS may
+#: deschedule (two CPU-bound processes beside the suite must not make it fail), so a reply may be
+#: late by this much. Tests that expect no reply pass a smaller margin to stay quick.
+PATIENT_MS = EMULATOR_REPLY_MARGIN_MS
+
+
 @pytest.fixture(autouse=True)
 def short_sdk_timeouts(monkeypatch):
-    # The SDK waits 2 x 16 ms of USB latency for an answer; a pty has none (reference §1). 10 ms
-    # leaves room for a garbage-collection pause of the test process (a 4 ms timer made tests flaky).
+    # The SDK waits 2 x 16 ms of USB latency for an answer; a pty has none (reference §1), so the
+    # base timeout is 22 ms and the margin above covers a busy machine.
     monkeypatch.setattr(sdk_port, "LATENCY_TIMER", 10)
 
 
-def open_port(chain):
-    port = PortHandler(chain.port)
+def open_port(chain, margin_ms: float = PATIENT_MS):
+    port = PatientPortHandler(chain.port, margin_ms)
     assert port.openPort() and port.setBaudRate(1_000_000)
     return port
 
@@ -190,7 +196,7 @@ def test_corrupt_and_garbage_input_is_dropped_without_harm(bus):
     port.writePort(list(b"\xff\xff\xfd\x00\x0b\xff\xff"))  # absurd length
     assert chain.wait_processed()
     assert chain._reader.dropped >= 2
-    time.sleep(PARTIAL := 0.15)  # a partial packet left by the garbage is dropped after a gap
+    time.sleep(0.15)  # a partial packet left by the garbage is dropped after a gap
     port.clearPort()
     assert ph.ping(port, 11)[1] == COMM_SUCCESS
 
@@ -304,7 +310,7 @@ def test_fault_spec_parsing():
 def test_faults_drop_and_corrupt_are_seeded():
     def lost(spec):
         with ServoChain([11], ideal=True, faults=parse_faults(spec)) as chain:
-            port = open_port(chain)
+            port = open_port(chain, margin_ms=30)  # most of these pings are meant to go unanswered
             ph = PacketHandler(2.0)
             results = [ph.ping(port, 11)[1] for _ in range(40)]
             port.closePort()
@@ -344,7 +350,7 @@ def test_arm_emulator_command_serves_until_sigterm():
     try:
         first = proc.stdout.readline()
         assert first.startswith("port: /dev/pts/")
-        port = PortHandler(first.split(":", 1)[1].strip())
+        port = PatientPortHandler(first.split(":", 1)[1].strip(), PATIENT_MS)
         assert port.openPort()
         ph = PacketHandler(2.0)
         assert ph.ping(port, 12)[:2] == (1020, COMM_SUCCESS)
@@ -361,7 +367,7 @@ def test_arm_emulator_control_channel_puts_an_object_between_the_fingers():
                              "--initial", "3000", "--control"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        port = PortHandler(proc.stdout.readline().split(":", 1)[1].strip())
+        port = PatientPortHandler(proc.stdout.readline().split(":", 1)[1].strip(), PATIENT_MS)
         assert port.openPort()
         ph = PacketHandler(2.0)
         assert ph.read4ByteTxRx(port, 15, T["Present_Position"].address)[:2] == (3000, COMM_SUCCESS)

@@ -1,7 +1,6 @@
 """Robot profiles: the built-in one loads; malformed ones are refused naming the file and key."""
 
 import math
-import re
 from importlib import resources
 
 import pytest

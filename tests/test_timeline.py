@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from armscript.interpreter.planning import timeline as tl
 from armscript.interpreter.cli import main
