@@ -73,9 +73,12 @@ def test_a_stalled_stream_never_sends_a_goal_step_larger_than_the_plan(stalled_r
     period = ROBOT.profile.control_period_s / SPEED  # wall time
     for j, sid in enumerate(ROBOT.profile.servo_ids[:4]):
         step = plan_step(timeline, j)
-        # one period holds at most one cycle's advance (MAX_ADVANCE_ROWS rows) and the write before
-        # it; the old catch-up burst sent dozens of rows within one period
-        bound = (MAX_ADVANCE_ROWS + 1) * step + 2
+        values = np.array([v for _, v, ok in chain.goals(sid) if ok], dtype=np.int64)
+        # per cycle: at most MAX_ADVANCE_ROWS of the plan's steps (+1 tick of rounding), whatever the stall
+        assert np.abs(np.diff(values)).max() <= MAX_ADVANCE_ROWS * step + 1, sid
+        # no catch-up burst: one period of wall time holds one period of the plan plus the capped
+        # advances of the cycles at its two edges; the old catch-up sent dozens of rows in one period
+        bound = (1 + 2 * MAX_ADVANCE_ROWS) * step + 2
         assert largest_goal_change_per_period(chain, report, sid, j, period) <= bound, sid
     assert_no_goal_outside_limits(chain, ROBOT)
 
