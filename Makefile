@@ -31,8 +31,10 @@ test: $(STAMP)
 # The suite must pass on a busy machine: the same tests with two CPU-bound processes beside them.
 test-loaded: $(STAMP)
 	@echo "== every test, with two CPU-bound processes running beside the suite =="
-	@sh -c 'for i in 1 2; do $(PY) -c "while True: pass" & done; \
-	        trap "kill \$$(jobs -p) 2>/dev/null" EXIT INT TERM; $(PY) -m pytest'
+	@$(PY) -c "while True: pass" >/dev/null 2>&1 & p1=$$!; \
+	 $(PY) -c "while True: pass" >/dev/null 2>&1 & p2=$$!; \
+	 trap 'kill $$p1 $$p2 2>/dev/null' EXIT INT TERM; \
+	 $(PY) -m pytest
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'

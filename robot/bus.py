@@ -102,6 +102,7 @@ class DynamixelBus:
         self.port: PortHandler | None = None
         self.ph = PacketHandler(profile.protocol)
         self.fast_read = False
+        self.stream_profile_ms = (20, 10)
         self._goal_writer = None
         self._current_writer = None
         self._state_reader = None
@@ -226,13 +227,13 @@ class DynamixelBus:
         """Return delay 0, joints in position mode and the gripper in current-based position mode,
         time-based profiles two periods long, the gripper's current limit, torque on."""
         ms = max(1, int(round(period_s * 1000)))
+        self.stream_profile_ms = (2 * ms, ms)
         for sid in self.ids:
             self.write(sid, "Torque_Enable", 0)
             self.write(sid, "Return_Delay_Time", 0)
             self.write(sid, "Operating_Mode", 5 if sid == self.gripper_id else 3)
             self.write(sid, "Drive_Mode", DRIVE_TIME_BASED)
-            self.write(sid, "Profile_Velocity", 2 * ms)
-            self.write(sid, "Profile_Acceleration", ms)
+        self.set_profile_ms(*self.stream_profile_ms)
         self.write(self.gripper_id, "Goal_Current", 0)
         self._goal_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Position"].address, 4)
         self._current_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Current"].address, 2)
@@ -242,6 +243,14 @@ class DynamixelBus:
         for sid in self.ids:
             self._state_reader.addParam(sid)
             self._error_reader.addParam(sid)
+
+    def set_profile_ms(self, total_ms: int, accel_ms: int) -> None:
+        """The time-based profile of every servo: a goal is reached ``total_ms`` after it is sent,
+        accelerating for ``accel_ms`` (Profile_Velocity and Profile_Acceleration in time-based mode)."""
+        accel_ms = min(int(accel_ms), int(total_ms) // 2)
+        for sid in self.ids:
+            self.write(sid, "Profile_Velocity", int(total_ms))
+            self.write(sid, "Profile_Acceleration", accel_ms)
 
     def torque(self, on: bool) -> None:
         for sid in self.ids:

@@ -29,6 +29,10 @@ APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way
 #: and the rest of the stall becomes slip (the program runs later, never faster than planned).
 MAX_ADVANCE_ROWS = 1.5
 STALL_WARNING_S = 0.1  # on a real port, a stall longer than this is a warning in the summary
+#: The settle correction aims beyond the target by at most this much: through the streaming profile
+#: (two periods) that is at most 600 ticks/s, about 53 deg/s, below the approach speed. A joint
+#: further off is still on its way and is waited for, not pushed.
+SETTLE_MAX_CORRECTION_TICKS = 12
 
 
 class HostClock:
@@ -186,8 +190,7 @@ class Runtime:
             self.bus.setup(self.period)
             state = self.bus.read_state()
             present = state.position
-            self._send(present, APPROACH_ROW)  # torque on holds where it is
-            self.bus.torque(True)
+            present = self._into_limits(present)  # torque goes on here
             self._approach(present)
             row = self._stream(report)
             self._progress(row, force=True)
@@ -230,6 +233,34 @@ class Runtime:
             self.bus.write_goals(self._safe(state.position))
         except Exception:  # noqa: BLE001 - the bus may be the thing that failed
             pass
+
+    def _into_limits(self, present) -> np.ndarray:
+        """Torque on, holding where the arm is. A servo outside the profile's limits (an arm moved
+        by hand while off) is brought to its nearest limit by the servo's own time-based profile,
+        at no more than the approach speed: one goal, at the limit, never a goal outside it.
+        Returns the pose the arm then holds (ticks, (5,))."""
+        present = np.asarray(present, dtype=np.int64)
+        safe = self._safe(present)
+        off = np.abs(safe - present)
+        if not off.any():
+            self._send(present, APPROACH_ROW)  # torque on holds where it is
+            self.bus.torque(True)
+            return present
+        per_rad = self.profile.servo.ticks_per_rev / (2 * math.pi)
+        speed = self.profile.limits.max_speed_rad_s * self.opt.approach_speed_share * per_rad  # ticks/s
+        servo_s = max(0.5, 1.5 * float(off.max()) / speed)  # a trapezoid with a third of its time ramping
+        self.bus.set_profile_ms(int(math.ceil(servo_s * 1000)), int(math.ceil(servo_s * 1000 / 3)))
+        self.bus.torque(True)  # the servos take their present position as the goal
+        self._send(safe, APPROACH_ROW)
+        deadline = self.clock.now() + servo_s / self.opt.time_scale + self.opt.settle_timeout_s
+        state = self._read_state(APPROACH_ROW)
+        while np.abs(state.position[:4] - safe[:4]).max() > self.opt.settle_tolerance_ticks:
+            if self.clock.now() > deadline or self.stop_event.is_set():
+                break
+            self.clock.sleep_until(self.clock.now() + self.period)
+            state = self._read_state(APPROACH_ROW)
+        self.bus.set_profile_ms(*self.bus.stream_profile_ms)
+        return safe
 
     def _approach(self, present) -> None:
         """A slow quintic joint move from where the arm is to the timeline's first pose."""
@@ -367,7 +398,9 @@ class Runtime:
             if np.all(np.abs(err) <= tol) or self.clock.now() > deadline or self.stop_event.is_set():
                 break
             goal = target.copy()
-            goal[:4] = target[:4] + np.rint(err * share).astype(np.int64)
+            push = np.clip(np.rint(err * share).astype(np.int64), -SETTLE_MAX_CORRECTION_TICKS,
+                           SETTLE_MAX_CORRECTION_TICKS)
+            goal[:4] = target[:4] + push
             self._send(goal, row)
             tries += 1
             share = max(share * 0.6, 0.1)

@@ -38,7 +38,7 @@ def run_on_emulator(program, faults="", speed=8.0, ideal=False, on_chain=None, i
     t = tl.compile_timeline(checked.program, dry)
     robot = checked.program.robot
     start = robot.profile.home_rad if initial_joints_rad is None else initial_joints_rad
-    home = robot.joints_to_ticks([start])[0]
+    home = robot.joints_to_ticks([start], check=initial_joints_rad is None)[0]  # a test may start outside
     initial = {sid: float(v) for sid, v in zip(robot.profile.servo_ids, list(home) + [robot.profile.gripper.open_tick])}
     chain = ServoChain(robot.profile.servo_ids, ideal=ideal, faults=parse_faults(faults), initial_ticks=initial,
                        clock=ScaledClock(speed))

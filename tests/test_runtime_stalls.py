@@ -109,3 +109,50 @@ def test_the_same_grip_with_the_cube_there_passes():
                'place cube at A\nmove cube A -> B\nhome\n')
     report, _, _ = run_on_emulator(program, speed=8, objects=True)
     assert report.completed, report.stop_reason
+
+
+def test_a_joint_outside_its_limits_at_start_is_brought_in_at_the_approach_speed():
+    import threading
+
+    # the shoulder moved by hand 25 degrees past its limit while the arm was off
+    lo, hi = ROBOT.joint_tick_limits
+    start = np.array(ROBOT.profile.home_rad, dtype=float)
+    shoulder_lo = ROBOT.ticks_to_joints(np.array([[lo[0], lo[1], lo[2], lo[3]]]), check=False)[0, 1]
+    start[1] = shoulder_lo - np.radians(25) * np.sign(start[1] - shoulder_lo)
+    samples, stop = [], threading.Event()
+
+    def watch(chain):  # the emulated shoulder's own position on its own clock, every few ms
+        def loop():
+            while not stop.is_set():
+                samples.append((chain.now(), chain.positions()[12]))
+                time.sleep(0.003)
+        threading.Thread(target=loop, daemon=True).start()
+
+    try:
+        report, chain, timeline = run_on_emulator(PROGRAM, speed=2.0, initial_joints_rad=start, on_chain=watch)
+    finally:
+        stop.set()
+    assert report.completed, report.stop_reason
+    assert_no_goal_outside_limits(chain, ROBOT)  # never a goal outside, not even to hold
+    per_rad = ROBOT.profile.servo.ticks_per_rev / (2 * np.pi)
+    approach = ROBOT.profile.limits.max_speed_rad_s * 0.25 * per_rad  # ticks/s of servo time
+    t = np.array([s[0] for s in samples])
+    pos = np.array([s[1] for s in samples])
+    assert pos[0] < lo[1] - 200  # it really started far outside
+    later = np.searchsorted(t, t + 0.05)  # speeds over 50 ms of servo time
+    ok = later < len(t)
+    fastest = np.max(np.abs(pos[later[ok]] - pos[ok]) / (t[later[ok]] - t[ok]))
+    assert fastest <= approach * 1.1, (fastest, approach)
+
+
+def test_settle_corrections_never_push_more_than_the_cap():
+    from armscript.robot.runtime import SETTLE_MAX_CORRECTION_TICKS
+
+    report, chain, timeline = run_on_emulator(PROGRAM, speed=8)
+    assert report.completed
+    for j in range(4):
+        sent = report.sent[report.sent_row >= 0, j].astype(np.int64)
+        rows = report.sent_row[report.sent_row >= 0]
+        # a correction is a goal beyond the row's own target: never by more than the cap
+        assert np.abs(sent - timeline.ticks[rows, j]).max() <= max(SETTLE_MAX_CORRECTION_TICKS,
+                                                                  MAX_ADVANCE_ROWS * plan_step(timeline, j) + 1)
