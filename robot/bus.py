@@ -71,8 +71,10 @@ def no_answer_help(silent: list[int], ids: list[int]) -> str:
         return (f"the servos from {silent[0]} on are silent while the ones before answer: check the cable from "
                 f"{before} to servo {silent[0]}")
     names = ", ".join(map(str, silent))
-    return (f"servo{'s' if len(silent) > 1 else ''} {names} do{'es' if len(silent) == 1 else ''} not answer while "
-            "the others do: check that servo's power and connectors, and its ID and baud rate (Dynamixel Wizard)")
+    one = len(silent) == 1
+    return (f"servo{'' if one else 's'} {names} do{'es' if one else ''} not answer while the others do: check "
+            f"{'that servo' if one else 'those servos'}' power and connectors, and "
+            f"{'its' if one else 'their'} ID and baud rate (Dynamixel Wizard)")
 
 
 @dataclass
@@ -163,9 +165,12 @@ class DynamixelBus:
         if last is None and failure is not None:
             raise BusError(f"the port {self.port_path} failed while {what}: {type(failure).__name__}: {failure}",
                            help=CHECK_HELP, servo_ids=ids, register=register)
+        # which servos are silent tells what to check (not while pinging: ping_all sums that up itself)
+        silent = self.silent_servos() if register != "PING" else []
+        help = no_answer_help(silent, self.ids) if silent else CHECK_HELP
         raise BusError(f"no answer from servo{'s' if len(ids) > 1 else ''} {', '.join(map(str, ids))} "
                        f"{what} ({register}) after {self.retries} tries ({self.ph.getTxRxResult(last)})",
-                       help=CHECK_HELP, servo_ids=ids, register=register)
+                       help=help, servo_ids=ids, register=register)
 
     def _raise_if_gone(self, exc: Exception, what: str, ids, register: str) -> None:
         """A port whose device node vanished (or that says it has no device) is unplugged; any
@@ -345,7 +350,8 @@ class DynamixelBus:
     def hardware_errors(self) -> dict[int, int]:
         """Hardware Error Status of every servo that reports one."""
         r = self._error_reader
-        if not self._group(r.txRxPacket, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status"):
+        fn = r.fastSyncRead if self.fast_read else r.txRxPacket  # one reply packet: one chance to be damaged
+        if not self._group(fn, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status"):
             raise self._no_answer("reading", "Hardware_Error_Status")
         addr = self.table["Hardware_Error_Status"].address
         return {sid: bits for sid in self.ids if (bits := r.getData(sid, addr, 1))}

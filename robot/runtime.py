@@ -133,6 +133,7 @@ class Runtime:
         self.stop_event = threading.Event()
         self.clock = clock or HostClock()
         self._cycles = 0
+        self._missed_hw = 0
         self.slip_s = 0.0
         self.stalls = 0
         self.longest_stall_s = 0.0
@@ -353,7 +354,7 @@ class Runtime:
             self._send(goal, row)
             self._read_state(row)
             self._cycles += 1
-            if report is not None and self._cycles % self.opt.hardware_check_every == 0:
+            if report is not None and (self._cycles % self.opt.hardware_check_every == 0 or self._missed_hw):
                 self._check_hardware()
             if report is not None:
                 self._progress(row)
@@ -376,7 +377,17 @@ class Runtime:
         self.stalls += 1
 
     def _check_hardware(self) -> None:
-        errors = self.bus.hardware_errors()
+        """Hardware Error Status of every servo; a read that fails after the bus's retries is tried
+        again at the next cycle, and only ``MAX_MISSED_READS`` failures in a row stop the run."""
+        try:
+            errors = self.bus.hardware_errors()
+        except BusError as exc:
+            self._missed_hw += 1
+            if "went away" in exc.message or self._missed_hw >= self.MAX_MISSED_READS:
+                raise
+            self.missed_reads += 1
+            return
+        self._missed_hw = 0
         if errors:
             from .control_table import hardware_error_text
 

@@ -1,0 +1,51 @@
+"""The bus survives what real buses do: damaged and late packets cost a retry, not the run; a
+silent servo is named exactly, with help that fits the pattern; only a vanished port is unplugged."""
+
+import pytest
+
+from armscript.robot import load_robot
+from armscript.robot.bus import CHECK_HELP, no_answer_help
+
+from conftest import assert_no_goal_outside_limits, run_on_emulator
+
+ROBOT = load_robot()
+IDS = list(ROBOT.profile.servo_ids)
+SHORT = 'robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nmove to (180, 80, 80)\nhome\n'
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_five_percent_of_damaged_replies_are_survived(seed):
+    report, chain, _ = run_on_emulator(SHORT, faults=f"corrupt=0.05,seed={seed}", speed=4)
+    assert report.completed, report.stop_reason
+    assert any(e.kind == "fault" or e.kind == "rx" for e in chain.trace)
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
+@pytest.mark.parametrize("sid", [11, 13, 15])
+def test_one_silent_servo_is_named_exactly(sid):
+    report, chain, _ = run_on_emulator(SHORT, faults=f"silence={sid}@2s", speed=4)  # while streaming
+    assert not report.completed
+    assert f"no answer from servo {sid} " in report.stop_reason
+    others = [i for i in IDS if i != sid]
+    assert not any(f"servo {o} " in report.stop_reason.split("help:")[0] for o in others)
+    if sid == IDS[-1]:  # the last of the chain: the cable into it
+        assert f"the cable from servo {IDS[-2]} to servo {sid}" in report.stop_reason
+    else:
+        assert "while the others do" in report.stop_reason
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
+def test_the_help_fits_the_pattern_of_silent_servos():
+    assert no_answer_help(IDS, IDS) == CHECK_HELP  # all silent: power, the U2D2, the baud rate
+    assert "servo 11 does not answer while the others do" in no_answer_help([11], IDS)
+    assert "the cable from servo 12 to servo 13" in no_answer_help([13, 14, 15], IDS)
+    assert "servo 12 does not answer while the others do" in no_answer_help([12], IDS)
+    assert "servos 12, 14 do not answer" in no_answer_help([12, 14], IDS)
+    assert "those servos' power" in no_answer_help([12, 14], IDS)
+
+
+def test_a_late_reply_is_a_retry_not_an_unplugged_port():
+    # drop packets so that replies go missing now and then: every miss is retried, none is "gone"
+    report, _, _ = run_on_emulator(SHORT, faults="drop=0.08,seed=9", speed=4)
+    assert report.completed, report.stop_reason
+    assert "went away" not in report.stop_reason
