@@ -21,6 +21,7 @@ import numpy as np
 from . import servo_map
 from .bus import BusError, DynamixelBus
 from .errors import ArmError
+from .files import atomic_output
 
 
 APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
@@ -108,6 +109,11 @@ class RunReport:
         return float(np.percentile(self.lateness_s, q) * 1000) if self.lateness_s.size else 0.0
 
     def save_log(self, path: str, meta: dict) -> None:
+        """Write the run log (.npz) atomically: an old log at ``path`` stays whole on any failure."""
+        with atomic_output(path, "log") as tmp:
+            self._write_log(tmp, meta)
+
+    def _write_log(self, path: str, meta: dict) -> None:
         np.savez_compressed(path, sent_t=self.sent_t, sent=self.sent, sent_row=self.sent_row, read_t=self.read_t,
                             read=self.read, read_row=self.read_row, lateness_s=self.lateness_s,
                             meta_json=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8))
@@ -338,8 +344,8 @@ class Runtime:
                 goal = np.rint(ticks[i] + frac * (ticks[i + 1] - ticks[i])).astype(np.int64)
             i = min(i, n - 1)
             row = int(rows[i])
+            self.current_row = row  # APPROACH_ROW during the approach
             if report is not None:
-                self.current_row = row
                 for k in range(crossed + 1, i + 1):  # every row passed: its segment start and current
                     r = int(rows[k])
                     units = int(self.t.goal_current[r])
@@ -514,15 +520,40 @@ def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:
     return best
 
 
-def install_interrupt(runtime: Runtime):
-    """Ctrl-C (and SIGTERM) stop the stream at the next cycle; returns a function that undoes it."""
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
+                     if hasattr(signal, name))
+
+
+def ignore_stop_signals() -> None:
+    """After a command's run: ignore the stop signals for the rest of the process. Python puts the
+    default action back for its own handlers while it shuts down, so a Ctrl-C then would end the
+    process by the signal (exit -2) after the summary was printed; an ignored signal stays ignored."""
+    for sig in STOP_SIGNALS:
+        try:
+            signal.signal(sig, signal.SIG_IGN)
+        except (OSError, ValueError):
+            pass
+
+
+def install_interrupt(runtime: Runtime, out=sys.stderr):
+    """Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream at the next cycle (the arm holds); a
+    second one says the safe stop is under way and changes nothing. Returns a function that puts
+    the previous handlers back."""
     old = {}
 
     def handler(signum, frame):
+        if runtime.stop_event.is_set():
+            try:
+                out.write("\nstopping safely: the arm holds, the log and summary are being written\n")
+            except (OSError, ValueError):
+                pass
         runtime.stop_event.set()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        old[sig] = signal.signal(sig, handler)
+    for sig in STOP_SIGNALS:
+        try:
+            old[sig] = signal.signal(sig, handler)
+        except (OSError, ValueError):  # not the main thread, or a signal this platform cannot catch
+            pass
 
     def restore():
         for sig, h in old.items():

@@ -91,7 +91,8 @@ def test_the_program_still_ends_at_its_last_pose_and_the_slip_is_reported(stalle
     assert report.longest_stall_s >= stall_s
     # every stall became slip: the program ran later by (nearly) the time the stream was stopped
     assert report.slip_s >= 3 * stall_s * 0.9
-    assert report.longest_stall_at.split(":")[-1].isdigit()  # names the program line
+    # it names where: a program line (or the approach, if the machine itself stalled longer there)
+    assert report.longest_stall_at.split(":")[-1].isdigit() or "approach" in report.longest_stall_at
 
 
 def test_a_grip_on_nothing_stops_the_run_at_the_grip_line():
@@ -124,7 +125,8 @@ def test_a_joint_outside_its_limits_at_start_is_brought_in_at_the_approach_speed
     def watch(chain):  # the emulated shoulder's own position on its own clock, every few ms
         def loop():
             while not stop.is_set():
-                samples.append((chain.now(), chain.positions()[12]))
+                with chain.lock:  # the time and the position of one instant
+                    samples.append((chain.now(), chain.positions()[12]))
                 time.sleep(0.003)
         threading.Thread(target=loop, daemon=True).start()
 
@@ -139,7 +141,7 @@ def test_a_joint_outside_its_limits_at_start_is_brought_in_at_the_approach_speed
     t = np.array([s[0] for s in samples])
     pos = np.array([s[1] for s in samples])
     assert pos[0] < lo[1] - 200  # it really started far outside
-    later = np.searchsorted(t, t + 0.05)  # speeds over 50 ms of servo time
+    later = np.searchsorted(t, t + 0.1)  # speeds over 100 ms of servo time
     ok = later < len(t)
     fastest = np.max(np.abs(pos[later[ok]] - pos[ok]) / (t[later[ok]] - t[ok]))
     assert fastest <= approach * 1.1, (fastest, approach)

@@ -3,8 +3,33 @@
 ``program`` (check, fmt, compile), ``kinematics`` (fk, ik), ``run`` (run, ports), ``plot`` (plot,
 animate, reach), ``emulator`` (emulator). Each module's ``register`` adds its subcommands and
 imports what they need only when they run.
+
+This module imports nothing heavy itself, so a Ctrl-C while the rest loads is caught by ``main``
+("interrupted", exit 1) instead of ending in a traceback.
 """
 
-from .main import EXIT_ERRORS, EXIT_OK, EXIT_USAGE, build_parser, main
+import sys
+
+
+def main(argv=None) -> int:
+    try:
+        from .main import main as run_main
+
+        return run_main(argv)
+    except KeyboardInterrupt:
+        try:
+            sys.stderr.write("interrupted\n")
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 1
+
+
+def __getattr__(name: str):
+    if name in ("EXIT_ERRORS", "EXIT_OK", "EXIT_USAGE", "build_parser"):
+        from . import main as main_module
+
+        return getattr(main_module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["EXIT_ERRORS", "EXIT_OK", "EXIT_USAGE", "build_parser", "main"]

@@ -45,7 +45,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _streams_present() -> None:
+    """A closed standard output or error (``arm check p.arm >&-``) leaves ``sys.stdout`` None:
+    write to nowhere instead of failing, so the exit code still tells the result."""
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w", encoding="utf-8"))
+
+
 def main(argv: list[str] | None = None) -> int:
+    _streams_present()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

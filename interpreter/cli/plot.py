@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from armscript.robot.errors import UsageError
+from armscript.robot.files import atomic_output, refuse_overwriting
 
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 
@@ -51,14 +53,13 @@ def _built(path: str):
 
 
 def _save(fig, path: str) -> None:
-    try:
-        fig.savefig(path)
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
+    with atomic_output(path, "picture") as tmp:
+        fig.savefig(tmp, format=Path(path).suffix.lower().lstrip("."))
 
 
 def run_plot(args) -> int:
     _suffix(args.output, IMAGE_SUFFIXES)
+    refuse_overwriting(args.output, [args.program, args.log], "picture")
     built = _built(args.program)
     if built is None:
         return 1
@@ -68,6 +69,10 @@ def run_plot(args) -> int:
     log = read = rows = None
     if args.log:
         log, read, rows = plotting.executed_tool_path(checked.robot, args.log)
+        if not len(rows):
+            sys.stderr.write(f"warning: {args.log} has no positions from the program itself (the run stopped "
+                             "before the first pose); drawing the plan alone\n")
+            log = read = rows = None
     fig, axes = plotting.plot_program(checked, dry, f"{args.program} — {dry.samples.t_s[-1]:.1f} s", log=log)
     if log is not None:
         from armscript.robot import servo_map
@@ -83,6 +88,7 @@ def run_plot(args) -> int:
 
 def run_animate(args) -> int:
     _suffix(args.output, (".gif",))
+    refuse_overwriting(args.output, [args.program], "animation")
     if not 0.5 <= args.fps <= 50:
         raise UsageError("--fps takes 0.5 to 50")
     built = _built(args.program)
@@ -91,13 +97,15 @@ def run_animate(args) -> int:
     checked, dry = built
     from ..views import plotting
 
-    n = plotting.animate_program(checked, dry, args.output, fps=args.fps, title=Path(args.program).name)
+    with atomic_output(args.output, "animation") as tmp:
+        n = plotting.animate_program(checked, dry, tmp, fps=args.fps, title=Path(args.program).name)
     print(f"wrote {args.output} ({n} frames)")
     return 0
 
 
 def run_reach(args) -> int:
     _suffix(args.output, IMAGE_SUFFIXES)
+    refuse_overwriting(args.output, [args.program], "picture")
     points = None
     if args.program:
         built = _built(args.program)

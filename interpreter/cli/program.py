@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from armscript.robot.files import refuse_overwriting, write_text_atomic
+
 from ..language.checker import check
 from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, sort_key, summary_line
 from ..language.formatter import format_program
@@ -113,6 +115,7 @@ def build(path: str, robot=None, diagnostics_format: str = "full"):
 def run_compile(args) -> int:
     from ..planning import timeline as tl
 
+    refuse_overwriting(args.output, [args.program], "timeline")
     built = build(args.program, diagnostics_format=args.format)
     if built is None:
         return 1
@@ -138,8 +141,7 @@ def run_fmt(args) -> int:
         if out != source.text:
             changed.append(path)
             if not args.check:
-                with open(path, "w", encoding="utf-8") as f:
-                    f.write(out)
+                write_text_atomic(path, out, "program")  # a full disk leaves the program whole
     for path in changed:
         print(f"{'would reformat' if args.check else 'reformatted'} {path}")
     if failed:

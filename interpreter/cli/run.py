@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from armscript.robot.errors import UsageError
+from armscript.robot.errors import ArmError, UsageError
+from armscript.robot.files import refuse_overwriting
 
 #: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -100,8 +101,10 @@ class _EmulatorProcess:
             cmd.append("--ideal")
         if faults:
             cmd += ["--faults", faults]
+        # its own session: a Ctrl-C at the terminal reaches the runtime (which stops and holds), not
+        # the servos, as with real hardware
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True)
+                                     text=True, start_new_session=True)
         first = self.proc.stdout.readline()
         if not first.startswith("port: "):
             err = self.proc.stderr.read()
@@ -134,7 +137,9 @@ class _EmulatorProcess:
 
 def run_run(args) -> int:
     from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus, latency_timer_warnings
-    from armscript.robot.runtime import STALL_WARNING_S, RunOptions, Runtime, install_interrupt
+    from armscript.robot.runtime import (
+        STALL_WARNING_S, RunOptions, Runtime, ignore_stop_signals, install_interrupt,
+    )
 
     from ..planning import timeline as tl
 
@@ -152,6 +157,8 @@ def run_run(args) -> int:
         from armscript.robot.emulator import parse_faults
 
         parse_faults(args.emulator_faults)  # a bad spec is bad usage, before anything runs
+    if args.log:
+        refuse_overwriting(args.log, [args.program], "log")
     timeline, robot = _timeline_for(args.program, args.robot)
     if timeline is None:
         return 1
@@ -173,24 +180,27 @@ def run_run(args) -> int:
                          time_scale=args.emulator_speed if chain is not None else 1.0)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
-    restore = install_interrupt(runtime)
+    # Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream and hold. They stay caught to the end of
+    # the command (a late one only says the stop is under way), so a second Ctrl-C can cut neither
+    # the safe stop, nor the log, nor the summary short.
+    install_interrupt(runtime)
     try:
         report = runtime.run()
     finally:
-        restore()
         if chain is not None:
             chain.stop()
     if args.log:
         try:
             report.save_log(args.log, {"program": args.program, "timeline_digest": timeline.digest,
                                        "port": port, "emulator": chain is not None})
-        except OSError as exc:
-            sys.stderr.write(f"warning: could not write the log {args.log}: {exc.strerror}\n")
+        except ArmError as exc:
+            sys.stderr.write(f"warning: could not write the log: {exc.message}\n")
     if chain is None and report.longest_stall_s > STALL_WARNING_S:
         report.warnings.append(f"the computer stalled for {report.longest_stall_s * 1000:.0f} ms at "
                                f"{report.longest_stall_at}: the arm paused there and went on later (no jump); "
                                "close other programs, or use a less busy computer for the arm")
     _print_summary(args, timeline, report)
+    ignore_stop_signals()  # the run is over and the arm holds: a late Ctrl-C must not kill the exit
     return report.exit_code
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
-from pathlib import Path
 
 from armscript.robot.errors import UsageError
+from armscript.robot.files import read_regular
 
 
 @dataclass(frozen=True)
@@ -63,17 +63,13 @@ class SourceFile:
         return len(self._line_starts)
 
 
+MAX_PROGRAM_BYTES = 16 * 1024 * 1024  # a program larger than this is refused unread
+
+
 def read_source(path: str) -> SourceFile:
-    """Read a program as UTF-8; a missing file, a folder or other bytes raise ``UsageError`` (exit 2)."""
-    p = Path(path)
-    if p.is_dir():
-        raise UsageError(f"{path}: is a folder, not a program", help="give the path of an .arm file")
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot read: {exc.strerror}") from None
+    """Read a program as UTF-8; a missing file, a folder, a pipe or device, a file over
+    ``MAX_PROGRAM_BYTES`` or other bytes than UTF-8 raise ``UsageError`` (exit 2)."""
+    data = read_regular(path, MAX_PROGRAM_BYTES, "program")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -24,6 +24,7 @@ import numpy as np
 
 from armscript.robot import servo_map
 from armscript.robot.errors import ArmError, UsageError
+from armscript.robot.files import atomic_output
 
 FORMAT_VERSION = 1
 CSV_HEADER = ["t_s", "j1", "j2", "j3", "j4", "gripper", "goal_current", "segment"]
@@ -71,8 +72,11 @@ class Timeline:
         return h.hexdigest()
 
     def line_of(self, row: int) -> str:
-        """'file:line' of the source line a row came from (or 'the start')."""
-        seg = int(self.segment[min(max(row, 0), len(self) - 1)])
+        """'file:line' of the source line a row came from ('the start pose' for the start row, 'the
+        approach to the first pose' for row -1, which the runtime logs the approach at)."""
+        if row < 0:
+            return "the approach to the first pose"
+        seg = int(self.segment[min(row, len(self) - 1)])
         if seg < 0:
             return "the start pose"
         s = self.segments[seg]
@@ -133,10 +137,8 @@ def save(timeline: Timeline, path: str) -> None:
     if suffix not in writers:
         raise UsageError(f"{path}: unknown timeline format {suffix or '(none)'}",
                          help="name the output .npz (to run), .csv or .json")
-    try:
-        writers[suffix](timeline, path)
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
+    with atomic_output(path, "timeline") as tmp:  # the old file stays whole until the new one is
+        writers[suffix](timeline, tmp)
 
 
 def _save_npz(t: Timeline, path: str) -> None:

@@ -141,8 +141,8 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
 
     try:
         with np.load(log_path) as z:
-            read, rows = z["read"], z["read_row"]
-    except (OSError, KeyError, ValueError) as exc:
+            read, rows = np.asarray(z["read"]).reshape(-1, 5), np.asarray(z["read_row"]).reshape(-1)
+    except (OSError, KeyError, ValueError, TypeError, EOFError) as exc:
         raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
                          help="make one with `arm run ... --log RUN.npz`") from None
     from armscript.robot.runtime import APPROACH_ROW

@@ -1,0 +1,172 @@
+"""Nothing the user wrote is ever lost, and every signal gets an answer.
+
+Writes go to a temporary file renamed into place: a full disk (simulated with RLIMIT_FSIZE), an
+output that is the input (the same file, through a symlink or a hard link) and a log over the
+timeline leave every file whole. A run stopped by any signal, or by Ctrl-C twice, holds the arm
+(judged by the emulated servos' own registers afterwards), prints its summary and writes its log."""
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+
+from armscript.robot import load_robot
+from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, PatientPortHandler
+from armscript.robot.control_table import XM430_W350 as T
+
+ROOT = Path(__file__).parent.parent
+ROBOT = load_robot()
+ARM = [sys.executable, "-m", "armscript.interpreter"]
+LONG = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nrepeat 30 {\n  move to (200, 0, 60)\n'
+        '  move to (180, 80, 80)\n}\n')
+
+
+def arm(*args, **kw):
+    proc = subprocess.run([*ARM, *map(str, args)], capture_output=True, text=True, timeout=120, **kw)
+    assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr, proc.stderr
+    return proc
+
+
+def test_fmt_on_a_full_disk_leaves_the_program_whole(tmp_path):
+    prog = tmp_path / "messy.arm"
+    body = "".join(f"move   to (200,{i % 50},  60)\n" for i in range(400))  # > 4 KiB once formatted
+    original = 'robot "openmanipulator-x"\nsettings { pitch -60 deg }\n' + body
+    prog.write_text(original)
+
+    def small_disk():  # writes past 4 KiB fail as on a full disk (EFBIG instead of ENOSPC)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+
+    proc = subprocess.run([*ARM, "fmt", str(prog)], capture_output=True, text=True, preexec_fn=small_disk,
+                          timeout=60)
+    assert proc.returncode == 2 and "cannot write" in proc.stderr and "Traceback" not in proc.stderr
+    assert prog.read_text() == original
+    assert [p.name for p in tmp_path.iterdir()] == ["messy.arm"]  # no temporary file left behind
+    assert arm("fmt", prog).returncode == 0 and prog.read_text() != original
+
+
+@pytest.mark.parametrize("how", ["same path", "symlink", "hard link"])
+def test_an_output_that_is_the_input_is_refused(tmp_path, how):
+    prog = tmp_path / "p.json"  # a program may have any name
+    text = 'robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\n'
+    prog.write_text(text)
+    out = {"same path": prog, "symlink": tmp_path / "out.json", "hard link": tmp_path / "out2.json"}[how]
+    if how == "symlink":
+        out.symlink_to(prog)
+    elif how == "hard link":
+        os.link(prog, out)
+    proc = arm("compile", prog, "-o", out)
+    assert proc.returncode == 2 and "overwrite its input" in proc.stderr
+    assert prog.read_text() == text
+
+
+def test_a_log_over_the_timeline_is_refused(tmp_path):
+    prog = tmp_path / "s.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\n')
+    t = tmp_path / "t.npz"
+    assert arm("compile", prog, "-o", t).returncode == 0
+    before = t.read_bytes()
+    proc = arm("run", t, "--log", t, "--quiet")
+    assert proc.returncode == 2 and "overwrite its input" in proc.stderr
+    assert t.read_bytes() == before
+    proc = arm("plot", prog, "-o", t, "--log", t)  # a picture over its own log
+    assert proc.returncode == 2 and t.read_bytes() == before
+
+
+def test_writing_through_a_symlink_replaces_the_link_not_its_target(tmp_path):
+    prog = tmp_path / "s.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\n')
+    keep = tmp_path / "keep.npz"
+    keep.write_bytes(b"precious")
+    link = tmp_path / "out.npz"
+    link.symlink_to(keep)
+    assert arm("compile", prog, "-o", link).returncode == 0
+    assert keep.read_bytes() == b"precious" and not link.is_symlink()
+
+
+@pytest.fixture
+def emulator():
+    proc = subprocess.Popen([*ARM, "emulator", "--ideal"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    port = proc.stdout.readline().split(":", 1)[1].strip()
+    yield port
+    proc.terminate()
+    proc.wait(timeout=5)
+
+
+def servos_hold(port) -> bool:
+    """Read the emulated servos' own registers: torque on, not moving, the goal where they are."""
+    ph, pt = PacketHandler(2.0), PatientPortHandler(port, EMULATOR_REPLY_MARGIN_MS)
+    assert pt.openPort() and pt.setBaudRate(1_000_000)
+    try:
+        time.sleep(0.2)  # any last goal reached
+        for sid in ROBOT.profile.servo_ids[:4]:
+            torque, r1, _ = ph.read1ByteTxRx(pt, sid, T["Torque_Enable"].address)
+            moving, r2, _ = ph.read1ByteTxRx(pt, sid, T["Moving"].address)
+            goal, r3, _ = ph.read4ByteTxRx(pt, sid, T["Goal_Position"].address)
+            present, r4, _ = ph.read4ByteTxRx(pt, sid, T["Present_Position"].address)
+            assert {r1, r2, r3, r4} == {COMM_SUCCESS}
+            if torque != 1 or moving or abs(goal - present) > 3:
+                return False
+        return True
+    finally:
+        pt.closePort()
+
+
+def start_run(tmp_path, port):
+    prog = tmp_path / "long.arm"
+    prog.write_text(LONG)
+    log = tmp_path / "run.npz"
+    proc = subprocess.Popen([*ARM, "run", str(prog), "--port", port, "--progress", "json", "--log", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stdout:  # wait until it streams
+        if json.loads(line).get("event") == "progress" and json.loads(line)["t_s"] > 0.3:
+            break
+    return proc, log
+
+
+@pytest.mark.parametrize("signals", [["SIGINT"], ["SIGINT", "SIGINT"], ["SIGTERM"], ["SIGHUP"], ["SIGQUIT"]],
+                         ids=lambda s: "+".join(s))
+def test_every_stop_signal_holds_the_arm_and_keeps_the_summary_and_log(tmp_path, emulator, signals):
+    proc, log = start_run(tmp_path, emulator)
+    try:
+        for name in signals:
+            proc.send_signal(getattr(signal, name))
+            time.sleep(0.05)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "holds where it is" in err and "long.arm:" in err
+    assert "ran:" in err  # the summary
+    with np.load(log) as z:
+        assert len(z["sent"]) > 10 and len(z["read"]) > 10
+    assert servos_hold(emulator)
+
+
+def test_ctrl_c_while_the_command_loads_is_interrupted_not_a_traceback():
+    for delay in (0.12, 0.18, 0.25):
+        p = subprocess.Popen([*ARM, "check", str(ROOT / "programs" / "cubes.arm")], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        err = p.communicate(timeout=30)[1]
+        assert "Traceback" not in err
+        # finished first, or "interrupted"; on a busy machine the signal may still come while Python
+        # itself starts (before any armscript code runs), which ends it silently by the signal
+        assert p.returncode in (0, 1) or (p.returncode == -signal.SIGINT and not err.strip()), err
+
+
+def test_a_closed_standard_output_still_gives_the_exit_code():
+    for args, code in (((ROOT / "programs" / "draw.arm",), 0), (("/nonexistent.arm",), 2)):
+        proc = subprocess.run([*ARM, "check", *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, close_fds=True, preexec_fn=lambda: os.close(1))
+        assert proc.returncode == code and "Traceback" not in proc.stderr
