@@ -1,9 +1,11 @@
 """Compile a long drawing (>= 60,000 samples) and compare with the CLI's own start-up, same run.
 
 Prints samples per second and the ratio of compile time to `arm --version` start-up time
-(target <= 2x), and checks that `arm check` does not import matplotlib.
+(target <= 2x), and checks that `arm check` does not import matplotlib. Then the check's cost per
+line: `arm check` of programs of N and 5N lines of `wait` (the start-up subtracted), which must be
+linear (per line, the second costs at most 1.2x the first) and is reported in ms per line.
 
-    python bench/compile.py
+    python bench/compile.py [--lines 10000]
 """
 
 from __future__ import annotations
@@ -45,7 +47,22 @@ def timed(cmd, repeats=5) -> float:
     return statistics.median(times)
 
 
+def check_per_line(arm, tmp: Path, lines: int, startup: float) -> tuple[float, float]:
+    """(ms per line at N lines, at 5N lines) of `arm check`, start-up subtracted."""
+    out = []
+    for n in (lines, 5 * lines):
+        prog = tmp / f"waits{n}.arm"
+        prog.write_text('robot "openmanipulator-x"\n' + "wait 1 ms\n" * n)
+        out.append(max(0.0, timed(arm + ["check", str(prog)], repeats=1) - startup) * 1000 / n)
+    return out[0], out[1]
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--lines", type=int, default=10_000)
+    args = ap.parse_args()
     arm = [sys.executable, "-m", "armscript.interpreter"]
     with tempfile.TemporaryDirectory() as tmp:
         prog = Path(tmp) / "long.arm"
@@ -59,6 +76,7 @@ def main() -> None:
         assert n >= 60_000, n
         check_imports = subprocess.run(arm[:1] + ["-X", "importtime", "-m", "armscript.interpreter", "check",
                                                   str(prog)], capture_output=True, text=True).stderr
+        small, large = check_per_line(arm, Path(tmp), args.lines, startup)
     print(f"samples: {n:,}")
     print(f"CLI start-up (arm --version): {startup * 1000:.0f} ms")
     print(f"arm compile (whole process):  {compile_s * 1000:.0f} ms = {n / compile_s:,.0f} samples/s")
@@ -66,6 +84,9 @@ def main() -> None:
     print(f"ratio compile / start-up: {ratio:.2f} (target <= 2: {'met' if ratio <= 2 else 'NOT met'})")
     heavy = [m for m in ("matplotlib", "scipy", "pandas") if f" {m}" in check_imports]
     print(f"arm check imports matplotlib: {'yes (BAD)' if 'matplotlib' in heavy else 'no'}")
+    linear = large <= 1.2 * small
+    print(f"arm check per line: {small:.3f} ms at {args.lines:,} lines, {large:.3f} ms at {5 * args.lines:,} "
+          f"(linear: {'yes' if linear else 'NO'}; budget 0.2 ms per line: {'met' if large <= 0.2 else 'NOT met'})")
 
 
 if __name__ == "__main__":

@@ -39,14 +39,16 @@ def read_regular(path: str, limit_bytes: int, what: str = "file") -> bytes:
         raise UsageError(f"{path}: is a folder, not a {what}", help=f"give the path of a {what}") from None
     except OSError as exc:
         raise UsageError(f"{path}: cannot read: {exc.strerror}") from None
-    with os.fdopen(fd, "rb") as f:
-        st = os.fstat(f.fileno())
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
         if stat.S_ISDIR(st.st_mode):
             raise UsageError(f"{path}: is a folder, not a {what}", help=f"give the path of a {what}")
-        if not stat.S_ISREG(st.st_mode):
-            raise UsageError(f"{path}: not a regular file (a pipe or a device)", help=f"give the path of a {what}")
-        if st.st_size > limit_bytes:
-            raise UsageError(f"{path}: {st.st_size:,} bytes, more than a {what} can be ({limit_bytes:,})")
+        raise UsageError(f"{path}: not a regular file (a pipe or a device)", help=f"give the path of a {what}")
+    if st.st_size > limit_bytes:
+        os.close(fd)
+        raise UsageError(f"{path}: {st.st_size:,} bytes, more than a {what} can be ({limit_bytes:,})")
+    with os.fdopen(fd, "rb") as f:
         try:
             data = f.read(limit_bytes + 1)
         except OSError as exc:

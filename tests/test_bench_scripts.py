@@ -14,7 +14,7 @@ BENCH = Path(__file__).parent.parent / "bench"
     # Without the optional roboticstoolbox (`make bench` installs it) the IK script says so.
     ("ik.py", ["--targets", "3000", "--rtb-targets", "20", "--rounds", "1"],
      ("ratio to ETS.ik_LM, pitch per target", "roboticstoolbox-python is not installed")),
-    ("compile.py", [], ("ratio compile / start-up: ",)),
+    ("compile.py", ["--lines", "500"], ("ratio compile / start-up: ",)),
     ("runtime.py", ["--cycles", "100", "--repeats", "1"], ("software / bus time: ",)),
 ], ids=["ik", "compile", "runtime"])
 def test_bench_script_runs(script, args, expect):

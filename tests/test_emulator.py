@@ -386,3 +386,35 @@ def test_arm_emulator_control_channel_puts_an_object_between_the_fingers():
         assert proc.wait(timeout=5) == 0
     finally:
         proc.kill()
+
+
+def test_a_client_that_never_reads_replies_cannot_stall_the_chain():
+    # 64 KB of PINGs written without reading a reply: a real bus drops what the host does not take
+    # in; the emulator must drop replies, not block, and answer the next client normally
+    with ServoChain(IDS, ideal=True) as chain:
+        fd = os.open(chain.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            ping = p.instruction_packet(11, p.PING, b"")
+            sent, deadline = 0, time.monotonic() + 20
+            while sent < 64 * 1024:
+                assert time.monotonic() < deadline, "the chain stopped reading: it is stuck writing replies"
+                try:
+                    sent += os.write(fd, ping * 64)
+                except BlockingIOError:
+                    time.sleep(0.001)
+            assert chain.wait_processed(timeout=10)
+            assert chain.dropped_replies > 0
+        finally:
+            os.close(fd)
+        port = open_port(chain)
+        port.clearPort()
+        assert PacketHandler(2.0).ping(port, 12)[1] == COMM_SUCCESS
+        port.closePort()
+        assert not chain.errors
+
+
+@pytest.mark.parametrize("initial", ["nan,2048", "inf,2048", "1e30,2048", "2048"])
+def test_arm_emulator_refuses_bad_initial_positions(initial):
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "emulator", "--servos", "11-12",
+                           "--initial", initial], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2 and "--initial" in proc.stderr and "Traceback" not in proc.stderr

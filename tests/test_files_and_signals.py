@@ -159,10 +159,12 @@ def test_ctrl_c_while_the_command_loads_is_interrupted_not_a_traceback():
         time.sleep(delay)
         p.send_signal(signal.SIGINT)
         err = p.communicate(timeout=30)[1]
-        assert "Traceback" not in err
-        # finished first, or "interrupted"; on a busy machine the signal may still come while Python
-        # itself starts (before any armscript code runs), which ends it silently by the signal
-        assert p.returncode in (0, 1) or (p.returncode == -signal.SIGINT and not err.strip()), err
+        # Finished first, or "interrupted". On a busy machine the signal may still come while Python
+        # itself starts (site, runpy), before any armscript code runs: Python's own message then,
+        # which names no armscript file. Once armscript's code runs, nothing but "interrupted".
+        pythons_own = "armscript" not in err and p.returncode in (-signal.SIGINT, 1, 120)
+        assert p.returncode in (0, 1) or pythons_own, err
+        assert "Traceback" not in err or pythons_own, err
 
 
 def test_a_closed_standard_output_still_gives_the_exit_code():
@@ -170,3 +172,20 @@ def test_a_closed_standard_output_still_gives_the_exit_code():
         proc = subprocess.run([*ARM, "check", *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               text=True, close_fds=True, preexec_fn=lambda: os.close(1))
         assert proc.returncode == code and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["check", "fmt", "run"])
+def test_a_fifo_or_a_device_as_the_program_is_refused_without_hanging(tmp_path, command):
+    fifo = tmp_path / "p.arm"
+    os.mkfifo(fifo)
+    proc = arm(command, fifo)
+    assert proc.returncode == 2 and "not a regular file" in proc.stderr
+    zero = tmp_path / "z.arm"
+    zero.symlink_to("/dev/zero")
+    proc = arm(command, zero)
+    assert proc.returncode == 2 and "not a regular file" in proc.stderr
+
+
+def test_a_path_too_long_for_the_system_is_bad_usage():
+    proc = arm("check", "x" * 5000 + ".arm")
+    assert proc.returncode == 2 and "characters long" in proc.stderr

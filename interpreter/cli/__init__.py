@@ -13,7 +13,7 @@ import sys
 
 def main(argv=None) -> int:
     try:
-        from .main import main as run_main
+        from .app import main as run_main
 
         return run_main(argv)
     except KeyboardInterrupt:
@@ -26,7 +26,7 @@ def main(argv=None) -> int:
 
 def __getattr__(name: str):
     if name in ("EXIT_ERRORS", "EXIT_OK", "EXIT_USAGE", "build_parser"):
-        from . import main as main_module
+        from . import app as main_module
 
         return getattr(main_module, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import signal
 import sys
@@ -52,6 +53,10 @@ def run_emulator(args) -> int:
             raise UsageError(f"bad --initial {args.initial!r}", help="give one tick per servo: 2048,2048,...") from None
         if len(ticks) != len(ids):
             raise UsageError(f"--initial gives {len(ticks)} positions for {len(ids)} servos")
+        bad = [v for v in ticks if not math.isfinite(v) or not -1_048_575 <= v <= 1_048_575]
+        if bad:
+            raise UsageError(f"bad --initial position {bad[0]!r}",
+                             help="give a finite tick per servo, e.g. 2048 (the middle of a turn)")
         initial = dict(zip(ids, ticks))
     if not 0.1 <= args.speed <= 20:
         raise UsageError("--speed takes 0.1 to 20")

@@ -86,6 +86,7 @@ class ServoChain:
         self._master = self._slave = -1
         self.port = ""
         self.unplugged = False
+        self.dropped_replies = 0  # replies the host never read, dropped when the pty was full
         self._pending_faults = sorted(
             [(t, "silence", sid) for sid, t in self.faults.silence]
             + [(t, "overload", sid) for sid, t in self.faults.overload]
@@ -98,6 +99,7 @@ class ServoChain:
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # raw before anyone opens it; we keep this fd open (see reference §1)
         tty.setraw(self._master)
+        os.set_blocking(self._master, False)  # a reply nobody reads is dropped, never waited on
         self.port = os.ttyname(self._slave)
         self._t_start = self.clock.now()
         self._thread = threading.Thread(target=self._serve, name="servo-chain", daemon=True)
@@ -248,7 +250,11 @@ class ServoChain:
             i = int(self.rng.integers(0, len(packet)))
             packet = packet[:i] + bytes([packet[i] ^ (1 << int(self.rng.integers(0, 8)))]) + packet[i + 1:]
         try:
-            os.write(self._master, packet)
+            os.write(self._master, packet)  # the master is non-blocking: see start()
+        except BlockingIOError:
+            # nobody reads the replies and the pty's buffer is full: a real bus drops what the host
+            # does not take in, and the chain must keep serving (never block on a reader)
+            self.dropped_replies += 1
         except OSError:
             pass
 

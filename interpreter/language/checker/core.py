@@ -28,6 +28,7 @@ from .settings import KIND_DIMS, SETTINGS
 from .values import Scalar, Unknown, Vector, bare_to, kind_phrase, show_scalar, unit_hint
 
 MAX_STEPS = 200_000  # statements evaluated, all repeats and calls unrolled
+MAX_CUBES_PER_SPOT = 100
 DEFAULT_ROBOT = "openmanipulator-x"
 
 
@@ -237,6 +238,20 @@ class Checker:
         if isinstance(a, Unknown) or isinstance(b, Unknown):
             return Unknown(e.span)
         op = e.op
+        with np.errstate(all="ignore"):  # an overflow is reported below, as a diagnostic
+            result = self._arith(e, a, b, op)
+        if isinstance(result, Scalar) and not math.isfinite(result.value) or \
+                isinstance(result, Vector) and not np.all(np.isfinite(result.values)):
+            self.err("E0204", "the result is too large to represent", e.span, "this overflows",
+                     help="use numbers of a sensible size")
+            return Unknown(e.span)
+        return result
+
+    def _arith(self, e: ast.BinOp, a, b, op: str):
+        if isinstance(a, Vector) and isinstance(b, Vector) and op in "*/":
+            self.err("E0202", f"cannot {'multiply' if op == '*' else 'divide'} two points", e.span,
+                     "both sides are points", help="scale a point by a plain number, e.g. (1, 2, 3) * 2")
+            return Unknown(e.span)
         if isinstance(a, Vector) or isinstance(b, Vector):
             if op in "+-":
                 if not (isinstance(a, Vector) and isinstance(b, Vector)):
@@ -321,8 +336,13 @@ class Checker:
             raise Abort
         return value
 
-    def count(self, e, what: str) -> int:
+    def count(self, e, what: str, most: int | None = None) -> int:
+        """A whole number from 0 (to ``most``, if given; E0209 otherwise)."""
         value = self.scalar(e, "count")
+        if most is not None and value > most:
+            self.err("E0209", f"{what} is too large", e.span, f"this is {value:g}; at most {most:,}",
+                     help=f"use at most {most:,}")
+            raise Abort
         if value != int(value) or value < 0:
             self.err("E0209", f"{what} must be a whole number", e.span, f"this is {value:g}",
                      help="write 0, 1, 2, ...")

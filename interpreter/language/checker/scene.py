@@ -8,7 +8,7 @@ import difflib
 
 from .. import ast
 from .. import ops as O
-from .core import Abort, Checker
+from .core import MAX_CUBES_PER_SPOT, Abort, Checker
 from .settings import SETTINGS, example_value
 
 
@@ -35,7 +35,7 @@ def spot_decl(ck: Checker, s):
 
 def place_decl(ck: Checker, s):
     ck.before_scene_change(s)
-    n = 1 if s.count is None else ck.count(s.count, "the number of cubes")
+    n = 1 if s.count is None else ck.count(s.count, "the number of cubes", most=MAX_CUBES_PER_SPOT)
     if n == 0:
         ck.warn("W0009", "places no cube", s.span, "zero cubes")
         return

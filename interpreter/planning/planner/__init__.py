@@ -34,17 +34,36 @@ HANDLERS = {
 }
 
 
+#: The longest program armscript plans: every control period of it becomes a sample and a timeline
+#: row (about 150 bytes each while checking), so two hours is about 110 MB. A longer program is
+#: refused at the command that crosses it, before anything is sampled.
+MAX_PROGRAM_S = 2 * 3600.0
+
+
 def plan(checked) -> Plan:
     """Plan every op of a checked program; an op that cannot be planned leaves its diagnostic in
-    ``Plan.diagnostics`` and planning goes on with the next."""
+    ``Plan.diagnostics`` and planning goes on with the next. Planning stops at the op that takes
+    the program past ``MAX_PROGRAM_S`` (E0309), dropping that op's segments."""
     ctx = PlanContext(checked)
+    total = 0.0
     for i, op in enumerate(checked.ops):
         ctx.op_index, ctx.op = i, op
+        before = len(ctx.out.segments)
         try:
             HANDLERS[type(op)](ctx, op)
         except PlanError:
             pass
+        total += sum(s.duration_s for s in ctx.out.segments[before:])
+        if total > MAX_PROGRAM_S:
+            del ctx.out.segments[before:]
+            try:
+                ctx.fail("E0309", "the program lasts too long", f"this takes it past {MAX_PROGRAM_S / 3600:g} hours",
+                         help="every control period of a program is planned and checked before the arm moves; "
+                              "split it into shorter programs, or wait less")
+            except PlanError:
+                pass
+            break
     return ctx.out
 
 
-__all__ = ["HANDLERS", "Plan", "PlanContext", "PlanError", "Segment", "object_alignment", "plan"]
+__all__ = ["HANDLERS", "MAX_PROGRAM_S", "Plan", "PlanContext", "PlanError", "Segment", "object_alignment", "plan"]

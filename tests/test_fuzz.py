@@ -1,0 +1,76 @@
+"""Grammar-aware fuzzing of the language: mutations of the shipped and test programs, token by
+token, each checked in-process by `arm check`. Whatever the input, the answer is exit 0, 1 or 2
+with diagnostics, never an "internal error" (the CLI's last line of defence) or a traceback.
+
+A few hundred seeded cases run in `make test`; set ARM_FUZZ_CASES=20000 for a longer run. A failure
+prints the seed and the mutated program, so it repeats."""
+
+import os
+import random
+import re
+from pathlib import Path
+
+from armscript.interpreter.cli import main
+
+ROOT = Path(__file__).parent.parent
+SOURCES = sorted((ROOT / "programs").glob("*.arm")) + sorted((ROOT / "tests" / "programs" / "valid").glob("*.arm"))
+CASES = int(os.environ.get("ARM_FUZZ_CASES", "300"))
+TOKEN = re.compile(r'"[^"\n]*"|#[^\n]*|\d+(?:\.\d*)?(?:e[+-]?\d+)?|[A-Za-z_][A-Za-z_0-9]*|->|[{}()\[\],*/+\-%]|\n|\s+|.')
+NUMBERS = ["0", "-0", "1", "-1", "1e308", "1e-308", "1e999", "1000000000", "0.0000001", "360", "-720", "3.5"]
+UNITS = ["mm", "cm", "m", "deg", "rad", "s", "ms", "mm/s", "deg/s", "%", "inch", "kg"]
+KEYWORDS = ["robot", "cube", "size", "spot", "at", "place", "cubes", "pen", "holder", "paper", "plate", "center",
+            "radius", "knob", "height", "settings", "task", "let", "move", "to", "by", "straight", "flip", "toward",
+            "away", "stack", "onto", "up", "down", "home", "grip", "open", "close", "wait", "pick", "return",
+            "draw", "on", "line", "arc", "from", "rotate_plate", "face", "repeat", "times", "in", "pitch", "auto",
+            "elbow", "profile", "quintic", "cubic", "linear", "trapezoid", "force", "close", "->", "{", "}", "(", ")",
+            ",", "*", "/", "+", "-"]
+
+
+def mutate(text: str, rng: random.Random, others: list[str]) -> str:
+    tokens = TOKEN.findall(text)
+    words = [i for i, t in enumerate(tokens) if t.strip()]
+    for _ in range(rng.randint(1, 4)):
+        if not words:
+            break
+        i = rng.choice(words)
+        kind = rng.randrange(9)
+        if kind == 0:
+            tokens[i] = ""  # delete
+        elif kind == 1:
+            tokens[i] = tokens[i] + " " + tokens[i]  # duplicate
+        elif kind == 2 and i + 2 < len(tokens):
+            tokens[i], tokens[i + 2] = tokens[i + 2], tokens[i]  # swap neighbours
+        elif kind == 3 and re.fullmatch(r"[\d.]+(e[+-]?\d+)?", tokens[i]):
+            tokens[i] = rng.choice(NUMBERS)
+        elif kind == 4:
+            tokens[i] = rng.choice(KEYWORDS)
+        elif kind == 5:
+            tokens[i] = tokens[i] + " " + rng.choice(UNITS)
+        elif kind == 6:
+            tokens[i] = rng.choice(NUMBERS) + " " + rng.choice(UNITS)
+        elif kind == 7:  # a line from another program
+            line = rng.choice(rng.choice(others).splitlines() or [""])
+            tokens[i] = "\n" + line + "\n"
+        else:
+            tokens[i] = rng.choice(["{", "}", "(", ")", "\n", "#", '"', "->", "repeat 3 {"])
+    return "".join(tokens)
+
+
+def test_mutated_programs_get_diagnostics_never_an_internal_error(tmp_path, capsys):
+    texts = [p.read_text() for p in SOURCES]
+    failures = []
+    codes = {0: 0, 1: 0, 2: 0}
+    for seed in range(CASES):
+        rng = random.Random(seed)
+        program = mutate(rng.choice(texts), rng, texts)
+        path = tmp_path / f"fuzz{seed}.arm"
+        path.write_text(program)
+        code = main(["check", "--format", "concise", str(path)])
+        out = capsys.readouterr()
+        if code not in codes or "internal error" in out.err or "Traceback" in out.err:
+            failures.append((seed, code, out.err[-600:], program[:1500]))
+            continue
+        codes[code] += 1
+    assert not failures, "\n\n".join(f"seed {s}: exit {c}\n{e}\n--- program ---\n{p}" for s, c, e, p in failures[:3])
+    assert codes[1] > CASES // 4, codes  # most mutations are errors the checker explains
+    assert codes[0] > 0, codes  # and some still check clean (the dry run ran on them)
