@@ -179,3 +179,23 @@ def test_a_csv_timeline_is_still_a_plain_table_after_its_comment_lines(compiled)
     assert lines[3] == ",".join(tl.CSV_HEADER)
     t = [float(r.split(",")[0]) for r in lines[4:]]
     assert np.allclose(np.diff(t), 0.01) and math.isclose(t[0], 0.0)
+
+
+def test_robot_option_is_honoured_or_refused(compiled, tmp_path):
+    prog = tmp_path / "p.arm"
+    prog.write_text(SHORT)
+    proc = arm_run(prog, "--robot", "no-such-arm", "--quiet")
+    assert proc.returncode == 2 and "no-such-arm" in proc.stderr
+    proc = arm_run(compiled["npz"], "--robot", "openmanipulator-x", "--quiet", "--emulator-speed", "4")
+    assert proc.returncode == 0, proc.stderr
+    # a profile with another calibration: the timeline compiled for the stock one is refused ...
+    from importlib import resources
+
+    text = (resources.files("armscript.robot.profiles") / "openmanipulator-x.toml").read_text()
+    other = tmp_path / "my-arm.toml"
+    other.write_text(text.replace("openmanipulator-x", "my-arm", 1))
+    proc = arm_run(compiled["npz"], "--robot", other, "--quiet")
+    assert proc.returncode == 1 and "compiled for robot profile" in proc.stderr
+    # ... and the program itself runs with it (--robot replaces its `robot` line)
+    proc = arm_run(prog, "--robot", other, "--quiet", "--emulator-speed", "4")
+    assert proc.returncode == 0, proc.stderr
