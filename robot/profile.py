@@ -71,6 +71,19 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class CollisionModel:
+    """The arm's parts as capsules (``collision.LinkShape``), the margin every part keeps from
+    every object, and the pairs of parts not joined to each other (checked for self-collision)."""
+
+    links: tuple
+    margin_mm: float
+    self_pairs: tuple[tuple[int, int], ...]
+
+    def index(self, name: str) -> int:
+        return [link.name for link in self.links].index(name)
+
+
+@dataclass(frozen=True)
 class RobotProfile:
     """A validated robot profile. ``digest`` is the SHA-256 of the file's bytes."""
 
@@ -89,6 +102,7 @@ class RobotProfile:
     gripper: Gripper
     home_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     base_play_gain: float = 0.0
+    collision: CollisionModel | None = None  # None: the profile has no [collision] table
 
     @property
     def joint_limits_rad(self) -> np.ndarray:
@@ -215,6 +229,8 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
     drawing = r.sub("drawing")
     base_play_gain = drawing.number("base_play_gain", low=0.0, high=1.0)
 
+    collision = _collision(r.sub("collision"), source) if "collision" in r.table else None
+
     bus = r.sub("bus")
     protocol = bus.number("protocol")
     if protocol != 2.0:
@@ -236,7 +252,37 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
         gripper=gripper,
         home_rad=home,
         base_play_gain=base_play_gain,
+        collision=collision,
     )
+
+
+def _collision(r: "_Reader", source: str) -> CollisionModel:
+    from .collision import FRAME_INDEX, LinkShape
+
+    links = []
+    tables = r.get("links", list)
+    for i, table in enumerate(tables):
+        lr = _Reader(table, source, f"collision.links[{i}]")
+        frames = []
+        for end in ("from", "to"):
+            frame = lr.string(f"{end}_frame")
+            if frame not in FRAME_INDEX:
+                raise ProfileError(source, lr.key(f"{end}_frame"), f"unknown frame {frame!r}",
+                                   help="frames: " + ", ".join(FRAME_INDEX))
+            frames.append(FRAME_INDEX[frame])
+        finger = lr.integer("finger", low=-1, high=1) if "finger" in lr.table else 0
+        links.append(LinkShape(lr.string("name"), frames[0], tuple(lr.vector("from_mm", 3)), frames[1],
+                               tuple(lr.vector("to_mm", 3)), lr.number("radius_mm", low=0.0, high=500.0), finger))
+    names = [link.name for link in links]
+    if len(set(names)) != len(names):
+        raise ProfileError(source, "collision.links", "two parts have the same name")
+    pairs = []
+    for pair in r.get("self_pairs", list):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(p in names for p in pair)):
+            raise ProfileError(source, "collision.self_pairs", f"{pair!r} is not a pair of part names",
+                               help="parts: " + ", ".join(names))
+        pairs.append((names.index(pair[0]), names.index(pair[1])))
+    return CollisionModel(tuple(links), r.number("margin_mm", low=0.0, high=100.0), tuple(pairs))
 
 
 def _joint(r: "_Reader", index: int) -> Joint:

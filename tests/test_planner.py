@@ -25,7 +25,8 @@ def planned(src):
 
 
 def test_flip_strategies_are_chosen_from_reachable_grasps():
-    prog, d = planned("spot A at (150, -100)\nspot C at (150, 100)\nspot F at (260, 0)\nplace 2 cubes at A\n"
+    # C far enough out that a quarter turn on the way needs no grasp that folds the arm into itself
+    prog, d = planned("spot A at (150, -100)\nspot C at (170, 120)\nspot F at (260, 0)\nplace 2 cubes at A\n"
                       "move cube A -> C flip toward\nflip cube at C by 180 deg\nmove cube A -> F\n")
     assert d.ok, d.diagnostics
     text = "\n".join(explain(prog))

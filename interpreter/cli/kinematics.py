@@ -86,6 +86,10 @@ def run_ik(args) -> int:
     res = robot.ik([args.xyz], pitch_deg=args.pitch, elbow=args.elbow)
     ok = bool(res.reachable[0])
     intervals = res.pitch_intervals_deg[0]
+    reason = res.reason(0) if not ok else ""
+    if ok and robot.profile.collision is not None:  # joint angles that put the arm into itself
+        reason = _inside_the_arm(robot, res.joints[0])
+        ok = not reason
     if args.json:
         out = {"target_mm": args.xyz, "pitch_deg": args.pitch, "elbow": args.elbow, "reachable": ok,
                "reachable_pitch_deg": [list(iv) for iv in intervals]}
@@ -94,7 +98,7 @@ def run_ik(args) -> int:
             out["joints_deg"] = [round(math.degrees(float(v)), 6) for v in res.joints[0]]
             out["ticks"] = [int(t) for t in res.ticks[0]]
         else:
-            out["reason"] = res.reason(0)
+            out["reason"] = reason
         print(json.dumps(out, indent=2))
         return 0 if ok else 1
     if ok:
@@ -103,8 +107,11 @@ def run_ik(args) -> int:
         return 0
     x, y, z = args.xyz
     sys.stderr.write(f"error: ({x:g}, {y:g}, {z:g}) mm is out of reach with elbow {args.elbow}\n"
-                     f"  reason: {res.reason(0)}\n")
-    if intervals:
+                     f"  reason: {reason}\n")
+    if reason.startswith("inside"):
+        sys.stderr.write("  help: choose a target the arm can reach without folding into itself: further from "
+                         "the base, or higher\n")
+    elif intervals:
         sys.stderr.write(f"  help: reachable with pitch {format_intervals_deg(intervals)}\n")
     else:
         other = "down" if args.elbow == "up" else "up"
@@ -115,6 +122,22 @@ def run_ik(args) -> int:
         else:
             sys.stderr.write("  help: no pitch and no elbow reaches this point; move it closer to the robot\n")
     return 1
+
+
+def _inside_the_arm(robot, joints_rad) -> str:
+    """Why these joint angles put one part of the arm into another ("" when they do not)."""
+    from armscript.robot.collision import self_distances
+
+    model = robot.profile.collision
+    frames = robot.frames(np.asarray(joints_rad, dtype=float)[None, :])
+    d, pairs = self_distances(model, frames, [robot.profile.gripper.opening_mm[0]])
+    k = int(np.argmin(d[0]))
+    if d[0, k] >= 0:
+        return ""
+    i, j = pairs[k]
+    names = [link.name.replace("_", " ") for link in model.links]
+    where = "inside the robot's base" if "base" in (names[i], names[j]) else "inside the arm itself"
+    return f"{where}: the {names[j]} would be {-d[0, k]:.0f} mm into the {names[i]}"
 
 
 _BATCH_COLUMNS = ["x", "y", "z", "pitch_deg", "elbow", "reachable", "j1_rad", "j2_rad", "j3_rad", "j4_rad",

@@ -72,6 +72,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
     "E0312": ("cubes wider than the gripper", "`cube size` exceeds the gripper's opening in the robot profile."),
     # dry run
+    "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
+              "spot under the plate. Move the spot."),
     "E0401": ("out of reach", "A target, or a sample along a motion, that no joint angles reach at the pitch and "
               "elbow asked; the label says by how much, the help which pitches would work there."),
     "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "
@@ -83,6 +85,13 @@ CODES: dict[str, tuple[str, str]] = {
               "duration that fits."),
     "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
               "smoother profile."),
+    "E0408": ("the arm would hit an object", "A part of the arm (a capsule of the profile's `[collision]`) "
+              "comes closer than the collision margin to a cube stack, the pen holder, the plate or its knob at "
+              "some sample of a motion. What the gripper means to touch (the cube it moves, the holder while "
+              "taking the pen, the knob while turning the plate) is exempt. The label says which part, how "
+              "deep and where."),
+    "E0409": ("the arm would hit itself", "Two parts of the arm that are not joined (the gripper and the base, "
+              "say) come closer than the collision margin."),
     "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
               "the base axis or a branch of the inverse kinematics."),
     # warnings

@@ -161,3 +161,4 @@ class Scene:
     paper_z_mm: float | None
     plate: Plate | None
     clearance_mm: float = 30.0
+    collision_margin_mm: float | None = None  # None: the robot profile's

@@ -17,6 +17,7 @@ from armscript.robot import kinematics as kin
 from armscript.robot.model import describe_status, format_intervals_deg
 
 from ..language.diagnostics import Diagnostic, error
+from . import collisions
 from .planner import Plan, plan
 from .sampler import Samples, sample
 
@@ -41,7 +42,8 @@ def dry_run(checked) -> DryRun:
         return cached
     p = plan(checked)
     s = sample(p, checked.robot)
-    diags = list(p.diagnostics) + _check_samples(p, s, checked.robot)
+    diags = (list(p.diagnostics) + collisions.declaration_diagnostics(checked) + _check_samples(p, s, checked.robot)
+             + collisions.check_collisions(checked, p, s))
     result = DryRun(p, s, diags)
     checked._dry_run = result
     return result

@@ -489,7 +489,8 @@ class Checker:
     def scene(self) -> O.Scene:
         return O.Scene(self.robot.name, self.cube_size, dict(self.spots),
                        {name: self.initial_counts.get(name, 0) for name in self.spots},
-                       self.pen_holder, self.paper_z, self.plate)
+                       self.pen_holder, self.paper_z, self.plate,
+                       collision_margin_mm=self.settings["collision margin"])
 
 
 class Expansion(Exception):

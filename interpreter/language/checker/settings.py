@@ -33,6 +33,8 @@ SETTINGS: dict[str, SettingSpec] = {
     "pen pitch": SettingSpec("angle", math.radians(-60), help="gripper pitch while drawing"),
     "pen speed": SettingSpec("speed", 10.0, help="speed of the pen-down ramp"),
     "grip force": SettingSpec("percent", 40.0, help="gripper force, percent of the maximum current"),
+    "collision margin": SettingSpec("length", None, help="how far every part of the arm stays from every object "
+                                    "(default: the robot profile's, 5 mm)"),
 }
 
 KIND_DIMS = {"length": U.LENGTH, "angle": U.ANGLE, "time": U.TIME, "speed": U.SPEED,

@@ -48,6 +48,7 @@ def plan(checked) -> Plan:
     total = 0.0
     for i, op in enumerate(checked.ops):
         ctx.op_index, ctx.op = i, op
+        ctx.touching = frozenset()
         before = len(ctx.out.segments)
         try:
             HANDLERS[type(op)](ctx, op)

@@ -52,6 +52,9 @@ class Segment:
     force_percent: float = 40.0
     settle: bool = False
     expect_object_mm: float | None = None  # a grip that should stop on an object this wide
+    stacks: dict = field(default_factory=dict)  # cubes on each spot while this segment runs
+    touching: frozenset = frozenset()  # objects the gripper means to touch here (collision exemptions)
+    plate_angle_rad: float = 0.0  # the plate's turn while this segment runs
 
 
 @dataclass
@@ -87,6 +90,9 @@ class PlanContext:
         self.op_index = 0
         self.op = None
         self.current_force = g.default_force_percent
+        # what the gripper means to touch during the current op: ("cube", spot, level), ("holder",),
+        # ("knob",); the collision check exempts these (the domain modules set it, plan() clears it)
+        self.touching: frozenset = frozenset()
 
     def explain(self, text: str) -> None:
         self.out.explain.setdefault(self.op_index, []).append(text)
@@ -176,7 +182,7 @@ class PlanContext:
             self.op_index, self.op.span, self.op.call_stack, label, "joint", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end.copy(), elbow_up=motion.elbow_up,
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
-            settle=settle))
+            settle=settle, stacks=dict(self.stacks), touching=self.touching, plate_angle_rad=self.plate_angle))
         self.q = q_end.copy()
 
     def cartesian(self, path, length_mm: float, end_point, end_pitch: float, motion: O.Motion, label: str,
@@ -191,7 +197,7 @@ class PlanContext:
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, elbow_up=motion.elbow_up,
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
-            settle=settle))
+            settle=settle, stacks=dict(self.stacks), touching=self.touching, plate_angle_rad=self.plate_angle))
         self.q = q_end.copy()
 
     def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
@@ -218,7 +224,8 @@ class PlanContext:
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "hold", duration, "cubic",
             q_start=self.q.copy(), q_end=self.q.copy(), gripper_start_mm=self.gripper_mm, gripper_end_mm=opening,
-            force_percent=force, settle=True, expect_object_mm=expect_object_mm))
+            force_percent=force, settle=True, expect_object_mm=expect_object_mm, stacks=dict(self.stacks),
+            touching=self.touching, plate_angle_rad=self.plate_angle))
         self.gripper_mm = opening
 
     def hold(self, seconds: float, label: str) -> None:
@@ -228,7 +235,8 @@ class PlanContext:
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "hold", duration, "linear",
             q_start=self.q.copy(), q_end=self.q.copy(), gripper_start_mm=self.gripper_mm,
-            gripper_end_mm=self.gripper_mm, force_percent=self.force()))
+            gripper_end_mm=self.gripper_mm, force_percent=self.force(), stacks=dict(self.stacks),
+            touching=self.touching, plate_angle_rad=self.plate_angle))
 
     def force(self) -> float:
         """The grip force (percent) the gripper holds with now: the last one asked for."""

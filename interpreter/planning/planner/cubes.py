@@ -15,6 +15,7 @@ from collections import deque
 
 import numpy as np
 
+from armscript.robot import collision
 from armscript.robot import kinematics as kin
 
 from ...language import ops as O
@@ -31,6 +32,7 @@ FLIP_TOLERANCE_DEG = 10.0
 
 def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
     ctx.current_force = op.force_percent
+    ctx.touching = frozenset({("cube", op.source, op.level_from)})  # it is in the gripper from the grasp on
     _move_cube(ctx, op, op.source, op.dest, op.flip_rad, op.level_from, op.level_to)
     ctx.stacks[op.source] -= 1
     ctx.stacks[op.dest] += 1
@@ -38,6 +40,7 @@ def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
 
 def flip_cube(ctx: PlanContext, op: O.FlipCubeOp):
     ctx.current_force = op.force_percent
+    ctx.touching = frozenset({("cube", op.spot, op.level)})
     _move_cube(ctx, op, op.spot, op.spot, op.flip_rad, op.level, op.level)
 
 
@@ -134,12 +137,20 @@ def _grasp_mask(ctx: PlanContext, contact) -> np.ndarray:
 
 
 def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
-    """Reachable at ``pitches`` with the elbow up and every frame above the tool clear of the table."""
+    """Reachable at ``pitches`` with the elbow up, every frame above the tool clear of the table,
+    and (with the profile's collision model) no part of the arm within the margin of another,
+    the gripper open: grasps that fold the arm into itself are never chosen."""
     raw = kin.inverse(ctx.robot.geometry, points, pitches, True)
     ok = raw.status == kin.IKStatus.OK
     if ok.any():
         frames = ctx.robot.frames(raw.q[ok])
         ok[ok] = (frames[:, 2:4, 2, 3] >= ctx.profile.limits.table_clearance_mm).all(axis=1)
+    model = ctx.profile.collision
+    if ok.any() and model is not None and model.self_pairs:
+        frames = ctx.robot.frames(raw.q[ok])
+        d, _ = collision.self_distances(model, frames, np.full(len(frames), ctx.profile.gripper.opening_mm[1]))
+        margin = ctx.scene.collision_margin_mm if ctx.scene.collision_margin_mm is not None else model.margin_mm
+        ok[ok] = d.min(axis=1) >= margin
     return ok
 
 

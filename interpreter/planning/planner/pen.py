@@ -24,6 +24,7 @@ ARC_RAMP_MM = 5.0  # an arc speeds up and slows down over this much of its lengt
 
 
 def pick_pen(ctx: PlanContext, op: O.PickPenOp):
+    ctx.touching = frozenset({("holder",)})
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx)
     g = ctx.profile.gripper
@@ -37,6 +38,7 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
 
 
 def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
+    ctx.touching = frozenset({("holder",)})
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx)
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])

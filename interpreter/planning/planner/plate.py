@@ -18,6 +18,7 @@ KNOB_WIDTH_MM = 12.0  # the plate's knob, where the fingers hold it
 
 
 def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
+    ctx.touching = frozenset({("knob",)})
     plate = ctx.scene.plate
     if op.mode == "by":
         delta = op.angle_rad
