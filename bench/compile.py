@@ -57,6 +57,26 @@ def check_per_line(arm, tmp: Path, lines: int, startup: float) -> tuple[float, f
     return out[0], out[1]
 
 
+def collision_share(program: Path) -> tuple[float, float]:
+    """(the collision check's time, the rest of `arm check`'s in-process work), both s, best of 3,
+    for one program."""
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning import collisions, dryrun
+
+    text = program.read_text()
+    rest, coll = [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        checked = check(parse(text, str(program)).program).program
+        d = dryrun.dry_run(checked)
+        t1 = time.perf_counter()
+        collisions.check_collisions(checked, d.plan, d.samples)
+        coll.append(time.perf_counter() - t1)
+        rest.append(t1 - t0 - coll[-1])  # dry_run already ran the check once
+    return min(coll), min(rest)
+
+
 def main() -> None:
     import argparse
 
@@ -84,6 +104,10 @@ def main() -> None:
     print(f"ratio compile / start-up: {ratio:.2f} (target <= 2: {'met' if ratio <= 2 else 'NOT met'})")
     heavy = [m for m in ("matplotlib", "scipy", "pandas") if f" {m}" in check_imports]
     print(f"arm check imports matplotlib: {'yes (BAD)' if 'matplotlib' in heavy else 'no'}")
+    coll, rest = collision_share(Path(__file__).parent.parent / "programs" / "cubes.arm")
+    share = coll / max(rest, 1e-9)
+    print(f"collision check of programs/cubes.arm: {coll * 1000:.0f} ms, {share:.0%} of the rest of the check "
+          f"(budget 30%: {'met' if share <= 0.3 else 'NOT met'})")
     linear = large <= 1.2 * small
     print(f"arm check per line: {small:.3f} ms at {args.lines:,} lines, {large:.3f} ms at {5 * args.lines:,} "
           f"(linear: {'yes' if linear else 'NO'}; budget 0.2 ms per line: {'met' if large <= 0.2 else 'NOT met'})")

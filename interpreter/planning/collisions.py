@@ -139,10 +139,16 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
         si, li = np.nonzero(near)
         d, _ = col.capsule_object_distance(a[si, li][:, None], b[si, li][:, None], radius[li][:, None], obj.shape)
         record("object", d[:, 0], li, si, obj.words)
+    names = model.links
     for i, j in model.self_pairs:
-        d = col.capsule_capsule_distance(a[:, i], b[:, i], radius[i], a[:, j], b[:, j], radius[j])
-        names = model.links
-        record("self", d, np.full(d.shape, i), np.arange(d.size),
+        # bounding spheres first: only the poses where the two parts may be within the margin
+        ci, cj = (a[:, i] + b[:, i]) / 2, (a[:, j] + b[:, j]) / 2
+        reach = (np.linalg.norm(b[:, i] - a[:, i], axis=1) + np.linalg.norm(b[:, j] - a[:, j], axis=1)) / 2
+        near = np.flatnonzero(np.linalg.norm(ci - cj, axis=1) - reach - radius[i] - radius[j] < margin)
+        if near.size == 0:
+            continue
+        d = col.capsule_capsule_distance(a[near, i], b[near, i], radius[i], a[near, j], b[near, j], radius[j])
+        record("self", d, np.full(d.shape, i), near,
                lambda k, i=i, j=j: f"the {PART_WORDS.get(names[j].name, names[j].name)}")
     out = []
     for (op_index, kind), (dist, row, part, words) in sorted(hits.items(), key=lambda kv: kv[1][1]):

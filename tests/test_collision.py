@@ -1,0 +1,92 @@
+"""The collision distances against an independent implementation: python-fcl (the Flexible
+Collision Library MoveIt uses) on random arm poses and random objects; the check's cost."""
+
+import numpy as np
+import pytest
+
+from armscript.robot import collision as col
+from armscript.robot import load_robot
+
+fcl = pytest.importorskip("fcl", reason="python-fcl (a test dependency) is not installed")
+
+ROBOT = load_robot()
+MODEL = ROBOT.profile.collision
+
+
+def _rotation_to(z):
+    """A rotation taking +z to the unit vector z."""
+    v, c = np.cross([0.0, 0.0, 1.0], z), float(z[2])
+    s = np.linalg.norm(v)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx * ((1 - c) / s ** 2)
+
+
+def fcl_capsule(a, b, r):
+    length = float(np.linalg.norm(b - a))
+    return fcl.CollisionObject(fcl.Capsule(r, length), fcl.Transform(_rotation_to((b - a) / length), (a + b) / 2))
+
+
+def fcl_distance(x, y) -> float:
+    return fcl.distance(x, y, fcl.DistanceRequest(), fcl.DistanceResult())
+
+
+def random_poses(rng, n):
+    lim = ROBOT.profile.joint_limits_rad
+    return rng.uniform(lim[:, 0], lim[:, 1], size=(n, 4))
+
+
+def test_link_to_box_and_cylinder_distances_match_fcl():
+    rng = np.random.default_rng(7)
+    q = random_poses(rng, 60)
+    opening = rng.uniform(*ROBOT.profile.gripper.opening_mm, size=60)
+    a, b, radius = col.link_points(list(MODEL.links), ROBOT.frames(q), opening)
+    checked = 0
+    for k in range(20):
+        box = col.Box("b", tuple(rng.uniform([100, -150, 0], [300, 150, 150])), tuple(rng.uniform(5, 40, 3)),
+                      float(rng.uniform(-np.pi, np.pi)))
+        cyl = col.Cylinder("c", tuple(rng.uniform([100, -150], [300, 150])), float(rng.uniform(5, 70)),
+                           (0.0, float(rng.uniform(5, 120))))
+        yaw = box.yaw_rad
+        rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+        f_box = fcl.CollisionObject(fcl.Box(*(2 * np.array(box.half_mm))), fcl.Transform(rz, np.array(box.center_mm)))
+        h = cyl.z_mm[1] - cyl.z_mm[0]
+        f_cyl = fcl.CollisionObject(fcl.Cylinder(cyl.radius_mm, h),
+                                    fcl.Transform(np.array([*cyl.center_xy_mm, cyl.z_mm[0] + h / 2])))
+        for shape, ref in ((box, f_box), (cyl, f_cyl)):
+            ours, _ = col.capsule_object_distance(a, b, radius, shape)
+            for n in range(0, 60, 7):
+                for j in range(len(MODEL.links)):
+                    want = fcl_distance(fcl_capsule(a[n, j], b[n, j], radius[j]), ref)
+                    if want > 0.05:  # fcl reports no depth for overlaps; compare the separations
+                        assert ours[n, j] == pytest.approx(want, abs=0.01), (k, n, j)
+                        checked += 1
+                    else:
+                        assert ours[n, j] < 0.06
+    assert checked > 200
+
+
+def test_self_distances_match_fcl():
+    rng = np.random.default_rng(11)
+    q = random_poses(rng, 200)
+    frames = ROBOT.frames(q)
+    opening = np.full(200, ROBOT.profile.gripper.opening_mm[1])
+    d, pairs = col.self_distances(MODEL, frames, opening)
+    a, b, radius = col.link_points(list(MODEL.links), frames, opening)
+    checked = 0
+    for n in range(200):
+        for k, (i, j) in enumerate(pairs):
+            want = fcl_distance(fcl_capsule(a[n, i], b[n, i], radius[i]), fcl_capsule(a[n, j], b[n, j], radius[j]))
+            if want > 0.05:
+                assert d[n, k] == pytest.approx(want, abs=0.01)
+                checked += 1
+    assert checked > 500
+
+
+def test_a_point_inside_reports_its_depth():
+    box = col.Box("b", (0.0, 0.0, 0.0), (10.0, 20.0, 30.0))
+    assert col.point_box_distance(np.array([0.0, 0.0, 0.0]), box) == pytest.approx(-10.0)
+    cyl = col.Cylinder("c", (0.0, 0.0), 15.0, (0.0, 40.0))
+    assert col.point_cylinder_distance(np.array([5.0, 0.0, 20.0]), cyl) == pytest.approx(-10.0)
+    assert col.point_cylinder_distance(np.array([0.0, 0.0, 45.0]), cyl) == pytest.approx(5.0)
