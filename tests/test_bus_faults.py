@@ -49,3 +49,14 @@ def test_a_late_reply_is_a_retry_not_an_unplugged_port():
     report, _, _ = run_on_emulator(SHORT, faults="drop=0.08,seed=9", speed=4)
     assert report.completed, report.stop_reason
     assert "went away" not in report.stop_reason
+
+
+def test_fault_times_take_seconds_or_milliseconds():
+    from armscript.robot.emulator import parse_faults
+    from armscript.robot.errors import UsageError
+
+    spec = parse_faults("silence=13@1.5s,overload=11@300ms,overheat=12@0.5 s,unplug@2")
+    assert spec.silence == ((13, 1.5),) and spec.overload == ((11, 0.3),) and spec.overheat == ((12, 0.5),)
+    assert spec.unplug_at == 2.0
+    with pytest.raises(UsageError):
+        parse_faults("silence=13@1.5h")

@@ -90,3 +90,20 @@ def test_a_point_inside_reports_its_depth():
     cyl = col.Cylinder("c", (0.0, 0.0), 15.0, (0.0, 40.0))
     assert col.point_cylinder_distance(np.array([5.0, 0.0, 20.0]), cyl) == pytest.approx(-10.0)
     assert col.point_cylinder_distance(np.array([0.0, 0.0, 45.0]), cyl) == pytest.approx(5.0)
+
+
+def test_the_collision_margin_setting_decides_how_near_is_too_near():
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def codes(margin_line):
+        src = ('robot "openmanipulator-x"\npen holder at (180, -120, 45)\nsettings {\n  pitch -60 deg\n'
+               f'{margin_line}}}\nmove to (180, -120, 90)\ngrip close\nmove to (180, -120, 42) straight\n')
+        checked = check(parse(src, "m.arm").program)
+        assert checked.ok, checked.diagnostics
+        return [d.code for d in dry_run(checked.program).diagnostics if d.is_error]
+
+    assert codes("") == ["E0408"]  # the fingers end 3 mm above the holder: within the default 5 mm
+    assert codes("  collision margin 2 mm\n") == []
+    assert codes("  collision margin 10 mm\n") == ["E0408"]

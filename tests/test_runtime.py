@@ -103,7 +103,10 @@ def test_ctrl_c_stops_within_a_second(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stdout:  # wait until it streams
-            if json.loads(line).get("event") == "progress":
+            event = json.loads(line)
+            if event.get("event") == "progress" and event["line"].startswith(str(prog)):
+                # the progress names the program line and the time left
+                assert 0 < event["left_s"] <= event["total_s"]
                 break
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
