@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import threading
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +20,8 @@ from . import servo_map
 from .bus import BusError, DynamixelBus
 from .errors import ArmError
 from .files import atomic_output
+from .host_clock import HostClock
+from .stop_signals import STOP_SIGNALS, ignore_stop_signals, install_interrupt  # noqa: F401 - re-exported
 
 
 APPROACH_ROW = -1  # the row logged for goals sent and positions read on the way to the first pose
@@ -34,28 +34,6 @@ STALL_WARNING_S = 0.1  # on a real port, a stall longer than this is a warning i
 #: (two periods) that is at most 600 ticks/s, about 53 deg/s, below the approach speed. A joint
 #: further off is still on its way and is waited for, not pushed.
 SETTLE_MAX_CORRECTION_TICKS = 12
-
-
-class HostClock:
-    """The host's clock for the stream (``time.perf_counter``, s). A test may pass a clock whose
-    ``sleep_until`` oversleeps, to stall the stream on purpose."""
-
-    def now(self) -> float:
-        return time.perf_counter()
-
-    def sleep(self, seconds: float) -> None:
-        time.sleep(seconds)
-
-    def sleep_until(self, deadline: float) -> None:
-        """Sleep to within 1.5 ms of ``deadline``, then yield until it (no oversleeping)."""
-        while True:
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                return
-            if left > 0.002:
-                time.sleep(left - 0.0015)
-            elif left > 0.0002:
-                time.sleep(0)
 
 
 @dataclass
@@ -518,45 +496,3 @@ def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:
         q_plan = robot.ticks_to_joints(np.asarray(planned_ticks)[rows, :4], check=False)
         best = np.minimum(best, np.linalg.norm(tool_read - robot.fk(q_plan)[0], axis=1))
     return best
-
-
-STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT")
-                     if hasattr(signal, name))
-
-
-def ignore_stop_signals() -> None:
-    """After a command's run: ignore the stop signals for the rest of the process. Python puts the
-    default action back for its own handlers while it shuts down, so a Ctrl-C then would end the
-    process by the signal (exit -2) after the summary was printed; an ignored signal stays ignored."""
-    for sig in STOP_SIGNALS:
-        try:
-            signal.signal(sig, signal.SIG_IGN)
-        except (OSError, ValueError):
-            pass
-
-
-def install_interrupt(runtime: Runtime, out=sys.stderr):
-    """Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream at the next cycle (the arm holds); a
-    second one says the safe stop is under way and changes nothing. Returns a function that puts
-    the previous handlers back."""
-    old = {}
-
-    def handler(signum, frame):
-        if runtime.stop_event.is_set():
-            try:
-                out.write("\nstopping safely: the arm holds, the log and summary are being written\n")
-            except (OSError, ValueError):
-                pass
-        runtime.stop_event.set()
-
-    for sig in STOP_SIGNALS:
-        try:
-            old[sig] = signal.signal(sig, handler)
-        except (OSError, ValueError):  # not the main thread, or a signal this platform cannot catch
-            pass
-
-    def restore():
-        for sig, h in old.items():
-            signal.signal(sig, h)
-
-    return restore

@@ -7,6 +7,9 @@ calls being expanded and the ops produced. It evaluates expressions with their u
 handler table it is given (``checker.HANDLERS``); the handlers live in ``scene``, ``motions``,
 ``cubes``, ``pen`` and ``tasks``. An error inside a statement raises ``Abort`` after it is
 recorded, so checking goes on with the next statement. Internal units: mm, rad, s.
+
+About 520 lines: names, values and the evaluation of expressions with their units are one piece
+of state that every statement family reads and writes; the families themselves live elsewhere.
 """
 
 from __future__ import annotations
