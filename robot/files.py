@@ -39,15 +39,11 @@ def read_regular(path: str, limit_bytes: int, what: str = "file") -> bytes:
         raise UsageError(f"{path}: is a folder, not a {what}", help=f"give the path of a {what}") from None
     except OSError as exc:
         raise UsageError(f"{path}: cannot read: {exc.strerror}") from None
-    st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode):
+    try:
+        _refuse_irregular(path, os.fstat(fd), limit_bytes, what)
+    except UsageError:
         os.close(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise UsageError(f"{path}: is a folder, not a {what}", help=f"give the path of a {what}")
-        raise UsageError(f"{path}: not a regular file (a pipe or a device)", help=f"give the path of a {what}")
-    if st.st_size > limit_bytes:
-        os.close(fd)
-        raise UsageError(f"{path}: {st.st_size:,} bytes, more than a {what} can be ({limit_bytes:,})")
+        raise
     with os.fdopen(fd, "rb") as f:
         try:
             data = f.read(limit_bytes + 1)
@@ -56,6 +52,28 @@ def read_regular(path: str, limit_bytes: int, what: str = "file") -> bytes:
     if len(data) > limit_bytes:
         raise UsageError(f"{path}: more than a {what} can be ({limit_bytes:,} bytes)")
     return data
+
+
+def check_regular(path: str, limit_bytes: int, what: str = "file") -> None:
+    """``UsageError`` unless ``path`` is a regular file of at most ``limit_bytes`` (for readers
+    that open the file themselves, such as ``numpy.load``); nothing is opened, so nothing blocks."""
+    check_path(path, what)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read: {exc.strerror}") from None
+    _refuse_irregular(path, st, limit_bytes, what)
+
+
+def _refuse_irregular(path: str, st: os.stat_result, limit_bytes: int, what: str) -> None:
+    if stat.S_ISDIR(st.st_mode):
+        raise UsageError(f"{path}: is a folder, not a {what}", help=f"give the path of a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        raise UsageError(f"{path}: not a regular file (a pipe or a device)", help=f"give the path of a {what}")
+    if st.st_size > limit_bytes:
+        raise UsageError(f"{path}: {st.st_size:,} bytes, more than a {what} can be ({limit_bytes:,})")
 
 
 def same_file(a: str, b: str) -> bool:

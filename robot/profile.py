@@ -79,8 +79,9 @@ class CollisionModel:
     margin_mm: float
     self_pairs: tuple[tuple[int, int], ...]
 
-    def index(self, name: str) -> int:
-        return [link.name for link in self.links].index(name)
+    def margin_for(self, setting_mm: float | None) -> float:
+        """The margin in force: a program's ``collision margin`` setting, else the profile's."""
+        return float(setting_mm) if setting_mm is not None else self.margin_mm
 
 
 @dataclass(frozen=True)

@@ -122,3 +122,25 @@ def test_fmt_command_check_mode(tmp_path, capsys):
     assert f.read_text() == "home\nhome\n"
     assert main(["fmt", "--check", str(f)]) == 0
     assert "reformatted" in capsys.readouterr().out
+
+
+def test_the_shipped_programs_and_the_readme_examples_are_in_the_canonical_layout():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).parent.parent
+    texts = {str(p): p.read_text() for p in sorted((root / "programs").glob("*.arm"))}
+    for i, block in enumerate(re.findall(r"```\n(robot .*?)```", (root / "README.md").read_text(), re.S)):
+        texts[f"README.md block {i}"] = block
+    assert len(texts) >= 5
+    for name, text in texts.items():
+        parsed = parse(text, name)
+        assert parsed.program is not None, name
+        assert format_program(parsed.program) == text, name
+
+
+def test_a_run_of_trailing_comments_is_aligned_and_stays_so():
+    src = "home  # one\nwait 1 s      # two\n\nup 10 mm # alone\n"
+    out = format_program(parse(src, "a.arm").program)
+    assert out == "home      # one\nwait 1 s  # two\n\nup 10 mm  # alone\n"
+    assert format_program(parse(out, "a.arm").program) == out

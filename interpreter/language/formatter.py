@@ -15,10 +15,37 @@ INDENT = "  "
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}
 
 
+_COMMENT = "\0"  # marks where a trailing comment starts in a line being built (never in a program)
+
+
 def format_program(program: ast.Program) -> str:
     f = _Formatter(program)
     f.block(program.statements, 0, end=len(program.source.text) if program.source else None)
-    return "\n".join(f.lines).rstrip("\n") + "\n" if f.lines else ""
+    lines = _align_trailing_comments(f.lines)
+    return "\n".join(lines).rstrip("\n") + "\n" if lines else ""
+
+
+def _align_trailing_comments(lines: list[str]) -> list[str]:
+    """Consecutive lines with trailing comments form a run; in a run every comment starts two
+    spaces after the longest line's code (gofmt's rule), so aligned comments stay aligned."""
+    out, run = [], []
+
+    def flush():
+        width = max(len(code) for code, _ in run) + 2
+        out.extend(code.ljust(width) + comment for code, comment in run)
+        run.clear()
+
+    for line in lines:
+        if _COMMENT in line:
+            code, comment = line.split(_COMMENT, 1)
+            run.append((code, comment))
+            continue
+        if run:
+            flush()
+        out.append(line)
+    if run:
+        flush()
+    return out
 
 
 class _Formatter:
@@ -41,7 +68,7 @@ class _Formatter:
             c = self.comments[self._next]
             if c.span.line == line and (before is None or c.span.start < before):
                 self._next += 1
-                return "  " + c.text.rstrip()
+                return _COMMENT + c.text.rstrip()
         return ""
 
     def _blank_before(self, offset: int) -> bool:

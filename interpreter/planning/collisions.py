@@ -42,12 +42,6 @@ class SceneObject:
     words: str  # how a diagnostic names it
 
 
-def margin_mm(checked) -> float:
-    m = checked.scene.collision_margin_mm
-    model = checked.robot.profile.collision
-    return float(m) if m is not None else (model.margin_mm if model else 5.0)
-
-
 def _objects(checked, plan: Plan) -> list[SceneObject]:
     scene = checked.scene
     size = scene.cube_size_mm
@@ -105,7 +99,7 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
     model = checked.robot.profile.collision
     if model is None or not plan.segments or len(s) < 2:
         return []
-    margin = margin_mm(checked)
+    margin = model.margin_for(checked.scene.collision_margin_mm)
     ok = np.all(np.isfinite(s.q), axis=1)
     rows = np.flatnonzero(ok & (s.segment >= 0))
     if rows.size == 0:

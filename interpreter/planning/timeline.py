@@ -24,7 +24,7 @@ import numpy as np
 
 from armscript.robot import servo_map
 from armscript.robot.errors import ArmError, UsageError
-from armscript.robot.files import atomic_output
+from armscript.robot.files import atomic_output, check_regular
 
 FORMAT_VERSION = 1
 CSV_HEADER = ["t_s", "j1", "j2", "j3", "j4", "gripper", "goal_current", "segment"]
@@ -186,7 +186,7 @@ def load(path: str) -> Timeline:
     if suffix not in readers:
         raise UsageError(f"{path}: not a timeline (.npz, .json or .csv)",
                          help="run the program itself, or the timeline `arm compile` wrote")
-    _check_readable(path)
+    check_regular(path, MAX_TIMELINE_BYTES, "timeline")
     try:
         t_s, ticks, current, segment, segments, meta = readers[suffix](path)
         if not isinstance(meta, dict):
@@ -209,22 +209,6 @@ def load(path: str) -> Timeline:
             UnicodeDecodeError, csv.Error) as exc:
         raise TimelineError(f"{path}: not a readable timeline ({type(exc).__name__}: {str(exc)[:200]})",
                             help="compile it again with `arm compile`") from None
-
-
-def _check_readable(path: str) -> None:
-    import os
-    import stat
-
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UsageError(f"{path}: cannot read it: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise UsageError(f"{path}: not a regular file", help="give the path of a timeline file")
-    if st.st_size > MAX_TIMELINE_BYTES:
-        raise UsageError(f"{path}: {st.st_size:,} bytes, more than a timeline can be ({MAX_TIMELINE_BYTES:,})")
 
 
 def _numeric(values, dtype, name: str) -> np.ndarray:

@@ -149,8 +149,7 @@ def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
     if ok.any() and model is not None and model.self_pairs:
         frames = ctx.robot.frames(raw.q[ok])
         d, _ = collision.self_distances(model, frames, np.full(len(frames), ctx.profile.gripper.opening_mm[1]))
-        margin = ctx.scene.collision_margin_mm if ctx.scene.collision_margin_mm is not None else model.margin_mm
-        ok[ok] = d.min(axis=1) >= margin
+        ok[ok] = d.min(axis=1) >= model.margin_for(ctx.scene.collision_margin_mm)
     return ok
 
 
