@@ -276,6 +276,24 @@ class Runtime:
                           report=None)
         self._settle(first, APPROACH_ROW, report=None)
 
+    # -- without a timeline: the interactive tools' moves (arm jog, teach, calibrate) --------------
+    def take_hold(self) -> np.ndarray:
+        """Torque on where the arm is (a servo outside the limits brought to the nearest one, slowly);
+        returns the pose (5,) ticks it then holds. The bus must be open and set up."""
+        return self._into_limits(self.bus.read_state().position)
+
+    def play(self, path_ticks) -> np.ndarray:
+        """Stream ``path_ticks`` (K, 5), one goal a control period, stall-safe as a program's rows
+        (``_stream_rows``), then settle at the last with the end-of-move correction; returns the
+        present position (5,) ticks read at the end. Every goal is clipped into the limits."""
+        path = np.asarray(path_ticks, dtype=np.int64).reshape(-1, 5)
+        if len(path) == 0:
+            return self.bus.read_state().position
+        self._stream_rows(path, rows=np.full(len(path), APPROACH_ROW), times=np.arange(len(path), dtype=float),
+                          settle_rows=(), report=None)
+        self._settle(self._safe(path[-1]), APPROACH_ROW, report=None)
+        return self._read_state(APPROACH_ROW).position
+
     def _stream(self, report: RunReport) -> int:
         t = self.t
         settle_rows = set()

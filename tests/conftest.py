@@ -71,3 +71,69 @@ def assert_no_goal_outside_limits(chain, robot):
             assert low <= value <= high, f"servo {sid} got goal {value} outside {low}..{high}"
             checked += 1
     assert checked > 0
+
+
+class Terminal:
+    """An ``arm`` command on a pseudo-terminal: ``type`` keys into it, ``expect`` its output (both
+    stdout and stderr, as a person at the terminal sees them). Timeouts are generous: a loaded
+    machine may take seconds where an idle one takes milliseconds."""
+
+    def __init__(self, *args, cwd=None):
+        import os
+        import pty
+        import subprocess
+
+        self.master, slave = pty.openpty()
+        self.proc = subprocess.Popen([sys.executable, "-m", "armscript.interpreter", *args], stdin=slave,
+                                     stdout=slave, stderr=slave, cwd=cwd, close_fds=True)
+        os.close(slave)
+        self.seen = ""  # everything read so far
+        self._pending = ""
+
+    def expect(self, text: str, timeout: float = 60.0) -> str:
+        """Output up to and including the next ``text``; fails (with what came) if it does not come."""
+        import os
+        import select
+        import time
+
+        end = time.monotonic() + timeout
+        while text not in self._pending:
+            left = end - time.monotonic()
+            assert left > 0, f"waited {timeout:g} s for {text!r}; the terminal shows:\n{self.seen[-3000:]}"
+            ready, _, _ = select.select([self.master], [], [], min(left, 0.2))
+            if ready:
+                try:
+                    data = os.read(self.master, 65536).decode(errors="replace")
+                except OSError:  # the command ended and closed the terminal
+                    data = ""
+                if not data and self.proc.poll() is not None:
+                    assert text in self._pending, f"ended before {text!r}:\n{self.seen[-3000:]}"
+                self.seen += data
+                self._pending += data
+        i = self._pending.index(text) + len(text)
+        out, self._pending = self._pending[:i], self._pending[i:]
+        return out
+
+    def type(self, keys: str) -> None:
+        import os
+
+        os.write(self.master, keys.encode())
+
+    def wait(self, timeout: float = 60.0) -> int:
+        import os
+
+        try:
+            code = self.proc.wait(timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            try:
+                while True:  # the rest of the output
+                    data = os.read(self.master, 65536).decode(errors="replace")
+                    if not data:
+                        break
+                    self.seen += data
+            except OSError:
+                pass
+            os.close(self.master)
+        return code

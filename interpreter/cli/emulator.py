@@ -23,9 +23,14 @@ def register(sub) -> None:
     em.add_argument("--factory", action="store_true",
                     help="start at the servos' factory settings (57,600 bps) instead of the OpenManipulator-X's "
                          "1 Mbps; the IDs are still --servos")
+    em.add_argument("--offsets", metavar="ID:TICKS,...",
+                    help="servos mounted off the profile's zero (an arm to calibrate), e.g. 12:+30,14:-17: each "
+                         "reads that many ticks more at every pose; without --initial the chain starts at the zero "
+                         "pose")
     em.add_argument("--control", action="store_true",
                     help="read commands from standard input, one JSON object a line: "
-                         '{"grip": [ID, TICK, -1|1]} puts an object between the fingers, {"release": ID} takes it')
+                         '{"grip": [ID, TICK, -1|1]} puts an object between the fingers, {"release": ID} takes it, '
+                         '{"hand": [ID, TICK]} turns a servo whose torque is off by hand')
     em.set_defaults(handler=run_emulator)
 
 
@@ -42,6 +47,25 @@ def parse_ids(text: str) -> list[int]:
     if len(set(ids)) != len(ids):
         raise UsageError(f"servo IDs repeat in {text!r}")
     return ids
+
+
+def parse_offsets(text: str | None, ids: list[int]) -> dict[int, float]:
+    """``--offsets 12:+30,14:-17``: ticks per servo ID, for IDs of the chain, within a quarter turn."""
+    out: dict[int, float] = {}
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        m = re.fullmatch(r"\s*(\d{1,3})\s*:\s*([+-]?\d+(?:\.\d*)?)\s*", part)
+        if not m:
+            raise UsageError(f"bad --offsets {text!r}", help="write ID:TICKS pairs, e.g. 12:+30,14:-17")
+        sid, ticks = int(m.group(1)), float(m.group(2))
+        if sid not in ids:
+            raise UsageError(f"--offsets names servo {sid}, which the chain does not have",
+                             help=f"the chain's servos are {', '.join(map(str, ids))}")
+        if abs(ticks) > 1024:
+            raise UsageError(f"--offsets {sid}:{m.group(2)} is more than a quarter turn (1024 ticks)")
+        out[sid] = ticks
+    return out
 
 
 def run_emulator(args) -> int:
@@ -64,7 +88,7 @@ def run_emulator(args) -> int:
     if not 0.1 <= args.speed <= 20:
         raise UsageError("--speed takes 0.1 to 20")
     chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults), initial_ticks=initial,
-                       clock=ScaledClock(args.speed))
+                       clock=ScaledClock(args.speed), mount_offsets_ticks=parse_offsets(args.offsets, ids))
     if args.factory:
         chain.factory_settings()
     stop = threading.Event()
@@ -99,6 +123,10 @@ def _read_control(chain, stop: threading.Event) -> None:
                 chain.grip_object(int(sid), float(tick), int(closing))
             elif "release" in cmd:
                 chain.release_object(int(cmd["release"]))
+            elif "hand" in cmd:
+                sid, tick = cmd["hand"]
+                if not chain.move_by_hand(int(sid), float(tick)):
+                    sys.stderr.write(f"emulator: servo {int(sid)} holds its goal (torque on): the hand cannot turn it\n")
         except (ValueError, KeyError, TypeError) as exc:
             sys.stderr.write(f"emulator: ignored a bad control line ({exc})\n")
     stop.set()

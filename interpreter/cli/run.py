@@ -97,14 +97,17 @@ class _EmulatorProcess:
     """`arm emulator --control` in its own process: a servo chain that does not share this
     interpreter, as real servos do not."""
 
-    def __init__(self, robot, ideal: bool, faults: str | None, speed: float):
+    def __init__(self, robot, ideal: bool, faults: str | None, speed: float, offsets: str | None = None):
+        """At the profile's home pose; with ``offsets`` (``arm emulator --offsets``: servos mounted
+        off the profile's zero), at the zero pose reading those offsets."""
         import subprocess
 
         home = robot.joints_to_ticks([robot.profile.home_rad])[0]
         initial = list(home) + [robot.profile.gripper.open_tick]
         ids = ",".join(str(i) for i in robot.profile.servo_ids)
         cmd = [sys.executable, "-m", "armscript.interpreter", "emulator", "--control", "--servos", ids,
-               "--initial", ",".join(str(int(t)) for t in initial), "--speed", repr(speed)]
+               "--speed", repr(speed)]
+        cmd += ["--offsets", offsets] if offsets else ["--initial", ",".join(str(int(t)) for t in initial)]
         if ideal:
             cmd.append("--ideal")
         if faults:
@@ -131,6 +134,9 @@ class _EmulatorProcess:
 
     def release_object(self, servo_id: int) -> None:
         self._send({"release": servo_id})
+
+    def move_by_hand(self, servo_id: int, tick: float) -> None:
+        self._send({"hand": [servo_id, tick]})
 
     def stop(self) -> None:
         try:

@@ -64,9 +64,17 @@ class ServoChain:
         initial_ticks: dict[int, float] | None = None,
         realism: dict[int, Realism] | None = None,
         gravity: bool | None = None,
+        mount_offsets_ticks: dict[int, float] | None = None,
     ):
         """``gravity`` (default: on unless ``ideal``): the OpenManipulator-X's weight loads the
-        first four servos (sorted IDs: joints 1-4), as ``gravity.GravityLoad`` models it."""
+        first four servos (sorted IDs: joints 1-4), as ``gravity.GravityLoad`` models it.
+
+        ``mount_offsets_ticks``: servos mounted off the profile's zero, as on an arm that needs
+        calibrating: servo ID reads the profile's tick plus this at every pose (the weight acts at
+        the true pose). Without ``initial_ticks`` such a chain starts at the zero pose, reading
+        2048 plus its offsets."""
+        self.mount_offsets = {int(k): float(v) for k, v in (mount_offsets_ticks or {}).items()}
+        initial_ticks = dict(initial_ticks or {sid: 2048.0 + self.mount_offsets.get(sid, 0.0) for sid in servo_ids})
         self.table = table
         self._rate_now: int | None = None  # the client's baud rate, read as each instruction comes
         self.clock = clock or RealClock()
@@ -190,6 +198,18 @@ class ServoChain:
         with self.lock:
             self.servos[servo_id].obstacle = None
             self.servos[servo_id].stalled = False
+
+    def move_by_hand(self, servo_id: int, tick: float) -> bool:
+        """A hand turns servo ``servo_id`` until Present Position reads ``tick``: only while its
+        torque is off (a servo with torque on holds its goal against the hand). Returns whether
+        it moved."""
+        with self.lock:
+            servo = self.servos[servo_id]
+            servo.update(self.clock.now())
+            if servo.torque_on:
+                return False
+            servo.move_to(float(tick))
+            return True
 
     def goals(self, servo_id: int) -> list[tuple[float, int, int]]:
         """(time s, goal tick, accepted) for every Goal Position write that reached the servo."""
@@ -332,7 +352,8 @@ class ServoChain:
         joints = [self.servos[sid] for sid in sorted(self.servos)[:4]]
         for servo in joints:
             servo.update(now)
-        ticks = np.array([[s._present_register() for s in joints]])  # what Present Position reads
+        ticks = np.array([[s._present_register() - self.mount_offsets.get(s.servo_id, 0.0)
+                           for s in joints]])  # what Present Position reads, less the mounting's offset
         q = self.gravity.robot.ticks_to_joints(ticks, check=False)[0]
         for servo, pwm in zip(joints, self.gravity.pwm(q)):
             servo.gravity_pwm = float(pwm)

@@ -299,6 +299,14 @@ class EmulatedServo:
         v = register_value - self.get("Homing_Offset")
         return (TICKS_PER_REV - v) if self.get("Drive_Mode") & DRIVE_REVERSE else v
 
+    def move_to(self, register_value: float) -> None:
+        """Put the output shaft where Present Position reads ``register_value`` (a hand turning a
+        limp servo): no profile, no motion left."""
+        self.motor = self.link = self._to_internal(register_value)
+        self.profile = None
+        self.velocity_ticks_s = 0.0
+        self.sag = 0.0
+
     def _present_register(self) -> float:
         held = self.motor + self.sag  # off the profile by what the load bends the loop
         v = (TICKS_PER_REV - held) if self.get("Drive_Mode") & DRIVE_REVERSE else held

@@ -33,6 +33,7 @@ from .values import Scalar, Unknown, Vector, bare_to, kind_phrase, show_scalar, 
 MAX_STEPS = 200_000  # statements evaluated, all repeats and calls unrolled
 MAX_CUBES_PER_SPOT = 100
 DEFAULT_ROBOT = "openmanipulator-x"
+DEFAULT_CUBE_SIZE_MM = 25.0  # `cube size` unless the program says
 
 
 class Abort(Exception):
@@ -94,7 +95,7 @@ class Checker:
         self.frames: list[Frame] = []
         self.ops: list = []
         self.steps = 0
-        self.cube_size = 25.0
+        self.cube_size = DEFAULT_CUBE_SIZE_MM
         self.spots: dict[str, O.Spot] = {}
         self.stacks: dict[str, list[Span]] = {}
         self.emptied_at: dict[str, Span] = {}
