@@ -230,14 +230,19 @@ class DynamixelBus:
 
     def setup(self, period_s: float) -> None:
         """Return delay 0, joints in position mode and the gripper in current-based position mode,
-        time-based profiles two periods long, the gripper's current limit, torque on."""
+        time-based profiles two periods long, the gripper's current limit. Those three are EEPROM
+        registers, written only with torque off: a servo already set up keeps its torque (an arm
+        that holds its pose does not drop), one that is not is set up with its torque off."""
         ms = max(1, int(round(period_s * 1000)))
         self.stream_profile_ms = (2 * ms, ms)
         for sid in self.ids:
+            wanted = {"Return_Delay_Time": 0, "Operating_Mode": 5 if sid == self.gripper_id else 3,
+                      "Drive_Mode": DRIVE_TIME_BASED}
+            if all(self.read(sid, name) == value for name, value in wanted.items()):
+                continue
             self.write(sid, "Torque_Enable", 0)
-            self.write(sid, "Return_Delay_Time", 0)
-            self.write(sid, "Operating_Mode", 5 if sid == self.gripper_id else 3)
-            self.write(sid, "Drive_Mode", DRIVE_TIME_BASED)
+            for name, value in wanted.items():
+                self.write(sid, name, value)
         self.set_profile_ms(*self.stream_profile_ms)
         self.write(self.gripper_id, "Goal_Current", 0)
         self._goal_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Position"].address, 4)

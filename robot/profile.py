@@ -127,6 +127,11 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
 
     Raises ``ProfileError`` naming the file and key for anything missing or malformed.
     """
+    return parse_profile(*read_profile_bytes(name_or_path))
+
+
+def read_profile_bytes(name_or_path: str | Path) -> tuple[bytes, str]:
+    """(the bytes of a profile, the name errors give it): a built-in name or a ``.toml`` path."""
     text_name = str(name_or_path)
     path = Path(text_name)
     if path.suffix == ".toml" or path.exists():
@@ -134,16 +139,15 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
             raise ProfileError(text_name, None, "no such profile file",
                                help=f"built-in profiles: {', '.join(builtin_profiles())}")
         try:
-            data = path.read_bytes()
+            return path.read_bytes(), text_name
         except OSError as exc:
             raise ProfileError(text_name, None, f"cannot read the profile: {exc.strerror}") from None
-        return parse_profile(data, text_name)
     resource = resources.files("armscript.robot.profiles") / f"{text_name}.toml"
     if not resource.is_file():
         raise ProfileError(text_name, None, "unknown robot profile",
                            help=f"built-in profiles: {', '.join(builtin_profiles())}; "
                                 "or give a path to a .toml profile")
-    return parse_profile(resource.read_bytes(), f"<built-in>/{text_name}.toml")
+    return resource.read_bytes(), f"<built-in>/{text_name}.toml"
 
 
 def parse_profile(data: bytes, source: str) -> RobotProfile:

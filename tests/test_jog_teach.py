@@ -260,3 +260,24 @@ def test_jog_and_teach_need_a_terminal():
         proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", *args], stdin=subprocess.DEVNULL,
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2 and "terminal" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_second_session_on_an_arm_that_holds_does_not_drop_its_torque():
+    """Setting up the bus writes the EEPROM modes only when they differ, so an arm already set up
+    and holding (after `arm run`, or a first jog) keeps its torque: it never sags to the table."""
+    from armscript.robot.bus import DynamixelBus
+
+    chain, port = _chain_at(HOME_Q)
+    try:
+        for session in range(2):
+            with DynamixelBus(port, PROF, reply_margin_ms=500.0) as bus:
+                bus.ping_all()
+                bus.setup(PROF.control_period_s)
+                if session == 0:
+                    bus.torque(True)
+        # WRITE instructions to Torque Enable (address 64) with 0: the parameters 40 00 00
+        offs = [e for e in chain.trace if e.kind == "rx" and e.instruction == "WRITE" and e.detail == "400000"]
+        assert len(offs) == len(IDS)  # the first set-up only
+        assert all(chain.servo(sid).torque_on for sid in IDS)
+    finally:
+        chain.stop()

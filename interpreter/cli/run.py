@@ -97,9 +97,10 @@ class _EmulatorProcess:
     """`arm emulator --control` in its own process: a servo chain that does not share this
     interpreter, as real servos do not."""
 
-    def __init__(self, robot, ideal: bool, faults: str | None, speed: float, offsets: str | None = None):
-        """At the profile's home pose; with ``offsets`` (``arm emulator --offsets``: servos mounted
-        off the profile's zero), at the zero pose reading those offsets."""
+    def __init__(self, robot, ideal: bool, faults: str | None, speed: float, at_zero: bool = False,
+                 offsets: str | None = None):
+        """At the profile's home pose; ``at_zero``: at the zero pose (every servo at 2048), with
+        ``offsets`` (``arm emulator --offsets``: servos mounted off zero) added."""
         import subprocess
 
         home = robot.joints_to_ticks([robot.profile.home_rad])[0]
@@ -107,7 +108,10 @@ class _EmulatorProcess:
         ids = ",".join(str(i) for i in robot.profile.servo_ids)
         cmd = [sys.executable, "-m", "armscript.interpreter", "emulator", "--control", "--servos", ids,
                "--speed", repr(speed)]
-        cmd += ["--offsets", offsets] if offsets else ["--initial", ",".join(str(int(t)) for t in initial)]
+        if at_zero:
+            cmd += ["--offsets", offsets] if offsets else []
+        else:
+            cmd += ["--initial", ",".join(str(int(t)) for t in initial)]
         if ideal:
             cmd.append("--ideal")
         if faults:
