@@ -54,9 +54,9 @@ def test_calibration_recovers_known_offsets_and_a_reversed_direction(tmp_path):
     # the packaged profile is untouched, and a program can name the copy
     assert load_robot().profile.servo.offset_rad == (0.0, 0.0, 0.0, 0.0)
     prog = tmp_path / "p.arm"
-    prog.write_text(f'robot "{out}"\nmove to (200, 0, 100) pitch -60 deg\n')
+    prog.write_text('robot "my-arm.toml"\nmove to (200, 0, 100) pitch -60 deg\n')  # beside the program
     proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "compile", str(prog), "-o",
-                           str(tmp_path / "p.npz")], capture_output=True, text=True, timeout=120)
+                           str(tmp_path / "p.npz")], capture_output=True, text=True, timeout=120, cwd="/")
     assert proc.returncode == 0, proc.stderr
 
 

@@ -128,7 +128,7 @@ class Checker:
             return
         name = self.robot_decl.profile if self.robot_decl else DEFAULT_ROBOT
         try:
-            self.robot = load_robot(name)
+            self.robot = load_robot(self._profile_path(name))
         except ArmError as exc:
             self.err("E0110", "cannot load the robot profile", self.robot_decl.span, exc.message, help=exc.help)
             self.robot = load_robot(DEFAULT_ROBOT)
@@ -136,6 +136,18 @@ class Checker:
             self.warn("W0006", "no robot declared", self.program.statements[0].span if self.program.statements else None,
                       "", help=f'add `robot "{DEFAULT_ROBOT}"` at the top; assuming it')
         self.settings["grip force"] = self.robot.profile.gripper.default_force_percent
+
+    def _profile_path(self, name: str) -> str:
+        """A relative profile path (``robot "my-arm.toml"``) is found beside the program first,
+        then where ``arm`` runs; a built-in name stays a name."""
+        from pathlib import Path
+
+        source = getattr(self.program, "source", None)
+        program_path = getattr(source, "path", None)
+        if not (name.endswith(".toml") or "/" in name) or Path(name).is_absolute() or not program_path:
+            return name
+        beside = Path(program_path).parent / name
+        return str(beside) if beside.is_file() else name
 
     def final_warnings(self) -> None:
         for name, b in self.scopes[0].items():
