@@ -281,3 +281,33 @@ def test_a_second_session_on_an_arm_that_holds_does_not_drop_its_torque():
         assert all(chain.servo(sid).torque_on for sid in IDS)
     finally:
         chain.stop()
+
+
+def test_ctrl_c_during_a_step_stops_it_there_and_the_arm_holds():
+    import signal
+    import time
+
+    chain, port = _chain_at(HOME_Q)
+    term = Terminal("jog", "--port", port, "--step", "50")
+    try:
+        term.expect("step 50\r\n")
+        before = len(chain.goals(IDS[1]))
+        term.type("f")  # 50 mm down: about two seconds at jog speed
+        deadline = time.monotonic() + 60
+        while len(chain.goals(IDS[1])) < before + 20 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        term.proc.send_signal(signal.SIGINT)
+        assert term.wait() == 0
+    finally:
+        chain.stop()
+    assert "the arm holds its pose" in term.seen and "moved z -50 mm" not in term.seen
+    goals = np.array([[v for _, v, _ in chain.goals(sid)] for sid in IDS[:4]]).T
+    step = jog.plan_jog(ROBOT, ROBOT.ticks_to_joints(goals[:1])[0], 62.0, "tool", 2, -50.0)
+    full = len(step.q)
+    sent = len(goals) - before
+    assert 20 <= sent < full  # stopped part of the way
+    assert torque_all_on(chain)
+
+
+def torque_all_on(chain):
+    return all(chain.servo(sid).torque_on for sid in IDS)

@@ -28,7 +28,7 @@ HELP = """keys:
   tool mode   w/s x +/-   a/d y +/-   r/f z +/-   t/g pitch +/-
   joint mode  w/s base    a/d shoulder   r/f elbow   t/g wrist (+/-)
   j tool/joint mode   [ ] smaller/larger step   o/c gripper open/close
-  l limp (torque off, move it by hand) / hold   m record a `move to` line   p record a spot
+  l limp (torque off, move it by hand) / hold   m record a `move to` line   p record a spot (under a grasp)
   u undo the last record   ? these keys   q quit (Ctrl-C too)"""
 
 
@@ -44,20 +44,21 @@ def _add_port_options(p) -> None:
 
 def register(sub) -> None:
     jg = sub.add_parser("jog", help="move the arm from the keyboard, one checked step at a time",
-                        description="Keys move the tool in x, y, z and pitch, or one joint, by a step you can change. "
+                        description=_wrapped("Keys move the tool in x, y, z and pitch, or one joint, by a step you can change. "
                         "Every step is solved by IK and checked (limits, table, the arm itself) before it is sent, "
                         "at reduced speed; a step that fails is refused with the reason. m and p print the pose as "
-                        "a `move to` line or a spot. Without --port, on the built-in emulator.\n\n" + HELP,
+                        "a `move to` line or a spot. Without --port, on the built-in emulator.") + "\n\n" + HELP,
                         formatter_class=_raw())
     _add_port_options(jg)
     jg.set_defaults(handler=run_jog, teach=None)
 
     tc = sub.add_parser("teach", help="record poses into a program: move the arm by hand (or jog it), press a key",
-                        description="The joints go limp (torque off; the gripper stays held): move the arm by hand, "
+                        description=_wrapped("The joints go limp (torque off; the gripper stays held): move the arm by hand, "
                         "then m writes a `move to` line and p a named spot into the program, at --at's line (default: "
                         "the end), one after the other. The jog keys work too (they take hold). The file is written "
                         "whole to a temporary file and renamed after every record; the version before the session "
-                        "is kept as PROG.arm.bak. Obstacles of the program's scene are checked on jog steps.\n\n" + HELP,
+                        "is kept as PROG.arm.bak. Obstacles of the program's scene are checked on jog steps.") + "\n\n"
+                        + HELP,
                         formatter_class=_raw())
     tc.add_argument("program", metavar="PROG.arm", help="the program to write into (created if missing)")
     tc.add_argument("--at", type=int, metavar="LINE", help="insert before this line (default: at the end)")
@@ -71,6 +72,12 @@ def _raw():
     import argparse
 
     return argparse.RawDescriptionHelpFormatter
+
+
+def _wrapped(text: str) -> str:
+    import textwrap
+
+    return textwrap.fill(text, 100)
 
 
 class JogSession:
