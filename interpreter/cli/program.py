@@ -39,20 +39,23 @@ def register(sub) -> None:
     fm.set_defaults(handler=run_fmt)
 
 
-def check_file(path: str, robot=None, source=None):
+def check_file(path: str, robot=None, source=None, with_dry_run: bool = False):
     """(parse result, check result or None, diagnostics) for one program file (``source``: its
-    text, if already read)."""
+    text, if already read); ``with_dry_run`` adds the dry run (None when the check did not get
+    that far), so a caller that needs it does not run it twice."""
     source = source or read_source(path)
     parsed = parse(source.text, path)
+    dry = None
     if parsed.program is None:
-        return parsed, None, parsed.diagnostics
+        return (parsed, None, parsed.diagnostics) + ((dry,) if with_dry_run else ())
     checked = check(parsed.program, robot)
     diags = list(checked.diagnostics)
     if checked.program is not None:
         from ..planning import dryrun  # the kinematic dry run: every sample of every motion
 
-        diags += dryrun.diagnostics_for(checked.program)
-    return parsed, checked, sorted(diags, key=sort_key)
+        dry = dryrun.dry_run(checked.program)
+        diags += dry.diagnostics
+    return (parsed, checked, sorted(diags, key=sort_key)) + ((dry,) if with_dry_run else ())
 
 
 def run_check(args) -> int:
@@ -104,7 +107,7 @@ def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing:
     With ``keep_failing`` (the pictures), a program whose names and units check but whose dry
     run fails is still returned, its plan cut after the first failing command
     (``DryRun.up_to_first_error``), so the picture shows what went wrong."""
-    parsed, checked, diags = check_file(path, robot)
+    parsed, checked, diags, dry = check_file(path, robot, with_dry_run=True)
     for d in diags:
         text = render_full(d, {path: parsed.source}) if diagnostics_format == "full" else render_concise(d)
         sys.stderr.write(text + ("\n\n" if diagnostics_format == "full" else "\n"))
@@ -116,11 +119,11 @@ def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing:
             d.is_error for d in checked.diagnostics)
         if not (keep_failing and static_ok):
             return None
-        dry, line = dry_run(checked.program).up_to_first_error(checked.program.ops)
+        dry, line = (dry or dry_run(checked.program)).up_to_first_error(checked.program.ops)
         if line is not None:
             sys.stderr.write(f"{path}: drawing the plan up to line {line}, the first command with an error\n")
         return checked.program, dry
-    return checked.program, dry_run(checked.program)
+    return checked.program, dry
 
 
 def run_compile(args) -> int:

@@ -1,0 +1,268 @@
+"""Tick-aware rounding: which whole ticks put the tool nearest its path.
+
+A servo takes whole ticks (0.088° each on an XM430), so every planned joint angle is rounded.
+Rounding each joint to its nearest tick is not the best choice for the tool: the four errors add
+up through the arm (0.4–0.5 mm at the tool on the shipped lines). This module chooses, per sample,
+among the 16 floor/ceil combinations of the four joints, the one whose tool point is nearest the
+sample's planned (Cartesian) target:
+
+    score = |tool - target| mm + PITCH_WEIGHT_MM_PER_RAD · |pitch - planned pitch| rad
+
+(the pitch weighs as the tool-point shift it would cause 10 mm beyond the tool: a tie-break).
+The tool point of each combination is the exact one to first order: the Jacobian (one tick per
+joint, by forward differences of the forward kinematics) times the combination's offset from the
+exact angles; the second-order term is under 0.002 mm for a tick. Samples without a Cartesian
+target (joint-space moves, holds) start from nearest rounding.
+
+**No chatter.** A joint must never step against its own motion: between two samples whose exact
+tick value rises (falls, stays) the rounded tick rises or stays (falls or stays, stays). Within
+one integer tick ("cell") a joint's choice is then a step function along its motion (floor, ...,
+floor, ceil, ..., ceil when rising), and across cells the rule holds by itself. So, per joint and
+per run of samples in one cell with one direction of motion, the switch point is chosen that
+agrees with the most per-sample best choices (one ceil/floor pattern per run); a still joint keeps
+one choice for its whole run. Runs whose first sample breaks the rule against the sample before
+(a turn inside a cell) are then set to the choice that sample forces. Everything is vectorized;
+the repair pass loops over runs only while a violation is left (a few times at most), and falls
+back to nearest rounding, which never chatters, for a joint it cannot settle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics as kin
+from . import servo_map
+
+PITCH_WEIGHT_MM_PER_RAD = 10.0
+COMBOS = ((np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1).astype(np.int64)  # (16, 4): bit j ceil joint j
+SWEEPS = 2  # rounds over the four joints (each settles every joint; the second improves on the first)
+
+
+def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
+    """Ticks (N, 4) int64 for joint angles ``q_rad`` (N, 4), each within one tick of the exact
+    value and inside the profile's tick limits; rows with a finite ``target_mm`` (N, 3) (and
+    ``pitch_rad`` (N,)) are rounded for the tool's sake, the rest to the nearest tick."""
+    prof = robot.profile
+    gain, zero = servo_map.tick_gain_and_zero(prof)
+    q = np.asarray(q_rad, dtype=float).reshape(-1, 4)
+    finite = np.all(np.isfinite(q), axis=1)
+    exact = np.where(finite[:, None], q * gain + zero, 0.0)
+    floor = np.floor(exact)
+    frac = exact - floor
+    lo, hi = robot.joint_tick_limits
+    # the score of each combination: ticks from the exact values (nearest first), and for the
+    # rows with a target, the tool's distance from it (mm) instead
+    combos = COMBOS.astype(float)
+    score = frac.sum(axis=1)[:, None] + (1.0 - 2.0 * frac) @ combos.T  # (N, 16): sum of |bit - frac|
+    if target_mm is not None and len(q):
+        target = np.asarray(target_mm, dtype=float).reshape(-1, 3)
+        rows = np.flatnonzero(np.all(np.isfinite(target), axis=1) & finite)
+        if rows.size:
+            pitch = None if pitch_rad is None else np.asarray(pitch_rad, dtype=float)[rows]
+            score[rows] = _tool_score(robot, exact[rows], floor[rows], target[rows], pitch, gain, zero)
+    # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
+    no_ceiling = ((floor + 1 > hi) | (frac == 0.0)).astype(float)
+    no_floor = (floor < lo).astype(float)
+    score[(no_ceiling @ combos.T > 0) | (no_floor @ (1.0 - combos).T > 0)] = np.inf
+    # a sample the same as the one before (a hold) takes the same ticks: solve the distinct ones
+    same = np.zeros(len(q), dtype=bool)
+    same[1:] = np.all(exact[1:] == exact[:-1], axis=1)
+    keep = np.flatnonzero(~same)
+    choice = _no_chatter(exact[keep], floor[keep], score[keep])[np.cumsum(~same) - 1]
+    ticks = floor + COMBOS[choice]
+    return np.clip(np.where(finite[:, None], ticks, 0.0), lo, hi).astype(np.int64)
+
+
+def _tool_score(robot, exact, floor, target, pitch, gain, zero) -> np.ndarray:
+    """(M, 16): each combination's tool distance from ``target`` (M, 3) mm, plus the pitch term."""
+    per_tick = 1.0 / gain  # rad per tick, signed by the direction
+    pos, pitch0, jac, dpitch = kin.tool_jacobian(robot.geometry, (exact - zero) * per_tick)
+    jac = jac * per_tick[None, :, None]  # (M, 4, 3) mm per tick
+    frac = exact - floor
+    m = len(exact)
+    # each combination's miss is base + bits @ jac: its square expands into small matrix products
+    base = pos - target - np.einsum("mj,mjk->mk", frac, jac)  # (M, 3): the all-floor miss
+    combos = COMBOS.astype(float)
+    cross = np.einsum("mjk,mk->mj", jac, base) @ combos.T  # (M, 16): base . (bits @ jac)
+    gram = np.einsum("mik,mjk->mij", jac, jac).reshape(m, 16)  # (M, 4 x 4)
+    pairs = (combos[:, :, None] * combos[:, None, :]).reshape(16, 16).T  # (4 x 4, 16 combos)
+    square = np.einsum("mk,mk->m", base, base)[:, None] + 2.0 * cross + gram @ pairs
+    score = np.sqrt(np.maximum(square, 0.0))
+    if pitch is not None:
+        dp = dpitch * per_tick[None, :]  # (M, 4) rad per tick
+        p = (pitch0 - np.einsum("mj,mj->m", frac, dp))[:, None] + dp @ combos.T
+        good = np.isfinite(pitch)
+        score[good] += PITCH_WEIGHT_MM_PER_RAD * np.abs(p[good] - pitch[good, None])
+    return score
+
+
+def _agrees(t_from, t_to, motion) -> np.ndarray:
+    """Whether ticks step from ``t_from`` to ``t_to`` with the exact motion's sign (-1, 0, 1)."""
+    return (((motion > 0) & (t_to >= t_from)) | ((motion < 0) & (t_to <= t_from))
+            | ((motion == 0) & (t_to == t_from)))
+
+
+def _no_chatter(exact, floor, score) -> np.ndarray:
+    """(N,) the combination per sample that keeps the rule, joint by joint: for joint j, with the
+    joints settled before it fixed and the others free, the cost of each sample with j on its floor
+    and on its ceiling is the best score (to the fourth power: the worst samples weigh most) of the
+    combinations that allow; the floor/ceiling sequence of least total cost that keeps the rule is
+    then found exactly by a min-plus scan over the samples (a 2-state chain; vectorized, log N
+    steps), and j is fixed to it. A joint the scan cannot settle (ties) takes its nearest ticks
+    over its runs in one tick, which keeps the rule whatever the others do."""
+    n = len(exact)
+    cost = np.where(np.isfinite(score), score, np.inf) ** 4
+    choice = np.argmin(cost, axis=1)
+    if n < 2:
+        return choice
+    d = np.zeros((n, 4), dtype=np.int64)  # d[k]: the motion from sample k-1 to k
+    de = np.diff(exact, axis=0)
+    d[1:] = np.where(np.abs(de) < 1e-9, 0, np.sign(de)).astype(np.int64)
+    same_cell = np.zeros((n, 4), dtype=bool)
+    same_cell[1:] = floor[1:] == floor[:-1]
+    bits = COMBOS[choice].copy()  # start from the best of each sample, then settle joint by joint
+    weights = 1 << np.arange(4)
+    for sweep in range(SWEEPS):
+        for j in range(4):
+            # only samples in a run of two or more in one tick are bound to their neighbours
+            bound = same_cell[:, j].copy()
+            bound[:-1] |= same_cell[1:, j]
+            if not bound.any():
+                continue
+            k = np.flatnonzero(bound)
+            if sweep == 0:  # the joints after j are still free: the best of their combinations counts
+                lower = (bits[k, :j] @ weights[:j]) if j else np.zeros(len(k), dtype=np.int64)
+                upper = np.arange(1 << (3 - j)) << (j + 1)  # every setting of the joints after j
+                per_bit = np.stack([cost[k[:, None], (lower | (b << j))[:, None] | upper[None, :]].min(axis=1)
+                                    for b in (0, 1)], axis=1)  # (K, 2)
+            else:  # the others as settled
+                rest = (bits[k] @ weights) & ~(1 << j)
+                per_bit = np.stack([cost[k, rest], cost[k, rest | (1 << j)]], axis=1)  # (K, 2)
+            link = same_cell[k, j].copy()
+            link[1:] &= k[1:] == k[:-1] + 1  # a link only to the sample just before
+            link[0] = False
+            bits[k, j] = _chain_best(per_bit, d[k, j], link, (np.rint(exact[k, j]) - floor[k, j]).astype(np.int64))
+            if sweep == 0 and j < 3:  # the free joints follow where j changed: the best given those settled
+                lower = bits[k, :j + 1] @ weights[:j + 1]
+                upper = np.arange(1 << (3 - j)) << (j + 1)
+                best_upper = upper[np.argmin(cost[k[:, None], lower[:, None] | upper[None, :]], axis=1)]
+                bits[k, j + 1:] = COMBOS[lower | best_upper][:, j + 1:]
+    return bits @ weights
+
+
+def _sums(values) -> np.ndarray:
+    """Cumulative sums (K + 1,) from 0, exact enough to compare runs: the ``BIG`` costs are counted
+    apart (integers) and the small ones summed apart, so a thousand BIGs never swamp a difference
+    of a millionth between two small sums."""
+    big = values >= BIG
+    count = np.concatenate([[0], np.cumsum(big)])
+    small = np.concatenate([[0.0], np.cumsum(np.where(big, 0.0, values))])
+    return _Sum(count, small)
+
+
+class _Sum:
+    """Cumulative sums as (count of BIG, sum of the rest); differences are BIG x count + rest."""
+
+    def __init__(self, count, small):
+        self.count, self.small = count, small
+
+    def __getitem__(self, i):
+        return _Sum(self.count[i], self.small[i])
+
+    def __sub__(self, other):
+        return (self.count - other.count) * BIG + (self.small - other.small)
+
+
+def _minplus(a, b):
+    """Min-plus products of stacks of 2 x 2 matrices (..., 2, 2)."""
+    return np.minimum(a[..., :, 0, None] + b[..., None, 0, :], a[..., :, 1, None] + b[..., None, 1, :])
+
+
+BIG = 1e6  # the cost of a combination outside the tick limits (finite; far above any real cost, <= 1)
+
+
+def _chain_best(cost, motion, link, nearest):
+    """The bits (K,) in {0, 1} of least total ``cost`` (K, 2) such that across a ``link`` (K,)
+    (sample k is bound to k - 1: the same tick) the bit never moves against ``motion`` (K,): rising
+    only 0 -> 1, falling only 1 -> 0, still no change. The bound samples form runs; a run whose
+    links go one way (or rest) is a step function with one switch, found from cumulative sums;
+    a run that turns within the tick is solved by a min-plus scan (rare; on a tie between two best
+    choices, costs nudged by a billionth break it, and failing that the run takes ``nearest``)."""
+    k_n = len(cost)
+    c = np.minimum(cost, BIG)
+    new = ~link
+    starts = np.flatnonzero(new)
+    run = np.cumsum(new) - 1
+    ends = np.append(starts[1:], k_n)  # one past each run's last sample
+    up = link & (motion > 0)
+    down = link & (motion < 0)
+    has_up = np.add.reduceat(up.astype(np.int64), starts) > 0
+    has_down = np.add.reduceat(down.astype(np.int64), starts) > 0
+    bits = np.zeros(k_n, dtype=np.int64)
+    # a run that falls is one that rises with the bits swapped
+    falling = has_down[run] & ~has_up[run]
+    lo = np.where(falling, c[:, 1], c[:, 0])  # the cost before the switch
+    hi = np.where(falling, c[:, 0], c[:, 1])  # ... and from it on
+    c_lo, c_hi = _sums(lo), _sums(hi)
+    idx = np.arange(k_n)
+    may_switch = new | np.where(falling, down, up)  # before the run, or at a link that goes its way
+    value = (c_lo[idx] - c_lo[starts[run]]) + (c_hi[ends[run]] - c_hi[idx])
+    value = np.where(may_switch, value, np.inf)
+    never = c_lo[ends] - c_lo[starts]  # no switch: the "before" bit all along
+    best_at = np.minimum.reduceat(value, starts)
+    first = np.minimum.reduceat(np.where(value == best_at[run], idx, k_n), starts)
+    switch = np.where(never <= best_at, ends, first)  # the first sample with the "after" bit
+    step = (idx >= switch[run]).astype(np.int64)
+    bits = np.where(falling, 1 - step, step)
+    still = ~has_up & ~has_down
+    sums = np.stack([np.add.reduceat(c[:, b], starts) for b in (0, 1)], axis=1)
+    bits = np.where(still[run], np.argmin(sums, axis=1)[run], bits)
+    turning = has_up & has_down
+    if turning.any():
+        rows = np.flatnonzero(turning[run])
+        scanned = _scan_best(c[rows], motion[rows], link[rows])
+        if scanned is None:
+            nudge = 1e-9 * (1.0 + np.arange(rows.size) % 7)[:, None] * np.array([1.0, 2.0])
+            scanned = _scan_best(c[rows] * (1.0 + nudge), motion[rows], link[rows])
+        bits[rows] = nearest[rows] if scanned is None else scanned
+    return bits
+
+
+def _minplus(a, b):
+    """Min-plus products of stacks of 2 x 2 matrices (..., 2, 2)."""
+    return np.minimum(a[..., :, 0, None] + b[..., None, 0, :], a[..., :, 1, None] + b[..., None, 1, :])
+
+
+def _scan_best(cost, motion, link):
+    """``_chain_best`` for any runs, exactly, by min-plus scans from both ends (log K steps);
+    None where two choices tie (the caller then keeps the rule another way)."""
+    n = len(cost)
+    inf = np.inf
+    allowed = np.zeros((n, 2, 2))  # allowed[k, a, b]: from bit a at k-1 to bit b at k, 0 or inf
+    allowed[link & (motion > 0), 1, 0] = inf
+    allowed[link & (motion < 0), 0, 1] = inf
+    still = link & (motion == 0)
+    allowed[still, 0, 1] = inf
+    allowed[still, 1, 0] = inf
+    step = allowed + cost[:, None, :]
+    step[0] = np.array([[0.0, inf], [inf, 0.0]]) + cost[0][None, :]
+    prefix = step.copy()
+    offset = 1
+    while offset < n:
+        prefix[offset:] = _minplus(prefix[:-offset], prefix[offset:])
+        offset *= 2
+    forward = np.minimum(prefix[:, 0, :], prefix[:, 1, :])
+    suffix = np.empty_like(step)
+    suffix[:-1] = step[1:]
+    suffix[-1] = 0.0
+    offset = 1
+    while offset < n:
+        suffix[:-offset] = _minplus(suffix[:-offset], suffix[offset:])
+        offset *= 2
+    backward = np.minimum(suffix[:, :, 0], suffix[:, :, 1])
+    backward[-1] = 0.0
+    total = forward + backward
+    best = total.min(axis=1)
+    if not np.isfinite(best).all() or (np.abs(total[:, 0] - total[:, 1]) <= 1e-9 * np.maximum(best, 1e-300)).any():
+        return None
+    return np.argmin(total, axis=1)

@@ -1,0 +1,130 @@
+"""Tick-aware rounding (robot/rounding.py): compiled lines and arcs within 0.30 mm of their path,
+judged by a forward kinematics of its own written here from the profile (a chain of homogeneous
+transforms, not the planner's closed form); no joint ever steps against its own motion; every tick
+within one of the exact value and inside the limits."""
+
+import glob
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning import timeline as tl
+from armscript.interpreter.planning.dryrun import dry_run
+from armscript.robot import kinematics as kin
+from armscript.robot import load_robot, rounding, servo_map
+
+ROBOT = load_robot()
+PROFILE = ROBOT.profile
+BOUND_MM = 0.30
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = sorted(glob.glob(str(ROOT / "programs" / "*.arm")))
+PROGRAMS = SHIPPED + sorted(glob.glob(str(ROOT / "tests" / "programs" / "valid" / "*.arm")))
+
+
+def chain_fk(profile, ticks) -> np.ndarray:
+    """Tool points (N, 3) mm of servo ticks (N, 4): the profile's joints as a chain of 4 x 4
+    transforms (translate to the joint's origin, turn about its axis), then the tool's offset."""
+    s = profile.servo
+    q = (np.asarray(ticks, dtype=float) - s.zero_tick) / np.asarray(s.direction) * 2 * math.pi / s.ticks_per_rev
+    q -= np.asarray(s.offset_rad)
+    n = len(q)
+    m = np.repeat(np.eye(4)[None], n, axis=0)
+    for j, joint in enumerate(profile.joints):
+        move = np.eye(4)
+        move[:3, 3] = joint.origin_mm
+        c, sn = np.cos(q[:, j]), np.sin(q[:, j])
+        turn = np.repeat(np.eye(4)[None], n, axis=0)
+        if joint.axis == "z":
+            turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1] = c, -sn, sn, c
+        else:  # about +y
+            turn[:, 0, 0], turn[:, 0, 2], turn[:, 2, 0], turn[:, 2, 2] = c, sn, -sn, c
+        m = m @ move @ turn
+    tool = np.append(np.asarray(profile.tool_mm, dtype=float), 1.0)
+    return (m @ tool)[:, :3]
+
+
+def test_the_reference_kinematics_agrees_with_the_robots():
+    ticks = np.random.default_rng(0).integers(1200, 2900, size=(200, 4))
+    assert np.allclose(chain_fk(PROFILE, ticks), ROBOT.fk(ticks=ticks)[0], atol=1e-9)
+
+
+@pytest.mark.parametrize("path", PROGRAMS)
+def test_every_compiled_line_and_arc_sample_is_within_the_bound(path):
+    checked = check(parse(open(path, encoding="utf-8").read(), path).program)
+    dry = dry_run(checked.program)
+    assert dry.ok, dry.diagnostics
+    t = tl.compile_timeline(checked.program, dry)
+    s = dry.samples
+    kinds = np.array([seg.label.split()[0] for seg in dry.plan.segments] + [""])
+    strokes = np.isin(kinds[s.segment], ["line", "arc"]) & np.all(np.isfinite(s.target_mm), axis=1)
+    if not strokes.any():
+        pytest.skip(f"{path} draws no line or arc")
+    err = np.linalg.norm(chain_fk(PROFILE, t.ticks[strokes, :4]) - s.target_mm[strokes], axis=1)
+    assert err.max() <= BOUND_MM, f"{path}: {err.max():.3f} mm at sample {np.flatnonzero(strokes)[err.argmax()]}"
+    # and better than rounding each joint to its nearest tick
+    nearest = servo_map.joints_to_ticks(PROFILE, s.q[strokes])
+    worst_nearest = np.linalg.norm(chain_fk(PROFILE, nearest) - s.target_mm[strokes], axis=1).max()
+    assert err.max() <= worst_nearest + 1e-9
+
+
+def _exact_ticks(q):
+    gain, zero = servo_map.tick_gain_and_zero(PROFILE)
+    return np.asarray(q) * gain + zero
+
+
+def _assert_rule(exact, ticks):
+    """Within one tick of the exact values, and never a step against the exact motion."""
+    assert np.all(np.abs(ticks - exact) < 1.0 + 1e-9)
+    de, dt = np.diff(exact, axis=0), np.diff(ticks, axis=0)
+    still = np.abs(de) < 1e-9
+    assert not np.any((de > 1e-9) & (dt < 0)), "a joint stepped back while rising"
+    assert not np.any((de < -1e-9) & (dt > 0)), "a joint stepped back while falling"
+    assert not np.any(still & (dt != 0)), "a still joint moved"
+
+
+@settings(max_examples=40, deadline=None)
+@given(start=st.tuples(st.floats(-1.0, 1.0), st.floats(-0.8, 0.4), st.floats(-0.2, 0.9), st.floats(-0.6, 0.6)),
+       turn=st.tuples(*[st.floats(-0.02, 0.02)] * 4), wobble=st.floats(0.0, 0.004), n=st.integers(2, 400),
+       pause=st.integers(0, 50))
+def test_slow_paths_round_without_chatter(start, turn, wobble, n, pause):
+    """Slow moves (a few ticks over hundreds of samples, with a turn and a pause) are where the
+    best combination would flip a joint back and forth: it never does."""
+    tau = np.linspace(0.0, 1.0, n)[:, None]
+    q = np.array(start) + np.array(turn) * tau + wobble * np.sin(7 * tau)
+    q = np.vstack([q[: n // 2]] + [q[n // 2: n // 2 + 1]] * pause + [q[n // 2:]])  # a hold in the middle
+    q[:, 2] = q[0, 2]  # one joint still throughout
+    target, pitch = ROBOT.fk(q)
+    ticks = rounding.path_ticks(ROBOT, q, target, np.radians(pitch))
+    _assert_rule(_exact_ticks(q), ticks)
+    lo, hi = ROBOT.joint_tick_limits
+    assert np.all((ticks >= lo) & (ticks <= hi))
+    # joint-space rows (no target) are the nearest ticks
+    assert np.array_equal(rounding.path_ticks(ROBOT, q), servo_map.joints_to_ticks(PROFILE, q))
+
+
+def test_the_shipped_programs_compile_without_chatter():
+    for path in SHIPPED:
+        checked = check(parse(open(path, encoding="utf-8").read(), path).program)
+        dry = dry_run(checked.program)
+        t = tl.compile_timeline(checked.program, dry)
+        _assert_rule(_exact_ticks(dry.samples.q), t.ticks[:, :4])
+
+
+def test_the_closed_form_jacobian_matches_finite_differences():
+    q = np.random.default_rng(1).uniform([-2, -1.5, -1.2, -1.5], [2, 1.2, 1.2, 1.5], size=(100, 4))
+    pos, pitch, jac, dpitch = kin.tool_jacobian(ROBOT.geometry, q)
+    h = 1e-6
+    for j in range(4):
+        dq = np.zeros(4)
+        dq[j] = h
+        p1, a1 = kin.forward(ROBOT.geometry, q + dq)
+        p0, a0 = kin.forward(ROBOT.geometry, q - dq)
+        assert np.allclose((p1 - p0) / (2 * h), jac[:, j], atol=1e-4)
+        assert np.allclose((a1 - a0) / (2 * h), dpitch[:, j], atol=1e-6)
+    assert np.allclose(pos, kin.forward(ROBOT.geometry, q)[0]) and np.allclose(pitch, kin.forward(ROBOT.geometry, q)[1])
