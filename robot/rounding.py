@@ -34,6 +34,7 @@ from . import kinematics as kin
 from . import servo_map
 
 PITCH_WEIGHT_MM_PER_RAD = 10.0
+STILL_TICKS = 1e-6  # a joint that moves less than this between samples is still (IK's last digits)
 COMBOS = ((np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1).astype(np.int64)  # (16, 4): bit j ceil joint j
 SWEEPS = 2  # rounds over the four joints (each settles every joint; the second improves on the first)
 
@@ -63,7 +64,7 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
     no_ceiling = ((floor + 1 > hi) | (frac == 0.0)).astype(float)
     no_floor = (floor < lo).astype(float)
-    score[(no_ceiling @ combos.T > 0) | (no_floor @ (1.0 - combos).T > 0)] = np.inf
+    score = np.where((no_ceiling @ combos.T + no_floor @ (1.0 - combos).T) > 0, np.inf, score)
     # a sample the same as the one before (a hold) takes the same ticks: solve the distinct ones
     same = np.zeros(len(q), dtype=bool)
     same[1:] = np.all(exact[1:] == exact[:-1], axis=1)
@@ -83,16 +84,19 @@ def _tool_score(robot, exact, floor, target, pitch, gain, zero) -> np.ndarray:
     # each combination's miss is base + bits @ jac: its square expands into small matrix products
     base = pos - target - np.einsum("mj,mjk->mk", frac, jac)  # (M, 3): the all-floor miss
     combos = COMBOS.astype(float)
-    cross = np.einsum("mjk,mk->mj", jac, base) @ combos.T  # (M, 16): base . (bits @ jac)
-    gram = np.einsum("mik,mjk->mij", jac, jac).reshape(m, 16)  # (M, 4 x 4)
+    jx, jy, jz = jac[:, :, 0], jac[:, :, 1], jac[:, :, 2]  # (M, 4) each
+    cross = (jx * base[:, 0, None] + jy * base[:, 1, None] + jz * base[:, 2, None]) @ combos.T  # base . (bits @ jac)
+    gram = np.empty((m, 4, 4))  # jac jac^T, by its entries
+    for i in range(4):
+        for j in range(i, 4):
+            gram[:, i, j] = gram[:, j, i] = jx[:, i] * jx[:, j] + jy[:, i] * jy[:, j] + jz[:, i] * jz[:, j]
     pairs = (combos[:, :, None] * combos[:, None, :]).reshape(16, 16).T  # (4 x 4, 16 combos)
-    square = np.einsum("mk,mk->m", base, base)[:, None] + 2.0 * cross + gram @ pairs
+    square = (base * base).sum(axis=1)[:, None] + 2.0 * cross + gram.reshape(m, 16) @ pairs
     score = np.sqrt(np.maximum(square, 0.0))
     if pitch is not None:
         dp = dpitch * per_tick[None, :]  # (M, 4) rad per tick
-        p = (pitch0 - np.einsum("mj,mj->m", frac, dp))[:, None] + dp @ combos.T
-        good = np.isfinite(pitch)
-        score[good] += PITCH_WEIGHT_MM_PER_RAD * np.abs(p[good] - pitch[good, None])
+        p = (pitch0 - (frac * dp).sum(axis=1) - np.nan_to_num(pitch))[:, None] + dp @ combos.T
+        score += PITCH_WEIGHT_MM_PER_RAD * np.abs(p)
     return score
 
 
@@ -111,13 +115,14 @@ def _no_chatter(exact, floor, score) -> np.ndarray:
     steps), and j is fixed to it. A joint the scan cannot settle (ties) takes its nearest ticks
     over its runs in one tick, which keeps the rule whatever the others do."""
     n = len(exact)
-    cost = np.where(np.isfinite(score), score, np.inf) ** 4
+    cost = score * score
+    cost *= cost  # the fourth power (inf stays inf)
     choice = np.argmin(cost, axis=1)
     if n < 2:
         return choice
     d = np.zeros((n, 4), dtype=np.int64)  # d[k]: the motion from sample k-1 to k
     de = np.diff(exact, axis=0)
-    d[1:] = np.where(np.abs(de) < 1e-9, 0, np.sign(de)).astype(np.int64)
+    d[1:] = np.where(np.abs(de) < STILL_TICKS, 0, np.sign(de)).astype(np.int64)
     same_cell = np.zeros((n, 4), dtype=bool)
     same_cell[1:] = floor[1:] == floor[:-1]
     bits = COMBOS[choice].copy()  # start from the best of each sample, then settle joint by joint
@@ -131,10 +136,11 @@ def _no_chatter(exact, floor, score) -> np.ndarray:
                 continue
             k = np.flatnonzero(bound)
             if sweep == 0:  # the joints after j are still free: the best of their combinations counts
+                # combination c = (bits 0..j) + (bits after j) << (j + 1): the best over the latter
+                by_lower = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1)).min(axis=1)  # (K, 2^(j+1))
                 lower = (bits[k, :j] @ weights[:j]) if j else np.zeros(len(k), dtype=np.int64)
-                upper = np.arange(1 << (3 - j)) << (j + 1)  # every setting of the joints after j
-                per_bit = np.stack([cost[k[:, None], (lower | (b << j))[:, None] | upper[None, :]].min(axis=1)
-                                    for b in (0, 1)], axis=1)  # (K, 2)
+                at = np.arange(len(k))
+                per_bit = np.stack([by_lower[at, lower], by_lower[at, lower | (1 << j)]], axis=1)  # (K, 2)
             else:  # the others as settled
                 rest = (bits[k] @ weights) & ~(1 << j)
                 per_bit = np.stack([cost[k, rest], cost[k, rest | (1 << j)]], axis=1)  # (K, 2)
@@ -144,17 +150,19 @@ def _no_chatter(exact, floor, score) -> np.ndarray:
             bits[k, j] = _chain_best(per_bit, d[k, j], link, (np.rint(exact[k, j]) - floor[k, j]).astype(np.int64))
             if sweep == 0 and j < 3:  # the free joints follow where j changed: the best given those settled
                 lower = bits[k, :j + 1] @ weights[:j + 1]
-                upper = np.arange(1 << (3 - j)) << (j + 1)
-                best_upper = upper[np.argmin(cost[k[:, None], lower[:, None] | upper[None, :]], axis=1)]
+                grid = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1))
+                best_upper = np.argmin(grid[np.arange(len(k)), :, lower], axis=1) << (j + 1)
                 bits[k, j + 1:] = COMBOS[lower | best_upper][:, j + 1:]
     return bits @ weights
 
 
-def _sums(values) -> np.ndarray:
+def _sums(values):
     """Cumulative sums (K + 1,) from 0, exact enough to compare runs: the ``BIG`` costs are counted
     apart (integers) and the small ones summed apart, so a thousand BIGs never swamp a difference
     of a millionth between two small sums."""
     big = values >= BIG
+    if not big.any():
+        return np.concatenate([[0.0], np.cumsum(values)])
     count = np.concatenate([[0], np.cumsum(big)])
     small = np.concatenate([[0.0], np.cumsum(np.where(big, 0.0, values))])
     return _Sum(count, small)
