@@ -51,6 +51,7 @@ class RunOptions:
     time_scale: float = 1.0  # > 1 only against the built-in emulator running as fast (ScaledClock)
     speed_share: float = 1.0  # the speed override, 0.1..1: the program's timeline plays this much slower
     start_row: int = 0  # `--from LINE`: the timeline row the program starts at (the approach goes there)
+    follow: bool = True  # correct, during motions too, what the load leaves (Runtime._follow, FOLLOW_*)
 
 
 @dataclass
@@ -135,6 +136,7 @@ class Runtime:
         #: pause, resume and the speed override during the run (the CLI's keys drive it)
         self.control = RunControl(self.opt.speed_share, ramp_s=limits.max_speed_rad_s / limits.max_acceleration_rad_s2)
         self._hold_bias: np.ndarray | None = None  # the last settle's correction, kept while its pose is held
+        self._follow_bias = np.zeros(5)  # ticks added to the joints' goals: what the load leaves (see _follow)
         self._held_pose: np.ndarray | None = None
         self._sent_t, self._sent, self._sent_row = [], [], []
         self._read_t, self._read, self._read_row = [], [], []
@@ -359,11 +361,15 @@ class Runtime:
             pos = min(pos, end)
             while i + 1 < n and times[i + 1] <= pos + 1e-9:
                 i += 1
+            follow = report is not None and self.opt.follow
             frac = (pos - times[i]) / (times[i + 1] - times[i]) if i + 1 < n else 0.0
             if frac < 1e-9:
                 goal = ticks[i]
             else:
                 goal = np.rint(ticks[i] + frac * (ticks[i + 1] - ticks[i])).astype(np.int64)
+            if follow:  # the running correction of what the load leaves (see _follow)
+                goal = goal.copy()
+                goal[:4] += np.rint(self._follow_bias[:4]).astype(np.int64)
             row = int(rows[i])
             self.current_row = row  # APPROACH_ROW during the approach
             if report is not None:
@@ -380,21 +386,28 @@ class Runtime:
                             self.control.segment_started()
                         last_seg = seg
             crossed = max(crossed, i)
-            if self._hold_bias is not None:  # a settled correction holds while the plan holds the pose
+            if self._hold_bias is not None and not follow:  # a settled correction holds while the plan holds the pose
                 if np.array_equal(goal[:4], self._held_pose):
                     goal = goal.copy()
                     goal[:4] = goal[:4] + self._hold_bias
                 else:
                     self._hold_bias = None
             self._send(goal, row)
-            self._read_state(row)
+            state = self._read_state(row)
+            if follow and not at_settle:
+                planned = _at(ticks, times, pos)
+                speed = np.abs(_at(ticks, times, min(pos + 1.0, end)) - planned)[:4].max()  # ticks a period
+                self._follow(planned, state.position, speed)
             self._cycles += 1
             if report is not None and (self._cycles % self.opt.hardware_check_every == 0 or self._missed_hw):
                 self._check_hardware()
             if report is not None:
                 self._progress(row, at_s=pos * self.profile.control_period_s)
             if at_settle and report is not None:
-                self._settle(self.t.ticks[row].astype(np.int64), row, report)
+                push = self._settle(self.t.ticks[row].astype(np.int64), row, report,
+                                    start=np.rint(self._follow_bias).astype(np.int64) if follow else None)
+                if follow:
+                    self._follow_bias[:4] = push  # what the settle found is the load there
                 self._check_grip(row, report)
             if at_settle:
                 next_deadline = clock.now()  # the schedule restarts after a settle
@@ -403,6 +416,24 @@ class Runtime:
                 return row
             next_deadline += period
             clock.sleep_until(next_deadline)
+
+    def _follow(self, planned, present, speed_ticks: float) -> None:
+        """The running correction: the joints' goals carry a bias that a slow integral of the
+        error (the plan now less the position read) builds up, by at most FOLLOW_STEP_TICKS a
+        cycle and FOLLOW_MAX_TICKS in all; so a joint the arm's weight holds short (a position loop
+        without integral gain) is corrected during the motion, not only at its end, and never by
+        a jump. An error within FOLLOW_DEADBAND_TICKS is left alone, so a held pose gets one goal,
+        not a goal that hunts by a tick. It learns only while the plan moves slowly (``speed_ticks`` a period, the fastest
+        joint's: fully below FOLLOW_SLOW_TICKS / 2, not at all above FOLLOW_SLOW_TICKS): the load
+        is static, and a fast move's error is the servos' own lag behind their goals, which it
+        must not learn (the deviation measure allows for that lag)."""
+        learn = min(max(2.0 - 2.0 * speed_ticks / FOLLOW_SLOW_TICKS, 0.0), 1.0)
+        if learn <= 0.0:
+            return
+        err = np.asarray(planned, dtype=float)[:4] - np.asarray(present, dtype=float)[:4]
+        err = np.sign(err) * np.maximum(np.abs(err) - FOLLOW_DEADBAND_TICKS, 0.0)  # within a tick: leave it
+        step = np.clip(err * FOLLOW_GAIN * learn, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
+        self._follow_bias[:4] = np.clip(self._follow_bias[:4] + step, -FOLLOW_MAX_TICKS, FOLLOW_MAX_TICKS)
 
     def _stall(self, gap_s: float, slip_s: float, row: int) -> None:
         """Record a cycle that came ``gap_s`` after the previous one (the host stalled)."""
@@ -432,7 +463,7 @@ class Runtime:
                            servo_ids=[sid], register="Hardware_Error_Status", hardware=bits)
 
     # -- settle and grip --------------------------------------------------------------------------
-    def _settle(self, target, row: int, report) -> np.ndarray:
+    def _settle(self, target, row: int, report, start=None) -> np.ndarray:
         """The report's correction: move the aim beyond the target by the error (a shrinking share
         of it after the first try, at most ``SETTLE_MAX_CORRECTION_TICKS`` a try and
         ``SETTLE_MAX_TOTAL_TICKS`` in all) until every joint is within tolerance or the time runs
@@ -442,7 +473,7 @@ class Runtime:
         tol = self.opt.settle_tolerance_ticks
         deadline = self.clock.now() + self.opt.settle_timeout_s
         share, tries = 1.0, 0
-        push = np.zeros(4, dtype=np.int64)
+        push = np.zeros(4, dtype=np.int64) if start is None else np.asarray(start, dtype=np.int64)[:4].copy()
         state = self._read_state(row)
         while True:
             err = target[:4] - state.position[:4]
@@ -458,7 +489,7 @@ class Runtime:
             share = max(share * 0.7, 0.2)
             self.clock.sleep_until(self.clock.now() + 3 * self.period)
             state = self._read_state(row)
-        if not push.any():
+        if not push.any() and start is None:
             self._send(target, row)
         if report is not None:
             err = (target[:4] - state.position[:4]).astype(np.int64)
@@ -544,6 +575,21 @@ class Runtime:
 
 
 FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
+FOLLOW_GAIN = 0.05  # of the error, a cycle: a time constant of 20 periods (0.2 s)
+FOLLOW_STEP_TICKS = 0.5  # the most the correction changes in a cycle
+FOLLOW_SLOW_TICKS = 4.0  # plan speeds (ticks a period) above which the correction does not learn
+FOLLOW_MAX_TICKS = SETTLE_MAX_TOTAL_TICKS
+FOLLOW_DEADBAND_TICKS = 0.5  # an error this small is left alone (the goals then stay as they are)
+
+
+def _at(ticks, times, pos: float) -> np.ndarray:
+    """The rows ``ticks`` (K, 5) interpolated at ``pos`` (periods, on ``times``), as floats."""
+    k = int(np.searchsorted(times, pos, side="right")) - 1
+    k = min(max(k, 0), len(times) - 1)
+    if k + 1 >= len(times) or times[k + 1] == times[k]:
+        return ticks[k].astype(float)
+    frac = (pos - times[k]) / (times[k + 1] - times[k])
+    return ticks[k] + frac * (ticks[k + 1] - ticks[k]).astype(float)
 
 
 def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:

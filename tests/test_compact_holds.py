@@ -64,10 +64,13 @@ def test_the_runtime_holds_the_pose_for_the_whole_wait():
     during = report.sent_row == hold
     # a goal every period through the hold (a late cycle may take 1.5 periods, never more) ...
     assert during.sum() >= hold_s / period / MAX_ADVANCE_ROWS
-    # the same goal all along: the plan's pose, with the settle's correction kept (if it made one)
+    # the plan's pose all along, with the correction of what the load leaves: it changes by at
+    # most a tick a cycle, stays within its bound, and settles to one goal (no hunting)
     sent = report.sent[during]
-    assert np.all(sent == sent[0]) and sent[0][4] == t.ticks[hold][4]
-    assert np.abs(sent[0][:4] - t.ticks[hold][:4]).max() <= SETTLE_MAX_TOTAL_TICKS
+    assert np.all(sent[:, 4] == t.ticks[hold][4])
+    assert np.abs(sent[:, :4] - t.ticks[hold][:4]).max() <= SETTLE_MAX_TOTAL_TICKS
+    assert np.abs(np.diff(sent[:, :4], axis=0)).max(initial=0) <= 1
+    assert np.all(sent[len(sent) // 2:] == sent[-1])
     # ... and the hold lasted its time: the next row went out no sooner than the wait allows
     first, after = np.flatnonzero(during)[0], np.flatnonzero(report.sent_row > hold)[0]
     assert report.sent_t[after] - report.sent_t[first] >= 0.99 * hold_s / 8

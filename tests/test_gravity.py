@@ -29,7 +29,7 @@ def test_the_pose_loads_the_shoulder():
 
 
 def test_without_the_correction_a_loaded_joint_stays_short():
-    report, _, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0)
+    report, _, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0, follow=False)
     assert report.completed, report.stop_reason
     settle, end = _final_error_ticks(report, t)
     q = ROBOT.ticks_to_joints(t.ticks[-1:, :4])[0]
@@ -52,7 +52,16 @@ def test_an_integral_gain_takes_the_error_out_by_itself():
             servo = chain.servo(sid)
             servo._set("Position_I_Gain", 2000)  # K_P / K_I = 6.25 / 30.5 per s: about 0.2 s
 
-    report, chain, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0, on_chain=integral)
+    report, chain, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0, on_chain=integral, follow=False)
+    assert report.completed, report.stop_reason
+    _, end = _final_error_ticks(report, t)
+    assert end[SHOULDER] <= 1
+
+
+def test_the_running_correction_alone_takes_the_error_out_during_the_hold():
+    """No end-of-move correction: the running one (Runtime._follow) learns what the weight leaves
+    while the plan moves slowly or holds, and the arm ends within a tick and a half of its pose."""
+    report, _, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0)
     assert report.completed, report.stop_reason
     _, end = _final_error_ticks(report, t)
     assert end[SHOULDER] <= 1

@@ -148,13 +148,18 @@ def test_a_joint_outside_its_limits_at_start_is_brought_in_at_the_approach_speed
 
 
 def test_settle_corrections_never_push_more_than_the_cap():
-    from armscript.robot.runtime import SETTLE_MAX_CORRECTION_TICKS
+    from armscript.robot.runtime import FOLLOW_STEP_TICKS, SETTLE_MAX_CORRECTION_TICKS, SETTLE_MAX_TOTAL_TICKS
 
     report, chain, timeline = run_on_emulator(PROGRAM, speed=8)
     assert report.completed
     for j in range(4):
         sent = report.sent[report.sent_row >= 0, j].astype(np.int64)
         rows = report.sent_row[report.sent_row >= 0]
-        # a correction is a goal beyond the row's own target: never by more than the cap
-        assert np.abs(sent - timeline.ticks[rows, j]).max() <= max(SETTLE_MAX_CORRECTION_TICKS,
-                                                                  MAX_ADVANCE_ROWS * plan_step(timeline, j) + 1)
+        # a correction (the settle's and the running one together) is a goal beyond the row's own
+        # target: never by more than the total cap (plus the step to the next row, interpolated)
+        assert np.abs(sent - timeline.ticks[rows, j]).max() <= SETTLE_MAX_TOTAL_TICKS + MAX_ADVANCE_ROWS * \
+            plan_step(timeline, j) + 1
+        # and it grows by a settle's try at a time, or the running correction's step a cycle
+        extra = sent - timeline.ticks[rows, j]
+        assert np.abs(np.diff(extra)).max() <= SETTLE_MAX_CORRECTION_TICKS + MAX_ADVANCE_ROWS * \
+            plan_step(timeline, j) + 1 + FOLLOW_STEP_TICKS

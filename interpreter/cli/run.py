@@ -35,6 +35,9 @@ def register(sub) -> None:
                     help="run the built-in emulator and the stream N times faster than real time")
     rn.add_argument("--log", metavar="RUN.npz", help="save every goal sent and every position read")
     rn.add_argument("--release", action="store_true", help="turn torque off at the end (default: hold)")
+    rn.add_argument("--no-follow", action="store_true",
+                    help="no running correction: what the load leaves is corrected only at the end of a move "
+                         "(to compare; docs/runtime.md)")
     rn.add_argument("--from", dest="from_line", metavar="LINE",
                     help="start at this source line of the program (LINE or FILE:LINE): the arm approaches the "
                          "pose the program has there; the world is as the program has made it by then")
@@ -313,7 +316,7 @@ def run_run(args) -> int:
     bus = DynamixelBus(port, robot.profile, baud=args.baud, reply_margin_ms=margin)
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
-                         start_row=start_row)
+                         start_row=start_row, follow=not args.no_follow)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
     # Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream and hold. They stay caught to the end of
