@@ -25,7 +25,7 @@ return pen
 """
 
 
-def drawn_circle(profile_path):
+def drawn_circle(profile_path, follow=True):
     """(width across the base-centre line, width along it), mm, of what the emulated links drew."""
     robot = load_robot(profile_path)
     samples, stop, threads = [], threading.Event(), []
@@ -43,7 +43,8 @@ def drawn_circle(profile_path):
     try:
         # the base's play alone: the arm's weight (which bends the reach, not the circle's width
         # across the base-centre line) is left out, as the compensation is not about it
-        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False)
+        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False,
+                                       follow=follow)
     finally:
         stop.set()
         for t in threads:
@@ -61,10 +62,15 @@ def test_base_play_compensation_makes_circles_round(tmp_path):
     plain.write_text(builtin.replace("base_play_gain = 0.03", "base_play_gain = 0.0"))
     compensated = tmp_path / "compensated.toml"
     compensated.write_text(builtin)
-    across_plain, along_plain = drawn_circle(str(plain))
-    across_comp, along_comp = drawn_circle(str(compensated))
+    # the planner's compensation on its own (the runtime's running correction off: it sees the
+    # motor, not the play, but it changes how the base follows a slow circle)
+    across_plain, along_plain = drawn_circle(str(plain), follow=False)
+    across_comp, along_comp = drawn_circle(str(compensated), follow=False)
     assert across_plain < along_plain - 1.0  # an oval, squashed across the base-centre line
     assert abs(across_comp - along_comp) < abs(across_plain - along_plain) / 2  # rounder by far
+    # and as `arm run` draws it, with the running correction: still round
+    across_run, along_run = drawn_circle(str(compensated))
+    assert abs(across_run - along_run) < abs(across_plain - along_plain) / 2
 
 
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402

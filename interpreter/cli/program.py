@@ -23,9 +23,11 @@ def register(sub) -> None:
     ck.add_argument("--explain", action="store_true", help="print the plan chosen for each source line")
     ck.set_defaults(handler=run_check)
 
-    co = sub.add_parser("compile", help="compile a program to a servo timeline (.npz, .csv or .json)",
+    co = sub.add_parser("compile", help="compile a program to a servo timeline (.npz, .csv, .json or .ros2.yaml)",
                         description="Check a program and write its timeline; the output's extension picks "
-                        "the format: .npz (native, what `arm run` plays), .csv (ticks), .json.")
+                        "the format: .npz (native, what `arm run` plays), .csv (ticks), .json, or .ros2.yaml (a "
+                        "ROS 2 trajectory_msgs/msg/JointTrajectory for the open_manipulator arm controller, with "
+                        "the gripper's commands in .gripper.yaml beside it).")
     co.add_argument("program", metavar="PROG.arm")
     co.add_argument("-o", "--output", required=True, metavar="OUT")
     co.add_argument("--format", choices=["full", "concise", "json"], default="full", help="diagnostics format")
@@ -135,6 +137,14 @@ def run_compile(args) -> int:
         return 1
     checked, dry = built
     t = tl.compile_timeline(checked, dry)
+    from ..planning import ros2
+
+    if ros2.is_ros2_path(args.output):
+        refuse_overwriting(ros2.gripper_path(args.output), [args.program], "gripper commands")
+        arm_file, grip_file = ros2.save(t, checked.robot, args.output)
+        print(f"{arm_file}: a trajectory_msgs/msg/JointTrajectory of {len(t):,} points, {t.duration_s:.2f} s; "
+              f"{grip_file}: the gripper's commands")
+        return 0
     tl.save(t, args.output)
     print(f"{args.output}: {len(t):,} samples, {t.duration_s:.2f} s, {len(t.segments)} segments, "
           f"digest {t.digest[:12]}")

@@ -137,7 +137,7 @@ def save(timeline: Timeline, path: str) -> None:
     writers = {".npz": _save_npz, ".csv": _save_csv, ".json": _save_json}
     if suffix not in writers:
         raise UsageError(f"{path}: unknown timeline format {suffix or '(none)'}",
-                         help="name the output .npz (to run), .csv or .json")
+                         help="name the output .npz (to run), .csv or .json (or, for arm compile, .ros2.yaml: ROS 2)")
     with atomic_output(path, "timeline") as tmp:  # the old file stays whole until the new one is
         writers[suffix](timeline, tmp)
 
