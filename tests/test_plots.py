@@ -75,6 +75,12 @@ def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
     assert n == expected
     with PIL.open(out) as img:
         assert img.n_frames == n and img.size[0] >= 300
+    # a frame every 4 s of program time: a quarter of them, and progress told as they are written
+    seen = []
+    sparse = tmp_path / "sparse.gif"
+    m = plotting.animate_program(checked, dry, str(sparse), fps=1.0, every_s=4.0, progress=lambda d, t: seen.append((d, t)))
+    assert m == int(dry.samples.t_s[-1] / 4.0) + 1
+    assert seen and seen[-1] == (m, m) and [d for d, _ in seen] == sorted(d for d, _ in seen)
 
 
 def test_reach_map_with_and_without_a_program(tmp_path, capsys):

@@ -30,7 +30,11 @@ def register(sub) -> None:
     an = sub.add_parser("animate", help="an animated GIF of the arm moving through the program")
     an.add_argument("program", metavar="PROG.arm")
     an.add_argument("-o", "--output", required=True, metavar="OUT.gif")
-    an.add_argument("--fps", type=float, default=10.0, help="frames per second of program time (default 10)")
+    an.add_argument("--fps", type=float, default=10.0, help="frames per second the GIF plays (default 10)")
+    an.add_argument("--every", type=float, metavar="S",
+                    help="a frame every S seconds of program time (default 1 / fps: real time; more is faster and "
+                         "smaller; at most 1,200 frames in all)")
+    an.add_argument("--quiet", action="store_true", help="no progress on standard error")
     an.set_defaults(handler=run_animate)
 
     rc = sub.add_parser("reach", help="the reachable region of a plane at a pitch, with a program's points",
@@ -98,14 +102,23 @@ def run_animate(args) -> int:
     refuse_overwriting(args.output, [args.program], "animation")
     if not 0.5 <= args.fps <= 50:
         raise UsageError("--fps takes 0.5 to 50")
+    if args.every is not None and not 0.01 <= args.every <= 3600:
+        raise UsageError("--every takes 0.01 to 3600 (seconds of program time between frames)")
     built = _built(args.program)
     if built is None:
         return 1
     checked, dry = built
     from ..views import plotting
 
+    def progress(done: int, total: int) -> None:  # a line that rewrites itself, about 40 times in all
+        if done == total or done % max(1, total // 40) == 0:
+            bar = "#" * (30 * done // total)
+            sys.stderr.write(f"\rframes [{bar:<30}] {done}/{total}" + ("\n" if done == total else ""))
+            sys.stderr.flush()
+
     with atomic_output(args.output, "animation") as tmp:
-        n = plotting.animate_program(checked, dry, tmp, fps=args.fps, title=Path(args.program).name)
+        n = plotting.animate_program(checked, dry, tmp, fps=args.fps, title=Path(args.program).name,
+                                     every_s=args.every, progress=None if args.quiet else progress)
     print(f"wrote {args.output} ({n} frames)")
     return 0 if dry.ok else 1
 

@@ -174,8 +174,11 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
 MAX_FRAMES = 1200  # the most frames a GIF gets
 
 
-def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "") -> int:
-    """Write a GIF of the arm moving through the program; returns the number of frames."""
+def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "", every_s: float | None = None,
+                    progress=None) -> int:
+    """Write a GIF of the arm moving through the program, a frame every ``every_s`` s of program
+    time (default 1 / ``fps``: real time), played at ``fps``; returns the number of frames.
+    ``progress(done, total)`` is called as frames are written."""
     plt = _mpl()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -185,7 +188,8 @@ def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "")
     # a frame every 1/fps s of program time (a compact hold's row is shown for the hold's length)
     # (at most MAX_FRAMES: a longer program is shown faster than real time)
     end = float(s.t_s[-1]) if len(s) else 0.0
-    frame_t = np.linspace(0.0, end, min(MAX_FRAMES, int(end * fps) + 1))
+    step = every_s if every_s else 1.0 / fps
+    frame_t = np.linspace(0.0, end, min(MAX_FRAMES, int(end / step + 1e-9) + 1))
     rows = np.maximum(np.searchsorted(s.t_s, frame_t + 1e-9, side="right") - 1, 0)
     tool = robot.fk(q)[0]
     fig = plt.figure(figsize=(5, 4.5), dpi=80)
@@ -209,7 +213,8 @@ def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "")
         return arm_line, label
 
     anim = FuncAnimation(fig, update, frames=len(rows), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps))
+    anim.save(path, writer=PillowWriter(fps=fps),
+              progress_callback=(lambda i, n: progress(i + 1, n)) if progress is not None else None)
     plt.close(fig)
     return len(rows)
 
