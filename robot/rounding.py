@@ -36,6 +36,7 @@ from . import servo_map
 PITCH_WEIGHT_MM_PER_RAD = 10.0
 STILL_TICKS = 1e-6  # a joint that moves less than this between samples is still (IK's last digits)
 COMBOS = ((np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1).astype(np.int64)  # (16, 4): bit j ceil joint j
+SCORE_CHUNK = 4096  # rows scored at a time
 SWEEPS = 2  # rounds over the four joints (each settles every joint; the second improves on the first)
 
 
@@ -54,22 +55,34 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     # the score of each combination: ticks from the exact values (nearest first), and for the
     # rows with a target, the tool's distance from it (mm) instead
     combos = COMBOS.astype(float)
-    score = frac.sum(axis=1)[:, None] + (1.0 - 2.0 * frac) @ combos.T  # (N, 16): sum of |bit - frac|
+    cartesian = np.zeros(len(q), dtype=bool)
     if target_mm is not None and len(q):
         target = np.asarray(target_mm, dtype=float).reshape(-1, 3)
-        rows = np.flatnonzero(np.all(np.isfinite(target), axis=1) & finite)
-        if rows.size:
-            pitch = None if pitch_rad is None else np.asarray(pitch_rad, dtype=float)[rows]
-            score[rows] = _tool_score(robot, exact[rows], floor[rows], target[rows], pitch, gain, zero)
+        cartesian = np.all(np.isfinite(target), axis=1) & finite
+    score = np.empty((len(q), 16))
+    other = ~cartesian
+    score[other] = frac[other].sum(axis=1)[:, None] + (1.0 - 2.0 * frac[other]) @ combos.T  # sum of |bit - frac|
+    rows = np.flatnonzero(cartesian)
+    pitch_all = None if pitch_rad is None else np.asarray(pitch_rad, dtype=float)
+    for a in range(0, rows.size, SCORE_CHUNK):  # in cache-sized pieces: the (rows, 16) temporaries stay small
+        r = rows[a:a + SCORE_CHUNK]
+        score[r] = _tool_score(robot, exact[r], floor[r], target[r], None if pitch_all is None else pitch_all[r],
+                               gain, zero)
     # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
-    no_ceiling = ((floor + 1 > hi) | (frac == 0.0)).astype(float)
-    no_floor = (floor < lo).astype(float)
-    score = np.where((no_ceiling @ combos.T + no_floor @ (1.0 - combos).T) > 0, np.inf, score)
+    no_ceiling = (floor + 1 > hi) | (frac == 0.0)
+    no_floor = floor < lo
+    flagged = np.flatnonzero((no_ceiling | no_floor).any(axis=1))
+    if flagged.size:
+        banned = no_ceiling[flagged].astype(float) @ combos.T + no_floor[flagged].astype(float) @ (1.0 - combos).T
+        score[flagged] = np.where(banned > 0, np.inf, score[flagged])
     # a sample the same as the one before (a hold) takes the same ticks: solve the distinct ones
     same = np.zeros(len(q), dtype=bool)
     same[1:] = np.all(exact[1:] == exact[:-1], axis=1)
-    keep = np.flatnonzero(~same)
-    choice = _no_chatter(exact[keep], floor[keep], score[keep])[np.cumsum(~same) - 1]
+    if same.any():
+        keep = np.flatnonzero(~same)
+        choice = _no_chatter(exact[keep], floor[keep], score[keep])[np.cumsum(~same) - 1]
+    else:
+        choice = _no_chatter(exact, floor, score)
     ticks = floor + COMBOS[choice]
     return np.clip(np.where(finite[:, None], ticks, 0.0), lo, hi).astype(np.int64)
 
@@ -107,13 +120,14 @@ def _agrees(t_from, t_to, motion) -> np.ndarray:
 
 
 def _no_chatter(exact, floor, score) -> np.ndarray:
-    """(N,) the combination per sample that keeps the rule, joint by joint: for joint j, with the
-    joints settled before it fixed and the others free, the cost of each sample with j on its floor
-    and on its ceiling is the best score (to the fourth power: the worst samples weigh most) of the
-    combinations that allow; the floor/ceiling sequence of least total cost that keeps the rule is
-    then found exactly by a min-plus scan over the samples (a 2-state chain; vectorized, log N
-    steps), and j is fixed to it. A joint the scan cannot settle (ties) takes its nearest ticks
-    over its runs in one tick, which keeps the rule whatever the others do."""
+    """(N,) the combination per sample that keeps the rule. Each sample starts from its best
+    combination; then, joint by joint, only the runs (in one tick) where the joint would step
+    against its motion are solved again: with the joints settled before it fixed and the others
+    free, a sample's cost with j on its floor and on its ceiling is the best score (to the fourth
+    power: the worst samples weigh most) of the combinations that allow, and the floor/ceiling
+    sequence of least total cost that keeps the rule is found exactly (``_chain_best``); the free
+    joints then take their best given it. A second sweep solves the runs the first changed once
+    more with every other joint as settled. Runs already keeping the rule keep their best."""
     n = len(exact)
     cost = score * score
     cost *= cost  # the fourth power (inf stays inf)
@@ -126,15 +140,22 @@ def _no_chatter(exact, floor, score) -> np.ndarray:
     same_cell = np.zeros((n, 4), dtype=bool)
     same_cell[1:] = floor[1:] == floor[:-1]
     bits = COMBOS[choice].copy()  # start from the best of each sample, then settle joint by joint
+    best_bits = bits.copy()
     weights = 1 << np.arange(4)
+    runs = np.cumsum(~same_cell, axis=0)  # per joint, its runs in one tick
     for sweep in range(SWEEPS):
         for j in range(4):
-            # only samples in a run of two or more in one tick are bound to their neighbours
-            bound = same_cell[:, j].copy()
-            bound[:-1] |= same_cell[1:, j]
-            if not bound.any():
+            # only the runs that need it: where the bits step against the motion (the first
+            # sweep), or where the first changed anything (the second, to do better there)
+            if sweep == 0:
+                b = bits[:, j]
+                wrong = same_cell[1:, j] & ~_agrees(b[:-1], b[1:], d[1:, j])
+                need = runs[1:, j][wrong]
+            else:
+                need = runs[:, j][np.any(bits != best_bits, axis=1)]
+            if need.size == 0:
                 continue
-            k = np.flatnonzero(bound)
+            k = np.flatnonzero(np.isin(runs[:, j], np.unique(need)))
             if sweep == 0:  # the joints after j are still free: the best of their combinations counts
                 # combination c = (bits 0..j) + (bits after j) << (j + 1): the best over the latter
                 by_lower = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1)).min(axis=1)  # (K, 2^(j+1))
@@ -242,10 +263,19 @@ def _minplus(a, b):
 
 
 def _scan_best(cost, motion, link):
-    """``_chain_best`` for any runs, exactly, by min-plus scans from both ends (log K steps);
-    None where two choices tie (the caller then keeps the rule another way)."""
+    """``_chain_best`` for any runs, exactly, by min-plus scans from both ends of every run at once
+    (log of the longest run's length in steps); None where two choices tie (the caller then keeps
+    the rule another way)."""
     n = len(cost)
     inf = np.inf
+    idx = np.arange(n)
+    new = ~link
+    new[0] = True
+    starts = np.flatnonzero(new)
+    run = np.cumsum(new) - 1
+    first = starts[run]
+    last = (np.append(starts[1:], n) - 1)[run]
+    longest = int((last - first).max()) + 1
     allowed = np.zeros((n, 2, 2))  # allowed[k, a, b]: from bit a at k-1 to bit b at k, 0 or inf
     allowed[link & (motion > 0), 1, 0] = inf
     allowed[link & (motion < 0), 0, 1] = inf
@@ -253,22 +283,23 @@ def _scan_best(cost, motion, link):
     allowed[still, 0, 1] = inf
     allowed[still, 1, 0] = inf
     step = allowed + cost[:, None, :]
-    step[0] = np.array([[0.0, inf], [inf, 0.0]]) + cost[0][None, :]
-    prefix = step.copy()
+    step[new] = np.array([[0.0, inf], [inf, 0.0]]) + cost[new][:, None, :]  # a run's first sample: its own cost
+    prefix = step.copy()  # prefix[k][a, b]: the best from bit a at the run's start to bit b at k
     offset = 1
-    while offset < n:
-        prefix[offset:] = _minplus(prefix[:-offset], prefix[offset:])
+    while offset < longest:
+        k = idx[idx - offset >= first]
+        prefix[k] = _minplus(prefix[k - offset], prefix[k])
         offset *= 2
     forward = np.minimum(prefix[:, 0, :], prefix[:, 1, :])
-    suffix = np.empty_like(step)
-    suffix[:-1] = step[1:]
-    suffix[-1] = 0.0
+    suffix = np.zeros_like(step)  # suffix[k][a, b]: the best after k, from bit a at k, to the run's end
+    inner = idx < last
+    suffix[inner] = step[idx[inner] + 1]
     offset = 1
-    while offset < n:
-        suffix[:-offset] = _minplus(suffix[:-offset], suffix[offset:])
+    while offset < longest:
+        k = idx[idx + offset <= last]
+        suffix[k] = _minplus(suffix[k], suffix[k + offset])
         offset *= 2
     backward = np.minimum(suffix[:, :, 0], suffix[:, :, 1])
-    backward[-1] = 0.0
     total = forward + backward
     best = total.min(axis=1)
     if not np.isfinite(best).all() or (np.abs(total[:, 0] - total[:, 1]) <= 1e-9 * np.maximum(best, 1e-300)).any():

@@ -128,3 +128,38 @@ def test_the_closed_form_jacobian_matches_finite_differences():
         assert np.allclose((p1 - p0) / (2 * h), jac[:, j], atol=1e-4)
         assert np.allclose((a1 - a0) / (2 * h), dpitch[:, j], atol=1e-6)
     assert np.allclose(pos, kin.forward(ROBOT.geometry, q)[0]) and np.allclose(pitch, kin.forward(ROBOT.geometry, q)[1])
+
+
+def _brute_chain(cost, motion, link):
+    """The least total cost of bits keeping the rule, by trying every sequence (small chains)."""
+    import itertools
+
+    best = math.inf
+    for bits in itertools.product((0, 1), repeat=len(cost)):
+        if all(not link[k] or (motion[k] > 0 and bits[k] >= bits[k - 1]) or (motion[k] < 0 and bits[k] <= bits[k - 1])
+               or (motion[k] == 0 and bits[k] == bits[k - 1]) for k in range(1, len(cost))):
+            best = min(best, sum(cost[k, b] for k, b in enumerate(bits)))
+    return best
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(1, 9), seed=st.integers(0, 2**31 - 1))
+def test_the_chain_solvers_are_exact(n, seed):
+    """Both ways of solving one joint's floor/ceiling sequence (switch points, and the min-plus scan
+    for runs that turn) keep the rule and reach the least cost that any sequence keeping it has."""
+    rng = np.random.default_rng(seed)
+    cost = rng.random((n, 2))
+    motion = rng.choice([-1, 0, 1], size=n)
+    link = rng.random(n) < 0.8
+    link[0] = False
+    best = _brute_chain(cost, motion, link)
+    for bits in (rounding._chain_best(cost, motion, link, np.zeros(n, dtype=np.int64)),
+                 rounding._scan_best(cost, motion, link)):
+        if bits is None:  # a tie the scan declines to read off
+            continue
+        total = cost[np.arange(n), bits].sum()
+        assert abs(total - best) < 1e-9
+        for k in range(1, n):
+            if link[k]:
+                step = bits[k] - bits[k - 1]
+                assert (motion[k] > 0 and step >= 0) or (motion[k] < 0 and step <= 0) or (motion[k] == 0 and step == 0)
