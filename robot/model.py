@@ -290,6 +290,14 @@ class Robot:
         up = np.broadcast_to(_elbow_up(elbow), (t.shape[0],))
         return kin.reachable_pitch_intervals(self.geometry, t, up, feasible=self.feasible)
 
+    def elbow_of(self, q_rad) -> str:
+        """"up" or "down": the IK branch joints ``q_rad`` (4,) rad are on (the one whose solution
+        for their own tool point and pitch they are)."""
+        q = np.asarray(q_rad, dtype=float)
+        tool, pitch = self.fk(q[None, :])
+        up = self.ik(tool, pitch_deg=float(pitch[0]), elbow="up")
+        return "up" if up.reachable[0] and np.allclose(up.joints[0], q, atol=1e-3) else "down"
+
     # -- servo mapping ---------------------------------------------------------------------------
     def joints_to_ticks(self, joints_rad, check: bool = True) -> np.ndarray:
         return servo_map.joints_to_ticks(self.profile, joints_rad, check)

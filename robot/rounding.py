@@ -9,21 +9,18 @@ sample's planned (Cartesian) target:
     score = |tool - target| mm + PITCH_WEIGHT_MM_PER_RAD · |pitch - planned pitch| rad
 
 (the pitch weighs as the tool-point shift it would cause 10 mm beyond the tool: a tie-break).
-The tool point of each combination is the exact one to first order: the Jacobian (one tick per
-joint, by forward differences of the forward kinematics) times the combination's offset from the
-exact angles; the second-order term is under 0.002 mm for a tick. Samples without a Cartesian
-target (joint-space moves, holds) start from nearest rounding.
+The tool point of each combination is exact to first order: the closed-form Jacobian
+(``kinematics.tool_jacobian``) times the combination's offset from the exact angles; the
+second-order term is under 0.002 mm for a tick. Samples without a Cartesian target (joint-space
+moves, holds) score by their distance from the exact ticks, so they take the nearest.
 
 **No chatter.** A joint must never step against its own motion: between two samples whose exact
 tick value rises (falls, stays) the rounded tick rises or stays (falls or stays, stays). Within
-one integer tick ("cell") a joint's choice is then a step function along its motion (floor, ...,
-floor, ceil, ..., ceil when rising), and across cells the rule holds by itself. So, per joint and
-per run of samples in one cell with one direction of motion, the switch point is chosen that
-agrees with the most per-sample best choices (one ceil/floor pattern per run); a still joint keeps
-one choice for its whole run. Runs whose first sample breaks the rule against the sample before
-(a turn inside a cell) are then set to the choice that sample forces. Everything is vectorized;
-the repair pass loops over runs only while a violation is left (a few times at most), and falls
-back to nearest rounding, which never chatters, for a joint it cannot settle.
+one integer tick a joint's choice is then a switch from floor to ceiling (rising) or back, and
+across ticks the rule holds by itself. ``_no_chatter`` keeps each sample's best combination where
+that keeps the rule and solves the runs that break it again, joint by joint, each exactly as a
+two-state chain (``_chain_best``: switch points from cumulative sums; ``_scan_best``: min-plus
+scans where a joint turns inside a tick). Everything is vectorized over the samples.
 """
 
 from __future__ import annotations
@@ -202,11 +199,6 @@ class _Sum:
         return (self.count - other.count) * BIG + (self.small - other.small)
 
 
-def _minplus(a, b):
-    """Min-plus products of stacks of 2 x 2 matrices (..., 2, 2)."""
-    return np.minimum(a[..., :, 0, None] + b[..., None, 0, :], a[..., :, 1, None] + b[..., None, 1, :])
-
-
 BIG = 1e6  # the cost of a combination outside the tick limits (finite; far above any real cost, <= 1)
 
 
@@ -227,7 +219,6 @@ def _chain_best(cost, motion, link, nearest):
     down = link & (motion < 0)
     has_up = np.add.reduceat(up.astype(np.int64), starts) > 0
     has_down = np.add.reduceat(down.astype(np.int64), starts) > 0
-    bits = np.zeros(k_n, dtype=np.int64)
     # a run that falls is one that rises with the bits swapped
     falling = has_down[run] & ~has_up[run]
     lo = np.where(falling, c[:, 1], c[:, 0])  # the cost before the switch

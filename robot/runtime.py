@@ -363,10 +363,9 @@ class Runtime:
                 i += 1
             follow = report is not None and self.opt.follow
             frac = (pos - times[i]) / (times[i + 1] - times[i]) if i + 1 < n else 0.0
-            if frac < 1e-9:
-                goal = ticks[i]
-            else:
-                goal = np.rint(ticks[i] + frac * (ticks[i + 1] - ticks[i])).astype(np.int64)
+            step = (ticks[i + 1] - ticks[i]).astype(float) if i + 1 < n else np.zeros(ticks.shape[1])
+            planned = ticks[i] + frac * step  # the plan at pos (float ticks)
+            goal = ticks[i] if frac < 1e-9 else np.rint(planned).astype(np.int64)
             if follow:  # the running correction of what the load leaves (see _follow)
                 goal = goal.copy()
                 goal[:4] += np.rint(self._follow_bias[:4]).astype(np.int64)
@@ -395,9 +394,8 @@ class Runtime:
             self._send(goal, row)
             state = self._read_state(row)
             if follow and not at_settle:
-                planned = _at(ticks, times, pos)
-                speed = np.abs(_at(ticks, times, min(pos + 1.0, end)) - planned)[:4].max()  # ticks a period
-                self._follow(planned, state.position, speed)
+                per_period = np.abs(step[:4]).max() / (times[i + 1] - times[i]) if i + 1 < n else 0.0
+                self._follow(planned, state.position, per_period)
             self._cycles += 1
             if report is not None and (self._cycles % self.opt.hardware_check_every == 0 or self._missed_hw):
                 self._check_hardware()
@@ -580,16 +578,6 @@ FOLLOW_STEP_TICKS = 0.5  # the most the correction changes in a cycle
 FOLLOW_SLOW_TICKS = 4.0  # plan speeds (ticks a period) above which the correction does not learn
 FOLLOW_MAX_TICKS = SETTLE_MAX_TOTAL_TICKS
 FOLLOW_DEADBAND_TICKS = 0.5  # an error this small is left alone (the goals then stay as they are)
-
-
-def _at(ticks, times, pos: float) -> np.ndarray:
-    """The rows ``ticks`` (K, 5) interpolated at ``pos`` (periods, on ``times``), as floats."""
-    k = int(np.searchsorted(times, pos, side="right")) - 1
-    k = min(max(k, 0), len(times) - 1)
-    if k + 1 >= len(times) or times[k + 1] == times[k]:
-        return ticks[k].astype(float)
-    frac = (pos - times[k]) / (times[k + 1] - times[k])
-    return ticks[k] + frac * (ticks[k + 1] - ticks[k]).astype(float)
 
 
 def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:

@@ -6,7 +6,6 @@ is written (``robot.calibration``); the profile it started from is never edited.
 from __future__ import annotations
 
 import datetime
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -71,14 +70,13 @@ def _yes(prompt: str) -> bool:
 
 def run_calibrate(args) -> int:
     from armscript.robot import calibration as cal
-    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus
     from armscript.robot.files import check_path, write_text_atomic
     from armscript.robot.model import Robot
     from armscript.robot.profile import parse_profile, read_profile_bytes
     from armscript.robot.runtime import RunOptions, Runtime, ignore_stop_signals
 
     from .emulator import parse_offsets
-    from .run import _EmulatorProcess, check_baud, resolve_port
+    from .run import check_baud, open_bus
 
     check_baud(args.baud)
     check_path(args.output, "profile")
@@ -91,16 +89,10 @@ def run_calibrate(args) -> int:
     if args.emulator_offsets:
         parse_offsets(args.emulator_offsets, list(base.servo_ids))  # bad usage before anything starts
     name = Path(args.output).stem
-    chain = None
-    port = resolve_port(args.port)
-    if port is None:
-        chain = _EmulatorProcess(Robot(base), ideal=False, faults=None, speed=1.0, at_zero=True,
-                                 offsets=args.emulator_offsets)
-        port = chain.port
-        sys.stderr.write(f"no --port: the built-in emulator at {port}, standing in the zero pose"
-                         + (f" with servos mounted off by {args.emulator_offsets} ticks" if args.emulator_offsets else "")
-                         + "\n")
-    bus = DynamixelBus(port, base, baud=args.baud, reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if chain else 0.0)
+    mounted = f" with servos mounted off by {args.emulator_offsets} ticks" if args.emulator_offsets else ""
+    bus, chain = open_bus(Robot(base), args.port, args.baud,
+                          "no --port: the built-in emulator at {port}, standing in the zero pose" + mounted,
+                          at_zero=True, offsets=args.emulator_offsets)
     joints = base.joints
     try:
         bus.open()
@@ -172,7 +164,7 @@ def _turn(runtime, robot, k: int, angle_deg: float) -> None:
     from armscript.robot import servo_map
 
     opening = float(servo_map.gripper_ticks_to_mm(robot.profile.gripper, present[4]))
-    path_q = []
+    steps = []
     q = q0.copy()
     for j in range(4):  # one joint at a time, each a checked jog step
         if abs(target[j] - q[j]) < 1e-6:
@@ -181,12 +173,10 @@ def _turn(runtime, robot, k: int, angle_deg: float) -> None:
         if not step.ok:
             raise ArmError(f"the direction check cannot turn the {robot.profile.joints[j].name}: {step.refused}",
                            help="put the arm in the zero pose, clear around it, and calibrate again")
-        path_q.append(step.q)
+        steps.append(step)
         q = step.q[-1]
-    if not path_q:
+    if not steps:
         return
-    qs = np.vstack(path_q)
-    path = np.empty((len(qs), 5), dtype=np.int64)
-    path[:, :4] = servo_map.joints_to_ticks_unchecked(robot.profile, qs)
-    path[:, 4] = present[4]
+    path = np.vstack([s.goal_ticks(robot) for s in steps])
+    path[:, 4] = present[4]  # the gripper stays as it is
     runtime.play(path)

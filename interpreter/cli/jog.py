@@ -197,14 +197,12 @@ class JogSession:
         if self.limp:
             self.take_hold()
             self.say("holding (torque on) for the jog")
-        robot, g = self.robot, self.robot.profile.gripper
+        robot = self.robot
         step = plan_jog(robot, self.q, self.opening_mm, kind, index, amount, self.scene)
         if not step.ok:
             self.say(f"refused {step.what}: {step.refused}")
             return
-        path = np.empty((len(step.q), 5), dtype=np.int64)
-        path[:, :4] = self._map.joints_to_ticks_unchecked(robot.profile, step.q)
-        path[:, 4] = self._map.gripper_mm_to_ticks(g, step.gripper_mm)
+        path = step.goal_ticks(robot)
         self.runtime.play(path)
         self.drop_typed()
         self.ticks, self.q, self.opening_mm = path[-1].copy(), step.q[-1].copy(), float(step.gripper_mm[-1])
@@ -347,25 +345,17 @@ def _run_session(args, load, recorder) -> int:
     import termios
     import tty
 
-    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus
     from armscript.robot.runtime import RunOptions, Runtime, ignore_stop_signals, install_interrupt
 
-    from .run import _EmulatorProcess, check_baud, resolve_port
+    from .run import check_baud, open_bus
 
     check_baud(args.baud)
     if not STEPS[0] <= args.step <= STEPS[-1]:
         raise UsageError(f"--step {args.step:g} is outside {STEPS[0]:g}..{STEPS[-1]:g}")
     fd = _terminal_fd()
     robot, scene = load()
-    chain = None
-    port = resolve_port(args.port)
-    if port is None:
-        chain = _EmulatorProcess(robot, ideal=False, faults=None, speed=1.0)
-        port = chain.port
-        sys.stderr.write(f"no --port: the built-in emulator at {port}, the arm at its home pose (no hand can move it: "
-                         "the jog keys can)\n")
-    bus = DynamixelBus(port, robot.profile, baud=args.baud,
-                       reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0)
+    bus, chain = open_bus(robot, args.port, args.baud, "no --port: the built-in emulator at {port}, the arm at its "
+                          "home pose (no hand can move it: the jog keys can)")
     runtime = Runtime(None, robot, bus, RunOptions())
     session = JogSession(robot, runtime, scene, recorder=recorder, limp_gripper=getattr(args, "limp_gripper", False),
                          step=args.step, read_line=lambda prompt: _read_line(fd, prompt))

@@ -41,15 +41,15 @@ def register(sub) -> None:
     fm.set_defaults(handler=run_fmt)
 
 
-def check_file(path: str, robot=None, source=None, with_dry_run: bool = False):
-    """(parse result, check result or None, diagnostics) for one program file (``source``: its
-    text, if already read); ``with_dry_run`` adds the dry run (None when the check did not get
-    that far), so a caller that needs it does not run it twice."""
+def check_file(path: str, robot=None, source=None):
+    """(parse result, check result or None, diagnostics, dry run or None) for one program file
+    (``source``: its text, if already read); the dry run is None when the check did not get that
+    far, and is returned so that no caller runs it twice."""
     source = source or read_source(path)
     parsed = parse(source.text, path)
     dry = None
     if parsed.program is None:
-        return (parsed, None, parsed.diagnostics) + ((dry,) if with_dry_run else ())
+        return parsed, None, parsed.diagnostics, dry
     checked = check(parsed.program, robot)
     diags = list(checked.diagnostics)
     if checked.program is not None:
@@ -57,7 +57,7 @@ def check_file(path: str, robot=None, source=None, with_dry_run: bool = False):
 
         dry = dryrun.dry_run(checked.program)
         diags += dry.diagnostics
-    return (parsed, checked, sorted(diags, key=sort_key)) + ((dry,) if with_dry_run else ())
+    return parsed, checked, sorted(diags, key=sort_key), dry
 
 
 def run_check(args) -> int:
@@ -67,7 +67,7 @@ def run_check(args) -> int:
     sources = {}
     reports = []
     for path in args.programs:
-        parsed, checked, diags = check_file(path, source=texts[path])
+        parsed, checked, diags, _ = check_file(path, source=texts[path])
         sources[path] = parsed.source
         all_diags += diags
         reports.append((path, checked, diags))
@@ -109,7 +109,7 @@ def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing:
     With ``keep_failing`` (the pictures), a program whose names and units check but whose dry
     run fails is still returned, its plan cut after the first failing command
     (``DryRun.up_to_first_error``), so the picture shows what went wrong."""
-    parsed, checked, diags, dry = check_file(path, robot, with_dry_run=True)
+    parsed, checked, diags, dry = check_file(path, robot)
     for d in diags:
         text = render_full(d, {path: parsed.source}) if diagnostics_format == "full" else render_concise(d)
         sys.stderr.write(text + ("\n\n" if diagnostics_format == "full" else "\n"))

@@ -274,8 +274,32 @@ def resolve_port(port: str | None) -> str | None:
     return device
 
 
-def run_run(args) -> int:
+def open_bus(robot, port_arg: str | None, baud: int | None, emulator_note: str, **emulator):
+    """(bus, chain): a bus (not yet open) on ``--port`` (``auto`` resolved), or, with none, on a
+    built-in emulator started with ``emulator`` (``_EmulatorProcess``'s options; ``chain`` is it,
+    else None), said on stderr as ``emulator_note`` with ``{port}`` filled in. An emulated servo is
+    a process the OS can deschedule: its bus gives it room to answer late; a real port keeps the
+    SDK's timeouts, and its latency timer is checked."""
     from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus, latency_timer_warnings
+
+    chain = None
+    port = resolve_port(port_arg)
+    if port is None:
+        emulator.setdefault("ideal", False)
+        emulator.setdefault("faults", None)
+        emulator.setdefault("speed", 1.0)
+        chain = _EmulatorProcess(robot, **emulator)
+        port = chain.port
+        sys.stderr.write(emulator_note.format(port=port) + "\n")
+    else:
+        for w in latency_timer_warnings():
+            sys.stderr.write(f"warning: {w}\n")
+    bus = DynamixelBus(port, robot.profile, baud=baud,
+                       reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0)
+    return bus, chain
+
+
+def run_run(args) -> int:
     from armscript.robot.runtime import (
         STALL_WARNING_S, RunOptions, Runtime, ignore_stop_signals, install_interrupt,
     )
@@ -301,19 +325,11 @@ def run_run(args) -> int:
         return 1
     tl.validate(timeline, robot, args.program)
     start_row = args.start_row = first_row_of_line(timeline, args.from_line) if args.from_line else 0
-    chain = None
-    port = resolve_port(args.port)
-    if port is None:
-        chain = _EmulatorProcess(robot, args.ideal_emulator, args.emulator_faults, args.emulator_speed)
-        port = chain.port
-        kind = "ideal" if args.ideal_emulator else "realistic"
-        sys.stderr.write(f"no --port: running on the built-in emulator ({kind} XM430 chain at {port})\n")
-    else:
-        for w in latency_timer_warnings():
-            sys.stderr.write(f"warning: {w}\n")
-    # An emulated servo is a process the OS can deschedule: give it room to answer late.
-    margin = EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0
-    bus = DynamixelBus(port, robot.profile, baud=args.baud, reply_margin_ms=margin)
+    kind = "ideal" if args.ideal_emulator else "realistic"
+    bus, chain = open_bus(robot, args.port, args.baud,
+                          f"no --port: running on the built-in emulator ({kind} XM430 chain at {{port}})",
+                          ideal=args.ideal_emulator, faults=args.emulator_faults, speed=args.emulator_speed)
+    port = bus.port_path
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
                          start_row=start_row, follow=not args.no_follow)

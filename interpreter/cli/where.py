@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 
 WATCH_PERIOD_S = 0.2
@@ -37,8 +36,7 @@ def pose_report(robot, ticks) -> dict:
     tool, pitch = tool[0], float(pitch[0])
     lim = robot.joint_limits_rad
     outside = [robot.profile.joints[j].name for j in range(4) if not lim[j, 0] - 1e-9 <= q[j] <= lim[j, 1] + 1e-9]
-    up = robot.ik(tool[None, :], pitch_deg=pitch, elbow="up")
-    elbow = "up" if up.reachable[0] and np.allclose(up.joints[0], q, atol=1e-3) else "down"
+    elbow = robot.elbow_of(q)
     opening = float(servo_map.gripper_ticks_to_mm(robot.profile.gripper, ticks[4]))
     x, y, z = (round(float(v), 1) + 0.0 for v in tool)
     line = f"move to ({x:g}, {y:g}, {z:g}) pitch {round(pitch, 1) + 0.0:g} deg elbow {elbow}"
@@ -63,20 +61,13 @@ def _text(report: dict, robot) -> str:
 
 def run_where(args) -> int:
     from armscript.robot import load_robot
-    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus
 
-    from .run import _EmulatorProcess, check_baud, resolve_port
+    from .run import check_baud, open_bus
 
     check_baud(args.baud)
     robot = load_robot(args.robot)
-    chain = None
-    port = resolve_port(args.port)
-    if port is None:
-        chain = _EmulatorProcess(robot, ideal=False, faults=None, speed=1.0)
-        port = chain.port
-        sys.stderr.write(f"no --port: reading the built-in emulator (at {port}, the arm at its home pose)\n")
-    bus = DynamixelBus(port, robot.profile, baud=args.baud,
-                       reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0)
+    bus, chain = open_bus(robot, args.port, args.baud,
+                          "no --port: reading the built-in emulator (at {port}, the arm at its home pose)")
     try:
         bus.open()
         bus.ping_all()

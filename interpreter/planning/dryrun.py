@@ -105,10 +105,6 @@ def _failed_ops(by_span: dict, diags) -> frozenset:
     return frozenset(i for d in diags if d.is_error and (i := _op_of(by_span, d)) is not None)
 
 
-def diagnostics_for(checked) -> list[Diagnostic]:
-    return dry_run(checked).diagnostics
-
-
 # -- the checks ------------------------------------------------------------------------------------
 def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
     out: list[Diagnostic] = []

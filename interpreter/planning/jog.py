@@ -55,13 +55,12 @@ class JogStep:
     def ok(self) -> bool:
         return self.refused is None
 
-
-def elbow_of(robot, q_rad) -> str:
-    """"up" or "down": the IK branch the pose (4,) rad is on."""
-    q = np.asarray(q_rad, dtype=float)
-    tool, pitch = robot.fk(q[None, :])
-    up = robot.ik(tool, pitch_deg=float(pitch[0]), elbow="up")
-    return "up" if up.reachable[0] and np.allclose(up.joints[0], q, atol=1e-3) else "down"
+    def goal_ticks(self, robot) -> np.ndarray:
+        """The step as servo goals (N, 5) int64: the joints' ticks, then the gripper's."""
+        path = np.empty((len(self.q), 5), dtype=np.int64)
+        path[:, :4] = servo_map.joints_to_ticks_unchecked(robot.profile, self.q)
+        path[:, 4] = servo_map.gripper_mm_to_ticks(robot.profile.gripper, self.gripper_mm)
+        return path
 
 
 @dataclass(frozen=True)
@@ -169,7 +168,7 @@ def _path(robot, q0, kind: str, index: int, amount: float):
     start = np.array([tool[0, 0], tool[0, 1], tool[0, 2], pitch[0]])
     delta = np.zeros(4)
     delta[index] = amount
-    elbow = elbow_of(robot, q0)
+    elbow = robot.elbow_of(q0)
 
     def q_of(s):
         s = np.asarray(s, dtype=float)
@@ -186,7 +185,7 @@ def _unreachable(robot, q0, kind: str, index: int, amount: float) -> str:
     """Why a tool step's end (or a point on the way) has no solution with the present elbow."""
     tool, pitch = robot.fk(q0[None, :])
     target = np.array([tool[0, 0], tool[0, 1], tool[0, 2], pitch[0]])
-    elbow = elbow_of(robot, q0)
+    elbow = robot.elbow_of(q0)
     shares = np.linspace(0.0, 1.0, 257)[1:]
     poses = np.repeat(target[None, :], len(shares), axis=0)
     poses[:, index] += shares * amount
