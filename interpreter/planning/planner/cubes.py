@@ -160,10 +160,8 @@ def _grasp_mask(ctx: PlanContext, contact) -> np.ndarray:
     elbow and wrist clear of the table."""
     pitches = np.radians(GRASP_PITCHES_DEG)
     geo = _grasp_geometry(ctx, contact, pitches)
-    ok = np.ones(pitches.size, dtype=bool)
-    for pts in geo.values():
-        ok &= _clear_reach(ctx, pts, pitches)
-    return ok
+    ok = _clear_reach(ctx, np.concatenate(list(geo.values())), np.tile(pitches, len(geo)))  # one batch
+    return ok.reshape(len(geo), pitches.size).all(axis=0)
 
 
 def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
@@ -179,10 +177,11 @@ def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
         ok[ok] = ((raw.q[ok] >= lim[:, 0] + room) & (raw.q[ok] <= lim[:, 1] - room)).all(axis=1)
     if ok.any():
         frames = ctx.robot.frames(raw.q[ok])
-        ok[ok] = (frames[:, 2:4, 2, 3] >= ctx.profile.limits.table_clearance_mm).all(axis=1)
+        clear = (frames[:, 2:4, 2, 3] >= ctx.profile.limits.table_clearance_mm).all(axis=1)
+        ok[ok] = clear
+        frames = frames[clear]
     model = ctx.profile.collision
     if ok.any() and model is not None and model.self_pairs:
-        frames = ctx.robot.frames(raw.q[ok])
         d, _ = collision.self_distances(model, frames, np.full(len(frames), ctx.profile.gripper.opening_mm[1]))
         ok[ok] = d.min(axis=1) >= model.margin_for(ctx.scene.collision_margin_mm)
     return ok
