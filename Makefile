@@ -11,7 +11,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,plot]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,plot,lsp]'
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 
@@ -41,6 +41,7 @@ bench: $(STAMP)
 	$(PY) bench/ik.py
 	$(PY) bench/compile.py
 	$(PY) bench/runtime.py
+	$(PY) bench/lsp.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis out

@@ -27,6 +27,30 @@ def load_robot(name_or_path: str | Path = "openmanipulator-x") -> "Robot":
     return Robot(load_profile(name_or_path))
 
 
+_LOADED: dict = {}  # (name or path, its file's mtime_ns and size) -> Robot
+_LOADED_MAX = 8
+
+
+def load_robot_shared(name_or_path: str | Path = "openmanipulator-x") -> "Robot":
+    """``load_robot``, but the same ``Robot`` again while its profile file is unchanged (by
+    modification time and size): what a long-lived process (the language server) checks many
+    programs with, so that caches kept per robot (the planner's) last from one check to the next.
+    A Robot is never changed after it is made."""
+    import os
+
+    key: tuple = (str(name_or_path),)
+    if os.path.isfile(name_or_path):
+        st = os.stat(name_or_path)
+        key = (os.path.realpath(name_or_path), st.st_mtime_ns, st.st_size)
+    robot = _LOADED.get(key)
+    if robot is None:
+        robot = load_robot(name_or_path)
+        if len(_LOADED) >= _LOADED_MAX:
+            _LOADED.pop(next(iter(_LOADED)))
+        _LOADED[key] = robot
+    return robot
+
+
 def _elbow_up(elbow) -> np.ndarray | bool:
     """'up'/'down' (or True/False), scalar or array, as bool (True = elbow up); vectorized."""
     values = np.asarray(elbow)

@@ -16,7 +16,8 @@ BENCH = Path(__file__).parent.parent / "bench"
      ("ratio to ETS.ik_LM, pitch per target", "roboticstoolbox-python is not installed")),
     ("compile.py", ["--lines", "500"], ("ratio compile / start-up: ",)),
     ("runtime.py", ["--cycles", "100", "--repeats", "1"], ("software / bus time: ",)),
-], ids=["ik", "compile", "runtime"])
+    ("lsp.py", ["--edits", "2"], ("ratio server / in-process check: ",)),
+], ids=["ik", "compile", "runtime", "lsp"])
 def test_bench_script_runs(script, args, expect):
     proc = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -74,3 +74,31 @@ def test_mutated_programs_get_diagnostics_never_an_internal_error(tmp_path, caps
     assert not failures, "\n\n".join(f"seed {s}: exit {c}\n{e}\n--- program ---\n{p}" for s, c, e, p in failures[:3])
     assert codes[1] > CASES // 4, codes  # most mutations are errors the checker explains
     assert codes[0] > 0, codes  # and some still check clean (the dry run ran on them)
+
+
+EDITOR_CASES = max(20, CASES // 6)
+
+
+def test_the_editor_answers_on_mutated_programs_without_failing():
+    """What an editor sends while a user types: the same mutations, each analysed and asked hover,
+    definition, references and completion at many offsets; never an exception. And the outline
+    of a program that does not parse keeps its spans: every name it finds is in the text there."""
+    from armscript.interpreter.editor import features as F
+    from armscript.interpreter.editor.analysis import analyze
+
+    texts = [p.read_text() for p in SOURCES]
+    for seed in range(EDITOR_CASES):
+        rng = random.Random(10_000 + seed)
+        program = mutate(rng.choice(texts), rng, texts)
+        try:
+            an = analyze(program, f"fuzz{seed}.arm")
+            for d in an.definitions:
+                assert program[d.span.start:d.span.end] == d.name
+            for offset in sorted(rng.sample(range(len(program) + 1), min(12, len(program) + 1))):
+                F.hover_at(an, offset)
+                F.references_at(an, offset)
+                F.completions_at(an, offset)
+            F.document_symbols(an)
+            F.formatted(an)
+        except Exception as exc:  # noqa: BLE001 - the failure message must show the program
+            raise AssertionError(f"seed {seed}: {type(exc).__name__}: {exc}\n--- program ---\n{program[:1500]}") from exc

@@ -41,16 +41,17 @@ def register(sub) -> None:
     fm.set_defaults(handler=run_fmt)
 
 
-def check_file(path: str, robot=None, source=None):
+def check_file(path: str, robot=None, source=None, trace=None):
     """(parse result, check result or None, diagnostics, dry run or None) for one program file
-    (``source``: its text, if already read); the dry run is None when the check did not get that
-    far, and is returned so that no caller runs it twice."""
+    (``source``: its text, if already read; ``trace``: a ``CheckTrace`` to fill, for the editor);
+    the dry run is None when the check did not get that far, and is returned so that no caller
+    runs it twice."""
     source = source or read_source(path)
     parsed = parse(source.text, path)
     dry = None
     if parsed.program is None:
         return parsed, None, parsed.diagnostics, dry
-    checked = check(parsed.program, robot)
+    checked = check(parsed.program, robot, trace)
     diags = list(checked.diagnostics)
     if checked.program is not None:
         from ..planning import dryrun  # the kinematic dry run: every sample of every motion

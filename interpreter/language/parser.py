@@ -93,6 +93,33 @@ def parse(text: str, path: str = "<input>") -> ParseResult:
     return ParseResult(program, [], source)
 
 
+def parse_recovering(text: str, path: str = "<input>") -> ast.Program | None:
+    """The program without the lines that do not parse (for an editor, while the user types):
+    each line a syntax error points at is blanked, its braces kept, until the rest parses; spans
+    are those of ``text``. None when that does not converge within ``MAX_SYNTAX_ERRORS`` lines."""
+    chars = list(text)
+    for _ in range(MAX_SYNTAX_ERRORS + 1):
+        attempt = "".join(chars)
+        result = parse(attempt, path)
+        if result.program is not None:
+            return ast.Program(result.program.statements, comments=result.program.comments,
+                               source=SourceFile(path, text), span=result.program.span)
+        errors = [d for d in result.diagnostics if d.span is not None]
+        if not errors:
+            return None
+        start = attempt.rfind("\n", 0, min(errors[0].span.start, len(attempt))) + 1
+        if errors[0].span.start >= len(attempt) and start > 0:  # at the end: the last line with code
+            start = attempt.rfind("\n", 0, start - 1) + 1
+        end = attempt.find("\n", start)
+        end = len(attempt) if end < 0 else end
+        line = chars[start:end]
+        blanked = [c if c in "{}" else " " for c in line]
+        if blanked == line:
+            return None
+        chars[start:end] = blanked
+    return None
+
+
 # Comments are not in the tree: the lexer hands them to whoever is parsing (the formatter needs them).
 _comment_sink: contextvars.ContextVar = contextvars.ContextVar("comment_sink", default=None)
 

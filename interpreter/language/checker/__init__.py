@@ -17,7 +17,7 @@ from __future__ import annotations
 from .. import ast
 from ..diagnostics import Diagnostic
 from . import cubes, motions, pen, scene, tasks
-from .core import CheckedProgram, Checker, CheckResult, Expansion, calls_in
+from .core import CheckedProgram, Checker, CheckResult, CheckTrace, Expansion, calls_in
 from .settings import SETTINGS
 
 
@@ -57,10 +57,13 @@ HANDLERS = {
 }
 
 
-def check(program: ast.Program, robot_override=None) -> CheckResult:
-    """Check a parsed program. ``robot_override`` (a Robot) replaces the program's ``robot`` line."""
-    ck = Checker(program, robot_override, HANDLERS)
+def check(program: ast.Program, robot_override=None, trace: CheckTrace | None = None) -> CheckResult:
+    """Check a parsed program. ``robot_override`` (a Robot) replaces the program's ``robot`` line;
+    ``trace`` (a ``CheckTrace``) is filled with what an editor asks about: values, uses, the world."""
+    ck = Checker(program, robot_override, HANDLERS, trace)
     _run(ck)
+    if trace is not None:
+        trace.spots, trace.robot, trace.paper_z_mm = dict(ck.spots), ck.robot, ck.paper_z
     diags = _dedupe(ck.diagnostics)
     ok = not any(d.is_error for d in diags)
     result = None
@@ -107,4 +110,4 @@ def _dedupe(diags: list[Diagnostic]) -> list[Diagnostic]:
     return out
 
 
-__all__ = ["HANDLERS", "SETTINGS", "CheckResult", "CheckedProgram", "check"]
+__all__ = ["HANDLERS", "SETTINGS", "CheckResult", "CheckTrace", "CheckedProgram", "check"]

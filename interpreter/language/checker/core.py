@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armscript.robot import ArmError, load_robot
+from armscript.robot import ArmError, load_robot, load_robot_shared
 
 from .. import ast
 from .. import ops as O
@@ -34,6 +34,37 @@ MAX_STEPS = 200_000  # statements evaluated, all repeats and calls unrolled
 MAX_CUBES_PER_SPOT = 100
 DEFAULT_ROBOT = "openmanipulator-x"
 DEFAULT_CUBE_SIZE_MM = 25.0  # `cube size` unless the program says
+
+
+@dataclass
+class CheckTrace:
+    """What the check saw, for an editor (hover, go to definition), keyed by character offsets of
+    the source: given to ``check(..., trace=)``, filled as it goes; costs nothing when absent.
+
+    A task called several times is checked once per call, so an expression in its body can have
+    several values: up to ``MAX_VALUES`` are kept, in the order the calls came."""
+
+    MAX_VALUES = 4
+    values: dict = field(default_factory=dict)  # (start, end) of an expression -> [Scalar | Vector]
+    cubes_before: dict = field(default_factory=dict)  # (start, end) of a statement -> [{spot: cubes on it}]
+    uses: set = field(default_factory=set)  # (use start, use end, definition Span, kind)
+    spots: dict = field(default_factory=dict)  # spot name -> O.Spot (its position)
+    spot_names: dict = field(default_factory=dict)  # (start, end) of a name used as a spot -> [spot names]
+    robot: object = None  # the Robot the program declares (or the default)
+    paper_z_mm: float | None = None
+
+    def value(self, span: Span, v) -> None:
+        seen = self.values.setdefault((span.start, span.end), [])
+        if len(seen) < self.MAX_VALUES:
+            seen.append(v)
+
+    def use(self, span: Span, definition: Span, kind: str) -> None:
+        self.uses.add((span.start, span.end, definition, kind))
+
+    def spot(self, span: Span, name: str) -> None:
+        seen = self.spot_names.setdefault((span.start, span.end), [])
+        if len(seen) < self.MAX_VALUES:
+            seen.append(name)
 
 
 class Abort(Exception):
@@ -80,8 +111,9 @@ class Frame:
 class Checker:
     """The state of one check and the operations every statement handler uses (module doc)."""
 
-    def __init__(self, program: ast.Program, robot_override, handlers: dict):
+    def __init__(self, program: ast.Program, robot_override, handlers: dict, trace: CheckTrace | None = None):
         self.program = program
+        self.trace = trace
         self.handlers = handlers  # ast statement type -> function(checker, statement)
         self.diagnostics: list[Diagnostic] = []
         self.robot = robot_override
@@ -128,7 +160,7 @@ class Checker:
             return
         name = self.robot_decl.profile if self.robot_decl else DEFAULT_ROBOT
         try:
-            self.robot = load_robot(self._profile_path(name))
+            self.robot = load_robot_shared(self._profile_path(name))
         except ArmError as exc:
             self.err("E0110", "cannot load the robot profile", self.robot_decl.span, exc.message, help=exc.help)
             self.robot = load_robot(DEFAULT_ROBOT)
@@ -176,14 +208,21 @@ class Checker:
         for scope in reversed(self.scopes):
             if name in scope:
                 scope[name].used = True
+                self.note_use(span, scope[name])
                 return scope[name]
         if name in self.task_bindings:
+            self.note_use(span, self.task_bindings[name])
             return self.task_bindings[name]
         known = [n for s in self.scopes for n in s] + list(self.task_bindings)
         close = difflib.get_close_matches(name, known, n=1)
         help = f"did you mean `{close[0]}`?" if close else "define it first with `let`, `spot` or as a task parameter"
         self.err("E0101", f"`{name}` is not defined", span, "not defined here", help=help)
         return None
+
+    def note_use(self, span: Span, binding: Binding) -> None:
+        """Record for the trace that the name at ``span`` means ``binding``."""
+        if self.trace is not None and binding.span is not None:
+            self.trace.use(span, binding.span, binding.kind)
 
     def define(self, name: ast.Name, kind: str, value: object) -> None:
         for scope in self.scopes:
@@ -199,6 +238,13 @@ class Checker:
         self.scopes[-1][name.text] = Binding(kind, value, name.span)
 
     def eval(self, e) -> Scalar | Vector | Unknown:
+        """The value of expression ``e`` (internal units), its errors recorded."""
+        v = self._eval(e)
+        if self.trace is not None and not isinstance(v, Unknown):
+            self.trace.value(e.span, v)
+        return v
+
+    def _eval(self, e) -> Scalar | Vector | Unknown:
         if isinstance(e, ast.Quantity):
             if not math.isfinite(e.value):
                 self.err("E0204", "number is not finite", e.span, f"`{e.text}` is too large to represent",
@@ -400,6 +446,10 @@ class Checker:
             raise Expansion
 
     def statement(self, s, top_level: bool = False) -> None:
+        if self.trace is not None and not any(f.probe for f in self.frames):
+            seen = self.trace.cubes_before.setdefault((s.span.start, s.span.end), [])
+            if len(seen) < CheckTrace.MAX_VALUES:
+                seen.append({name: len(stack) for name, stack in self.stacks.items()})
         try:
             self.step(s.span)
             handler = self.handlers[type(s)]
@@ -436,6 +486,8 @@ class Checker:
             if name.text in scope:
                 b = scope[name.text]
                 break
+        if b is not None:
+            self.note_use(name.span, b)
         if b is None or b.kind != "spot":
             close = difflib.get_close_matches(name.text, list(self.spots), n=1)
             what = "not a spot" if b is not None else "no such spot"
@@ -443,6 +495,8 @@ class Checker:
                      help=f"did you mean `{close[0]}`?" if close else f"declare it: `spot {name.text} at (x, y)`")
             raise Abort
         b.used = True
+        if self.trace is not None:
+            self.trace.spot(name.span, b.value.name)
         return b.value
 
     def motion(self, options, straight_default: bool = False, kind: str = "joint",

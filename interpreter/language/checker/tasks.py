@@ -120,6 +120,7 @@ def call(ck: Checker, s):
                    help=f"did you mean `{close[0]}`?" if close else f"define it: `task {name}(...) {{ ... }}`")
         raise Abort
     ck.task_bindings[name].used = True
+    ck.note_use(s.name.span, ck.task_bindings[name])
     if name in ck.cycle_tasks:
         raise Abort  # reported once as E0104
     if len(s.args) != len(task.params):
@@ -150,5 +151,6 @@ def _argument(ck: Checker, arg) -> tuple[str, object]:
         b = next((sc[arg.name] for sc in reversed(ck.scopes) if arg.name in sc), None)
         if b is not None and b.kind == "spot":
             b.used = True
+            ck.note_use(arg.span, b)
             return "spot", b.value
     return "param", ck.eval(arg)

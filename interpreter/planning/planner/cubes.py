@@ -11,6 +11,7 @@ reachable: flip while moving, on the spot, or by a detour to a free point where 
 from __future__ import annotations
 
 import math
+import weakref
 from collections import deque
 
 import numpy as np
@@ -164,11 +165,32 @@ def _grasp_mask(ctx: PlanContext, contact) -> np.ndarray:
     return ok.reshape(len(geo), pitches.size).all(axis=0)
 
 
+_REACH_MEMO: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()  # Robot -> {key: mask}
+REACH_MEMO_SIZE = 4096  # answers kept per robot (a few hundred bytes each)
+
+
 def _clear_reach(ctx: PlanContext, points, pitches) -> np.ndarray:
     """Reachable at ``pitches`` with the elbow up and every joint ``GRASP_LIMIT_ROOM_DEG`` inside
     its limits, every frame above the tool clear of the table,
     and (with the profile's collision model) no part of the arm within the margin of another,
-    the gripper open: grasps that fold the arm into itself are never chosen."""
+    the gripper open: grasps that fold the arm into itself are never chosen.
+
+    A pure function of the robot, the points, the pitches and the collision margin: answers are
+    kept per robot, so a process that checks a program again (the language server, after an
+    edit) does not search the same grasps again."""
+    points = np.ascontiguousarray(points, dtype=float)
+    pitches = np.ascontiguousarray(pitches, dtype=float)
+    memo = _REACH_MEMO.setdefault(ctx.robot, {})
+    key = (points.tobytes(), pitches.tobytes(), ctx.scene.collision_margin_mm)
+    found = memo.get(key)
+    if found is None:
+        if len(memo) >= REACH_MEMO_SIZE:
+            memo.clear()
+        found = memo[key] = _clear_reach_now(ctx, points, pitches)
+    return found.copy()
+
+
+def _clear_reach_now(ctx: PlanContext, points, pitches) -> np.ndarray:
     raw = kin.inverse(ctx.robot.geometry, points, pitches, True)
     ok = raw.status == kin.IKStatus.OK
     if ok.any():  # a grasp keeps room from every joint limit, for the settle correction and for error

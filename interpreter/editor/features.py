@@ -1,0 +1,396 @@
+"""What the editor asks about an analysed document: hover, completion, go to definition,
+references, the outline and formatting. Positions are character offsets into the document's
+text; results carry ``Span``s. Nothing here knows the Language Server Protocol (``server.py``).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..language import ast
+from ..language import units as U
+from ..language.checker import SETTINGS
+from ..language.checker.values import Scalar, Vector
+from ..language.formatter import expr, format_program, setting, statement_text
+from ..language.hints import code_only
+from ..language.source import Span
+from .analysis import Analysis, Definition, statements_at
+
+KIND_WORDS = {"spot": "spot", "let": "let", "task": "task", "param": "parameter"}
+
+
+# -- names -------------------------------------------------------------------------------------------
+def _target(an: Analysis, offset: int) -> tuple[Span, str] | None:
+    """(the declaring span, kind) of the name at ``offset``: a use the check resolved, or a declaration."""
+    best = None
+    for start, end, span, kind in an.trace.uses:
+        if start <= offset <= end and (best is None or end - start < best[0]):
+            best = (end - start, span, kind)
+    if best is not None:
+        return best[1], best[2]
+    for d in an.definitions:
+        if d.span.start <= offset <= d.span.end:
+            return d.span, d.kind
+    return None
+
+
+def _definition(an: Analysis, span: Span) -> Definition | None:
+    return next((d for d in an.definitions if d.span.start == span.start), None)
+
+
+def definition_at(an: Analysis, offset: int) -> Span | None:
+    """Where the name at ``offset`` is declared (None: no name there, or one that is not declared)."""
+    found = _target(an, offset)
+    return found[0] if found else None
+
+
+def references_at(an: Analysis, offset: int, include_declaration: bool = True) -> list[Span]:
+    """Every use of the name at ``offset`` (and its declaration), in source order."""
+    found = _target(an, offset)
+    if found is None:
+        return []
+    target = found[0]
+    spans = {(s, e) for s, e, span, _ in an.trace.uses if span.start == target.start and span.file == target.file}
+    if include_declaration:
+        spans.add((target.start, target.end))
+    return [an.source.span(s, e) for s, e in sorted(spans)]
+
+
+# -- hover -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Hover:
+    markdown: str
+    span: Span
+
+
+def hover_at(an: Analysis, offset: int) -> Hover | None:
+    """What the thing at ``offset`` is: a name's declaration and value, a quantity in base units, a
+    point's reach and the pitches that reach it, a spot's position and the cubes on it there."""
+    found = _target(an, offset)
+    if found is not None:
+        use = _use_span(an, offset) or found[0]
+        text = _describe_name(an, found[0], found[1], offset)
+        if text:
+            return Hover(text, use)
+    expr = _expression_at(an, offset)
+    if expr is not None:
+        span, values = expr
+        return Hover(_describe_values(an, values, offset), an.source.span(*span))
+    return None
+
+
+def _use_span(an: Analysis, offset: int) -> Span | None:
+    for start, end, _, _ in an.trace.uses:
+        if start <= offset <= end:
+            return an.source.span(start, end)
+    return None
+
+
+def _expression_at(an: Analysis, offset: int):
+    """((start, end), values) of the innermost expression the check evaluated around ``offset``."""
+    best = None
+    for (start, end), values in an.trace.values.items():
+        if start <= offset <= end and (best is None or end - start < best[0][1] - best[0][0]):
+            best = ((start, end), values)
+    return best
+
+
+def _describe_name(an: Analysis, span: Span, kind: str, offset: int) -> str | None:
+    d = _definition(an, span)
+    if d is None:
+        return None
+    use = _use_span(an, offset)
+    if d.kind == "spot":
+        spot = an.trace.spots.get(d.name)
+        lines = [f"**spot** `{d.name}`"]
+        if spot is not None:
+            lines[0] += f" at {_point_text(spot.position_mm)} mm"
+        counts = _cubes_here(an, [d.name], offset)
+        if counts:
+            lines.append(f"cubes on it at this line: {counts}")
+        return "\n\n".join(lines)
+    if d.kind == "task":
+        t = d.statement
+        sig = f"task {t.name.text}({', '.join(p.text for p in t.params)})"
+        doc = _comment_above(an, t.span)
+        calls = sum(1 for s, e, sp, k in an.trace.uses if k == "task" and sp.start == span.start)
+        text = f"```arm\n{sig}\n```"
+        if doc:
+            text += "\n\n" + doc
+        return text + f"\n\ncalled {calls} time{'s' if calls != 1 else ''}"
+    if d.kind == "let":
+        values = an.trace.values.get((d.statement.value.span.start, d.statement.value.span.end), [])
+        head = f"**let** `{d.name}`"
+        return head + (f" = {_values_text(values)}" if values else "") + _reach_text(an, values, offset)
+    if d.kind == "param":
+        head = f"**parameter** `{d.name}` of task `{d.statement.name.text}`"
+        names = an.trace.spot_names.get((use.start, use.end), []) if use else []
+        values = an.trace.values.get((use.start, use.end), []) if use else []
+        if names:  # a spot passed by name
+            head += "\n\nhere it is spot " + ", then ".join(f"`{n}`" for n in names)
+            counts = _cubes_here(an, names, offset)
+            if counts:
+                head += f"\n\ncubes on it at this line: {counts}"
+        elif values:
+            head += f"\n\nhere: {_values_text(values)}" + (" (one per call)" if len(values) > 1 else "")
+        return head
+    return None
+
+
+def _cubes_here(an: Analysis, spots: list[str], offset: int) -> str:
+    """The cubes on the spot before the innermost statement at ``offset`` ('2', or '2, then 1' when
+    a task runs it several times; ``spots``: the spot's name in each of those runs, or one name);
+    '' outside any statement the check ran."""
+    best = None
+    for (start, end), counts in an.trace.cubes_before.items():
+        if start <= offset <= end and (best is None or end - start < best[0]):
+            best = (end - start, counts)
+    if best is None:
+        return ""
+    names = spots if len(spots) == len(best[1]) else [spots[0]] * len(best[1])
+    return ", then ".join(str(c.get(name, 0)) for c, name in zip(best[1], names))
+
+
+def _comment_above(an: Analysis, span: Span) -> str:
+    """The whole-line comments directly above ``span``'s line (a task's description)."""
+    lines, n = [], span.line - 1
+    while n >= 1:
+        text = an.source.line_text(n).strip()
+        if not text.startswith("#"):
+            break
+        lines.append(text.lstrip("#").strip())
+        n -= 1
+    return " ".join(reversed(lines))
+
+
+def _describe_values(an: Analysis, values: list, offset: int) -> str:
+    text = _values_text(values)
+    if len(values) == 1 and isinstance(values[0], Scalar) and values[0].bare:
+        text += " (a bare number: it takes the unit its place expects, mm, deg, s or mm/s)"
+    return text + _reach_text(an, values, offset)
+
+
+def _values_text(values: list) -> str:
+    shown = []
+    for v in values:
+        s = _value_text(v)
+        if s not in shown:
+            shown.append(s)
+    return " · ".join(shown)
+
+
+def _value_text(v) -> str:
+    if isinstance(v, Vector):
+        return f"{_point_text(v.values)} mm"
+    if v.bare:
+        return f"{v.value:g}"
+    shown = U.to_display(v.value, v.dim)
+    base = _base_units(v)
+    return f"{shown} ({U.dim_name(v.dim)}{', ' + base if base != shown else ''})"
+
+
+def _base_units(v: Scalar) -> str:
+    """The value in the units armscript computes in: mm, rad, s."""
+    unit = {U.LENGTH: "mm", U.ANGLE: "rad", U.TIME: "s", U.SPEED: "mm/s", U.ANGULAR_SPEED: "rad/s",
+            U.PERCENT: "%"}.get(v.dim)
+    return f"{v.value:.6g} {unit}" if unit else f"{v.value:.6g}"
+
+
+def _point_text(p) -> str:
+    return "(" + ", ".join(f"{c:.4g}" for c in np.asarray(p, dtype=float)) + ")"
+
+
+def _reach_text(an: Analysis, values: list, offset: int) -> str:
+    """For a point: whether the arm reaches it and at which gripper pitches, per elbow."""
+    from armscript.robot.model import format_intervals_deg
+
+    points = [v.values for v in values if isinstance(v, Vector)]
+    if not points or an.robot is None:
+        return ""
+    p = np.asarray(points[0], dtype=float)
+    if p.size == 2:
+        if an.paper_z_mm is None or not _in_draw(an, offset):
+            return ""
+        p = np.array([p[0], p[1], an.paper_z_mm])  # a point on the paper
+    if p.size != 3 or not np.isfinite(p).all():
+        return ""
+    parts = []
+    for elbow in ("up", "down"):
+        intervals = an.robot.pitch_intervals(p[None, :], elbow=elbow)[0]
+        parts.append(f"elbow {elbow}: {format_intervals_deg(intervals)}" if intervals else f"elbow {elbow}: none")
+    reach = "reachable" if any("none" not in x for x in parts) else "**out of reach**"
+    where = " (on the paper)" if len(points[0]) == 2 else ""
+    return f"\n\n{reach}{where}; gripper pitches that reach it: " + "; ".join(parts)
+
+
+def _in_draw(an: Analysis, offset: int) -> bool:
+    return an.outline is not None and any(isinstance(s, ast.Draw) for s in statements_at(an.outline, offset))
+
+
+# -- completion --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Completion:
+    label: str
+    kind: str  # keyword | spot | let | task | param | unit | setting | word
+    detail: str = ""
+    insert: str | None = None  # text to insert, when not the label
+
+
+UNIT_WORDS = {"mm": "millimetres", "cm": "centimetres", "m": "metres", "deg": "degrees", "rad": "radians",
+              "s": "seconds", "ms": "milliseconds", "mm/s": "speed", "cm/s": "speed", "m/s": "speed",
+              "deg/s": "joint speed", "rad/s": "joint speed", "%": "percent"}
+SPOT_AFTER = {"cube", "->", "onto", "at", "stack"}  # a NAME after these words is a spot
+WORD_AT = {"profile": ("linear", "cubic", "quintic", "trapezoid")}
+
+
+def completions_at(an: Analysis, offset: int) -> list[Completion]:
+    """What may be typed at ``offset``: the keywords the grammar accepts there, the names declared
+    before it (spots where a spot goes), units after a number, setting names in ``settings``."""
+    text = an.text
+    word = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", text[:offset])
+    start = word.start() if word else offset
+    typed = word.group() if word else ""
+    accepts = _accepted_terminals(text, start)
+    if accepts is None:
+        return []
+    before = re.findall(r"->|[A-Za-z_][A-Za-z0-9_]*|\S", code_only(text[:start]))
+    previous = before[-1] if before else ""
+    out: list[Completion] = []
+    if _in_settings(text, start):
+        if "NAME" in accepts and (previous in ("{", ";") or "\n" in text[_line_start(text, start):start] or
+                                  not text[_line_start(text, start):start].strip()):
+            return [Completion(k, "setting", spec.help, f"{k} ") for k, spec in SETTINGS.items() if k.startswith(typed)]
+    from armscript.interpreter.language.parser import arm_parser
+
+    parser = arm_parser()
+    for term in sorted(accepts):
+        if term in ("NAME", "UNIT", "NUMBER", "STRING", "$END") or term.startswith("_"):
+            continue
+        pattern = parser.get_terminal(term).pattern
+        if pattern.type == "str" and pattern.value[0].isalpha():
+            out.append(Completion(pattern.value, "keyword"))
+    if "UNIT" in accepts and re.search(r"\d\s*$", text[:start]):
+        out += [Completion(u, "unit", what) for u, what in UNIT_WORDS.items()]
+    if "NAME" in accepts:
+        if previous in WORD_AT:
+            out += [Completion(w, "word", f"{previous} {w}") for w in WORD_AT[previous]]
+        else:
+            out += _names_before(an, start, spots_only=previous in SPOT_AFTER)
+    return [c for c in out if c.label.startswith(typed)] if typed else out
+
+
+def _accepted_terminals(text: str, offset: int) -> set[str] | None:
+    """The terminals the grammar accepts at ``offset``: parsed from the start, or, when something
+    earlier does not parse, from the start of the line (inside a block, as a statement there)."""
+    from lark.exceptions import LarkError
+
+    from armscript.interpreter.language.parser import arm_parser
+
+    for prefix in (text[:offset], text[_line_start(text, offset):offset]):
+        try:
+            ip = arm_parser().parse_interactive(prefix)
+            ip.exhaust_lexer()
+            return set(ip.accepts())
+        except LarkError:
+            continue
+    return None
+
+
+def _line_start(text: str, offset: int) -> int:
+    return text.rfind("\n", 0, offset) + 1
+
+
+def _in_settings(text: str, offset: int) -> bool:
+    """Whether ``offset`` is inside a ``settings { ... }`` block."""
+    code = code_only(text[:offset])
+    depth, opened = 0, None
+    for i in range(len(code) - 1, -1, -1):
+        ch = code[i]
+        if ch == "}":
+            depth += 1
+        elif ch == "{":
+            if depth == 0:
+                opened = i
+                break
+            depth -= 1
+    return opened is not None and code[:opened].rstrip().endswith("settings")
+
+
+def _names_before(an: Analysis, offset: int, spots_only: bool) -> list[Completion]:
+    """The names declared before ``offset`` that can be used there (a task's parameters inside it)."""
+    seen, out = set(), []
+    for d in an.definitions:
+        if d.kind != "task" and d.span.start > offset:
+            continue
+        if d.scope is not None and not (d.scope.start <= offset <= d.scope.end):
+            continue
+        if spots_only and d.kind not in ("spot", "param"):
+            continue
+        if d.name in seen:
+            continue
+        seen.add(d.name)
+        detail = _definition_detail(d)
+        out.append(Completion(d.name, d.kind, detail, f"{d.name}()" if d.kind == "task" and not d.statement.params
+                              else None))
+    return out
+
+
+def _definition_detail(d: Definition) -> str:
+    if d.kind == "task":
+        return f"task {d.name}({', '.join(p.text for p in d.statement.params)})"
+    if d.kind == "param":
+        return f"parameter of {d.statement.name.text}"
+    return statement_text(d.statement)
+
+
+# -- the outline and formatting ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Symbol:
+    name: str
+    kind: str  # task | spot | let | param | settings | setting | scene | block | robot
+    span: Span  # the whole declaration
+    selection: Span  # its name
+    detail: str = ""
+    children: tuple = field(default=())
+
+
+def document_symbols(an: Analysis) -> list[Symbol]:
+    """The program's outline: the robot, the scene, the settings, spots, lets, tasks (with their
+    parameters and lets) and the top-level draw and repeat blocks."""
+    if an.outline is None:
+        return []
+    return [s for s in (_symbol(st) for st in an.outline.statements) if s is not None]
+
+
+def _symbol(s) -> Symbol | None:
+    if isinstance(s, ast.TaskDef):
+        kids = tuple(Symbol(p.text, "param", p.span, p.span) for p in s.params)
+        kids += tuple(k for k in (_symbol(b) for b in s.body) if k is not None)
+        return Symbol(s.name.text, "task", s.span, s.name.span, f"({', '.join(p.text for p in s.params)})", kids)
+    if isinstance(s, ast.SpotDecl):
+        return Symbol(s.name.text, "spot", s.span, s.name.span, statement_text(s))
+    if isinstance(s, ast.Let):
+        return Symbol(s.name.text, "let", s.span, s.name.span, statement_text(s))
+    if isinstance(s, ast.Settings):
+        kids = tuple(Symbol(i.key, "setting", i.span, i.key_span or i.span, setting(i)) for i in s.items)
+        return Symbol("settings", "settings", s.span, s.span, "", kids)
+    if isinstance(s, ast.RobotDecl):
+        return Symbol(f"robot {s.profile}", "robot", s.span, s.span)
+    if isinstance(s, (ast.CubeDecl, ast.PlaceDecl, ast.PenHolderDecl, ast.PaperDecl, ast.PlateDecl)):
+        return Symbol(statement_text(s), "scene", s.span, s.span)
+    if isinstance(s, (ast.Draw, ast.Repeat)):
+        head = "draw on paper" if isinstance(s, ast.Draw) else f"repeat {expr(s.count)}"
+        kids = tuple(k for k in (_symbol(b) for b in s.body) if k is not None)
+        return Symbol(head, "block", s.span, s.span, "", kids)
+    return None
+
+
+def formatted(an: Analysis) -> str | None:
+    """The document in the canonical layout (``arm fmt``), or None when it does not parse."""
+    if an.program is None:
+        return None
+    return format_program(an.program)
+

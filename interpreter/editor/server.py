@@ -1,0 +1,216 @@
+"""``arm lsp``: the armscript language server, on pygls (the ``lsp`` extra), over stdio.
+
+Each open document is analysed (``analysis.analyze``: the same check as ``arm check``, dry run
+included) when it opens, and again ``DEBOUNCE_S`` after the last change; only that document is
+checked again. A request (hover, completion...) on a document changed since its last analysis
+analyses it first, so answers always match the text the editor shows. Offsets are converted to
+the client's position units (UTF-16 unless it asks for another) by pygls's position codec.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass
+
+from lsprotocol import types as T
+from pygls.lsp.server import LanguageServer
+from pygls.uris import to_fs_path
+from pygls.workspace import PositionCodec, ServerTextPosition
+
+from ..language.diagnostics import Diagnostic, Severity
+from ..language.source import Span
+from . import features as F
+from .analysis import Analysis, analyze, light_analysis
+
+DEBOUNCE_S = 0.25  # a change is checked this long after the last keystroke
+SOURCE = "armscript"
+
+SYMBOL_KINDS = {"task": T.SymbolKind.Function, "spot": T.SymbolKind.Constant, "let": T.SymbolKind.Variable,
+                "param": T.SymbolKind.Variable, "settings": T.SymbolKind.Namespace, "setting": T.SymbolKind.Property,
+                "scene": T.SymbolKind.Object, "block": T.SymbolKind.Event, "robot": T.SymbolKind.Module}
+COMPLETION_KINDS = {"keyword": T.CompletionItemKind.Keyword, "spot": T.CompletionItemKind.Constant,
+                    "let": T.CompletionItemKind.Variable, "param": T.CompletionItemKind.Variable,
+                    "task": T.CompletionItemKind.Function, "unit": T.CompletionItemKind.Unit,
+                    "setting": T.CompletionItemKind.Property, "word": T.CompletionItemKind.EnumMember}
+
+
+@dataclass
+class _Open:
+    """One open document: its last analysis and the version it was made from."""
+
+    analysis: Analysis | None = None
+    version: int | None = None
+    timer: asyncio.TimerHandle | None = None
+
+
+class ArmLanguageServer(LanguageServer):
+    def __init__(self):
+        from armscript.interpreter.planning.timeline import armscript_version
+
+        super().__init__("armscript", armscript_version(), text_document_sync_kind=T.TextDocumentSyncKind.Incremental)
+        self.documents: dict[str, _Open] = {}
+
+    # -- analysis ------------------------------------------------------------------------------------
+    def analysis_for(self, uri: str, full: bool = True) -> Analysis:
+        """The analysis of the document's present text (made now if the text changed since).
+        ``full=False`` (completion, as you type): a parse only, when the last check is stale."""
+        doc = self.workspace.get_text_document(uri)
+        state = self.documents.setdefault(uri, _Open())
+        if state.analysis is not None and state.version == doc.version and state.analysis.text == doc.source:
+            return state.analysis
+        if not full:
+            return light_analysis(doc.source, _path(uri), state.analysis)
+        return self.check_now(uri)
+
+    def check_now(self, uri: str) -> Analysis:
+        """Analyse the document and publish its diagnostics."""
+        doc = self.workspace.get_text_document(uri)
+        state = self.documents.setdefault(uri, _Open())
+        if state.timer is not None:
+            state.timer.cancel()
+            state.timer = None
+        an = analyze(doc.source, _path(uri))
+        state.analysis, state.version = an, doc.version
+        codec = self.workspace.position_codec
+        lines = an.text.splitlines(True)
+        self.text_document_publish_diagnostics(T.PublishDiagnosticsParams(
+            uri=uri, version=doc.version, diagnostics=[to_lsp_diagnostic(d, uri, codec, lines) for d in an.diagnostics]))
+        return an
+
+    def check_later(self, uri: str) -> None:
+        state = self.documents.setdefault(uri, _Open())
+        if state.timer is not None:
+            state.timer.cancel()
+        state.timer = asyncio.get_running_loop().call_later(DEBOUNCE_S, self._check_if_open, uri)
+
+    def _check_if_open(self, uri: str) -> None:
+        if uri in self.documents:
+            self.documents[uri].timer = None
+            self.check_now(uri)
+
+    def range_of(self, an: Analysis, span: Span) -> T.Range:
+        return span_range(span, self.workspace.position_codec, an.text.splitlines(True))
+
+    def offset_of(self, an: Analysis, position: T.Position) -> int:
+        """The character offset into ``an``'s text of a client position."""
+        lines = an.text.splitlines(True)
+        p = self.workspace.position_codec.position_from_client_units(lines, position)
+        return sum(len(line) for line in lines[:p.line]) + p.character
+
+
+def _path(uri: str) -> str:
+    return to_fs_path(uri) or uri
+
+
+def _position(span_line: int, span_column: int, codec: PositionCodec, lines) -> T.Position:
+    return codec.position_to_client_units(lines, ServerTextPosition(span_line - 1, span_column - 1))
+
+
+def span_range(span: Span, codec: PositionCodec, lines) -> T.Range:
+    """An LSP range (client units) of a span (1-based lines, character columns)."""
+    return T.Range(_position(span.line, span.column, codec, lines), _position(span.end_line, span.end_column, codec, lines))
+
+
+def to_lsp_diagnostic(d: Diagnostic, uri: str, codec: PositionCodec, lines) -> T.Diagnostic:
+    """One armscript diagnostic as LSP: its span, code, severity, label and help in the message,
+    and the spans it points to as related information."""
+    span = d.span
+    where = span_range(span, codec, lines) if span is not None else T.Range(T.Position(0, 0), T.Position(0, 0))
+    message = d.message + (f": {d.label}" if d.label else "")
+    for note in d.notes:
+        message += f"\nnote: {note}"
+    if d.help:
+        message += f"\nhelp: {d.help}"
+    related = [T.DiagnosticRelatedInformation(T.Location(uri if s.file == (span.file if span else s.file) else
+                                                         _file_uri(s.file), span_range(s, codec, lines)), label or "here")
+               for s, label in d.related]
+    return T.Diagnostic(range=where, message=message, severity=T.DiagnosticSeverity.Error if d.severity is Severity.ERROR
+                        else T.DiagnosticSeverity.Warning, code=d.code, source=SOURCE,
+                        related_information=related or None)
+
+
+def _file_uri(path: str) -> str:
+    from pygls.uris import from_fs_path
+
+    return from_fs_path(path) or path
+
+
+def build_server() -> ArmLanguageServer:
+    """The server with every feature registered (not started)."""
+    ls = ArmLanguageServer()
+
+    @ls.feature(T.TEXT_DOCUMENT_DID_OPEN)
+    def did_open(ls: ArmLanguageServer, params: T.DidOpenTextDocumentParams):
+        ls.check_now(params.text_document.uri)
+
+    @ls.feature(T.TEXT_DOCUMENT_DID_CHANGE)
+    def did_change(ls: ArmLanguageServer, params: T.DidChangeTextDocumentParams):
+        ls.check_later(params.text_document.uri)
+
+    @ls.feature(T.TEXT_DOCUMENT_DID_SAVE)
+    def did_save(ls: ArmLanguageServer, params: T.DidSaveTextDocumentParams):
+        ls.check_now(params.text_document.uri)  # a profile beside it may have changed too
+
+    @ls.feature(T.TEXT_DOCUMENT_DID_CLOSE)
+    def did_close(ls: ArmLanguageServer, params: T.DidCloseTextDocumentParams):
+        state = ls.documents.pop(params.text_document.uri, None)
+        if state is not None and state.timer is not None:
+            state.timer.cancel()
+        ls.text_document_publish_diagnostics(T.PublishDiagnosticsParams(uri=params.text_document.uri, diagnostics=[]))
+
+    @ls.feature(T.TEXT_DOCUMENT_HOVER)
+    def hover(ls: ArmLanguageServer, params: T.HoverParams):
+        an = ls.analysis_for(params.text_document.uri)
+        h = F.hover_at(an, ls.offset_of(an, params.position))
+        if h is None:
+            return None
+        return T.Hover(contents=T.MarkupContent(kind=T.MarkupKind.Markdown, value=h.markdown),
+                       range=ls.range_of(an, h.span))
+
+    @ls.feature(T.TEXT_DOCUMENT_COMPLETION, T.CompletionOptions(trigger_characters=[" ", "("]))
+    def completion(ls: ArmLanguageServer, params: T.CompletionParams):
+        an = ls.analysis_for(params.text_document.uri, full=False)
+        items = [T.CompletionItem(label=c.label, kind=COMPLETION_KINDS.get(c.kind), detail=c.detail or None,
+                                  insert_text=c.insert)
+                 for c in F.completions_at(an, ls.offset_of(an, params.position))]
+        return T.CompletionList(is_incomplete=False, items=items)
+
+    @ls.feature(T.TEXT_DOCUMENT_DEFINITION)
+    def definition(ls: ArmLanguageServer, params: T.DefinitionParams):
+        an = ls.analysis_for(params.text_document.uri)
+        span = F.definition_at(an, ls.offset_of(an, params.position))
+        return T.Location(params.text_document.uri, ls.range_of(an, span)) if span else None
+
+    @ls.feature(T.TEXT_DOCUMENT_REFERENCES)
+    def references(ls: ArmLanguageServer, params: T.ReferenceParams):
+        an = ls.analysis_for(params.text_document.uri)
+        spans = F.references_at(an, ls.offset_of(an, params.position), params.context.include_declaration)
+        return [T.Location(params.text_document.uri, ls.range_of(an, s)) for s in spans]
+
+    @ls.feature(T.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
+    def symbols(ls: ArmLanguageServer, params: T.DocumentSymbolParams):
+        an = ls.analysis_for(params.text_document.uri)
+
+        def convert(s: F.Symbol) -> T.DocumentSymbol:
+            return T.DocumentSymbol(name=s.name, kind=SYMBOL_KINDS[s.kind], range=ls.range_of(an, s.span),
+                                    selection_range=ls.range_of(an, s.selection), detail=s.detail or None,
+                                    children=[convert(c) for c in s.children] or None)
+
+        return [convert(s) for s in F.document_symbols(an)]
+
+    @ls.feature(T.TEXT_DOCUMENT_FORMATTING)
+    def formatting(ls: ArmLanguageServer, params: T.DocumentFormattingParams):
+        an = ls.analysis_for(params.text_document.uri, full=False)
+        new = F.formatted(an)
+        if new is None or new == an.text:
+            return []
+        lines = an.text.splitlines(True)
+        end = T.Position(len(lines), 0)
+        return [T.TextEdit(range=T.Range(T.Position(0, 0), end), new_text=new)]
+
+    return ls
+
+
+def serve() -> None:
+    """Run the server on stdin/stdout until the client ends it."""
+    build_server().start_io()

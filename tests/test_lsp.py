@@ -1,0 +1,268 @@
+"""`arm lsp`, driven over its real JSON-RPC stdio protocol as an editor drives it: diagnostics
+on open and on change at exact ranges with codes, hover, completion, definition, references, the
+outline and formatting."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pygls", reason="the language server needs the `lsp` extra (pygls)")
+
+from lsp_client import LspClient  # noqa: E402
+
+from armscript.interpreter.editor import features as F  # noqa: E402
+from armscript.interpreter.editor.analysis import analyze  # noqa: E402
+from armscript.robot import load_robot  # noqa: E402
+from armscript.robot.model import format_intervals_deg  # noqa: E402
+
+PROGRAM = """robot "openmanipulator-x"
+cube size 25 mm
+spot A at (150, -100)
+spot B at (225, 0)
+place 2 cubes at A
+let lift = 2 cm
+
+# moves the top cube of one spot onto another
+task shift(from_spot, to_spot) {
+  move cube from_spot -> to_spot
+}
+
+shift(A, B)
+move to (200, 0, 50 + lift) pitch -45 deg
+move cube A -> B
+"""
+
+
+def pos(text: str, needle: str, after: int = 0) -> dict:
+    """The LSP position (0-based line, UTF-16 column) of ``needle``'s first character (+ ``after``)."""
+    return at(text, text.index(needle) + after)
+
+
+def at(text: str, offset: int) -> dict:
+    """The LSP position of a character offset (the tests' texts are all in the BMP)."""
+    line = text.count("\n", 0, offset)
+    col = offset - (text.rfind("\n", 0, offset) + 1)
+    return {"line": line, "character": col}
+
+
+@pytest.fixture
+def client(tmp_path):
+    c = LspClient(tmp_path)
+    yield c
+    c.close()
+
+
+def doc(uri: str) -> dict:
+    return {"textDocument": {"uri": uri}}
+
+
+def test_server_says_what_it_can_do(client):
+    caps = client.capabilities
+    for feature in ("hoverProvider", "completionProvider", "definitionProvider", "referencesProvider",
+                    "documentSymbolProvider", "documentFormattingProvider"):
+        assert caps.get(feature), feature
+    assert caps["textDocumentSync"]["change"] == 2  # incremental
+
+
+def test_diagnostics_on_open_and_on_change_at_exact_ranges(client, tmp_path):
+    text = PROGRAM.replace("move cube A -> B\n", "move cube A -> Bee\nlet unused = 3 mm\n")
+    uri = client.open(tmp_path / "p.arm", text)
+    diags = client.diagnostics(uri, version=1)
+    by_code = {d["code"]: d for d in diags}
+    assert set(by_code) == {"E0303", "W0001"}
+    bad = by_code["E0303"]
+    start = pos(text, "Bee")
+    assert bad["range"] == {"start": start, "end": {"line": start["line"], "character": start["character"] + 3}}
+    assert bad["severity"] == 1 and bad["source"] == "armscript"
+    assert "`Bee` is not a spot" in bad["message"] and "help: " in bad["message"]  # the help text travels along
+    unused = by_code["W0001"]
+    assert unused["severity"] == 2  # a warning stays a warning
+    assert unused["range"]["start"] == pos(text, "unused")
+
+    # fix the name with an incremental edit: the error goes, the warning stays
+    edit = {"range": {"start": start, "end": {"line": start["line"], "character": start["character"] + 3}},
+            "text": "B"}
+    client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2}, "contentChanges": [edit]})
+    assert [d["code"] for d in client.diagnostics(uri, version=2)] == ["W0001"]
+
+
+def test_world_errors_point_to_the_line_that_caused_them(client, tmp_path):
+    # A holds 2 cubes: the task takes one, the next line the other, and a third move finds none
+    text = PROGRAM + "move cube A -> B\n"
+    uri = client.open(tmp_path / "p.arm", text)
+    (d,) = client.diagnostics(uri)
+    assert d["code"] == "E0301"
+    last = text.rindex("move cube A -> B")
+    assert d["range"]["start"] == at(text, last + len("move cube "))
+    (rel,) = d["relatedInformation"]
+    assert rel["message"] == "its last cube left here"
+    assert rel["location"]["uri"] == uri
+    assert rel["location"]["range"]["start"]["line"] == text[:text.rindex("move cube A -> B", 0, last)].count("\n")
+
+
+def test_the_dry_runs_motion_errors_reach_the_editor(client, tmp_path):
+    text = PROGRAM + "move to (420, 0, 60)\n"
+    uri = client.open(tmp_path / "p.arm", text)
+    (d,) = client.diagnostics(uri)
+    assert d["code"] == "E0401" and d["severity"] == 1
+    assert d["range"]["start"] == pos(text, "move to (420")
+    assert d["message"].startswith("the move target is out of reach: 179.8 mm beyond reach")
+    assert "help: no pitch and no elbow reaches it" in d["message"]
+
+
+def test_several_quick_changes_are_checked_once_settled(client, tmp_path):
+    uri = client.open(tmp_path / "p.arm", PROGRAM)
+    assert client.diagnostics(uri, version=1) == []
+    for version, name in enumerate(["C", "Cx", "Cxy"], start=2):  # typing a spot's name, one key at a time
+        client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": version},
+                                                 "contentChanges": [{"text": PROGRAM + f"move cube B -> {name}\n"}]})
+    (d,) = client.diagnostics(uri, version=4)
+    assert d["code"] == "E0303" and "`Cxy` is not a spot" in d["message"]
+
+
+def test_hover_tells_values_reach_spots_and_tasks(client, tmp_path):
+    uri = client.open(tmp_path / "p.arm", PROGRAM)
+    client.diagnostics(uri)
+
+    def hover(needle, after=0):
+        return client.request("textDocument/hover", {**doc(uri), "position": pos(PROGRAM, needle, after)})
+
+    h = hover("2 cm")
+    assert h["contents"]["kind"] == "markdown" and h["contents"]["value"].startswith("20 mm")
+    assert hover("-45 deg")["contents"]["value"].startswith("-45° (an angle, -0.785398 rad)")
+    # a point: where it is and the pitches that reach it, as the kinematics says
+    point = hover("(200, 0, 50 + lift)")["contents"]["value"]
+    assert point.startswith("(200, 0, 70) mm") and "reachable" in point
+    up = load_robot().pitch_intervals([[200.0, 0.0, 70.0]], elbow="up")[0]
+    assert f"elbow up: {format_intervals_deg(up)}" in point
+    # a spot: its position, and the cubes on it at that line (2 before the task took one)
+    spot = hover("A, B)")["contents"]["value"]
+    assert "(150, -100, 0) mm" in spot and "cubes on it at this line: 2" in spot
+    later = hover("A -> B\n", 0)
+    assert "cubes on it at this line: 1" in later["contents"]["value"]
+    # inside the task, a parameter is the spot it was given
+    inside = hover("from_spot -> to_spot")["contents"]["value"]
+    assert "**parameter** `from_spot` of task `shift`" in inside and "spot `A`" in inside
+    task = hover("shift(A")["contents"]["value"]
+    assert "task shift(from_spot, to_spot)" in task and "moves the top cube" in task and "called 1 time" in task
+    assert hover("robot") is None or "robot" not in hover("robot")["contents"]["value"]
+
+
+def test_completion_knows_the_grammar_and_the_names(client, tmp_path):
+    text = PROGRAM + "move \nmove cube A -> \nwait 5\nsettings {\n  sp\n}\nmove to (1, 2, 3) profile \n"
+    uri = client.open(tmp_path / "p.arm", text)
+    client.diagnostics(uri)
+
+    def labels(needle, after):
+        result = client.request("textDocument/completion", {**doc(uri), "position": pos(text, needle, after)})
+        return [i["label"] for i in result["items"]]
+
+    assert labels("move \n", 5) == ["by", "cube", "to"]
+    spots = labels("move cube A -> \n", 15)
+    assert {"A", "B"} <= set(spots) and "lift" not in spots and "move" not in spots
+    units = labels("wait 5\n", 6)
+    assert {"s", "ms", "mm"} <= set(units)
+    assert labels("  sp\n", 4) == ["speed"]
+    assert labels("profile \n", 8) == ["linear", "cubic", "quintic", "trapezoid"]
+    statement_start = labels("shift(A, B)", 0)
+    assert {"move", "home", "shift", "lift", "A"} <= set(statement_start)
+    assert "from_spot" not in statement_start  # a parameter is only known inside its task
+    inside = labels("move cube from_spot", 10)
+    assert {"from_spot", "to_spot", "A", "B"} <= set(inside)
+
+
+def test_definition_references_and_outline(client, tmp_path):
+    uri = client.open(tmp_path / "p.arm", PROGRAM)
+    client.diagnostics(uri)
+    at_use = pos(PROGRAM, "A, B)")
+    found = client.request("textDocument/definition", {**doc(uri), "position": at_use})
+    assert found["uri"] == uri and found["range"]["start"] == pos(PROGRAM, "A at")
+    refs = client.request("textDocument/references", {**doc(uri), "position": at_use,
+                                                      "context": {"includeDeclaration": True}})
+    starts = [r["range"]["start"] for r in refs]
+    assert starts == [pos(PROGRAM, "A at"), pos(PROGRAM, "A\nlet"), at_use, pos(PROGRAM, "A -> B\n")]
+    param = client.request("textDocument/definition", {**doc(uri), "position": pos(PROGRAM, "to_spot\n")})
+    assert param["range"]["start"] == pos(PROGRAM, "to_spot)")
+
+    outline = client.request("textDocument/documentSymbol", doc(uri))
+    names = [(s["name"], s["kind"]) for s in outline]
+    assert ("A", 14) in names and ("lift", 13) in names and ("shift", 12) in names
+    task = next(s for s in outline if s["name"] == "shift")
+    assert [c["name"] for c in task["children"]] == ["from_spot", "to_spot"]
+    assert task["selectionRange"]["start"] == pos(PROGRAM, "shift(from")
+
+
+def test_formatting_uses_the_formatter(client, tmp_path):
+    messy = 'robot "openmanipulator-x"\nspot  A at (150,-100)\nmove to (200,0,50)   pitch -45deg\n'
+    uri = client.open(tmp_path / "p.arm", messy)
+    client.diagnostics(uri)
+    (edit,) = client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}})
+    from armscript.interpreter.language.formatter import format_program
+    from armscript.interpreter.language.parser import parse
+
+    assert edit["newText"] == format_program(parse(messy).program)
+    assert edit["range"]["start"] == {"line": 0, "character": 0}
+    # an unparsable document is left alone
+    client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2},
+                                             "contentChanges": [{"text": "move to (\n"}]})
+    assert client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}}) == []
+
+
+def test_a_syntax_error_is_reported_where_it_is(client, tmp_path):
+    text = 'robot "openmanipulator-x"\nmove to (200, 0, 50\nhome\n'
+    uri = client.open(tmp_path / "p.arm", text)
+    diags = client.diagnostics(uri)
+    assert diags and diags[0]["code"].startswith("E00") and diags[0]["severity"] == 1
+    assert diags[0]["range"]["start"]["line"] in (1, 2)
+
+
+def test_columns_are_utf16_code_units():
+    """LSP counts UTF-16 units by default: a character outside the BMP before a span is two."""
+    from pygls.workspace import PositionCodec
+
+    from armscript.interpreter.editor.server import span_range
+    from armscript.interpreter.language.source import SourceFile
+
+    text = "# 🙂 smile\nmove to (1, 2, 3)  # 🙂 x\n"
+    src = SourceFile("t.arm", text)
+    x = text.rindex("x")
+    rng = span_range(src.span(x, x + 1), PositionCodec(), text.splitlines(True))
+    assert (rng.start.line, rng.start.character, rng.end.character) == (1, 24, 25)  # 23 characters, 24 units
+
+
+def test_without_pygls_the_command_says_what_to_install():
+    code = ("import sys; sys.modules['pygls'] = None; sys.modules['pygls.lsp'] = None; "
+            "sys.modules['pygls.lsp.server'] = None\nfrom armscript.interpreter.cli import main\n"
+            "raise SystemExit(main(['lsp']))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert "pip install 'armscript[lsp]'" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_every_shipped_program_answers_hover_everywhere_without_failing():
+    """Every position of every example program: hover, definition and completion give an answer
+    or nothing, never an exception (what a user pointing around the file does)."""
+    for path in sorted(Path("programs").glob("*.arm")):
+        an = analyze(path.read_text(), str(path))
+        assert not [d for d in an.diagnostics if d.is_error], path
+        step = max(1, len(an.text) // 300)
+        for offset in range(0, len(an.text), step):
+            F.hover_at(an, offset)
+            F.definition_at(an, offset)
+            F.completions_at(an, offset)
+        assert F.document_symbols(an)
+
+
+def test_while_a_line_does_not_parse_the_names_and_the_outline_stay(client, tmp_path):
+    text = PROGRAM.replace("  move cube from_spot -> to_spot\n", "  move cube \n") + "move to (\n"
+    uri = client.open(tmp_path / "p.arm", text)
+    diags = client.diagnostics(uri)
+    assert diags and all(d["code"].startswith("E00") for d in diags)  # syntax errors only
+    outline = [s["name"] for s in client.request("textDocument/documentSymbol", doc(uri))]
+    assert {"A", "B", "lift", "shift"} <= set(outline)
+    result = client.request("textDocument/completion", {**doc(uri), "position": pos(text, "move cube \n", 10)})
+    assert {"from_spot", "to_spot", "A", "B"} <= {i["label"] for i in result["items"]}
+    found = client.request("textDocument/definition", {**doc(uri), "position": pos(text, "A, B)")})
+    assert found["range"]["start"] == pos(text, "A at")  # the lines that parse are still checked for names
