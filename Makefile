@@ -11,7 +11,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,plot,lsp]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,plot,lsp,view]'
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

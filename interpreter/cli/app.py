@@ -14,7 +14,7 @@ from importlib import metadata
 
 from armscript.robot.errors import ArmError
 
-from . import calibrate, editor, emulator, jog, kinematics, plot, program, run, where
+from . import calibrate, editor, emulator, jog, kinematics, plot, program, run, view, where
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "(parse, check, compile, run).")
     parser.add_argument("--version", action="version", version=f"armscript {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in (kinematics, program, run, where, jog, calibrate, plot, emulator, editor):
+    for module in (kinematics, program, run, where, jog, calibrate, plot, view, emulator, editor):
         module.register(sub)  # each module imports what its commands need only when they run
     return parser
 
