@@ -137,3 +137,23 @@ class Terminal:
                 pass
             os.close(self.master)
         return code
+
+
+def node_packages(folder, packages: list[str], what: str) -> None:
+    """Make sure the npm ``packages`` of ``folder``'s package.json are installed (``npm ci``), or skip
+    the test, saying why: no node, no npm, or npm could not install them. ``what``: what they test."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    if shutil.which("node") is None:
+        pytest.skip(f"node is not installed: {what} under node")
+    if all((Path(folder) / "node_modules" / p).is_dir() for p in packages):
+        return
+    npm = shutil.which("npm")
+    if npm is None:
+        pytest.skip(f"npm is not installed: it installs {', '.join(packages)}")
+    done = subprocess.run([npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"], cwd=folder,
+                          capture_output=True, text=True, timeout=600)
+    if done.returncode != 0:
+        pytest.skip(f"npm could not install {', '.join(packages)}: " + done.stderr[-300:])

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import node_packages
 
 pytest.importorskip("plotly", reason="arm view needs the `view` extra (plotly carries plotly.js)")
 
@@ -145,19 +146,10 @@ def test_bad_usage_exits_2(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def browser_tools():
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed: the page is tested in Chromium through playwright-core under node")
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.skip("Chromium is not installed (Debian's `chromium` package; .ci/run installs it)")
-    if not (BROWSER / "node_modules" / "playwright-core").is_dir():
-        npm = shutil.which("npm")
-        if npm is None:
-            pytest.skip("npm is not installed: it installs playwright-core")
-        done = subprocess.run([npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"], cwd=BROWSER,
-                              capture_output=True, text=True, timeout=600)
-        if done.returncode != 0:
-            pytest.skip("npm could not install playwright-core: " + done.stderr[-300:])
+    node_packages(BROWSER, ["playwright-core"], "the page is tested in Chromium through playwright-core")
     return chromium
 
 

@@ -5,11 +5,11 @@ finds is checked against the scope the grammar gives it."""
 
 import json
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import node_packages
 from lark import Token
 
 from armscript.interpreter.language.parser import arm_parser, parse
@@ -45,16 +45,7 @@ def test_every_keyword_of_the_language_is_in_the_textmate_grammar():
 
 @pytest.fixture(scope="module")
 def tokenized():
-    if shutil.which("node") is None:
-        pytest.skip("node is not installed: the grammar is tested with VS Code's tokenizer under node")
-    if not (EXT / "node_modules" / "vscode-textmate").is_dir() or not (EXT / "node_modules" / "vscode-oniguruma").is_dir():
-        npm = shutil.which("npm")
-        if npm is None:
-            pytest.skip("npm is not installed: it installs vscode-textmate and vscode-oniguruma")
-        done = subprocess.run([npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"], cwd=EXT,
-                              capture_output=True, text=True, timeout=600)
-        if done.returncode != 0:
-            pytest.skip("npm could not install vscode-textmate and vscode-oniguruma: " + done.stderr[-300:])
+    node_packages(EXT, ["vscode-textmate", "vscode-oniguruma"], "the grammar is tested with VS Code's tokenizer")
     done = subprocess.run(["node", "tokenize.js", *map(str, PROGRAMS)], cwd=EXT, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
