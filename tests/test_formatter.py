@@ -34,6 +34,7 @@ E = expressions()
 OPTIONS = st.lists(st.one_of(
     E.map(lambda e: f"pitch {e}"), st.just("pitch auto"), st.sampled_from(["elbow up", "elbow down", "straight"]),
     E.map(lambda e: f"in {e}"), E.map(lambda e: f"at {e}"), st.sampled_from(["profile quintic", "profile linear"]),
+    E.map(lambda e: f"blend {e}"),
 ), max_size=3).map(lambda opts: "".join(" " + o for o in opts))
 
 

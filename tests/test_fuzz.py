@@ -20,7 +20,7 @@ NUMBERS = ["0", "-0", "1", "-1", "1e308", "1e-308", "1e999", "1000000000", "0.00
 UNITS = ["mm", "cm", "m", "deg", "rad", "s", "ms", "mm/s", "deg/s", "%", "inch", "kg"]
 KEYWORDS = ["robot", "cube", "size", "spot", "at", "place", "cubes", "pen", "holder", "paper", "plate", "center",
             "radius", "knob", "height", "settings", "task", "let", "move", "to", "by", "straight", "flip", "toward",
-            "away", "stack", "onto", "up", "down", "home", "grip", "open", "close", "wait", "pick", "return",
+            "away", "blend", "stack", "onto", "up", "down", "home", "grip", "open", "close", "wait", "pick", "return",
             "draw", "on", "line", "arc", "from", "rotate_plate", "face", "repeat", "times", "in", "pitch", "auto",
             "elbow", "profile", "quintic", "cubic", "linear", "trapezoid", "force", "close", "->", "{", "}", "(", ")",
             ",", "*", "/", "+", "-"]

@@ -128,7 +128,7 @@ class TaskDef(Node):
 # -- commands --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MotionOption(Node):
-    kind: str  # pitch | elbow | in | at | profile | straight
+    kind: str  # pitch | elbow | in | at | profile | straight | blend
     value: object | None  # expression, Word, or None for straight
 
 

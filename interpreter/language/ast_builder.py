@@ -243,3 +243,4 @@ class AstBuilder(Transformer_NonRecursive):
 
     opt_pitch, opt_elbow, opt_duration = _option("pitch"), _option("elbow"), _option("in")
     opt_speed, opt_profile, opt_straight = _option("at"), _option("profile"), _option("straight")
+    opt_blend = _option("blend")

@@ -31,6 +31,7 @@ class Motion:
     straight: bool
     keep_pitch: bool = False  # `up`/`down` without `pitch`: the pitch the tool has when it starts
     command_s: float | None = None  # `in T` for a whole command of several motions (the planner fits it)
+    blend_mm: float | None = None  # `blend R` of a line's corners (None: the default, PEN_BLEND_MM on paper)
 
 
 @dataclass(frozen=True)

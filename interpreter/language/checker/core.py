@@ -500,11 +500,12 @@ class Checker:
         return b.value
 
     def motion(self, options, straight_default: bool = False, kind: str = "joint",
-               keep_pitch_default: bool = False, whole_command: bool = False) -> O.Motion:
+               keep_pitch_default: bool = False, whole_command: bool = False, blends: bool = False) -> O.Motion:
         """The motion options resolved against the settings. ``keep_pitch_default`` (up, down):
         without a `pitch` option the tool keeps the pitch it has, not the setting's.
         ``whole_command`` (a command of several motions): `in T` is the whole command's time
-        (``Motion.command_s``), its motions planned at the set speeds and then fitted to it."""
+        (``Motion.command_s``), its motions planned at the set speeds and then fitted to it.
+        ``blends``: the command has corners to blend (a line); elsewhere `blend` is an error."""
         st = self.settings
         pitch_setting = st["pitch"]
         pitch = None if pitch_setting == "auto" else pitch_setting
@@ -513,6 +514,7 @@ class Checker:
         duration = speed = joint_speed = None
         profile = st["profile"]
         straight = straight_default
+        blend = st["blend"] if blends else None
         seen: dict[str, Span] = {}
         for opt in options:
             if opt.kind in seen:
@@ -547,6 +549,17 @@ class Checker:
                 profile = name
             elif opt.kind == "straight":
                 straight = True
+            elif opt.kind == "blend":
+                if not blends:
+                    self.err("E0215", "only a line has corners to blend", opt.span, "`blend` here",
+                             help="blend the corners of a `line` (`line a -> b -> c blend 3 mm`); other motions "
+                                  "stop where they end")
+                    raise Abort
+                blend = self.scalar(opt.value, "length")
+                if blend < 0:
+                    self.err("E0207", "a blend cannot be negative", opt.value.span, f"{blend:g} mm",
+                             help="give 0 to stop at every corner, or a distance in mm")
+                    raise Abort
         if "in" in seen and "at" in seen:
             self.err("E0213", "a motion has either a duration or a speed", seen["at"], "a speed",
                      related=((seen["in"], "and a duration"),), help="keep `in T` or `at SPEED`, not both")
@@ -561,7 +574,7 @@ class Checker:
                 joint_speed = st["joint speed"]
         keep = keep_pitch_default and "pitch" not in seen
         return O.Motion(pitch, auto, elbow_up, duration, speed, joint_speed, profile, st["ramp"] / 100.0, straight,
-                        keep, command_s)
+                        keep, command_s, blend)
 
     def command(self, op) -> None:
         self.commands_seen = True

@@ -103,7 +103,7 @@ def _stroke(ck: Checker, s, on_paper: bool):
             ck.err("E0214", "a line needs two points", s.span, "one point")
             raise Abort
         return O.LineOp(s.span, ck.call_stack, pts, s.closed, on_paper,
-                        ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True))
+                        ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True, blends=True))
     center = ck.point(s.center, size=2 if on_paper else 3)
     if on_paper:
         center[2] = z

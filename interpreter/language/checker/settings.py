@@ -32,6 +32,8 @@ SETTINGS: dict[str, SettingSpec] = {
     "pen lift": SettingSpec("length", 15.0, help="how high the pen rises between strokes"),
     "pen pitch": SettingSpec("angle", math.radians(-60), help="gripper pitch while drawing"),
     "pen speed": SettingSpec("speed", 10.0, help="speed of the pen-down ramp"),
+    "blend": SettingSpec("length", None, help="how far from each corner of a line the tool starts to round it "
+                         "(default: 2 mm for pen strokes, 0 for other lines; 0 stops at every corner)"),
     "grip force": SettingSpec("percent", 40.0, help="gripper force, percent of the maximum current"),
     "collision margin": SettingSpec("length", None, help="how far every part of the arm stays from every object "
                                     "(default: the robot profile's, 5 mm)"),

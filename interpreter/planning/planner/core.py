@@ -266,12 +266,15 @@ class PlanContext:
         self.q = q_end.copy()
 
     def cartesian(self, path, length_mm: float, end_point, end_pitch: float, motion: O.Motion, label: str,
-                  speed: float | None = None, settle: bool = False) -> None:
-        """A Cartesian segment; ``path(s)`` gives points and pitch for s in [0, 1]."""
+                  speed: float | None = None, settle: bool = False, duration_s: float | None = None) -> None:
+        """A Cartesian segment; ``path(s)`` gives points and pitch for s in [0, 1]. ``duration_s``
+        (whole periods): a path that carries its own timing (a blended line), else the time the
+        motion's speed and profile take over ``length_mm``."""
         if length_mm < 1e-6 and motion.duration_s is None:
             return
-        duration = self.duration(length_mm, speed or motion.speed_mm_s, motion, motion.profile, motion.ramp_share,
-                                 self.joint_accel * TOOL_LEVER_MM)
+        duration = duration_s if duration_s is not None else self.duration(
+            length_mm, speed or motion.speed_mm_s, motion, motion.profile, motion.ramp_share,
+            self.joint_accel * TOOL_LEVER_MM)
         q_end = self.solve(end_point, end_pitch, motion.elbow_up, label)
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,

@@ -16,7 +16,8 @@ from armscript.robot.model import common_intervals, fmt_deg, format_intervals_de
 
 from ...language import ops as O
 from .avoid import clear_joint_move
-from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, VERTICAL, PlanContext, fmt_point
+from .blend import blended_path
+from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, TOOL_LEVER_MM, VERTICAL, PlanContext, fmt_point
 
 PEN_WIDTH_MM = 10.0  # the pen's barrel, where the fingers hold it
 PEN_CLEARANCE_MM = 40.0  # the pen comes out of (and goes into) its holder along this much of its length
@@ -24,6 +25,7 @@ PEN_HANDLING_MM_S = 30.0  # the speed of taking and returning the pen
 ARC_RAMP_MM = 5.0  # an arc speeds up and slows down over this much of its length at each end
 COMPENSATION_RAMP_MM = 10.0  # where an arc joins another stroke, its base-play push fades over this much
 JOIN_MM = 0.5  # a stroke starting this near the last one's end continues it (the pen stays down)
+PEN_BLEND_MM = 2.0  # a pen stroke's corners are rounded from this far away unless it says `blend`
 
 
 def pick_pen(ctx: PlanContext, op: O.PickPenOp):
@@ -217,6 +219,9 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
             pts = stroke.points_mm
             if stroke.closed:
                 pts = np.vstack([pts, pts[:1]])
+            blend = line_blend_mm(stroke)
+            if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
+                return _blended_line(ctx, stroke, pts, pitch, motion, blend)
             total = 0.0
             for k, p in enumerate(pts[1:]):
                 here, _ = ctx.tool()
@@ -228,6 +233,46 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
         return _arc(ctx, stroke, pitch, motion, ramps)
     finally:
         ctx.op = saved
+
+
+def line_blend_mm(line: O.LineOp) -> float:
+    """How far from each corner a line starts to round it (mm): its `blend`, else the setting's,
+    else ``PEN_BLEND_MM`` for a pen stroke and 0 for a line in the air."""
+    if line.motion.blend_mm is not None:
+        return line.motion.blend_mm
+    return PEN_BLEND_MM if line.on_paper else 0.0
+
+
+def _blended_line(ctx: PlanContext, line: O.LineOp, pts: np.ndarray, pitch: float, motion: O.Motion,
+                  blend: float) -> tuple[np.ndarray, float]:
+    """A line with its corners blended (``blend.py``): one Cartesian segment, the tool moving at
+    the line's speed through every corner it can round; it starts where the tool is."""
+    start = len(ctx.out.segments)
+    here, pitch0 = ctx.tool()
+    pts = np.vstack([here[None, :], pts[1:]])
+    b = blended_path(pts, blend, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period)
+    d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+
+    def path(s, geometry=b.path, pitch0=pitch0, d_pitch=d_pitch):
+        s = np.asarray(s, dtype=float)
+        return geometry(s), pitch0 + d_pitch * np.clip(s, 0.0, 1.0)
+
+    timed = dataclasses.replace(motion, profile="linear", duration_s=None)
+    ctx.cartesian(path, b.length_mm, pts[-1], pitch0 + d_pitch, timed, "line", duration_s=b.duration_s)
+    if line.motion.command_s is not None:  # `in T`: the whole line
+        ctx.fit_segments(start, line.motion.command_s, "line")
+    shrunk = [c for c in b.corners if 0 < c.used_mm < c.asked_mm - 1e-9]
+    stops = [c for c in b.corners if c.used_mm == 0 and c.turn_deg > 1e-3]
+    blended = [v for c, v in zip(b.corners, b.corner_speed_mm_s) if c.used_mm > 0]
+    note = f"corners blended {blend:g} mm"
+    if blended:
+        note += f", at {min(blended):.0f} mm/s or more"
+    if shrunk:
+        note += "; " + ", ".join(f"corner {c.index + 1} only {c.used_mm:.2g} mm (a short leg)" for c in shrunk)
+    if stops:
+        note += "; stops at " + ", ".join(f"corner {c.index + 1} (it turns {c.turn_deg:.0f}°)" for c in stops)
+    ctx.explain(note)
+    return pts[-1], b.length_mm
 
 
 def _arc_path(ctx: PlanContext, arc: O.ArcOp, pitch: float, ramps: tuple[bool, bool] = (False, False)):

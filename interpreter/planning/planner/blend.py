@@ -1,0 +1,142 @@
+"""Blended corners: a polyline whose corners are rounded so the tool keeps moving through them.
+
+Each corner is replaced by a circular arc tangent to both legs (a fillet). It starts and ends
+``e`` from the corner along the legs, and every point of it is within ``e`` of the corner. ``e``
+is the blend asked for (``blend R``), shrunk where a leg is short: two fillets may take at most
+half of a leg each. A corner sharper than ``MAX_TURN_DEG`` is not blended; the tool stops there,
+as it does at the line's two ends.
+
+The speed along the path is planned at once: at most the line's speed on the legs, at most
+``sqrt(a · ρ)`` in a fillet of radius ``ρ`` (its sideways acceleration ``v² / ρ`` within ``a``),
+and speeding up and slowing down at most ``a`` along the path. The profile is vectorized:
+``v(u)² = min over u' of (vmax(u')² + 2 a |u − u'|)``, one running minimum each way. The result
+is a path ``s -> points`` over time shares ``s`` in [0, 1]: a segment with the ``linear`` profile
+follows it exactly, the speeds baked in. Lengths are mm, speeds mm/s, accelerations mm/s².
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_TURN_DEG = 170.0  # a corner turning more than this (nearly back on itself) is not blended
+GRID_MM = 0.05  # the speed profile's resolution along the path
+MAX_GRID = 400_000
+
+
+@dataclass(frozen=True)
+class Corner:
+    index: int  # which point of the polyline (0 is the start)
+    asked_mm: float  # the blend asked for
+    used_mm: float  # how far from the corner the fillet starts (0: not blended)
+    radius_mm: float  # the fillet's radius (0: not blended)
+    turn_deg: float  # how much the direction turns there
+
+
+@dataclass(frozen=True)
+class BlendedPath:
+    path: object  # s (n,) -> points (n, 3) mm, over time shares s in [0, 1]
+    duration_s: float  # whole control periods
+    length_mm: float
+    corners: tuple  # Corner per inner point
+    corner_speed_mm_s: tuple  # the lowest speed through each blended corner (0 where not blended)
+
+
+def _pieces(points: np.ndarray, blend_mm: float):
+    """The path as pieces ('line', a, b) and ('arc', centre, start vector, axis, angle, radius), the
+    Corners, and for each blended corner the index of its arc piece."""
+    legs = np.diff(points, axis=0)
+    lengths = np.linalg.norm(legs, axis=1)
+    dirs = legs / lengths[:, None]
+    corners, fillets = [], {}
+    for k in range(1, len(points) - 1):
+        d1, d2 = dirs[k - 1], dirs[k]
+        turn = math.acos(max(-1.0, min(1.0, float(d1 @ d2))))
+        e = min(blend_mm, lengths[k - 1] / 2, lengths[k] / 2)
+        if turn < 1e-6 or math.degrees(turn) > MAX_TURN_DEG or e <= 1e-6:
+            corners.append(Corner(k, blend_mm, 0.0, 0.0, math.degrees(turn)))
+            continue
+        rho = e / math.tan(turn / 2)
+        inward = d2 - d1
+        inward /= np.linalg.norm(inward)
+        centre = points[k] + inward * (rho / math.cos(turn / 2))
+        start = points[k] - d1 * e
+        axis = np.cross(d1, d2)
+        axis /= np.linalg.norm(axis)
+        fillets[k] = (centre, start - centre, axis, turn, rho, e)
+        corners.append(Corner(k, blend_mm, e, rho, math.degrees(turn)))
+    pieces, arc_of = [], {}
+    for k in range(len(points) - 1):
+        a = points[k] + dirs[k] * (fillets[k][5] if k in fillets else 0.0)
+        b = points[k + 1] - dirs[k] * (fillets[k + 1][5] if k + 1 in fillets else 0.0)
+        pieces.append(("line", a, b))
+        if k + 1 in fillets:
+            centre, r0, axis, turn, rho, _ = fillets[k + 1]
+            arc_of[k + 1] = len(pieces)
+            pieces.append(("arc", centre, r0, axis, turn, rho))
+    return pieces, tuple(corners), arc_of
+
+
+def _piece_length(p) -> float:
+    return float(np.linalg.norm(p[2] - p[1])) if p[0] == "line" else p[4] * p[5]
+
+
+def _evaluate(pieces, starts: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Points (n, 3) at arc lengths ``u`` (n,) mm along the pieces (``starts``: each one's first u)."""
+    which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
+    out = np.empty((u.size, 3))
+    for i, p in enumerate(pieces):
+        m = which == i
+        if not m.any():
+            continue
+        length = _piece_length(p)
+        t = np.clip((u[m] - starts[i]) / length, 0.0, 1.0) if length > 0 else np.zeros(int(m.sum()))
+        if p[0] == "line":
+            out[m] = p[1] + (p[2] - p[1]) * t[:, None]
+        else:
+            _, centre, r0, axis, turn, _ = p
+            ang = turn * t
+            # Rodrigues: r0 turned about the axis (r0 is perpendicular to it)
+            out[m] = centre + np.outer(np.cos(ang), r0) + np.outer(np.sin(ang), np.cross(axis, r0))
+    return out
+
+
+def blended_path(points_mm, blend_mm: float, speed_mm_s: float, accel_mm_s2: float,
+                 period_s: float) -> BlendedPath:
+    """The polyline ``points_mm`` (K, 3) with its corners blended by ``blend_mm`` (module doc),
+    timed to stop at both ends, in whole periods of ``period_s``."""
+    points = np.asarray(points_mm, dtype=float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
+    points = points[keep]  # a point repeated adds nothing
+    pieces, corners, arc_of = _pieces(points, blend_mm)
+    lengths = np.array([_piece_length(p) for p in pieces])
+    starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    total = float(lengths.sum())
+    n = int(min(MAX_GRID, max(64, math.ceil(total / GRID_MM) + 1)))
+    u = np.linspace(0.0, total, n)
+    vmax2 = np.full(n, speed_mm_s ** 2)
+    which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
+    radius = np.array([p[5] if p[0] == "arc" else np.inf for p in pieces])
+    vmax2 = np.minimum(vmax2, accel_mm_s2 * radius[which])
+    for k, p in enumerate(pieces):  # an unblended corner (a line meeting a line) is a stop
+        if p[0] == "line" and k > 0 and pieces[k - 1][0] == "line":
+            vmax2[np.argmin(np.abs(u - starts[k]))] = 0.0
+    vmax2[0] = vmax2[-1] = 0.0
+    two_a = 2.0 * accel_mm_s2
+    forward = np.minimum.accumulate(vmax2 - two_a * u) + two_a * u
+    backward = (np.minimum.accumulate((vmax2 + two_a * u)[::-1]) - two_a * u[::-1])[::-1]
+    v = np.sqrt(np.maximum(np.minimum(forward, backward), 0.0))
+    dt = 2.0 * np.diff(u) / np.maximum(v[1:] + v[:-1], 1e-9)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    duration = max(period_s, math.ceil(t[-1] / period_s - 1e-9) * period_s)
+    t_end = t[-1]
+
+    def path(s, pieces=pieces, starts=starts, t=t, u=u, t_end=t_end):
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        return _evaluate(pieces, starts, np.interp(s * t_end, t, u))
+
+    corner_speed = tuple(float(v[which == arc_of[c.index]].min()) if c.index in arc_of and
+                         (which == arc_of[c.index]).any() else 0.0 for c in corners)
+    return BlendedPath(path, duration, total, corners, corner_speed)

@@ -1,0 +1,152 @@
+"""Blended corners (`blend R`): the tool keeps moving through the corners of a line, the path stays
+within R of each corner, the speed is limited through it, R shrinks on short legs and says so,
+and the dry run checks the blended samples like every other."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning.dryrun import dry_run, explain
+from armscript.interpreter.planning.planner.blend import blended_path
+
+PERIOD = 0.01
+ACCEL = 2500.0
+
+
+def polyline_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance (N,) of each point to the polyline (K, 3)."""
+    best = np.full(len(points), np.inf)
+    for a, b in zip(poly[:-1], poly[1:]):
+        ab = b - a
+        t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-12), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(points - (a + t[:, None] * ab), axis=1))
+    return best
+
+
+def sampled(b):
+    s = np.linspace(0.0, 1.0, int(round(b.duration_s / PERIOD)) + 1)
+    return b.path(s)
+
+
+polylines = st.lists(st.tuples(*[st.floats(-80, 80, allow_nan=False)] * 2), min_size=3, max_size=7).map(
+    lambda pts: np.array([[x, y, 0.0] for x, y in pts]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(polylines, st.floats(0.2, 10.0), st.floats(5.0, 80.0))
+def test_a_blended_path_stays_within_r_of_the_corners_and_within_its_limits(poly, blend, speed):
+    legs = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    if (legs < 1.0).any():
+        return  # a repeated point: nothing to blend there
+    b = blended_path(poly, blend, speed, ACCEL, PERIOD)
+    p = sampled(b)
+    assert np.allclose(p[0], poly[0]) and np.allclose(p[-1], poly[-1])
+    # every point is on a leg, or within the blend of a corner
+    off = polyline_distance(p, poly)
+    near_corner = np.min(np.linalg.norm(p[:, None, :] - poly[None, 1:-1, :], axis=2), axis=1)
+    assert np.all((off < 1e-6) | (near_corner <= blend + 1e-6))
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1) / PERIOD
+    assert v.max() <= speed * 1.01 + 1e-6  # never faster than the line's speed
+    # the speed changes by at most the acceleration (period to period, with a little for the grid;
+    # where a corner is not blended the tool turns on the spot, and chords across it say nothing)
+    if all(c.used_mm > 0 for c in b.corners):
+        assert np.abs(np.diff(v)).max() / PERIOD <= ACCEL * 1.1 + speed / PERIOD * 0.02
+    for c, vc in zip(b.corners, b.corner_speed_mm_s):
+        assert c.used_mm <= min(blend, c.asked_mm) + 1e-9
+        if c.used_mm > 0:
+            assert vc > 0  # the tool keeps moving through a blended corner
+            assert vc <= np.sqrt(ACCEL * c.radius_mm) * 1.001 + 1e-9  # v^2 / rho within the acceleration
+            assert vc <= speed + 1e-9
+
+
+def test_a_short_leg_shrinks_the_blend():
+    poly = np.array([[0, 0, 0], [40, 0, 0], [40, 2, 0], [80, 2, 0]], dtype=float)
+    b = blended_path(poly, 3.0, 30.0, ACCEL, PERIOD)
+    assert [round(c.used_mm, 6) for c in b.corners] == [1.0, 1.0]  # half the 2 mm leg each
+
+
+def program(strokes: str, settings_block: str = "") -> str:
+    return ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\n'
+            f"settings {{\n  speed 30 mm/s\n{settings_block}}}\npick pen\ndraw on paper {{\n{strokes}}}\nreturn pen\n")
+
+
+def dry(src: str):
+    checked = check(parse(src, "t.arm").program)
+    assert checked.ok, checked.diagnostics
+    return checked, dry_run(checked.program)
+
+
+SQUARE = "  line (170, -30) -> (230, -30) -> (230, 30) -> (170, 30)\n"
+CORNERS = np.array([[230, -30, 15], [230, 30, 15]], dtype=float)
+
+
+def tool_and_speed(checked, d):
+    """The sampled tool (N, 3) mm and its speed (N-1,) mm/s over the line's samples."""
+    segs = [i for i, s in enumerate(d.plan.segments) if s.label == "line"]
+    rows = np.flatnonzero(np.isin(d.samples.segment, segs))
+    tool = checked.program.robot.fk(d.samples.q[rows])[0]
+    return tool, np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+
+
+def test_a_pen_stroke_keeps_moving_through_its_corners_by_default():
+    checked, d = dry(program(SQUARE))
+    assert d.ok, d.diagnostics
+    tool, v = tool_and_speed(checked, d)
+    near = np.min(np.linalg.norm(tool[1:, None, :] - CORNERS[None], axis=2), axis=1) < 3.0
+    assert v[near].min() > 20.0  # at 30 mm/s, the 2 mm default blend takes the corners at speed
+    assert polyline_distance(tool, np.array([[170, -30, 15], [230, -30, 15], [230, 30, 15], [170, 30, 15]])).max() < 2.0
+    assert any("corners blended 2 mm" in line for line in explain(checked.program))
+
+
+def test_blend_0_stops_at_every_corner_and_a_larger_blend_cuts_further_in():
+    checked0, d0 = dry(program(SQUARE.rstrip("\n") + " blend 0\n"))
+    tool0, v0 = tool_and_speed(checked0, d0)
+    near0 = np.min(np.linalg.norm(tool0[1:, None, :] - CORNERS[None], axis=2), axis=1) < 1.0
+    assert v0[near0].min() < 3.0  # it stops there
+    assert np.min(np.linalg.norm(tool0[:, None, :] - CORNERS[None], axis=2), axis=0).max() < 0.05  # through the corner
+    checked5, d5 = dry(program(SQUARE.rstrip("\n") + " blend 5 mm\n"))
+    tool5, _ = tool_and_speed(checked5, d5)
+    closest = np.min(np.linalg.norm(tool5[:, None, :] - CORNERS[None], axis=2), axis=0)
+    assert np.all(closest <= 5.0) and np.all(closest > 1.0)  # within R, but round (5 (sqrt 2 - 1) = 2.1 mm)
+    # and blending saves time: no stop at each corner
+    assert d5.samples.t_s[-1] < d0.samples.t_s[-1]
+
+
+def test_the_setting_sets_every_lines_blend_and_explain_says_where_it_shrinks():
+    src = program("  line (170, -30) -> (230, -30) -> (230, -28) -> (170, -28)\n", "  blend 4 mm\n")
+    checked, d = dry(src)
+    lines = explain(checked.program)
+    assert any("corner 2 only 1 mm (a short leg)" in line and "corner 3 only 1 mm" in line for line in lines), lines
+
+
+def test_blend_belongs_to_lines_only():
+    for src, code in [('robot "openmanipulator-x"\nmove to (200, 0, 100) blend 3 mm\n', "E0215"),
+                      ('robot "openmanipulator-x"\nline (200, 0, 100) -> (220, 0, 100) -> (220, 20, 100) blend -1 mm\n',
+                       "E0207")]:
+        result = check(parse(src, "t.arm").program)
+        assert [d.code for d in result.diagnostics if d.is_error] == [code]
+
+
+def test_a_blended_line_is_checked_like_any_other():
+    far = "  line (170, -30) -> (330, -30) -> (330, 30)\n"  # the far corner is out of reach
+    checked = check(parse(program(far), "t.arm").program)
+    d = dry_run(checked.program)
+    assert any(x.code == "E0401" for x in d.diagnostics), d.diagnostics
+
+
+@pytest.mark.parametrize("blend", ["", " blend 3 mm"])
+def test_a_line_in_the_air_blends_only_when_asked(blend):
+    src = ('robot "openmanipulator-x"\nsettings { pitch -30 deg }\nmove to (180, -30, 120)\n'
+           f"line (180, -30, 120) -> (240, -30, 120) -> (240, 30, 120){blend}\n")
+    checked = check(parse(src, "t.arm").program)
+    d = dry_run(checked.program)
+    assert d.ok, d.diagnostics
+    tool, v = tool_and_speed(checked, d)
+    corner = np.array([[240, -30, 120]], dtype=float)
+    near = np.linalg.norm(tool[1:] - corner, axis=1) < 1.0
+    if blend:
+        assert not near.any() or v[near].min() > 10.0
+    else:
+        assert v[near].min() < 3.0
