@@ -145,11 +145,13 @@ def segment_segment_distance(p1, q1, p2, q2) -> np.ndarray:
     f = np.einsum("...i,...i->...", d2, r)
     c = np.einsum("...i,...i->...", d1, r)
     b = np.einsum("...i,...i->...", d1, d2)
-    eps = 1e-12
-    seg1, seg2 = a > eps, e > eps  # False: that segment is a point
+    # a segment shorter than 1e-10 mm is a point (treating it so is off by at most its length);
+    # two segments are parallel when the sine of their angle is below 1e-6
+    seg1, seg2 = a > 1e-20, e > 1e-20  # False: that segment is a point
     sa, se = np.where(seg1, a, 1.0), np.where(seg2, e, 1.0)
     denom = a * e - b * b
-    general = np.where(denom > eps, np.clip((b * f - c * e) / np.where(denom > eps, denom, 1.0), 0.0, 1.0), 0.0)
+    skew = denom > 1e-12 * a * e
+    general = np.where(skew, np.clip((b * f - c * e) / np.where(skew, denom, 1.0), 0.0, 1.0), 0.0)
     t = (b * general + f) / se
     s = np.where(t < 0.0, np.clip(-c / sa, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / sa, 0.0, 1.0), general))
     t = np.clip(t, 0.0, 1.0)

@@ -190,7 +190,7 @@ def test_the_paper_is_an_obstacle_except_to_the_pen_while_it_draws():
     assert hits and all("finger" in d.label or "gripper" in d.label for d in hits)
 
 
-from hypothesis import given, settings as hsettings, strategies as hst  # noqa: E402
+from hypothesis import example, given, settings as hsettings, strategies as hst  # noqa: E402
 
 _coord = hst.floats(-100, 100, allow_nan=False)
 _point = hst.tuples(_coord, _coord, _coord)
@@ -198,6 +198,9 @@ _point = hst.tuples(_coord, _coord, _coord)
 
 @hsettings(max_examples=200, deadline=None)
 @given(_point, _point, _point, _point, hst.sampled_from(["free", "parallel", "point", "both points"]))
+# found by CI: a segment 1.2e-7 mm long, one end on the other segment, was taken for its first point
+@example((0.0, 0.0, 1.192092896e-07), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "free")
+@example((0.0, 0.0, 0.0), (1e-9, 0.0, 0.0), (5.0, 1.0, 0.0), (5.0, -1.0, 0.0), "free")
 def test_segment_distance_in_closed_form_matches_dense_sampling(p1, q1, p2, q2, kind):
     p1, q1, p2, q2 = map(np.array, (p1, q1, p2, q2))
     if kind == "parallel":
