@@ -147,7 +147,9 @@ def test_hover_tells_values_reach_spots_and_tasks(client, tmp_path):
     assert "**parameter** `from_spot` of task `shift`" in inside and "spot `A`" in inside
     task = hover("shift(A")["contents"]["value"]
     assert "task shift(from_spot, to_spot)" in task and "moves the top cube" in task and "called 1 time" in task
-    assert hover("robot") is None or "robot" not in hover("robot")["contents"]["value"]
+    robot = hover("openmanipulator-x")["contents"]["value"]  # the profile the program runs on
+    assert "**robot** `openmanipulator-x`" in robot and "servos: 11, 12, 13, 14, 15" in robot
+    assert "control period 10 ms" in robot
 
 
 def test_completion_knows_the_grammar_and_the_names(client, tmp_path):

@@ -5,6 +5,7 @@ text; results carry ``Span``s. Nothing here knows the Language Server Protocol (
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 
@@ -75,11 +76,36 @@ def hover_at(an: Analysis, offset: int) -> Hover | None:
         text = _describe_name(an, found[0], found[1], offset)
         if text:
             return Hover(text, use)
+    robot_line = _robot_line_at(an, offset)
+    if robot_line is not None and an.robot is not None:
+        return Hover(_describe_robot(an.robot), robot_line.span)
     expr = _expression_at(an, offset)
     if expr is not None:
         span, values = expr
         return Hover(_describe_values(an, values, offset), an.source.span(*span))
     return None
+
+
+def _robot_line_at(an: Analysis, offset: int):
+    if an.outline is None:
+        return None
+    return next((s for s in an.outline.statements if isinstance(s, ast.RobotDecl)
+                 and s.span.start <= offset <= s.span.end), None)
+
+
+def _describe_robot(robot) -> str:
+    """The profile the program runs on: its joints, servos, limits and timing."""
+    p = robot.profile
+    joints = ", ".join(f"{j.name} {math.degrees(j.limits_rad[0]):.0f}°…{math.degrees(j.limits_rad[1]):.0f}°"
+                       for j in p.joints)
+    lines = [f"**robot** `{p.name}`" + (f": {p.description}" if p.description else ""),
+             f"joints: {joints}",
+             f"servos: {', '.join(str(i) for i in p.servo_ids)} (the gripper's last), {p.baud_rate:,} baud, "
+             f"Protocol {p.protocol:g}",
+             f"control period {p.control_period_s * 1000:g} ms; joint speed at most "
+             f"{math.degrees(p.limits.planning_speed_rad_s):.0f} deg/s",
+             f"profile file: {p.source}"]
+    return "\n\n".join(lines)
 
 
 def _use_span(an: Analysis, offset: int) -> Span | None:
