@@ -75,6 +75,12 @@ def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
     assert n == expected
     with PIL.open(out) as img:
         assert img.n_frames == n and img.size[0] >= 300
+        img.seek(0)
+        first = np.asarray(img.convert("RGB"), dtype=int)
+        img.seek(n // 2)
+        middle = np.asarray(img.convert("RGB"), dtype=int)
+    # frames are written as they are drawn, each over the last: the arm has moved by the middle
+    assert (np.abs(first - middle).sum(axis=2) > 60).sum() > 100
     # a frame every 4 s of program time: a quarter of them, and progress told as they are written
     seen = []
     sparse = tmp_path / "sparse.gif"

@@ -174,13 +174,55 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
 MAX_FRAMES = 1200  # the most frames a GIF gets
 
 
+def _streaming_gif_writer(fps: float):
+    """A matplotlib movie writer that writes each GIF frame to the file as it is drawn (Pillow's
+    ``getheader``/``getdata``), in the first frame's palette: memory stays one frame, whatever
+    the number of frames (matplotlib's PillowWriter keeps every frame until the end)."""
+    from matplotlib.animation import AbstractMovieWriter
+    from PIL import GifImagePlugin, Image
+
+    class StreamingGifWriter(AbstractMovieWriter):
+        def setup(self, fig, outfile, dpi=None):
+            super().setup(fig, outfile, dpi=dpi)
+            self._file = open(outfile, "wb")
+            self._palette = None
+
+        def grab_frame(self, **savefig_kwargs):
+            buf = self.fig.canvas
+            buf.draw()
+            rgb = Image.frombuffer("RGBA", buf.get_width_height(), buf.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
+            offset = (0, 0)
+            if self._palette is None:
+                self._palette = rgb.quantize(colors=255, dither=Image.Dither.NONE)
+                frame = self._palette
+                for chunk in GifImagePlugin.getheader(frame, info={"loop": 0, "duration": 1000 / self.fps})[0]:
+                    self._file.write(chunk)
+                self._last = np.asarray(frame)
+            else:
+                frame = rgb.quantize(palette=self._palette, dither=Image.Dither.NONE)
+                now = np.asarray(frame)
+                changed = np.argwhere(now != self._last)  # only what changed is written (over the last frame)
+                y0, x0 = changed.min(axis=0) if len(changed) else (0, 0)
+                y1, x1 = changed.max(axis=0) + 1 if len(changed) else (1, 1)
+                self._last = now
+                frame, offset = frame.crop((int(x0), int(y0), int(x1), int(y1))), (int(x0), int(y0))
+            for chunk in GifImagePlugin.getdata(frame, offset=offset, duration=int(round(1000 / self.fps)), disposal=1):
+                self._file.write(chunk)
+
+        def finish(self):
+            self._file.write(b";")  # the GIF trailer
+            self._file.close()
+
+    return StreamingGifWriter(fps=fps)
+
+
 def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "", every_s: float | None = None,
                     progress=None) -> int:
     """Write a GIF of the arm moving through the program, a frame every ``every_s`` s of program
     time (default 1 / ``fps``: real time), played at ``fps``; returns the number of frames.
     ``progress(done, total)`` is called as frames are written."""
     plt = _mpl()
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.animation import FuncAnimation
 
     robot = checked.robot
     s = dry.samples
@@ -213,7 +255,7 @@ def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "",
         return arm_line, label
 
     anim = FuncAnimation(fig, update, frames=len(rows), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps),
+    anim.save(path, writer=_streaming_gif_writer(fps),
               progress_callback=(lambda i, n: progress(i + 1, n)) if progress is not None else None)
     plt.close(fig)
     return len(rows)
