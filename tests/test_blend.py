@@ -150,3 +150,33 @@ def test_a_line_in_the_air_blends_only_when_asked(blend):
         assert not near.any() or v[near].min() > 10.0
     else:
         assert v[near].min() < 3.0
+
+
+JOINED = ("  line (170, -30) -> (230, -30)\n"
+          "  line (230, -30) -> (230, 30)\n"
+          "  line (230, 30) -> (170, 30)\n")
+
+
+def test_joined_lines_run_on_through_the_corner_where_they_meet():
+    checked, d = dry(program(JOINED))
+    assert d.ok, d.diagnostics
+    segs = [s for s in d.plan.segments if s.label == "line"]
+    assert [s.span.line for s in segs] == [9, 10, 11]  # one segment per line, each at its own line
+    tool, v = tool_and_speed(checked, d)
+    near = np.min(np.linalg.norm(tool[1:, None, :] - CORNERS[None], axis=2), axis=1) < 3.0
+    assert v[near].min() > 20.0  # through both corners where the lines meet, at speed
+    # the segments meet exactly: no step in the tool's path between them
+    assert np.linalg.norm(np.diff(tool, axis=0), axis=1).max() < 30.0 * 0.01 * 1.05
+    assert any("through 3 joined lines" in line for line in explain(checked.program))
+    # drawn apart (`blend 0` on the middle line), the tool stops where they meet
+    checked0, d0 = dry(program(JOINED.replace("(230, 30)\n", "(230, 30) blend 0\n", 1)))
+    _, v0 = tool_and_speed(checked0, d0)
+    assert v0.min() < 3.0 and d0.samples.t_s[-1] > d.samples.t_s[-1]
+
+
+def test_a_joined_line_out_of_reach_is_reported_at_its_own_line():
+    far = "  line (170, -30) -> (230, -30)\n  line (230, -30) -> (330, -30)\n"
+    checked = check(parse(program(far), "t.arm").program)
+    d = dry_run(checked.program)
+    errors = [x for x in d.diagnostics if x.is_error]
+    assert errors and errors[0].code == "E0401" and errors[0].span.line == 10

@@ -36,15 +36,26 @@ class Corner:
 
 
 @dataclass(frozen=True)
+class Part:
+    """One segment's share of a blended path, cut at a period boundary."""
+
+    path: object  # s (n,) -> points (n, 3) mm, over this part's time shares s in [0, 1]
+    duration_s: float  # whole control periods
+    end_mm: np.ndarray  # (3,) where it ends
+    length_mm: float
+
+
+@dataclass(frozen=True)
 class BlendedPath:
     path: object  # s (n,) -> points (n, 3) mm, over time shares s in [0, 1]
     duration_s: float  # whole control periods
     length_mm: float
     corners: tuple  # Corner per inner point
     corner_speed_mm_s: tuple  # the lowest speed through each blended corner (0 where not blended)
+    parts: tuple = ()  # the path cut at ``cuts`` (blended_path): one Part per piece, in order
 
 
-def _pieces(points: np.ndarray, blend_mm: float):
+def _pieces(points: np.ndarray, blend_mm):
     """The path as pieces ('line', a, b) and ('arc', centre, start vector, axis, angle, radius), the
     Corners, and for each blended corner the index of its arc piece."""
     legs = np.diff(points, axis=0)
@@ -54,9 +65,10 @@ def _pieces(points: np.ndarray, blend_mm: float):
     for k in range(1, len(points) - 1):
         d1, d2 = dirs[k - 1], dirs[k]
         turn = math.acos(max(-1.0, min(1.0, float(d1 @ d2))))
-        e = min(blend_mm, lengths[k - 1] / 2, lengths[k] / 2)
+        asked = float(blend_mm[k - 1])
+        e = min(asked, lengths[k - 1] / 2, lengths[k] / 2)
         if turn < 1e-6 or math.degrees(turn) > MAX_TURN_DEG or e <= 1e-6:
-            corners.append(Corner(k, blend_mm, 0.0, 0.0, math.degrees(turn)))
+            corners.append(Corner(k, asked, 0.0, 0.0, math.degrees(turn)))
             continue
         rho = e / math.tan(turn / 2)
         inward = d2 - d1
@@ -66,7 +78,7 @@ def _pieces(points: np.ndarray, blend_mm: float):
         axis = np.cross(d1, d2)
         axis /= np.linalg.norm(axis)
         fillets[k] = (centre, start - centre, axis, turn, rho, e)
-        corners.append(Corner(k, blend_mm, e, rho, math.degrees(turn)))
+        corners.append(Corner(k, asked, e, rho, math.degrees(turn)))
     pieces, arc_of = [], {}
     for k in range(len(points) - 1):
         a = points[k] + dirs[k] * (fillets[k][5] if k in fillets else 0.0)
@@ -103,14 +115,22 @@ def _evaluate(pieces, starts: np.ndarray, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def blended_path(points_mm, blend_mm: float, speed_mm_s: float, accel_mm_s2: float,
-                 period_s: float) -> BlendedPath:
-    """The polyline ``points_mm`` (K, 3) with its corners blended by ``blend_mm`` (module doc),
-    timed to stop at both ends, in whole periods of ``period_s``."""
+def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, period_s: float,
+                 cuts=()) -> BlendedPath:
+    """The polyline ``points_mm`` (K, 3) with its corners blended by ``blend_mm`` (a distance, or
+    one per inner point) (module doc), timed to stop at both ends, in whole periods of
+    ``period_s``. ``cuts``: indices of inner points where the path is cut into ``parts`` (one
+    segment each, for commands drawn as one path: a cut falls on the period nearest the middle of
+    that corner's fillet, so every part is whole periods and the speed runs on across it)."""
     points = np.asarray(points_mm, dtype=float)
+    blends = np.broadcast_to(np.asarray(blend_mm, dtype=float), (max(len(points) - 2, 0),)).copy()
     keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
+    index = np.cumsum(keep) - 1  # where each given point is once repeats are gone
+    inner_kept = keep[1:-1]
+    cuts = sorted({int(index[c]) for c in cuts if 0 < int(index[c]) < int(index[-1])})
     points = points[keep]  # a point repeated adds nothing
-    pieces, corners, arc_of = _pieces(points, blend_mm)
+    blends = blends[inner_kept] if len(blends) else blends
+    pieces, corners, arc_of = _pieces(points, blends)
     lengths = np.array([_piece_length(p) for p in pieces])
     starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
     total = float(lengths.sum())
@@ -130,13 +150,42 @@ def blended_path(points_mm, blend_mm: float, speed_mm_s: float, accel_mm_s2: flo
     v = np.sqrt(np.maximum(np.minimum(forward, backward), 0.0))
     dt = 2.0 * np.diff(u) / np.maximum(v[1:] + v[:-1], 1e-9)
     t = np.concatenate([[0.0], np.cumsum(dt)])
-    duration = max(period_s, math.ceil(t[-1] / period_s - 1e-9) * period_s)
+    periods = max(1, math.ceil(t[-1] / period_s - 1e-9))
+    duration = periods * period_s
     t_end = t[-1]
 
     def path(s, pieces=pieces, starts=starts, t=t, u=u, t_end=t_end):
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
         return _evaluate(pieces, starts, np.interp(s * t_end, t, u))
 
+    # the parts: cut at the period nearest each cut corner's middle (its fillet's, or the corner)
+    bounds = [0]
+    for c in cuts:
+        if c in arc_of:
+            k = arc_of[c]
+            u_mid = starts[k] + _piece_length(pieces[k]) / 2
+        else:
+            u_mid = float(np.sum([_piece_length(p) for p in pieces[:_first_piece_after(pieces, c)]]))
+        at = int(round(np.interp(u_mid, u, t) / t_end * periods))
+        bounds.append(min(max(at, bounds[-1] + 1), periods - (len(cuts) - len(bounds) + 1)))
+    bounds.append(periods)
+    parts = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        s0, s1 = a / periods, b / periods
+
+        def part(s, s0=s0, s1=s1):
+            return path(s0 + (s1 - s0) * np.clip(np.asarray(s, dtype=float), 0.0, 1.0))
+
+        ends = path(np.array([s0, s1]))
+        u0, u1 = np.interp(np.array([s0, s1]) * t_end, t, u)
+        parts.append(Part(part, (b - a) * period_s, ends[1], float(u1 - u0)))
+
     corner_speed = tuple(float(v[which == arc_of[c.index]].min()) if c.index in arc_of and
                          (which == arc_of[c.index]).any() else 0.0 for c in corners)
-    return BlendedPath(path, duration, total, corners, corner_speed)
+    return BlendedPath(path, duration, total, corners, corner_speed, tuple(parts))
+
+
+def _first_piece_after(pieces, corner: int) -> int:
+    """The index of the piece that starts at inner point ``corner`` (an unblended corner)."""
+    lines = [i for i, p in enumerate(pieces) if p[0] == "line"]
+    return lines[corner]  # the k-th leg starts at point k

@@ -68,7 +68,14 @@ def draw(ctx: PlanContext, op: O.DrawOp):
     # compensation in and out where it joins another stroke, so the strokes meet exactly
     ends = [(_stroke_start(ctx, st), _stroke_end(st)) for st in op.strokes]
     joined = [i > 0 and float(np.linalg.norm(ends[i][0] - ends[i - 1][1])) <= JOIN_MM for i in range(len(ends))]
-    for i, stroke in enumerate(op.strokes):
+    # joined lines with blends run on through the corners where they meet: drawn as one path
+    group = [1] * len(op.strokes)  # how many strokes, from each, are drawn together
+    for i in range(len(op.strokes) - 1, -1, -1):
+        if i + 1 < len(op.strokes) and joined[i + 1] and _chains(op.strokes[i]) and _chains(op.strokes[i + 1]):
+            group[i] = group[i + 1] + 1
+    i = 0
+    while i < len(op.strokes):
+        stroke = op.strokes[i]
         ramps = (joined[i], i + 1 < len(joined) and joined[i + 1])
         start = _arc_path(ctx, stroke, pitch, ramps)[1] if isinstance(stroke, O.ArcOp) else ends[i][0]
         if not joined[i] or down is None:
@@ -80,8 +87,12 @@ def draw(ctx: PlanContext, op: O.DrawOp):
             ctx.straight(start, pitch, pen, "pen down", settle=True)
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
             ctx.straight(start, pitch, pen, "join")
-        down, length = _stroke(ctx, stroke, pitch, draw, ramps)
+        if group[i] > 1:
+            down, length = _blended_lines(ctx, list(op.strokes[i:i + group[i]]), pitch, draw)
+        else:
+            down, length = _stroke(ctx, stroke, pitch, draw, ramps)
         total += length
+        i += group[i]
     if down is not None:
         ctx.straight(down + lift, pitch, pen, "pen up")
     ctx.explain(f"{len(op.strokes)} strokes, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
@@ -221,7 +232,7 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
                 pts = np.vstack([pts, pts[:1]])
             blend = line_blend_mm(stroke)
             if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
-                return _blended_line(ctx, stroke, pts, pitch, motion, blend)
+                return _blended_lines(ctx, [stroke], pitch, motion)
             total = 0.0
             for k, p in enumerate(pts[1:]):
                 here, _ = ctx.tool()
@@ -235,6 +246,12 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
         ctx.op = saved
 
 
+def _chains(stroke) -> bool:
+    """Whether a stroke can be drawn as one path with a joined neighbour: a line that blends, with
+    no `in T` of its own (that would time it apart)."""
+    return isinstance(stroke, O.LineOp) and line_blend_mm(stroke) > 0 and stroke.motion.command_s is None
+
+
 def line_blend_mm(line: O.LineOp) -> float:
     """How far from each corner a line starts to round it (mm): its `blend`, else the setting's,
     else ``PEN_BLEND_MM`` for a pen stroke and 0 for a line in the air."""
@@ -243,36 +260,77 @@ def line_blend_mm(line: O.LineOp) -> float:
     return PEN_BLEND_MM if line.on_paper else 0.0
 
 
-def _blended_line(ctx: PlanContext, line: O.LineOp, pts: np.ndarray, pitch: float, motion: O.Motion,
-                  blend: float) -> tuple[np.ndarray, float]:
-    """A line with its corners blended (``blend.py``): one Cartesian segment, the tool moving at
-    the line's speed through every corner it can round; it starts where the tool is."""
+def _line_points(line: O.LineOp) -> np.ndarray:
+    pts = np.asarray(line.points_mm, dtype=float)
+    return np.vstack([pts, pts[:1]]) if line.closed else pts
+
+
+def _blended_lines(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion) -> tuple[np.ndarray, float]:
+    """Lines drawn one after the other without a stop (each starts where the one before ended),
+    their corners blended (``blend.py``): one timed path from where the tool is, cut into one
+    Cartesian segment per line at the period nearest the middle of the corner where they meet,
+    so the tool runs on through that corner too; each segment keeps its own line's span. The
+    corner where two lines meet blends by the smaller of their blends."""
     start = len(ctx.out.segments)
     here, pitch0 = ctx.tool()
-    pts = np.vstack([here[None, :], pts[1:]])
-    b = blended_path(pts, blend, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period)
+    pts, blends, cuts = [here[None, :]], [], []
+    names = ["start"]  # what each point of the path is, for --explain
+    for n, line in enumerate(lines):
+        own = _line_points(line)[1:] if n == 0 else _line_points(line)
+        first = 1 if n == 0 else 0
+        if n > 0:
+            cuts.append(sum(len(p) for p in pts) - 1)  # the point where this line begins
+            blends.append(min(line_blend_mm(lines[n - 1]), line_blend_mm(line)))
+            if float(np.linalg.norm(own[0] - pts[-1][-1])) < 1e-6:
+                own, first = own[1:], 1  # it starts exactly where the last ended
+            else:  # it starts a little away (a join): the gap is a short leg, its corners blend less
+                blends.append(min(line_blend_mm(lines[n - 1]), line_blend_mm(line)))
+        blends += [line_blend_mm(line)] * (len(own) - 1)
+        pts.append(own)
+        names += [f"corner {k + 1}" if len(lines) == 1 else f"line {line.span.line}'s point {k + 1}"
+                  for k in range(first, first + len(own))]
+    pts = np.vstack(pts)
+    blends = np.array(blends[:max(len(pts) - 2, 0)])
+    b = blended_path(pts, blends, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period, cuts=cuts)
     d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
-
-    def path(s, geometry=b.path, pitch0=pitch0, d_pitch=d_pitch):
-        s = np.asarray(s, dtype=float)
-        return geometry(s), pitch0 + d_pitch * np.clip(s, 0.0, 1.0)
-
     timed = dataclasses.replace(motion, profile="linear", duration_s=None)
-    ctx.cartesian(path, b.length_mm, pts[-1], pitch0 + d_pitch, timed, "line", duration_s=b.duration_s)
-    if line.motion.command_s is not None:  # `in T`: the whole line
-        ctx.fit_segments(start, line.motion.command_s, "line")
+    saved, done = ctx.op, 0.0
+    try:
+        for line, part in zip(lines, b.parts):
+            ctx.op = line  # each segment (and each diagnostic) at its own line
+
+            def path(s, geometry=part.path, a=done / b.duration_s, share=part.duration_s / b.duration_s):
+                s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+                return geometry(s), pitch0 + d_pitch * (a + share * s)
+
+            done += part.duration_s
+            ctx.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / b.duration_s, timed, "line",
+                          duration_s=part.duration_s)
+    finally:
+        ctx.op = saved
+    if len(lines) == 1 and lines[0].motion.command_s is not None:  # `in T`: the whole line
+        ctx.fit_segments(start, lines[0].motion.command_s, "line")
     shrunk = [c for c in b.corners if 0 < c.used_mm < c.asked_mm - 1e-9]
     stops = [c for c in b.corners if c.used_mm == 0 and c.turn_deg > 1e-3]
     blended = [v for c, v in zip(b.corners, b.corner_speed_mm_s) if c.used_mm > 0]
-    note = f"corners blended {blend:g} mm"
+    note = f"corners blended {max(line_blend_mm(x) for x in lines):g} mm"
+    if len(lines) > 1:
+        note += f" through {len(lines)} joined lines"
     if blended:
         note += f", at {min(blended):.0f} mm/s or more"
+    where = _point_names(names, pts)
     if shrunk:
-        note += "; " + ", ".join(f"corner {c.index + 1} only {c.used_mm:.2g} mm (a short leg)" for c in shrunk)
+        note += "; " + ", ".join(f"{where[c.index]} only {c.used_mm:.2g} mm (a short leg)" for c in shrunk)
     if stops:
-        note += "; stops at " + ", ".join(f"corner {c.index + 1} (it turns {c.turn_deg:.0f}°)" for c in stops)
+        note += "; stops at " + ", ".join(f"{where[c.index]} (it turns {c.turn_deg:.0f}°)" for c in stops)
     ctx.explain(note)
     return pts[-1], b.length_mm
+
+
+def _point_names(names: list, pts: np.ndarray) -> list:
+    """``names`` for the points ``blended_path`` keeps (it drops a point repeated)."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    return [n for n, k in zip(names, keep) if k]
 
 
 def _arc_path(ctx: PlanContext, arc: O.ArcOp, pitch: float, ramps: tuple[bool, bool] = (False, False)):
