@@ -268,3 +268,52 @@ def test_while_a_line_does_not_parse_the_names_and_the_outline_stay(client, tmp_
     assert {"from_spot", "to_spot", "A", "B"} <= {i["label"] for i in result["items"]}
     found = client.request("textDocument/definition", {**doc(uri), "position": pos(text, "A, B)")})
     assert found["range"]["start"] == pos(text, "A at")  # the lines that parse are still checked for names
+
+
+def test_quick_fixes_replace_a_misspelling_with_what_the_diagnostic_suggests(client, tmp_path):
+    text = PROGRAM.replace("move cube A -> B\n", "move cube A -> Bb\nwait 2 sx\n").replace("speed", "sped")
+    text = text.replace("let lift = 2 cm", "let lift = 2 cm\nsettings {\n  sped 40 mm/s\n}")
+    uri = client.open(tmp_path / "p.arm", text)
+    diags = client.diagnostics(uri)
+    assert diags
+
+    def fixes(needle, length):
+        start = pos(text, needle)
+        end = {"line": start["line"], "character": start["character"] + length}
+        return client.request("textDocument/codeAction", {**doc(uri), "range": {"start": start, "end": end},
+                                                          "context": {"diagnostics": diags}})
+
+    unit = fixes("sx", 2)  # a syntax-level hint: the unit
+    assert unit and unit[0]["kind"] == "quickfix"
+    (edit,) = unit[0]["edit"]["changes"][uri]
+    assert edit["newText"] == "s" and edit["range"]["start"] == pos(text, "sx")
+    # fixed, the program parses; then the names: `Bb` is `B`, `sped` is `speed`
+    text = text.replace("2 sx", "2 s")
+    client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2},
+                                             "contentChanges": [{"text": text}]})
+    diags = client.diagnostics(uri, version=2)
+    (spot,) = fixes("Bb", 2)
+    assert spot["title"] == "Replace `Bb` with `B`" and spot["diagnostics"][0]["code"] == "E0303"
+    (setting,) = fixes("sped", 4)
+    assert setting["edit"]["changes"][uri][0]["newText"] == "speed"
+    assert fixes("move cube A", 4) == []  # nothing to fix there
+
+
+def test_rename_changes_the_declaration_and_every_use(client, tmp_path):
+    uri = client.open(tmp_path / "p.arm", PROGRAM)
+    client.diagnostics(uri)
+    at = pos(PROGRAM, "A, B)")
+    rng = client.request("textDocument/prepareRename", {**doc(uri), "position": at})
+    assert rng["start"] == at
+    edit = client.request("textDocument/rename", {**doc(uri), "position": at, "newName": "Left"})
+    starts = sorted((e["range"]["start"]["line"], e["range"]["start"]["character"]) for e in edit["changes"][uri])
+    expect = sorted((p["line"], p["character"]) for p in [pos(PROGRAM, "A at"), pos(PROGRAM, "A\nlet"), at,
+                                                          pos(PROGRAM, "A -> B\n")])
+    assert starts == expect and all(e["newText"] == "Left" for e in edit["changes"][uri])
+    # a parameter is renamed inside its task only
+    param = client.request("textDocument/rename", {**doc(uri), "position": pos(PROGRAM, "to_spot)"), "newName": "dst"})
+    assert len(param["changes"][uri]) == 2
+    # refused: a keyword, a clash, not a name
+    for bad in ("move", "B", "2x"):
+        with pytest.raises(AssertionError, match="rename failed"):
+            client.request("textDocument/rename", {**doc(uri), "position": at, "newName": bad})

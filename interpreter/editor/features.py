@@ -420,3 +420,66 @@ def formatted(an: Analysis) -> str | None:
         return None
     return format_program(an.program)
 
+
+
+# -- quick fixes and renaming ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Fix:
+    title: str
+    span: Span  # the text to replace
+    text: str  # what to put there
+    diagnostic: object  # the Diagnostic it fixes
+
+
+def fixes_in(an: Analysis, start: int, end: int) -> list[Fix]:
+    """Quick fixes for the diagnostics whose spans meet [start, end]: a misspelled name, unit,
+    setting, profile or statement word replaced by the one the diagnostic suggests."""
+    out = []
+    for d in an.diagnostics:
+        s = d.span
+        if d.replacement and s is not None and s.file == an.path and s.start <= end and start <= s.end:
+            out.append(Fix(f"Replace `{an.text[s.start:s.end]}` with `{d.replacement}`", s, d.replacement, d))
+    return out
+
+
+class RenameError(ValueError):
+    """A rename that cannot be done; the message says why."""
+
+
+def rename_target(an: Analysis, offset: int) -> Span | None:
+    """The span of the name at ``offset`` if it can be renamed (a spot, let, task or parameter)."""
+    found = _target(an, offset)
+    if found is None:
+        return None
+    for start, end, span, _ in an.trace.uses:
+        if start <= offset <= end and span.start == found[0].start:
+            return an.source.span(start, end)
+    return found[0]
+
+
+def rename_edits(an: Analysis, offset: int, new_name: str) -> list[Span]:
+    """The spans to replace with ``new_name`` to rename the name at ``offset``: its declaration
+    and every use. Raises RenameError for a name that is not an identifier, is a keyword, or is
+    already declared where it would clash."""
+    from ..language.hints import keywords
+
+    found = _target(an, offset)
+    if found is None:
+        raise RenameError("there is no spot, let, task or parameter here to rename")
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", new_name):
+        raise RenameError(f"`{new_name}` is not a name: letters, digits and _, starting with a letter or _")
+    if new_name in keywords():
+        raise RenameError(f"`{new_name}` is a keyword of the language")
+    target = _definition(an, found[0])
+    if target is not None:
+        for d in an.definitions:
+            if d.name == new_name and d.span.start != target.span.start and _scopes_meet(d, target):
+                raise RenameError(f"`{new_name}` is already the name of a {KIND_WORDS[d.kind]} (line {d.span.line})")
+    return references_at(an, offset, include_declaration=True)
+
+
+def _scopes_meet(a: Definition, b: Definition) -> bool:
+    """Whether two declarations can be seen from one place (the same name there would clash)."""
+    if a.scope is None or b.scope is None:
+        return True
+    return a.scope.start <= b.scope.end and b.scope.start <= a.scope.end

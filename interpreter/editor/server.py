@@ -13,6 +13,7 @@ import asyncio
 from dataclasses import dataclass
 
 from lsprotocol import types as T
+from pygls.exceptions import JsonRpcInvalidParams
 from pygls.lsp.server import LanguageServer
 from pygls.uris import to_fs_path
 from pygls.workspace import PositionCodec, ServerTextPosition
@@ -126,7 +127,8 @@ def to_lsp_diagnostic(d: Diagnostic, uri: str, codec: PositionCodec, lines) -> T
                for s, label in d.related]
     return T.Diagnostic(range=where, message=message, severity=T.DiagnosticSeverity.Error if d.severity is Severity.ERROR
                         else T.DiagnosticSeverity.Warning, code=d.code, source=SOURCE,
-                        related_information=related or None)
+                        related_information=related or None,
+                        data={"replacement": d.replacement} if d.replacement else None)
 
 
 def _file_uri(path: str) -> str:
@@ -197,6 +199,33 @@ def build_server() -> ArmLanguageServer:
                                     children=[convert(c) for c in s.children] or None)
 
         return [convert(s) for s in F.document_symbols(an)]
+
+    @ls.feature(T.TEXT_DOCUMENT_CODE_ACTION, T.CodeActionOptions(code_action_kinds=[T.CodeActionKind.QuickFix]))
+    def code_actions(ls: ArmLanguageServer, params: T.CodeActionParams):
+        uri = params.text_document.uri
+        an = ls.analysis_for(uri)
+        start, end = ls.offset_of(an, params.range.start), ls.offset_of(an, params.range.end)
+        codec, lines = ls.workspace.position_codec, an.text.splitlines(True)
+        return [T.CodeAction(title=f.title, kind=T.CodeActionKind.QuickFix, is_preferred=True,
+                             diagnostics=[to_lsp_diagnostic(f.diagnostic, uri, codec, lines)],
+                             edit=T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, f.span), f.text)]}))
+                for f in F.fixes_in(an, start, end)]
+
+    @ls.feature(T.TEXT_DOCUMENT_PREPARE_RENAME)
+    def prepare_rename(ls: ArmLanguageServer, params: T.PrepareRenameParams):
+        an = ls.analysis_for(params.text_document.uri)
+        span = F.rename_target(an, ls.offset_of(an, params.position))
+        return ls.range_of(an, span) if span is not None else None
+
+    @ls.feature(T.TEXT_DOCUMENT_RENAME, T.RenameOptions(prepare_provider=True))
+    def rename(ls: ArmLanguageServer, params: T.RenameParams):
+        uri = params.text_document.uri
+        an = ls.analysis_for(uri)
+        try:
+            spans = F.rename_edits(an, ls.offset_of(an, params.position), params.new_name)
+        except F.RenameError as exc:
+            raise JsonRpcInvalidParams(str(exc)) from None
+        return T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, s), params.new_name) for s in spans]})
 
     @ls.feature(T.TEXT_DOCUMENT_FORMATTING)
     def formatting(ls: ArmLanguageServer, params: T.DocumentFormattingParams):

@@ -21,7 +21,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0011": ("expected the end of the statement", "Two statements on one line need a `;` between them."),
     "E0012": ("block is not closed", "A `{` without its `}`, or the file ends inside a block."),
     "E0013": ("expected a block", "`repeat`, `draw`, `settings` and `task` take their statements in `{ }`."),
-    "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile` and `straight`."),
+    "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile`, `straight` and, on a line, `blend`."),
     "E0015": ("expected `->`", "`move cube A -> B` and `line P -> Q` join their ends with `->`."),
     "E0016": ("expected a unit or an operator", "After a number: a unit (mm, deg, s, mm/s, %, ...) or an operator."),
     "E0017": ("expected what to grip", "`grip open`, `grip close`, `grip 20 mm` or `grip 60 %`."),
@@ -120,8 +120,11 @@ CODES: dict[str, tuple[str, str]] = {
 def markdown() -> str:
     out = ["# Error codes", "",
            "Every diagnostic has a code: `E` for errors (the program does not run), `W` for warnings.",
-           "`arm check --format json` gives the same codes to editors. The full rendering shows the",
-           "source line with a caret under the spot, a label, and `help:` with what to do.", ""]
+           "`arm check --format json` gives the same codes to editors (`arm lsp` shows them as you type).",
+           "The full rendering shows the source line with a caret under the spot, a label, and `help:`",
+           "with what to do. Where the fix is sure (a misspelled name, unit, setting, profile or",
+           "statement word), the JSON's `replacement` is the text the span should be, and the editor",
+           "offers it as a quick fix.", ""]
     sections = [("E00", "Syntax"), ("E01", "Names"), ("E02", "Values and units"), ("E03", "World state"),
                 ("E04", "Dry run: kinematics and limits"), ("W", "Warnings")]
     for prefix, title in sections:

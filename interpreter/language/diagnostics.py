@@ -28,6 +28,7 @@ class Diagnostic:
     notes: tuple[str, ...] = ()
     help: str | None = None
     related: tuple[tuple[Span, str], ...] = field(default=())
+    replacement: str | None = None  # the text the span should be, when the fix is sure (a misspelling)
 
     @property
     def is_error(self) -> bool:
@@ -39,15 +40,18 @@ class Diagnostic:
             "span": self.span.to_json() if self.span else None, "label": self.label,
             "notes": list(self.notes), "help": self.help,
             "related": [{"span": s.to_json(), "label": label} for s, label in self.related],
+            "replacement": self.replacement,
         }
 
 
-def error(code: str, message: str, span: Span | None, label: str = "", *, notes=(), help=None, related=()):
-    return Diagnostic(code, Severity.ERROR, message, span, label, tuple(notes), help, tuple(related))
+def error(code: str, message: str, span: Span | None, label: str = "", *, notes=(), help=None, related=(),
+          replacement=None):
+    return Diagnostic(code, Severity.ERROR, message, span, label, tuple(notes), help, tuple(related), replacement)
 
 
-def warning(code: str, message: str, span: Span | None, label: str = "", *, notes=(), help=None, related=()):
-    return Diagnostic(code, Severity.WARNING, message, span, label, tuple(notes), help, tuple(related))
+def warning(code: str, message: str, span: Span | None, label: str = "", *, notes=(), help=None, related=(),
+            replacement=None):
+    return Diagnostic(code, Severity.WARNING, message, span, label, tuple(notes), help, tuple(related), replacement)
 
 
 def sort_key(d: Diagnostic):

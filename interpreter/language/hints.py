@@ -97,7 +97,7 @@ def unknown_units(source: SourceFile) -> list[Diagnostic]:
         close = closest(word, UNITS)
         hint = f"did you mean `{close}`? " if close else ""
         out.append(error("E0016", f"unknown unit `{word}`", span, "not a unit of this language",
-                         help=f"{hint}the units are: {UNIT_GROUPS}"))
+                         help=f"{hint}the units are: {UNIT_GROUPS}", replacement=close or None))
     return out
 
 
@@ -119,7 +119,7 @@ def misspelled_statement(source: SourceFile, offset: int) -> Diagnostic | None:
     if not close:
         return None
     return error("E0023", f"unknown statement `{word}`", source.span(m.start(1), m.end(1)),
-                 "no statement starts with this word", help=f"did you mean `{close}`?")
+                 "no statement starts with this word", help=f"did you mean `{close}`?", replacement=close)
 
 
 def foreign_comment(source: SourceFile, offset: int) -> Diagnostic | None:

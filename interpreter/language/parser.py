@@ -237,7 +237,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
         "repeat 3 home\n", "draw on paper home\n", "settings speed 5\n", "task t() home\n",
     ],
     _Example("E0014", "unknown motion option", "not a motion option",
-             "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight"): [
+             "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a line blend R"): [
         "move to (1, 2, 3) quickly\n", "home fast\n", "up 5 mm slowly\n",
     ],
     _Example("E0015", "expected `->`", "expected `->` here", "write `move cube A -> B` or `line P -> Q`"): [

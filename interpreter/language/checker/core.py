@@ -144,9 +144,9 @@ class Checker:
         return tuple(f"in task `{f.task}`, which nothing calls" if f.probe else
                      f"in task `{f.task}`, called at {f.call_span}" for f in reversed(self.frames))
 
-    def err(self, code, message, span, label="", help=None, notes=(), related=()):
+    def err(self, code, message, span, label="", help=None, notes=(), related=(), replacement=None):
         self.diagnostics.append(error(code, message, span, label, notes=tuple(notes) + self._notes(), help=help,
-                                      related=related))
+                                      related=related, replacement=replacement))
 
     def warn(self, code, message, span, label="", help=None, notes=()):
         self.diagnostics.append(warning(code, message, span, label, notes=tuple(notes) + self._notes(), help=help))
@@ -216,7 +216,8 @@ class Checker:
         known = [n for s in self.scopes for n in s] + list(self.task_bindings)
         close = difflib.get_close_matches(name, known, n=1)
         help = f"did you mean `{close[0]}`?" if close else "define it first with `let`, `spot` or as a task parameter"
-        self.err("E0101", f"`{name}` is not defined", span, "not defined here", help=help)
+        self.err("E0101", f"`{name}` is not defined", span, "not defined here", help=help,
+                 replacement=close[0] if close else None)
         return None
 
     def note_use(self, span: Span, binding: Binding) -> None:
@@ -492,7 +493,8 @@ class Checker:
             close = difflib.get_close_matches(name.text, list(self.spots), n=1)
             what = "not a spot" if b is not None else "no such spot"
             self.err("E0303", f"`{name.text}` is not a spot", name.span, what,
-                     help=f"did you mean `{close[0]}`?" if close else f"declare it: `spot {name.text} at (x, y)`")
+                     help=f"did you mean `{close[0]}`?" if close else f"declare it: `spot {name.text} at (x, y)`",
+                     replacement=close[0] if close else None)
             raise Abort
         b.used = True
         if self.trace is not None:
@@ -544,7 +546,8 @@ class Checker:
                 if name not in O.PROFILES:
                     close = difflib.get_close_matches(name, O.PROFILES, n=1)
                     self.err("E0208", f"unknown profile `{name}`", opt.value.span, "not a profile",
-                             help=f"did you mean `{close[0]}`?" if close else "profiles: " + ", ".join(O.PROFILES))
+                             help=f"did you mean `{close[0]}`?" if close else "profiles: " + ", ".join(O.PROFILES),
+                             replacement=close[0] if close else None)
                     raise Abort
                 profile = name
             elif opt.kind == "straight":

@@ -76,7 +76,8 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
     if spec is None:
         close = difflib.get_close_matches(item.key, list(SETTINGS), n=1)
         ck.err("E0210", f"unknown setting `{item.key}`", item.key_span, "not a setting",
-               help=f"did you mean `{close[0]}`?" if close else f"settings are: {', '.join(SETTINGS)}")
+               help=f"did you mean `{close[0]}`?" if close else f"settings are: {', '.join(SETTINGS)}",
+               replacement=close[0] if close else None)
         raise Abort
     if item.value is None:
         ck.err("E0208", f"setting `{item.key}` needs a value", item.span, "no value",

@@ -117,7 +117,8 @@ def call(ck: Checker, s):
         else:
             close = difflib.get_close_matches(name, list(ck.tasks), n=1)
             ck.err("E0105", f"no task named `{name}`", s.name.span, "not defined",
-                   help=f"did you mean `{close[0]}`?" if close else f"define it: `task {name}(...) {{ ... }}`")
+                   help=f"did you mean `{close[0]}`?" if close else f"define it: `task {name}(...) {{ ... }}`",
+                   replacement=close[0] if close else None)
         raise Abort
     ck.task_bindings[name].used = True
     ck.note_use(s.name.span, ck.task_bindings[name])
