@@ -32,16 +32,20 @@ _LOADED_MAX = 8
 
 
 def load_robot_shared(name_or_path: str | Path = "openmanipulator-x") -> "Robot":
-    """``load_robot``, but the same ``Robot`` again while its profile file is unchanged (by
-    modification time and size): what a long-lived process (the language server) checks many
-    programs with, so that caches kept per robot (the planner's) last from one check to the next.
-    A Robot is never changed after it is made."""
+    """``load_robot``, but the same ``Robot`` again while its profile file's bytes are unchanged:
+    what a long-lived process (the language server) checks many programs with, so that caches
+    kept per robot (the planner's) last from one check to the next. A Robot is never changed
+    after it is made."""
+    import hashlib
     import os
 
     key: tuple = (str(name_or_path),)
     if os.path.isfile(name_or_path):
-        st = os.stat(name_or_path)
-        key = (os.path.realpath(name_or_path), st.st_mtime_ns, st.st_size)
+        try:
+            with open(name_or_path, "rb") as f:
+                key = (os.path.realpath(name_or_path), hashlib.sha256(f.read(1 << 20)).hexdigest())
+        except OSError:
+            return load_robot(name_or_path)  # it says what is wrong with the file
     robot = _LOADED.get(key)
     if robot is None:
         robot = load_robot(name_or_path)

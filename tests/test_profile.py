@@ -76,3 +76,21 @@ def test_calibration_offset_and_direction_move_the_ticks(tmp_path):
     assert ticks[0].tolist() == [2048, 2048 + round(10 / 360 * 4096), 2048 - round(0.1 * 4096 / (2 * math.pi)), 2048]
     back = robot.ticks_to_joints(ticks)
     assert abs(back[0, 2] - 0.1) < math.pi / 4096
+
+
+def test_a_shared_robot_is_reused_until_its_file_changes(tmp_path):
+    """The language server checks program after program with one Robot per profile (the planner's
+    caches live on it), but never with a stale one: a rewrite of the same size is seen."""
+    from importlib import resources
+
+    from armscript.robot import load_robot_shared
+
+    text = (resources.files("armscript.robot.profiles") / "openmanipulator-x.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(text)
+    first = load_robot_shared(str(path))
+    assert load_robot_shared(str(path)) is first
+    path.write_text(text.replace("base_play_gain = 0.03", "base_play_gain = 0.05"))  # same size, same second
+    second = load_robot_shared(str(path))
+    assert second is not first and second.profile.base_play_gain == 0.05
+    assert load_robot_shared("openmanipulator-x") is load_robot_shared("openmanipulator-x")
