@@ -317,3 +317,32 @@ def test_rename_changes_the_declaration_and_every_use(client, tmp_path):
     for bad in ("move", "B", "2x"):
         with pytest.raises(AssertionError, match="rename failed"):
             client.request("textDocument/rename", {**doc(uri), "position": at, "newName": bad})
+
+
+def test_the_plan_shows_in_the_editor_times_and_choices(client, tmp_path):
+    uri = client.open(tmp_path / "p.arm", PROGRAM)
+    client.diagnostics(uri)
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    assert analyze(PROGRAM, str(tmp_path / "p.arm")).timing  # the analysis keeps the plan's times
+    # hover over a command: its time in the plan, when it runs, what the planner chose
+    h = client.request("textDocument/hover", {**doc(uri), "position": pos(PROGRAM, "move cube A -> B\n", 2)})
+    text = h["contents"]["value"]
+    assert text.startswith("**planned:** ") and " s, from " in text
+    # inside the task, called once here: one run
+    inside = client.request("textDocument/hover", {**doc(uri), "position": pos(PROGRAM, "move cube from", 2)})
+    assert inside["contents"]["value"].startswith("**planned:** ")
+    # inlay hints: each command's time at the end of its line, adding up to the program's
+    end = {"line": PROGRAM.count("\n"), "character": 0}
+    hints = client.request("textDocument/inlayHint", {**doc(uri), "range": {"start": {"line": 0, "character": 0},
+                                                                          "end": end}})
+    by_line = {h["position"]["line"]: h["label"] for h in hints}
+    move_line = pos(PROGRAM, "move to (200")["line"]
+    assert by_line[move_line].endswith(" s")
+    from armscript.interpreter.language.checker import check as check_program
+    from armscript.interpreter.language.parser import parse as parse_program
+
+    program = check_program(parse_program(PROGRAM, "p.arm").program).program
+    total = dry_run(program).samples.t_s[-1]
+    seconds = sum(float(label.split()[-2]) * (int(label.split()[0]) if "×" in label else 1) for label in by_line.values())
+    assert abs(seconds - total) < 0.05 * len(by_line)

@@ -27,6 +27,16 @@ class Definition:
     scope: Span | None = None  # where it can be used: the block it is in (None: the whole program)
 
 
+@dataclass(frozen=True)
+class Timing:
+    """One run of a command in the plan: when it starts and how long it takes (s), and what the
+    planner chose for it (``--explain``'s lines)."""
+
+    start_s: float
+    duration_s: float
+    explain: tuple = ()
+
+
 @dataclass
 class Analysis:
     path: str
@@ -38,6 +48,7 @@ class Analysis:
     definitions: list[Definition] = field(default_factory=list)
     robot: object | None = None  # the Robot the check used (None when it did not get that far)
     paper_z_mm: float | None = None
+    timing: dict = field(default_factory=dict)  # (start, end) of a command -> [Timing], one per time it runs
 
     @property
     def text(self) -> str:
@@ -58,8 +69,25 @@ def analyze(text: str, path: str) -> Analysis:
 
         check(outline, None, trace)
     defs = definitions(outline) if outline is not None else []
+    timing = plan_timing(checked.program, dry) if dry is not None else {}
     return Analysis(path, parsed.source, parsed.program, list(diags), outline, trace, defs, trace.robot,
-                    trace.paper_z_mm)
+                    trace.paper_z_mm, timing)
+
+
+def plan_timing(checked, dry) -> dict:
+    """(start, end) of each command's span -> [Timing] in the order they run (a command in a task
+    runs once per call)."""
+    starts, durations, clock = {}, {}, 0.0
+    for seg in dry.plan.segments:
+        starts.setdefault(seg.op_index, clock)
+        durations[seg.op_index] = durations.get(seg.op_index, 0.0) + seg.duration_s
+        clock += seg.duration_s
+    out: dict = {}
+    for i, op in enumerate(checked.ops):
+        if i in starts:
+            key = (op.span.start, op.span.end)
+            out.setdefault(key, []).append(Timing(starts[i], durations[i], tuple(dry.plan.explain.get(i, ()))))
+    return out
 
 
 def _outline(parsed, text: str, path: str) -> ast.Program | None:

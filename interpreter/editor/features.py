@@ -83,7 +83,52 @@ def hover_at(an: Analysis, offset: int) -> Hover | None:
     if expr is not None:
         span, values = expr
         return Hover(_describe_values(an, values, offset), an.source.span(*span))
+    command = _command_at(an, offset)
+    if command is not None:
+        key, runs = command
+        return Hover(_describe_timing(runs), an.source.span(*key))
     return None
+
+
+def _command_at(an: Analysis, offset: int):
+    """((start, end), [Timing]) of the innermost planned command around ``offset``."""
+    best = None
+    for (start, end), runs in an.timing.items():
+        if start <= offset <= end and (best is None or end - start < best[0][1] - best[0][0]):
+            best = ((start, end), runs)
+    return best
+
+
+def _describe_timing(runs) -> str:
+    """What the plan does for a command: its time, when it runs, and what the planner chose."""
+    if len(runs) == 1:
+        r = runs[0]
+        head = f"**planned:** {r.duration_s:.2f} s, from {r.start_s:.2f} s to {r.start_s + r.duration_s:.2f} s"
+    else:
+        total = sum(r.duration_s for r in runs)
+        at = ", ".join(f"{r.start_s:.1f} s" for r in runs[:6]) + (", ..." if len(runs) > 6 else "")
+        head = f"**planned:** {len(runs)} runs, {total:.2f} s in all (starting at {at})"
+    lines = list(dict.fromkeys(e for r in runs for e in r.explain))  # the same choice once
+    return head + ("\n\n" + "\n".join(f"- {e}" for e in lines[:8]) if lines else "")
+
+
+def inlay_hints(an: Analysis, start: int, end: int) -> list[tuple[int, str]]:
+    """(offset, label) at the end of each planned command's first line within [start, end]: how
+    long it takes ('1.45 s', or '3 × 1.2 s' for a command in a task called three times)."""
+    out = []
+    for (s0, s1), runs in sorted(an.timing.items()):
+        if not (start <= s0 <= end):
+            continue
+        line_end = an.text.find("\n", s0)
+        at = min(s1, line_end if line_end >= 0 else len(an.text))
+        if {r.duration_s for r in runs} == {runs[0].duration_s} and len(runs) > 1:
+            label = f"{len(runs)} × {runs[0].duration_s:.2f} s"
+        elif len(runs) > 1:
+            label = f"{len(runs)} runs, {sum(r.duration_s for r in runs):.2f} s"
+        else:
+            label = f"{runs[0].duration_s:.2f} s"
+        out.append((at, label))
+    return out
 
 
 def _robot_line_at(an: Analysis, offset: int):

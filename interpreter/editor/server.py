@@ -227,6 +227,19 @@ def build_server() -> ArmLanguageServer:
             raise JsonRpcInvalidParams(str(exc)) from None
         return T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, s), params.new_name) for s in spans]})
 
+    @ls.feature(T.TEXT_DOCUMENT_INLAY_HINT)
+    def inlay_hints(ls: ArmLanguageServer, params: T.InlayHintParams):
+        an = ls.analysis_for(params.text_document.uri)
+        start, end = ls.offset_of(an, params.range.start), ls.offset_of(an, params.range.end)
+        codec, lines = ls.workspace.position_codec, an.text.splitlines(True)
+        hints = []
+        for offset, label in F.inlay_hints(an, start, end):
+            line, col = an.source.position(offset)
+            hints.append(T.InlayHint(position=_position(line, col, codec, lines), label=label,
+                                     kind=T.InlayHintKind.Type, padding_left=True,
+                                     tooltip="the time the plan gives this command (arm check --explain)"))
+        return hints
+
     @ls.feature(T.TEXT_DOCUMENT_FORMATTING)
     def formatting(ls: ArmLanguageServer, params: T.DocumentFormattingParams):
         an = ls.analysis_for(params.text_document.uri, full=False)
