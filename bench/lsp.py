@@ -63,7 +63,7 @@ def server_ms_per_edit(path: Path, text: str, edits: int) -> tuple[float, float]
 
 
 def in_process_ms(path: Path, text: str, edits: int) -> float:
-    from armscript.interpreter.cli.program import check_file
+    from armscript.interpreter.pipeline import check_file
     from armscript.interpreter.language.source import SourceFile
 
     for new in variants(text, 3):

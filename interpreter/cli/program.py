@@ -6,11 +6,11 @@ import sys
 
 from armscript.robot.files import refuse_overwriting, write_text_atomic
 
-from ..language.checker import check
-from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, sort_key, summary_line
+from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, summary_line
 from ..language.formatter import format_program
 from ..language.parser import parse
 from ..language.source import read_source
+from ..pipeline import check_file
 
 
 def register(sub) -> None:
@@ -39,26 +39,6 @@ def register(sub) -> None:
     fm.add_argument("programs", nargs="+", metavar="PROG.arm")
     fm.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file is not formatted")
     fm.set_defaults(handler=run_fmt)
-
-
-def check_file(path: str, robot=None, source=None, trace=None):
-    """(parse result, check result or None, diagnostics, dry run or None) for one program file
-    (``source``: its text, if already read; ``trace``: a ``CheckTrace`` to fill, for the editor);
-    the dry run is None when the check did not get that far, and is returned so that no caller
-    runs it twice."""
-    source = source or read_source(path)
-    parsed = parse(source.text, path)
-    dry = None
-    if parsed.program is None:
-        return parsed, None, parsed.diagnostics, dry
-    checked = check(parsed.program, robot, trace)
-    diags = list(checked.diagnostics)
-    if checked.program is not None:
-        from ..planning import dryrun  # the kinematic dry run: every sample of every motion
-
-        dry = dryrun.dry_run(checked.program)
-        diags += dry.diagnostics
-    return parsed, checked, sorted(diags, key=sort_key), dry
 
 
 def run_check(args) -> int:

@@ -57,7 +57,7 @@ class Analysis:
 
 def analyze(text: str, path: str) -> Analysis:
     """Check ``text`` as the program at ``path`` (relative profile paths are found beside it)."""
-    from ..cli.program import check_file
+    from ..pipeline import check_file
 
     trace = CheckTrace()
     parsed, checked, diags, dry = check_file(path, source=SourceFile(path, text), trace=trace)
