@@ -180,3 +180,28 @@ def test_a_joined_line_out_of_reach_is_reported_at_its_own_line():
     d = dry_run(checked.program)
     errors = [x for x in d.diagnostics if x.is_error]
     assert errors and errors[0].code == "E0401" and errors[0].span.line == 10
+
+
+D_SHAPE = ("  line (200, -20) -> (200, 20)\n"
+           "  arc center (200, 0) radius 20 from 90 deg to -90 deg\n"
+           "  line (200, -20) -> (180, -20)\n")
+
+
+def test_a_line_runs_on_into_an_arc_and_out_of_it():
+    checked, d = dry(program(D_SHAPE))
+    assert d.ok, d.diagnostics
+    segs = [(i, s) for i, s in enumerate(d.plan.segments) if s.label == "line"]
+    assert [s.span.line for _, s in segs] == [9, 10, 11]  # one segment per stroke, at its own line
+    rows = np.flatnonzero(np.isin(d.samples.segment, [i for i, _ in segs]))
+    tool = checked.program.robot.fk(d.samples.q[rows])[0]
+    v = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    joins = np.array([[200, 20, 15], [200, -20, 15]], dtype=float)  # (200, -20) is also where it starts
+    near = np.min(np.linalg.norm(tool[1:, None, :] - joins[None], axis=2), axis=1) < 3.0
+    inside = (np.arange(len(v)) > len(v) * 0.1) & (np.arange(len(v)) < len(v) * 0.9)
+    assert v[near & inside].min() > 20.0  # no stop where the line meets the arc, nor where the arc meets the line
+    # the arc is drawn as the arc: its samples stay on the circle (its base-play push is 3 % of 20 mm)
+    arc_rows = np.flatnonzero(d.samples.segment[rows] == segs[1][0])
+    r = np.hypot(tool[arc_rows, 0] - 200, tool[arc_rows, 1])
+    mid = np.abs(np.arctan2(tool[arc_rows, 1], tool[arc_rows, 0] - 200)) < np.radians(60)
+    assert np.abs(r[mid] - 20).max() < 0.7
+    assert any("through 3 joined strokes" in line for line in explain(checked.program))

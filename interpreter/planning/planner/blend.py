@@ -99,10 +99,9 @@ def _evaluate(pieces, starts: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Points (n, 3) at arc lengths ``u`` (n,) mm along the pieces (``starts``: each one's first u)."""
     which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
     out = np.empty((u.size, 3))
-    for i, p in enumerate(pieces):
+    for i in np.unique(which):  # only the pieces the points fall on
+        p = pieces[i]
         m = which == i
-        if not m.any():
-            continue
         length = _piece_length(p)
         t = np.clip((u[m] - starts[i]) / length, 0.0, 1.0) if length > 0 else np.zeros(int(m.sum()))
         if p[0] == "line":

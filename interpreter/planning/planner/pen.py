@@ -88,7 +88,9 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
             ctx.straight(start, pitch, pen, "join")
         if group[i] > 1:
-            down, length = _blended_lines(ctx, list(op.strokes[i:i + group[i]]), pitch, draw)
+            chain = list(op.strokes[i:i + group[i]])
+            chain_ramps = [(joined[k], k + 1 < len(joined) and joined[k + 1]) for k in range(i, i + group[i])]
+            down, length = _blended_lines(ctx, chain, pitch, draw, chain_ramps)
         else:
             down, length = _stroke(ctx, stroke, pitch, draw, ramps)
         total += length
@@ -247,9 +249,20 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
 
 
 def _chains(stroke) -> bool:
-    """Whether a stroke can be drawn as one path with a joined neighbour: a line that blends, with
-    no `in T` of its own (that would time it apart)."""
-    return isinstance(stroke, O.LineOp) and line_blend_mm(stroke) > 0 and stroke.motion.command_s is None
+    """Whether a stroke can be drawn as one path with a joined neighbour: a line that blends, or an
+    arc, with no `in T` of its own (that would time it apart)."""
+    if stroke.motion.command_s is not None:
+        return False
+    return isinstance(stroke, O.ArcOp) or line_blend_mm(stroke) > 0
+
+
+def _blend_of(stroke) -> float:
+    """The blend where this stroke meets another (mm): a line's own, an arc's the pen default."""
+    return line_blend_mm(stroke) if isinstance(stroke, O.LineOp) else PEN_BLEND_MM
+
+
+ARC_CHAIN_STEP_MM = 0.25  # an arc in a chain is this dense a polyline; its corners blend back to its curve
+ARC_CHAIN_BLEND = 1e9  # blend asked at an arc's own corners: each takes half its legs, its curvature
 
 
 def line_blend_mm(line: O.LineOp) -> float:
@@ -265,29 +278,64 @@ def _line_points(line: O.LineOp) -> np.ndarray:
     return np.vstack([pts, pts[:1]]) if line.closed else pts
 
 
-def _blended_lines(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion) -> tuple[np.ndarray, float]:
-    """Lines drawn one after the other without a stop (each starts where the one before ended),
+def _chain_points(ctx: PlanContext, stroke, pitch: float, ramps) -> tuple[np.ndarray, float]:
+    """A stroke as a polyline (K, 3) mm, and the blend its own corners ask: a line's points, or an
+    arc (its base-play compensation included) ``ARC_CHAIN_STEP_MM`` apart, whose corners, each
+    blended over half its legs, give back the arc's own curvature (within a micrometre)."""
+    if isinstance(stroke, O.LineOp):
+        return _line_points(stroke), line_blend_mm(stroke)
+    path, _, _ = _arc_path(ctx, stroke, pitch, ramps)
+    length = abs(stroke.end_rad - stroke.start_rad) * stroke.radius_mm
+    n = max(8, int(math.ceil(length / ARC_CHAIN_STEP_MM)))
+    return path(np.linspace(0.0, 1.0, n + 1))[0], ARC_CHAIN_BLEND
+
+
+def _trim_ends(pts: np.ndarray, lead_mm: float, tail_mm: float) -> np.ndarray:
+    """``pts`` without the points right after the first (before the last) that are nearer to it
+    than ``lead_mm`` (``tail_mm``); both ends kept."""
+    keep = np.ones(len(pts), dtype=bool)
+    if lead_mm > 0:
+        far = np.flatnonzero(np.linalg.norm(pts[1:] - pts[0], axis=1) >= lead_mm)
+        keep[1:(far[0] + 1 if far.size else len(pts) - 1)] = False
+    if tail_mm > 0:
+        far = np.flatnonzero(np.linalg.norm(pts[:-1] - pts[-1], axis=1) >= tail_mm)
+        keep[(far[-1] + 1 if far.size else 1):-1] = False
+    return pts[keep]
+
+
+def _blended_lines(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion,
+                   ramps: list | None = None) -> tuple[np.ndarray, float]:
+    """Strokes drawn one after the other without a stop (each starts where the one before ended),
     their corners blended (``blend.py``): one timed path from where the tool is, cut into one
-    Cartesian segment per line at the period nearest the middle of the corner where they meet,
-    so the tool runs on through that corner too; each segment keeps its own line's span. The
-    corner where two lines meet blends by the smaller of their blends."""
+    Cartesian segment per stroke at the period nearest the middle of the corner where they meet,
+    so the tool runs on through that corner too; each segment keeps its own stroke's span. The
+    corner where two strokes meet blends by the smaller of their blends; an arc in the chain is
+    followed along its own curve (``_chain_points``)."""
     start = len(ctx.out.segments)
     here, pitch0 = ctx.tool()
     pts, blends, cuts = [here[None, :]], [], []
     names = ["start"]  # what each point of the path is, for --explain
+    ramps = ramps or [(False, False)] * len(lines)
     for n, line in enumerate(lines):
-        own = _line_points(line)[1:] if n == 0 else _line_points(line)
+        own, own_blend = _chain_points(ctx, line, pitch, ramps[n])
+        if isinstance(line, O.ArcOp):  # its dense legs would shrink the blend where it meets another stroke
+            lead = 2.0 * min(_blend_of(line), _blend_of(lines[n - 1])) if n > 0 else 0.0
+            tail = 2.0 * min(_blend_of(line), _blend_of(lines[n + 1])) if n + 1 < len(lines) else 0.0
+            own = _trim_ends(own, lead, tail)
+        own = own[1:] if n == 0 else own
         first = 1 if n == 0 else 0
         if n > 0:
-            cuts.append(sum(len(p) for p in pts) - 1)  # the point where this line begins
-            blends.append(min(line_blend_mm(lines[n - 1]), line_blend_mm(line)))
+            cuts.append(sum(len(p) for p in pts) - 1)  # the point where this stroke begins
+            meet = min(_blend_of(lines[n - 1]), _blend_of(line))
+            blends.append(meet)
             if float(np.linalg.norm(own[0] - pts[-1][-1])) < 1e-6:
                 own, first = own[1:], 1  # it starts exactly where the last ended
             else:  # it starts a little away (a join): the gap is a short leg, its corners blend less
-                blends.append(min(line_blend_mm(lines[n - 1]), line_blend_mm(line)))
-        blends += [line_blend_mm(line)] * (len(own) - 1)
+                blends.append(meet)
+        blends += [own_blend] * (len(own) - 1)
         pts.append(own)
-        names += [f"corner {k + 1}" if len(lines) == 1 else f"line {line.span.line}'s point {k + 1}"
+        kind = "arc" if isinstance(line, O.ArcOp) else "line"
+        names += [f"corner {k + 1}" if len(lines) == 1 else f"{kind} {line.span.line}'s point {k + 1}"
                   for k in range(first, first + len(own))]
     pts = np.vstack(pts)
     blends = np.array(blends[:max(len(pts) - 2, 0)])
@@ -310,12 +358,13 @@ def _blended_lines(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion
         ctx.op = saved
     if len(lines) == 1 and lines[0].motion.command_s is not None:  # `in T`: the whole line
         ctx.fit_segments(start, lines[0].motion.command_s, "line")
-    shrunk = [c for c in b.corners if 0 < c.used_mm < c.asked_mm - 1e-9]
+    shrunk = [c for c in b.corners if 0 < c.used_mm < c.asked_mm - 1e-9 and c.asked_mm < ARC_CHAIN_BLEND]
     stops = [c for c in b.corners if c.used_mm == 0 and c.turn_deg > 1e-3]
     blended = [v for c, v in zip(b.corners, b.corner_speed_mm_s) if c.used_mm > 0]
-    note = f"corners blended {max(line_blend_mm(x) for x in lines):g} mm"
+    note = f"corners blended {max(_blend_of(x) for x in lines):g} mm"
     if len(lines) > 1:
-        note += f" through {len(lines)} joined lines"
+        arcs = sum(isinstance(x, O.ArcOp) for x in lines)
+        note += f" through {len(lines)} joined strokes" if arcs else f" through {len(lines)} joined lines"
     if blended:
         note += f", at {min(blended):.0f} mm/s or more"
     where = _point_names(names, pts)
