@@ -205,3 +205,48 @@ def test_a_line_runs_on_into_an_arc_and_out_of_it():
     mid = np.abs(np.arctan2(tool[arc_rows, 1], tool[arc_rows, 0] - 200)) < np.radians(60)
     assert np.abs(r[mid] - 20).max() < 0.7
     assert any("through 3 joined strokes" in line for line in explain(checked.program))
+
+
+MOVES = ('robot "openmanipulator-x"\nsettings {\n  pitch -60 deg\n  speed 40 mm/s\n}\n'
+         "move to (180, -40, 80)\n"
+         "move to (240, -40, 80) straight blend 10 mm\n"
+         "move to (240, 40, 80) straight blend 10 mm\n"
+         "move to (180, 40, 80) straight\n"
+         "home\n")
+WAYPOINTS = np.array([[240, -40, 80], [240, 40, 80]], dtype=float)
+
+
+def test_straight_moves_blend_into_each_other():
+    checked = check(parse(MOVES, "m.arm").program)
+    d = dry_run(checked.program)
+    assert d.ok, d.diagnostics
+    segs = [(i, s) for i, s in enumerate(d.plan.segments) if s.label == "straight move"]
+    assert [s.span.line for _, s in segs] == [7, 8, 9]  # one segment per move, at its own line
+    assert [s.settle for _, s in segs] == [False, False, True]  # it stops (and settles) at the end only
+    rows = np.flatnonzero(np.isin(d.samples.segment, [i for i, _ in segs]))
+    tool = checked.program.robot.fk(d.samples.q[rows])[0]
+    v = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    closest = np.min(np.linalg.norm(tool[:, None, :] - WAYPOINTS[None], axis=2), axis=0)
+    assert np.all(closest <= 10.0) and np.all(closest > 2.0)  # within the blend of each waypoint, round
+    near = np.min(np.linalg.norm(tool[1:, None, :] - WAYPOINTS[None], axis=2), axis=1) < 8.0
+    assert v[near].min() > 30.0  # through the waypoints at speed
+    lines = explain(checked.program)
+    assert any("blended 10 mm into the next at 40 mm/s" in line for line in lines), lines
+    # without the blends, the same moves stop at each waypoint and take longer
+    plain = dry_run(check(parse(MOVES.replace(" blend 10 mm", ""), "m.arm").program).program)
+    assert plain.samples.t_s[-1] > d.samples.t_s[-1]
+
+
+def test_a_blended_move_that_cannot_be_reached_is_reported_at_its_own_line():
+    far = MOVES.replace("move to (240, 40, 80) straight blend 10 mm", "move to (420, 40, 80) straight blend 10 mm")
+    d = dry_run(check(parse(far, "m.arm").program).program)
+    errors = [x for x in d.diagnostics if x.is_error]
+    assert errors and errors[0].code == "E0401" and errors[0].span.line == 8
+
+
+def test_blended_moves_run_on_the_emulated_arm():
+    from conftest import run_on_emulator
+
+    report, chain, t = run_on_emulator(MOVES, speed=8)
+    assert report.completed, report.stop_reason
+    assert report.max_deviation_mm < 5.0

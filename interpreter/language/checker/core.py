@@ -502,12 +502,14 @@ class Checker:
         return b.value
 
     def motion(self, options, straight_default: bool = False, kind: str = "joint",
-               keep_pitch_default: bool = False, whole_command: bool = False, blends: bool = False) -> O.Motion:
+               keep_pitch_default: bool = False, whole_command: bool = False, blends: bool | str = False) -> O.Motion:
         """The motion options resolved against the settings. ``keep_pitch_default`` (up, down):
         without a `pitch` option the tool keeps the pitch it has, not the setting's.
         ``whole_command`` (a command of several motions): `in T` is the whole command's time
         (``Motion.command_s``), its motions planned at the set speeds and then fitted to it.
-        ``blends``: the command has corners to blend (a line); elsewhere `blend` is an error."""
+        ``blends``: the command has corners to blend (a line: True, the `blend` setting its
+        default), or may blend into the next command when it is straight ("straight": a move,
+        only by its own option); elsewhere `blend` is an error."""
         st = self.settings
         pitch_setting = st["pitch"]
         pitch = None if pitch_setting == "auto" else pitch_setting
@@ -516,7 +518,8 @@ class Checker:
         duration = speed = joint_speed = None
         profile = st["profile"]
         straight = straight_default
-        blend = st["blend"] if blends else None
+        blend = st["blend"] if blends is True else None
+        blend_span = None
         seen: dict[str, Span] = {}
         for opt in options:
             if opt.kind in seen:
@@ -554,15 +557,21 @@ class Checker:
                 straight = True
             elif opt.kind == "blend":
                 if not blends:
-                    self.err("E0215", "only a line has corners to blend", opt.span, "`blend` here",
-                             help="blend the corners of a `line` (`line a -> b -> c blend 3 mm`); other motions "
-                                  "stop where they end")
+                    self.err("E0215", "only a line or a straight move has corners to blend", opt.span,
+                             "`blend` here",
+                             help="blend the corners of a `line` (`line a -> b -> c blend 3 mm`), or a straight "
+                                  "move into the next (`move to p straight blend 5 mm`); other motions stop where "
+                                  "they end")
                     raise Abort
-                blend = self.scalar(opt.value, "length")
+                blend, blend_span = self.scalar(opt.value, "length"), opt.span
                 if blend < 0:
                     self.err("E0207", "a blend cannot be negative", opt.value.span, f"{blend:g} mm",
                              help="give 0 to stop at every corner, or a distance in mm")
                     raise Abort
+        if blend_span is not None and blends == "straight" and not straight:
+            self.err("E0215", "a joint move does not blend", blend_span, "`blend` on a joint move",
+                     help="add `straight`: a straight move blends into the next straight move")
+            raise Abort
         if "in" in seen and "at" in seen:
             self.err("E0213", "a motion has either a duration or a speed", seen["at"], "a speed",
                      related=((seen["in"], "and a duration"),), help="keep `in T` or `at SPEED`, not both")

@@ -14,24 +14,24 @@ from .values import Scalar, Unknown
 
 def move_to(ck: Checker, s):
     target = ck.point(s.target, size=3)
-    ck.command(O.MoveToOp(s.span, ck.call_stack, target, ck.motion(s.options)))
+    ck.command(O.MoveToOp(s.span, ck.call_stack, target, ck.motion(s.options, blends="straight")))
 
 
 def move_by(ck: Checker, s):
     delta = ck.point(s.delta, size=3)
-    ck.command(O.MoveByOp(s.span, ck.call_stack, delta, ck.motion(s.options)))
+    ck.command(O.MoveByOp(s.span, ck.call_stack, delta, ck.motion(s.options, blends="straight")))
 
 
 def up(ck: Checker, s):
     d = ck.scalar(s.distance, "length")
     ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, d]),
-                          ck.motion(s.options, straight_default=True, keep_pitch_default=True)))
+                          ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")))
 
 
 def down(ck: Checker, s):
     d = ck.scalar(s.distance, "length")
     ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, -d]),
-                          ck.motion(s.options, straight_default=True, keep_pitch_default=True)))
+                          ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")))
 
 
 def home(ck: Checker, s):

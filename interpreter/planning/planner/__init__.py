@@ -56,14 +56,22 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
     ``MAX_PROGRAM_S`` (E0309), dropping that op's segments."""
     ctx = PlanContext(checked)
     total = moving = 0.0
+    consumed = -1  # the last op planned with an earlier one (straight moves blended into each other)
     for i, op in enumerate(checked.ops):
+        if i <= consumed:
+            continue
         ctx.op_index, ctx.op = i, op
         ctx.touching = frozenset()
         ctx.pitch_scope_mm = None
         before = len(ctx.out.segments)
         pose = ctx.pose()
         try:
-            HANDLERS[type(op)](ctx, op)
+            end = moves.chain_end(checked.ops, i, skip)
+            if end is not None and moves.blended_moves(ctx, checked.ops, i, end):
+                consumed = end
+                ctx.op_index, ctx.op = i, op
+            else:
+                HANDLERS[type(op)](ctx, op)
             whole = getattr(getattr(op, "motion", None), "command_s", None)
             if whole is not None and type(op) in WHOLE_COMMAND_OPS:
                 ctx.fit_segments(before, whole, WHOLE_COMMAND_OPS[type(op)])

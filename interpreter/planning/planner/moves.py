@@ -61,3 +61,88 @@ def grip_op(ctx: PlanContext, op: O.GripOp):
 def wait(ctx: PlanContext, op: O.WaitOp):
     ctx.hold(op.seconds, "wait")
     ctx.explain(f"hold for {op.seconds:g} s")
+
+
+# -- straight moves blended into each other -----------------------------------------------------------
+def _straight_move(op) -> bool:
+    return isinstance(op, (O.MoveToOp, O.MoveByOp)) and op.motion.straight
+
+
+def _same_motion(a: O.Motion, b: O.Motion) -> bool:
+    """Whether two straight moves can be one blended path: one elbow, one speed, no `in T`, and
+    one pitch (each keeps the tool's, or both ask the same)."""
+    if a.elbow_up != b.elbow_up or a.speed_mm_s != b.speed_mm_s or a.pitch_auto or b.pitch_auto:
+        return False
+    if a.duration_s is not None or b.duration_s is not None or a.command_s is not None or b.command_s is not None:
+        return False
+    return b.keep_pitch or (not a.keep_pitch and a.pitch_rad == b.pitch_rad)
+
+
+def chain_end(ops, i: int, skip=frozenset()) -> int | None:
+    """The last op of the straight moves from op ``i`` on that blend into each other (each but the
+    last has `blend R` above 0), or None when op ``i`` starts no such chain."""
+    first = ops[i]
+    if i in skip or not _straight_move(first) or not (first.motion.blend_mm or 0.0) > 0:
+        return None
+    j = i
+    while j + 1 < len(ops) and (ops[j].motion.blend_mm or 0.0) > 0:
+        nxt = ops[j + 1]
+        if j + 1 in skip or not _straight_move(nxt) or not _same_motion(first.motion, nxt.motion):
+            break
+        j += 1
+    return j if j > i else None
+
+
+def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
+    """Plan straight moves ``i``..``j`` as one path whose corners (each move's target but the
+    last) are blended by each move's `blend`: one segment per move, cut at the period nearest the
+    middle of each corner, the tool settling only at the end. Returns False, having planned
+    nothing, when they cannot be (a target out of reach, a move of no length): each is then
+    planned on its own, and reports its own errors."""
+    from .blend import blended_path
+    from .core import PlanError, TOOL_LEVER_MM
+
+    here, pitch0 = ctx.tool()
+    motion = ops[i].motion
+    pitch = pitch0 if motion.keep_pitch else motion.pitch_rad
+    targets, p = [], here
+    for op in ops[i:j + 1]:
+        p = op.target_mm if isinstance(op, O.MoveToOp) else p + op.delta_mm
+        targets.append(np.asarray(p, dtype=float))
+    pts = np.vstack([here[None, :]] + [t[None, :] for t in targets])
+    if (np.linalg.norm(np.diff(pts, axis=0), axis=1) < 1e-6).any():
+        return False
+    blends = [op.motion.blend_mm for op in ops[i:j]]
+    b = blended_path(pts, blends, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period,
+                     cuts=range(1, j - i + 1))
+    if len(b.parts) != j - i + 1:
+        return False
+    d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+    timed = O.Motion(pitch, False, motion.elbow_up, None, motion.speed_mm_s, None, "linear", motion.ramp_share, True)
+    start, pose, diags = len(ctx.out.segments), ctx.pose(), len(ctx.out.diagnostics)
+    saved, done = (ctx.op_index, ctx.op), 0.0
+    try:
+        for k, part in zip(range(i, j + 1), b.parts):
+            ctx.op_index, ctx.op = k, ops[k]  # each segment (and diagnostic) at its own move
+
+            def path(s, geometry=part.path, a=done / b.duration_s, share=part.duration_s / b.duration_s):
+                s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+                return geometry(s), pitch0 + d_pitch * (a + share * s)
+
+            done += part.duration_s
+            ctx.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / b.duration_s, timed,
+                          "straight move", settle=k == j, duration_s=part.duration_s)
+            corner = b.corners[k - i] if k < j else None
+            ctx.explain(f"straight line to ({fmt_point(targets[k - i])})" +
+                        (f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[k - i]:.0f} mm/s"
+                         if corner is not None and corner.used_mm > 0 else
+                         (" (it turns back on itself: a stop)" if corner is not None else "")))
+    except PlanError:
+        del ctx.out.segments[start:]
+        del ctx.out.diagnostics[diags:]
+        ctx.restore_pose(pose)
+        ctx.op_index, ctx.op = saved
+        for k in range(i, j + 1):
+            ctx.out.explain.pop(k, None)
+        return False
+    return True
