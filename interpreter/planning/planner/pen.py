@@ -90,7 +90,7 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         if group[i] > 1:
             chain = list(op.strokes[i:i + group[i]])
             chain_ramps = [(joined[k], k + 1 < len(joined) and joined[k + 1]) for k in range(i, i + group[i])]
-            down, length = _blended_lines(ctx, chain, pitch, draw, chain_ramps)
+            down, length = _blended_strokes(ctx, chain, pitch, draw, chain_ramps)
         else:
             down, length = _stroke(ctx, stroke, pitch, draw, ramps)
         total += length
@@ -234,7 +234,7 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
                 pts = np.vstack([pts, pts[:1]])
             blend = line_blend_mm(stroke)
             if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
-                return _blended_lines(ctx, [stroke], pitch, motion)
+                return _blended_strokes(ctx, [stroke], pitch, motion)
             total = 0.0
             for k, p in enumerate(pts[1:]):
                 here, _ = ctx.tool()
@@ -303,7 +303,7 @@ def _trim_ends(pts: np.ndarray, lead_mm: float, tail_mm: float) -> np.ndarray:
     return pts[keep]
 
 
-def _blended_lines(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion,
+def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion,
                    ramps: list | None = None) -> tuple[np.ndarray, float]:
     """Strokes drawn one after the other without a stop (each starts where the one before ended),
     their corners blended (``blend.py``): one timed path from where the tool is, cut into one
