@@ -24,6 +24,8 @@ demo: $(STAMP)
 	@echo "== the plan, with the executed path over it =="
 	$(ARM) plot programs/draw.arm --log out/draw-run.npz -o out/draw.png
 	$(ARM) reach --z 15 --pitch -60 programs/draw.arm -o out/draw-reach.png
+	@echo "== the same in 3-D, to scrub and play in a browser (one self-contained page) =="
+	$(ARM) view programs/draw.arm --log out/draw-run.npz -o out/draw.html
 
 test: $(STAMP)
 	$(PY) -m pytest
