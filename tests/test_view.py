@@ -181,6 +181,7 @@ def test_the_page_works_in_a_real_browser(browser_tools, cubes_page, tmp_path):
     line = data["frames"]["line"][target]
     assert page["scrubbed"]["highlighted"] == f"L{line}" and page["scrubbed"]["line"].startswith(f"{line}: ")
     assert page["played"]["frame"] > target  # play advanced the arm
+    assert (page["right"], page["left"], page["end"], page["home"]) == (target + 1, target, n - 1, 0)  # the keys
     # the failing program: marked, and its last frame is the failing command's
     bad = results[str(failing_page)]
     assert bad["page_errors"] == [] and "stops at line 6" in bad["failing"] and "E0401" in bad["failing"]

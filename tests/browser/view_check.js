@@ -32,6 +32,17 @@ async function check(browser, page_file, shot) {
     out.failing = await page.evaluate(() => { const b = document.getElementById("failing");
                                               return b.style.display === "block" ? b.textContent : null; });
     await page.screenshot({ path: shot });
+    // the keyboard: a frame on with the right arrow, back with the left, the end with End
+    await page.mouse.click(5, 5);  // the page, not the scrubber, has the focus
+    await page.keyboard.press("ArrowRight");
+    out.right = await page.evaluate(() => window.armView.frame);
+    await page.keyboard.press("ArrowLeft");
+    out.left = await page.evaluate(() => window.armView.frame);
+    await page.keyboard.press("End");
+    out.end = await page.evaluate(() => window.armView.frame);
+    await page.keyboard.press("Home");
+    out.home = await page.evaluate(() => window.armView.frame);
+    await page.$eval("#scrubber", (el, f) => { el.value = String(f); el.dispatchEvent(new Event("input", { bubbles: true })); }, out.target);
     await page.click("#play");
     await page.waitForTimeout(1500);
     out.played = await pose();
