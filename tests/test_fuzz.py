@@ -98,7 +98,10 @@ def test_the_editor_answers_on_mutated_programs_without_failing():
                 F.hover_at(an, offset)
                 F.references_at(an, offset)
                 F.completions_at(an, offset)
+                F.signature_at(an, offset)
+                F.fixes_in(an, offset, offset + 5)
             F.document_symbols(an)
+            F.inlay_hints(an, 0, len(program))
             F.formatted(an)
         except Exception as exc:  # noqa: BLE001 - the failure message must show the program
             raise AssertionError(f"seed {seed}: {type(exc).__name__}: {exc}\n--- program ---\n{program[:1500]}") from exc

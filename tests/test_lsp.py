@@ -346,3 +346,19 @@ def test_the_plan_shows_in_the_editor_times_and_choices(client, tmp_path):
     total = dry_run(program).samples.t_s[-1]
     seconds = sum(float(label.split()[-2]) * (int(label.split()[0]) if "×" in label else 1) for label in by_line.values())
     assert abs(seconds - total) < 0.05 * len(by_line)
+
+
+def test_signature_help_inside_a_task_call(client, tmp_path):
+    text = PROGRAM + "shift(B, \n"
+    uri = client.open(tmp_path / "p.arm", text)
+    client.diagnostics(uri)
+    at = pos(text, "shift(B, \n", len("shift(B, "))
+    help_ = client.request("textDocument/signatureHelp", {**doc(uri), "position": at})
+    (sig,) = help_["signatures"]
+    assert sig["label"] == "task shift(from_spot, to_spot)" and "moves the top cube" in sig["documentation"]
+    assert [p["label"] for p in sig["parameters"]] == ["from_spot", "to_spot"]
+    assert help_["activeParameter"] == 1  # the second argument is being typed
+    first = client.request("textDocument/signatureHelp", {**doc(uri), "position": pos(text, "A, B)", 0)})
+    assert first["activeParameter"] == 0
+    # a point is not a call
+    assert client.request("textDocument/signatureHelp", {**doc(uri), "position": pos(text, "200, 0, 50", 1)}) is None

@@ -528,3 +528,39 @@ def _scopes_meet(a: Definition, b: Definition) -> bool:
     if a.scope is None or b.scope is None:
         return True
     return a.scope.start <= b.scope.end and b.scope.start <= a.scope.end
+
+
+# -- signature help ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Signature:
+    label: str  # "task shift(from_spot, to_spot)"
+    params: tuple  # the parameters' names
+    active: int  # which one the cursor is on
+    doc: str = ""
+
+
+def signature_at(an: Analysis, offset: int) -> Signature | None:
+    """Inside the parentheses of a call to a task: its signature and the argument being typed."""
+    code = code_only(an.text[:offset])
+    depth, commas = 0, 0
+    for i in range(len(code) - 1, -1, -1):
+        ch = code[i]
+        if ch in ")}":
+            depth += 1
+        elif ch == "(":
+            if depth == 0:
+                name = re.search(r"([A-Za-z_][A-Za-z0-9_]*)\s*$", code[:i])
+                if name is None:
+                    return None  # a point, not a call
+                task = next((d for d in an.definitions if d.kind == "task" and d.name == name.group(1)), None)
+                if task is None:
+                    return None
+                params = tuple(p.text for p in task.statement.params)
+                return Signature(f"task {task.name}({', '.join(params)})", params, min(commas, max(len(params) - 1, 0)),
+                                 _comment_above(an, task.statement.span))
+            depth -= 1
+        elif ch == "{" or ch == "\n" and depth == 0:
+            return None  # calls do not span lines
+        elif ch == "," and depth == 0:
+            commas += 1
+    return None

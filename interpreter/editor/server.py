@@ -227,6 +227,16 @@ def build_server() -> ArmLanguageServer:
             raise JsonRpcInvalidParams(str(exc)) from None
         return T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, s), params.new_name) for s in spans]})
 
+    @ls.feature(T.TEXT_DOCUMENT_SIGNATURE_HELP, T.SignatureHelpOptions(trigger_characters=["(", ","]))
+    def signature_help(ls: ArmLanguageServer, params: T.SignatureHelpParams):
+        an = ls.analysis_for(params.text_document.uri, full=False)
+        sig = F.signature_at(an, ls.offset_of(an, params.position))
+        if sig is None:
+            return None
+        info = T.SignatureInformation(label=sig.label, documentation=sig.doc or None,
+                                      parameters=[T.ParameterInformation(label=p) for p in sig.params])
+        return T.SignatureHelp(signatures=[info], active_signature=0, active_parameter=sig.active)
+
     @ls.feature(T.TEXT_DOCUMENT_INLAY_HINT)
     def inlay_hints(ls: ArmLanguageServer, params: T.InlayHintParams):
         an = ls.analysis_for(params.text_document.uri)
