@@ -82,12 +82,14 @@ SQUARE = "  line (170, -30) -> (230, -30) -> (230, 30) -> (170, 30)\n"
 CORNERS = np.array([[230, -30, 15], [230, 30, 15]], dtype=float)
 
 
-def tool_and_speed(checked, d):
-    """The sampled tool (N, 3) mm and its speed (N-1,) mm/s over the line's samples."""
-    segs = [i for i, s in enumerate(d.plan.segments) if s.label == "line"]
+def tool_and_speed(checked, d, label: str = "line", rows_too: bool = False):
+    """The sampled tool (N, 3) mm and its speed (N-1,) mm/s over the samples of the segments with
+    ``label`` (and, with ``rows_too``, the sample rows)."""
+    segs = [i for i, s in enumerate(d.plan.segments) if s.label == label]
     rows = np.flatnonzero(np.isin(d.samples.segment, segs))
     tool = checked.program.robot.fk(d.samples.q[rows])[0]
-    return tool, np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    v = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    return (tool, v, rows) if rows_too else (tool, v)
 
 
 def test_a_pen_stroke_keeps_moving_through_its_corners_by_default():
@@ -192,9 +194,7 @@ def test_a_line_runs_on_into_an_arc_and_out_of_it():
     assert d.ok, d.diagnostics
     segs = [(i, s) for i, s in enumerate(d.plan.segments) if s.label == "line"]
     assert [s.span.line for _, s in segs] == [9, 10, 11]  # one segment per stroke, at its own line
-    rows = np.flatnonzero(np.isin(d.samples.segment, [i for i, _ in segs]))
-    tool = checked.program.robot.fk(d.samples.q[rows])[0]
-    v = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    tool, v, rows = tool_and_speed(checked, d, rows_too=True)
     joins = np.array([[200, 20, 15], [200, -20, 15]], dtype=float)  # (200, -20) is also where it starts
     near = np.min(np.linalg.norm(tool[1:, None, :] - joins[None], axis=2), axis=1) < 3.0
     inside = (np.arange(len(v)) > len(v) * 0.1) & (np.arange(len(v)) < len(v) * 0.9)
@@ -223,9 +223,7 @@ def test_straight_moves_blend_into_each_other():
     segs = [(i, s) for i, s in enumerate(d.plan.segments) if s.label == "straight move"]
     assert [s.span.line for _, s in segs] == [7, 8, 9]  # one segment per move, at its own line
     assert [s.settle for _, s in segs] == [False, False, True]  # it stops (and settles) at the end only
-    rows = np.flatnonzero(np.isin(d.samples.segment, [i for i, _ in segs]))
-    tool = checked.program.robot.fk(d.samples.q[rows])[0]
-    v = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(d.samples.t_s[rows])
+    tool, v = tool_and_speed(checked, d, "straight move")
     closest = np.min(np.linalg.norm(tool[:, None, :] - WAYPOINTS[None], axis=2), axis=0)
     assert np.all(closest <= 10.0) and np.all(closest > 2.0)  # within the blend of each waypoint, round
     near = np.min(np.linalg.norm(tool[1:, None, :] - WAYPOINTS[None], axis=2), axis=1) < 8.0

@@ -122,9 +122,9 @@ def to_lsp_diagnostic(d: Diagnostic, uri: str, codec: PositionCodec, lines) -> T
         message += f"\nnote: {note}"
     if d.help:
         message += f"\nhelp: {d.help}"
-    related = [T.DiagnosticRelatedInformation(T.Location(uri if s.file == (span.file if span else s.file) else
-                                                         _file_uri(s.file), span_range(s, codec, lines)), label or "here")
-               for s, label in d.related]
+    related = [T.DiagnosticRelatedInformation(
+        T.Location(uri if span is None or s.file == span.file else _file_uri(s.file), span_range(s, codec, lines)),
+        label or "here") for s, label in d.related]
     return T.Diagnostic(range=where, message=message, severity=T.DiagnosticSeverity.Error if d.severity is Severity.ERROR
                         else T.DiagnosticSeverity.Warning, code=d.code, source=SOURCE,
                         related_information=related or None,

@@ -39,15 +39,17 @@ def key_rows(dry, count: int = 8) -> np.ndarray:
     return np.array(sorted(set(ends)))
 
 
-def pen_down_mask(checked, dry) -> np.ndarray:
-    """Samples where the pen touches the paper (the tool at paper height inside a drawing)."""
+def pen_down_mask(checked, dry, tool=None) -> np.ndarray:
+    """Samples where the pen touches the paper (the tool at paper height inside a drawing);
+    ``tool`` (N, 3) mm: the samples' tool points, when the caller has them already."""
     z_paper = checked.scene.paper_z_mm
     s = dry.samples
     if z_paper is None:
         return np.zeros(len(s), dtype=bool)
     labels = np.array([seg.label for seg in dry.plan.segments] + ["start"])
     drawing = np.isin(labels[s.segment], ["line", "arc"])
-    tool = checked.robot.fk(np.nan_to_num(s.q))[0]
+    if tool is None:
+        tool = checked.robot.fk(np.nan_to_num(s.q))[0]
     return drawing & (np.abs(tool[:, 2] - z_paper) < 0.5)
 
 

@@ -43,8 +43,9 @@ def _r(a) -> list:
     return [None if not math.isfinite(v) else (int(v) if v == int(v) else v) for v in a.ravel().tolist()]
 
 
-def sample_kinds(checked, dry) -> np.ndarray:
-    """Per sample, an index into ``KINDS``: what the tool is doing."""
+def sample_kinds(checked, dry, tool=None) -> np.ndarray:
+    """Per sample, an index into ``KINDS``: what the tool is doing (``tool``: the samples' tool
+    points (N, 3) mm, if already known)."""
     from .plotting import pen_down_mask
 
     s = dry.samples
@@ -54,7 +55,7 @@ def sample_kinds(checked, dry) -> np.ndarray:
     kind = np.full(len(s), KINDS.index("travel"))
     kind[carrying] = KINDS.index("carry")
     kind[knob] = KINDS.index("knob")
-    kind[pen_down_mask(checked, dry)] = KINDS.index("pen")
+    kind[pen_down_mask(checked, dry, tool)] = KINDS.index("pen")
     return kind
 
 
@@ -105,7 +106,7 @@ def page_data(checked, dry, title: str, every_s: float | None = None, log=None, 
     segs = dry.plan.segments
     q = np.nan_to_num(s.q)
     tool = robot.fk(q)[0] if len(s) else np.zeros((0, 3))
-    kinds = sample_kinds(checked, dry)
+    kinds = sample_kinds(checked, dry, tool)
     end = float(s.t_s[-1]) if len(s) else 0.0
     step = max(every_s or DEFAULT_EVERY_S, end / (MAX_FRAMES - 1) if end > 0 else 0.0)
     frame_t = np.arange(0.0, end, step) if end > 0 else np.zeros(1)
@@ -203,9 +204,9 @@ def _moved_cubes(segs, s, tool) -> list:
         if seg.carried_mm > 0:
             gone = gone | {k for k in seg.touching if k[0] == "cube"}
             put = None
-            rows = np.flatnonzero(s.segment == i)
-            if rows.size:
-                x, y, z = (float(v) for v in tool[rows[-1]])
+            last = int(np.searchsorted(s.segment, i, side="right")) - 1  # segments run in order
+            if last >= 0 and s.segment[last] == i:
+                x, y, z = (float(v) for v in tool[last])
                 half = seg.carried_mm / 2
                 last = (round(x, 1), round(y, 1), round(z, 1), half, half, half, round(math.atan2(y, x), 4))
         elif gone and put is None and i > 0 and segs[i - 1].carried_mm > 0 and segs[i - 1].op_index == op:

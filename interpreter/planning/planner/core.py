@@ -12,6 +12,7 @@ Units: mm, rad, s inside; every segment keeps the span and call stack of its op.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -282,6 +283,36 @@ class PlanContext:
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
             settle=settle, **self.world()))
         self.q = q_end.copy()
+
+    def blended_segments(self, blended, owners, pitch: float, motion: O.Motion, label: str, op_indices=None,
+                         settle_last: bool = False, notes=None) -> None:
+        """One Cartesian segment per part of a blended path (``blend.BlendedPath``) from where the
+        tool is, each at its owner's span (``owners[k]`` becomes ``self.op``, and ``op_indices[k]``,
+        when given, ``self.op_index``; ``notes[k]``, when given, is explained there), with the
+        pitch turning from the tool's to ``pitch`` (rad) along the whole path; the op in force
+        before is restored after."""
+        pitch0 = self.tool()[1]
+        d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+        timed = dataclasses.replace(motion, profile="linear", duration_s=None)
+        total, done = blended.duration_s, 0.0
+        saved = (self.op_index, self.op)
+        try:
+            for k, (owner, part) in enumerate(zip(owners, blended.parts)):
+                self.op = owner
+                if op_indices is not None:
+                    self.op_index = op_indices[k]
+
+                def path(s, geometry=part.path, a=done / total, share=part.duration_s / total):
+                    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+                    return geometry(s), pitch0 + d_pitch * (a + share * s)
+
+                done += part.duration_s
+                self.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / total, timed, label,
+                               settle=settle_last and k == len(blended.parts) - 1, duration_s=part.duration_s)
+                if notes is not None and notes[k]:
+                    self.explain(notes[k])
+        finally:
+            self.op_index, self.op = saved
 
     def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
                  settle: bool = False) -> None:

@@ -117,31 +117,22 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
                      cuts=range(1, j - i + 1))
     if len(b.parts) != j - i + 1:
         return False
-    d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
-    timed = O.Motion(pitch, False, motion.elbow_up, None, motion.speed_mm_s, None, "linear", motion.ramp_share, True)
     start, pose, diags = len(ctx.out.segments), ctx.pose(), len(ctx.out.diagnostics)
-    saved, done = (ctx.op_index, ctx.op), 0.0
-    try:
-        for k, part in zip(range(i, j + 1), b.parts):
-            ctx.op_index, ctx.op = k, ops[k]  # each segment (and diagnostic) at its own move
-
-            def path(s, geometry=part.path, a=done / b.duration_s, share=part.duration_s / b.duration_s):
-                s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-                return geometry(s), pitch0 + d_pitch * (a + share * s)
-
-            done += part.duration_s
-            ctx.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / b.duration_s, timed,
-                          "straight move", settle=k == j, duration_s=part.duration_s)
-            corner = b.corners[k - i] if k < j else None
-            ctx.explain(f"straight line to ({fmt_point(targets[k - i])})" +
-                        (f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[k - i]:.0f} mm/s"
-                         if corner is not None and corner.used_mm > 0 else
-                         (" (it turns back on itself: a stop)" if corner is not None else "")))
+    notes = []
+    for n in range(j - i + 1):
+        note = f"straight line to ({fmt_point(targets[n])})"
+        corner = b.corners[n] if n < j - i else None
+        if corner is not None:
+            note += (f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[n]:.0f} mm/s"
+                     if corner.used_mm > 0 else " (it turns back on itself: a stop)")
+        notes.append(note)
+    try:  # each segment (and diagnostic, and explanation) at its own move
+        ctx.blended_segments(b, ops[i:j + 1], pitch, motion, "straight move", op_indices=range(i, j + 1),
+                             settle_last=True, notes=notes)
     except PlanError:
         del ctx.out.segments[start:]
         del ctx.out.diagnostics[diags:]
         ctx.restore_pose(pose)
-        ctx.op_index, ctx.op = saved
         for k in range(i, j + 1):
             ctx.out.explain.pop(k, None)
         return False

@@ -304,7 +304,7 @@ def _trim_ends(pts: np.ndarray, lead_mm: float, tail_mm: float) -> np.ndarray:
 
 
 def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Motion,
-                   ramps: list | None = None) -> tuple[np.ndarray, float]:
+                     ramps: list | None = None) -> tuple[np.ndarray, float]:
     """Strokes drawn one after the other without a stop (each starts where the one before ended),
     their corners blended (``blend.py``): one timed path from where the tool is, cut into one
     Cartesian segment per stroke at the period nearest the middle of the corner where they meet,
@@ -312,7 +312,7 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
     corner where two strokes meet blends by the smaller of their blends; an arc in the chain is
     followed along its own curve (``_chain_points``)."""
     start = len(ctx.out.segments)
-    here, pitch0 = ctx.tool()
+    here, _ = ctx.tool()
     pts, blends, cuts = [here[None, :]], [], []
     names = ["start"]  # what each point of the path is, for --explain
     ramps = ramps or [(False, False)] * len(lines)
@@ -340,22 +340,7 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
     pts = np.vstack(pts)
     blends = np.array(blends[:max(len(pts) - 2, 0)])
     b = blended_path(pts, blends, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period, cuts=cuts)
-    d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
-    timed = dataclasses.replace(motion, profile="linear", duration_s=None)
-    saved, done = ctx.op, 0.0
-    try:
-        for line, part in zip(lines, b.parts):
-            ctx.op = line  # each segment (and each diagnostic) at its own line
-
-            def path(s, geometry=part.path, a=done / b.duration_s, share=part.duration_s / b.duration_s):
-                s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-                return geometry(s), pitch0 + d_pitch * (a + share * s)
-
-            done += part.duration_s
-            ctx.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / b.duration_s, timed, "line",
-                          duration_s=part.duration_s)
-    finally:
-        ctx.op = saved
+    ctx.blended_segments(b, lines, pitch, motion, "line")  # each segment (and diagnostic) at its own stroke
     if len(lines) == 1 and lines[0].motion.command_s is not None:  # `in T`: the whole line
         ctx.fit_segments(start, lines[0].motion.command_s, "line")
     shrunk = [c for c in b.corners if 0 < c.used_mm < c.asked_mm - 1e-9 and c.asked_mm < ARC_CHAIN_BLEND]
