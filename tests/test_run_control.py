@@ -34,6 +34,21 @@ def _read_until(proc, predicate, timeout=60.0):
     return None
 
 
+def _held_still(events: int):
+    """A predicate over progress events: true once ``events`` in a row report the same time."""
+    seen = []
+
+    def still(event) -> bool:
+        if "t_s" not in event:
+            return False
+        if seen and event["t_s"] != seen[-1]:
+            seen.clear()
+        seen.append(event["t_s"])
+        return len(seen) >= events
+
+    return still
+
+
 def test_space_pauses_mid_motion_and_resumes_to_the_end(tmp_path):
     prog = tmp_path / "long.arm"
     prog.write_text(LONG_MOVE)
@@ -47,10 +62,12 @@ def test_space_pauses_mid_motion_and_resumes_to_the_end(tmp_path):
                             text=True)
     os.close(slave)
     try:
-        # well into the long move (line 4), pause; a second later (wall time), resume
+        # well into the long move (line 4), pause; once the run says it has held still for a second
+        # (its own progress events, 0.2 s apart on its clock, all at one time), resume: a stalled
+        # host makes this later, never shorter
         assert _read_until(proc, lambda e: e.get("line", "").endswith(":4") and e["t_s"] > 3.0) is not None
         os.write(master, b" ")
-        time.sleep(1.0)
+        assert _read_until(proc, _held_still(events=6)) is not None
         os.write(master, b" ")
         _, err = proc.communicate(timeout=120)
     finally:
