@@ -105,6 +105,7 @@ class DynamixelBus:
         self.ph = PacketHandler(profile.protocol)
         self.fast_read = False
         self.stream_profile_ms = (20, 10)
+        self.position_gains: list[tuple[int, int]] = []  # (P, I) per joint, read by setup()
         self._goal_writer = None
         self._current_writer = None
         self._state_reader = None
@@ -244,6 +245,9 @@ class DynamixelBus:
             for name, value in wanted.items():
                 self.write(sid, name, value)
         self.set_profile_ms(*self.stream_profile_ms)
+        #: the joints' position loop gains, read back (the runtime's load feed-forward needs them)
+        self.position_gains = [(self.read(sid, "Position_P_Gain"), self.read(sid, "Position_I_Gain"))
+                               for sid in self.ids if sid != self.gripper_id]
         self.write(self.gripper_id, "Goal_Current", 0)
         self._goal_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Position"].address, 4)
         self._current_writer = GroupSyncWrite(self.port, self.ph, self.table["Goal_Current"].address, 2)

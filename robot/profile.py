@@ -85,6 +85,27 @@ class CollisionModel:
 
 
 @dataclass(frozen=True)
+class LoadLink:
+    """One link's weight: ``mass_kg`` with its centre of mass ``com_share`` of the way from frame
+    ``from_frame`` to frame ``to_frame`` (indices into kinematics.FRAME_NAMES)."""
+
+    mass_kg: float
+    from_frame: int
+    to_frame: int
+    com_share: float
+
+
+@dataclass(frozen=True)
+class LoadModel:
+    """The arm's own weight as its joints feel it (``[load]``): the links, the servo's stall torque
+    (N·m at PWM 100 %) and the static friction its gearbox holds without PWM (N·m)."""
+
+    links: tuple[LoadLink, ...]
+    stall_torque_nm: float
+    static_friction_nm: float
+
+
+@dataclass(frozen=True)
 class RobotProfile:
     """A validated robot profile. ``digest`` is the SHA-256 of the file's bytes."""
 
@@ -104,6 +125,7 @@ class RobotProfile:
     home_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     base_play_gain: float = 0.0
     collision: CollisionModel | None = None  # None: the profile has no [collision] table
+    load: LoadModel | None = None  # None: no [load] table (no feed-forward of the arm's weight)
 
     @property
     def joint_limits_rad(self) -> np.ndarray:
@@ -235,6 +257,7 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
     base_play_gain = drawing.number("base_play_gain", low=0.0, high=1.0)
 
     collision = _collision(r.sub("collision"), source) if "collision" in r.table else None
+    load = _load(r.sub("load"), source) if "load" in r.table else None
 
     bus = r.sub("bus")
     protocol = bus.number("protocol")
@@ -258,23 +281,18 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
         home_rad=home,
         base_play_gain=base_play_gain,
         collision=collision,
+        load=load,
     )
 
 
 def _collision(r: "_Reader", source: str) -> CollisionModel:
-    from .collision import FRAME_INDEX, LinkShape
+    from .collision import LinkShape
 
     links = []
     tables = r.get("links", list)
     for i, table in enumerate(tables):
         lr = _Reader(table, source, f"collision.links[{i}]")
-        frames = []
-        for end in ("from", "to"):
-            frame = lr.string(f"{end}_frame")
-            if frame not in FRAME_INDEX:
-                raise ProfileError(source, lr.key(f"{end}_frame"), f"unknown frame {frame!r}",
-                                   help="frames: " + ", ".join(FRAME_INDEX))
-            frames.append(FRAME_INDEX[frame])
+        frames = [_frame_index(lr, f"{end}_frame", source) for end in ("from", "to")]
         finger = lr.integer("finger", low=-1, high=1) if "finger" in lr.table else 0
         links.append(LinkShape(lr.string("name"), frames[0], tuple(lr.vector("from_mm", 3)), frames[1],
                                tuple(lr.vector("to_mm", 3)), lr.number("radius_mm", low=0.0, high=500.0), finger))
@@ -288,6 +306,27 @@ def _collision(r: "_Reader", source: str) -> CollisionModel:
                                help="parts: " + ", ".join(names))
         pairs.append((names.index(pair[0]), names.index(pair[1])))
     return CollisionModel(tuple(links), r.number("margin_mm", low=0.0, high=100.0), tuple(pairs))
+
+
+def _frame_index(r: "_Reader", key: str, source: str) -> int:
+    """The frame named at ``key`` (kinematics.FRAME_NAMES), as its index."""
+    from .collision import FRAME_INDEX
+
+    frame = r.string(key)
+    if frame not in FRAME_INDEX:
+        raise ProfileError(source, r.key(key), f"unknown frame {frame!r}", help="frames: " + ", ".join(FRAME_INDEX))
+    return FRAME_INDEX[frame]
+
+
+def _load(r: "_Reader", source: str) -> LoadModel:
+    links = []
+    for i, table in enumerate(r.get("links", list)):
+        lr = _Reader(table, source, f"load.links[{i}]")
+        frames = [_frame_index(lr, f"{end}_frame", source) for end in ("from", "to")]
+        links.append(LoadLink(lr.number("mass_kg", low=0.0, high=100.0), frames[0], frames[1],
+                              lr.number("com_share", low=0.0, high=1.0)))
+    return LoadModel(tuple(links), r.number("stall_torque_nm", low=0.01, high=1000.0),
+                     r.number("static_friction_nm", low=0.0, high=1000.0))
 
 
 def _joint(r: "_Reader", index: int) -> Joint:

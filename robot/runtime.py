@@ -21,6 +21,7 @@ from .bus import BusError, DynamixelBus
 from .errors import ArmError
 from .files import atomic_output
 from .host_clock import HostClock
+from .servo_profile import streaming_lag_periods
 from .stop_signals import STOP_SIGNALS, ignore_stop_signals, install_interrupt  # noqa: F401 - re-exported
 
 
@@ -52,6 +53,8 @@ class RunOptions:
     speed_share: float = 1.0  # the speed override, 0.1..1: the program's timeline plays this much slower
     start_row: int = 0  # `--from LINE`: the timeline row the program starts at (the approach goes there)
     follow: bool = True  # correct, during motions too, what the load leaves (Runtime._follow, FOLLOW_*)
+    lead: bool = True  # send the joints' goals early by the streaming profile's lag (Runtime.lead_periods)
+    load_model: bool = True  # add to the goals what the arm's weight will hold each joint short by (robot.load)
 
 
 @dataclass
@@ -72,13 +75,18 @@ class RunReport:
     cycles: int = 0
     lateness_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     settles: list = field(default_factory=list)
-    max_deviation_mm: float = 0.0
+    max_deviation_mm: float = 0.0  # the tool from the plan at the same moment (reads just after a stall apart)
+    max_deviation_at: str = ""  # the program line of that read
+    deviation_after_stalls_mm: float = 0.0  # the largest in the reads just after a stall of the host
+    read_deviation_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per read (NaN: approach)
+    read_after_stall: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # per read
     sent_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sent: np.ndarray = field(default_factory=lambda: np.zeros((0, 5), dtype=np.int32))
     sent_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
     read_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     read: np.ndarray = field(default_factory=lambda: np.zeros((0, 5), dtype=np.int32))
     read_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    read_pos: np.ndarray = field(default_factory=lambda: np.zeros(0))  # periods into the timeline; NaN: approach
     warnings: list = field(default_factory=list)
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
     slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
@@ -100,7 +108,7 @@ class RunReport:
 
     def _write_log(self, path: str, meta: dict) -> None:
         np.savez_compressed(path, sent_t=self.sent_t, sent=self.sent, sent_row=self.sent_row, read_t=self.read_t,
-                            read=self.read, read_row=self.read_row, lateness_s=self.lateness_s,
+                            read=self.read, read_row=self.read_row, read_pos=self.read_pos, lateness_s=self.lateness_s,
                             meta_json=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8))
 
 
@@ -137,15 +145,24 @@ class Runtime:
         self.control = RunControl(self.opt.speed_share, ramp_s=limits.max_speed_rad_s / limits.max_acceleration_rad_s2)
         self._hold_bias: np.ndarray | None = None  # the last settle's correction, kept while its pose is held
         self._follow_bias = np.zeros(5)  # ticks added to the joints' goals: what the load leaves (see _follow)
+        self._motion_bias = np.zeros(4)  # ticks added in each joint's direction of motion (see _follow)
         self._held_pose: np.ndarray | None = None
         self._sent_t, self._sent, self._sent_row = [], [], []
-        self._read_t, self._read, self._read_row = [], [], []
+        self._read_t, self._read, self._read_row, self._read_pos = [], [], [], []
         self._lateness = []
+        self._stall_reads: list[int] = []
         self._last_progress = 0.0
         self.missed_reads = 0
         self._t0 = 0.0
         self._lo, self._hi = robot.joint_tick_limits
         self._glo, self._ghi = robot.gripper_tick_limits
+
+    @property
+    def lead_periods(self) -> float:
+        """How many periods early the joints' goals go out: the lag the servos' streaming profile
+        adds (``servo_profile.streaming_lag_periods``), so the arm is where the plan says on time."""
+        total_ms, accel_ms = self.bus.stream_profile_ms
+        return streaming_lag_periods(total_ms, accel_ms, self.profile.control_period_s * 1000.0)
 
     # -- safety -----------------------------------------------------------------------------------
     def _safe(self, ticks) -> np.ndarray:
@@ -164,7 +181,13 @@ class Runtime:
 
     MAX_MISSED_READS = 3  # cycles in a row whose state read fails (after the bus's own retries)
 
-    def _read_state(self, row: int):
+    def _read_state(self, row: int, pos: float = math.nan, since: float | None = None, rate: float = 1.0):
+        """The servos' state, logged with ``row`` and ``pos``: where on the timeline the run was (in
+        periods; NaN outside the program's own stream). With ``since`` (the clock when the timeline
+        was at ``pos``, moving ``rate`` periods a period) the logged moment is that of the read
+        itself, the middle of its request and its answer: a read the host or a servo delays finds
+        the arm further on. A read that takes longer than a period is counted with the stalls."""
+        before = self.clock.now()
         for missed in range(self.MAX_MISSED_READS):
             try:
                 state = self.bus.read_state()
@@ -174,9 +197,15 @@ class Runtime:
                     raise
                 self.missed_reads += 1
                 self.clock.sleep(self.period)
-        self._read_t.append(self.clock.now() - self._t0)
+        after = self.clock.now()
+        if since is not None:
+            pos += ((before + after) / 2 - since) / self.period * rate
+            if after - before > self.period:  # stalled inside the read: its moment is uncertain
+                self._stall_reads.append(len(self._read))
+        self._read_t.append(after - self._t0)
         self._read.append(state.position.copy())
         self._read_row.append(row)
+        self._read_pos.append(pos)
         return state
 
     # -- the run ----------------------------------------------------------------------------------
@@ -187,7 +216,7 @@ class Runtime:
         try:
             self.bus.open()
             self.bus.ping_all()
-            self.bus.setup(self.period)
+            self.bus.setup(self.profile.control_period_s)  # in the servos' own time (an emulator may run faster)
             state = self.bus.read_state()
             present = state.position
             present = self._into_limits(present)  # torque goes on here
@@ -222,7 +251,8 @@ class Runtime:
         report.sent = np.array(self._sent, dtype=np.int32).reshape(-1, 5)
         report.read_t, report.read_row = np.array(self._read_t), np.array(self._read_row, dtype=np.int32)
         report.read = np.array(self._read, dtype=np.int32).reshape(-1, 5)
-        report.max_deviation_mm = self._deviation(report)
+        report.read_pos = np.array(self._read_pos, dtype=float)
+        self._deviation(report)
         report.missed_reads = self.missed_reads
         return report
 
@@ -331,6 +361,8 @@ class Runtime:
         next_settle = 0
         pos = float(times[0])  # where on the timeline we are, in periods
         i = 0  # the row at or before pos
+        lead = self.lead_periods if report is not None and self.opt.lead else 0.0
+        feed = self._load_offsets(ticks) if report is not None and self.opt.follow and self.opt.load_model else None
         crossed = -1  # the last row whose start-of-row actions (segment, gripper current) are done
         current_units = None
         last_seg = None
@@ -341,14 +373,15 @@ class Runtime:
                 return int(rows[i])
             now = clock.now()
             late = now - next_deadline
+            # the speed override slows the program's own timeline (never the approach): every
+            # speed and acceleration of the plan scales down with it, so no limit is exceeded
+            share = self.control.share(now) if report is not None else 1.0
             if last_cycle is not None:
                 gap = now - last_cycle
                 capped = min(gap / period, MAX_ADVANCE_ROWS)
                 if gap > MAX_ADVANCE_ROWS * period:
                     self._stall(gap, gap - capped * period, int(rows[i]))
-                # the speed override slows the program's own timeline (never the approach): every
-                # speed and acceleration of the plan scales down with it, so no limit is exceeded
-                pos += capped * (self.control.share(now) if report is not None else 1.0)
+                pos += capped * share
             last_cycle = now
             if report is not None:
                 self._lateness.append(max(0.0, late))
@@ -362,13 +395,25 @@ class Runtime:
             while i + 1 < n and times[i + 1] <= pos + 1e-9:
                 i += 1
             follow = report is not None and self.opt.follow
-            frac = (pos - times[i]) / (times[i + 1] - times[i]) if i + 1 < n else 0.0
+            planned, goal = _plan_at(ticks, times, i, pos)  # the plan at pos: float ticks, goal ticks
             step = (ticks[i + 1] - ticks[i]).astype(float) if i + 1 < n else np.zeros(ticks.shape[1])
-            planned = ticks[i] + frac * step  # the plan at pos (float ticks)
-            goal = ticks[i] if frac < 1e-9 else np.rint(planned).astype(np.int64)
-            if follow:  # the running correction of what the load leaves (see _follow)
+            # the plan where the next cycle will be (never past the next settle point or the end):
+            # the joints' goals lead towards it by the servos' lag, so they get there on time
+            limit = float(times[settles[next_settle]]) if next_settle < len(settles) else end
+            nxt = min(pos + share, limit)
+            j = int(np.searchsorted(times, nxt, side="right")) - 1
+            aim = planned
+            if lead and nxt > pos:
+                aim = _lead(planned, _plan_at(ticks, times, j, nxt)[0], lead)
                 goal = goal.copy()
-                goal[:4] += np.rint(self._follow_bias[:4]).astype(np.int64)
+                goal[:4] = np.rint(aim[:4]).astype(np.int64)  # the gripper keeps its time
+            velocity = step[:4] / (times[i + 1] - times[i]) if i + 1 < n else np.zeros(4)  # ticks a period
+            if follow:  # the running correction of what the load leaves (see _follow), and its model
+                offset = self._follow_bias[:4] + _moving_weight(velocity) * np.sign(velocity) * self._motion_bias
+                if feed is not None:
+                    offset = offset + _plan_at(feed, times, j, nxt)[0]
+                goal = goal.copy()
+                goal[:4] = np.rint(aim[:4] + offset).astype(np.int64)
             row = int(rows[i])
             self.current_row = row  # APPROACH_ROW during the approach
             if report is not None:
@@ -392,20 +437,20 @@ class Runtime:
                 else:
                     self._hold_bias = None
             self._send(goal, row)
-            state = self._read_state(row)
+            state = self._read_state(row, pos, since=now, rate=share) if report is not None else self._read_state(row)
             if follow and not at_settle:
-                per_period = np.abs(step[:4]).max() / (times[i + 1] - times[i]) if i + 1 < n else 0.0
-                self._follow(planned, state.position, per_period)
+                self._follow(planned, state.position, velocity)
             self._cycles += 1
             if report is not None and (self._cycles % self.opt.hardware_check_every == 0 or self._missed_hw):
                 self._check_hardware()
             if report is not None:
                 self._progress(row, at_s=pos * self.profile.control_period_s)
             if at_settle and report is not None:
+                modelled = feed[i] if follow and feed is not None else np.zeros(4)
                 push = self._settle(self.t.ticks[row].astype(np.int64), row, report,
-                                    start=np.rint(self._follow_bias).astype(np.int64) if follow else None)
+                                    start=np.rint(self._follow_bias[:4] + modelled).astype(np.int64) if follow else None)
                 if follow:
-                    self._follow_bias[:4] = push  # what the settle found is the load there
+                    self._follow_bias[:4] = push - modelled  # what the settle found beyond the model
                 self._check_grip(row, report)
             if at_settle:
                 next_deadline = clock.now()  # the schedule restarts after a settle
@@ -415,23 +460,48 @@ class Runtime:
             next_deadline += period
             clock.sleep_until(next_deadline)
 
-    def _follow(self, planned, present, speed_ticks: float) -> None:
-        """The running correction: the joints' goals carry a bias that a slow integral of the
-        error (the plan now less the position read) builds up, by at most FOLLOW_STEP_TICKS a
-        cycle and FOLLOW_MAX_TICKS in all; so a joint the arm's weight holds short (a position loop
-        without integral gain) is corrected during the motion, not only at its end, and never by
-        a jump. An error within FOLLOW_DEADBAND_TICKS is left alone, so a held pose gets one goal,
-        not a goal that hunts by a tick. It learns only while the plan moves slowly (``speed_ticks`` a period, the fastest
-        joint's: fully below FOLLOW_SLOW_TICKS / 2, not at all above FOLLOW_SLOW_TICKS): the load
-        is static, and a fast move's error is the servos' own lag behind their goals, which it
-        must not learn (the deviation measure allows for that lag)."""
-        learn = min(max(2.0 - 2.0 * speed_ticks / FOLLOW_SLOW_TICKS, 0.0), 1.0)
-        if learn <= 0.0:
-            return
+    def _load_offsets(self, ticks) -> np.ndarray | None:
+        """Per row (K, 4) float ticks to add to the joints' goals: what the arm's weight will hold
+        each joint short by there (``robot.load.sag_ticks``, with the gains read from the servos);
+        None when the profile has no ``[load]``. A joint with integral gain carries its load itself
+        and gets none."""
+        from . import load
+
+        gains = getattr(self.bus, "position_gains", None) or []
+        if self.profile.load is None or len(gains) < 4:
+            return None
+        q = self.robot.ticks_to_joints(np.asarray(ticks)[:, :4], check=False)
+        unit = load.sag_ticks(self.robot, q, 128.0)  # at K_P = 1: scaled by each joint's own below
+        scale = np.array([128.0 / p if p > 0 and i == 0 else 0.0 for p, i in gains[:4]])
+        return -unit * scale
+
+    def _follow(self, planned, present, velocity_ticks) -> None:
+        """The running correction: the joints' goals carry biases that slow integrals of the error
+        (the plan now less the position read) build up, by at most FOLLOW_STEP_TICKS a cycle; so
+        what the load leaves (beyond the load model) is corrected during the motion, not only at
+        its end, and never by a jump. An error within FOLLOW_DEADBAND_TICKS is left alone, so a
+        held pose gets one goal, not a goal that hunts by a tick.
+
+        Two biases, told apart by the plan's speed (``velocity_ticks`` (4,) a period):
+        - the static one (what the weight leaves, FOLLOW_MAX_TICKS at most) learns while the plan
+          moves slowly: fully while the fastest joint makes under FOLLOW_SLOW_TICKS / 2 a period,
+          not at all above FOLLOW_SLOW_TICKS;
+        - the moving one, per joint and signed by its direction (FOLLOW_MOTION_MAX_TICKS at most),
+          learns what a joint leaves while it moves fast (``_moving_weight``): the report saw
+          servos in time-based mode stop short of each goal (its §3.2), so a moving joint trails
+          by a little more than its profile's lag. It is added in the direction of motion, fading
+          out as the joint slows, so a reversal passes through zero, not a step.
+        """
         err = np.asarray(planned, dtype=float)[:4] - np.asarray(present, dtype=float)[:4]
         err = np.sign(err) * np.maximum(np.abs(err) - FOLLOW_DEADBAND_TICKS, 0.0)  # within a tick: leave it
-        step = np.clip(err * FOLLOW_GAIN * learn, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
-        self._follow_bias[:4] = np.clip(self._follow_bias[:4] + step, -FOLLOW_MAX_TICKS, FOLLOW_MAX_TICKS)
+        v = np.asarray(velocity_ticks, dtype=float)
+        learn = min(max(2.0 - 2.0 * float(np.abs(v).max()) / FOLLOW_SLOW_TICKS, 0.0), 1.0)
+        if learn > 0.0:
+            step = np.clip(err * FOLLOW_GAIN * learn, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
+            self._follow_bias[:4] = np.clip(self._follow_bias[:4] + step, -FOLLOW_MAX_TICKS, FOLLOW_MAX_TICKS)
+        moving = _moving_weight(v)
+        step = np.clip(err * np.sign(v) * FOLLOW_GAIN * moving, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
+        self._motion_bias = np.clip(self._motion_bias + step, -FOLLOW_MOTION_MAX_TICKS, FOLLOW_MOTION_MAX_TICKS)
 
     def _stall(self, gap_s: float, slip_s: float, row: int) -> None:
         """Record a cycle that came ``gap_s`` after the previous one (the host stalled)."""
@@ -439,6 +509,7 @@ class Runtime:
         if gap_s > self.longest_stall_s:
             self.longest_stall_s, self.longest_stall_row = gap_s, row
         self.stalls += 1
+        self._stall_reads.append(len(self._read))  # this cycle's read is the first after the stall
 
     def _check_hardware(self) -> None:
         """Hardware Error Status of every servo; a read that fails after the bus's retries is tried
@@ -472,7 +543,8 @@ class Runtime:
         deadline = self.clock.now() + self.opt.settle_timeout_s
         share, tries = 1.0, 0
         push = np.zeros(4, dtype=np.int64) if start is None else np.asarray(start, dtype=np.int64)[:4].copy()
-        state = self._read_state(row)
+        at = float(self.t.t_s[row]) / self.profile.control_period_s if row >= 0 else math.nan
+        state = self._read_state(row, at)
         while True:
             err = target[:4] - state.position[:4]
             if np.all(np.abs(err) <= tol) or self.clock.now() > deadline or self.stop_event.is_set():
@@ -486,7 +558,7 @@ class Runtime:
             tries += 1
             share = max(share * 0.7, 0.2)
             self.clock.sleep_until(self.clock.now() + 3 * self.period)
-            state = self._read_state(row)
+            state = self._read_state(row, at)
         if not push.any() and start is None:
             self._send(target, row)
         if report is not None:
@@ -563,32 +635,79 @@ class Runtime:
             self.out.write("\n")
 
     # -- after ------------------------------------------------------------------------------------
-    def _deviation(self, report: RunReport) -> float:
-        """The largest deviation over the program's own rows (the approach has no plan to follow)."""
-        program = report.read_row != APPROACH_ROW
-        if not program.any():
-            return 0.0
-        return float(tool_deviation_mm(self.robot, report.read[program, :4], report.read_row[program],
-                                       self.t.ticks[:, :4]).max())
+    def _deviation(self, report: RunReport) -> None:
+        """The largest deviation from the plan in time over the program's own reads (the approach
+        has no plan to follow), and where; the few reads after each stall of the host, while the
+        servos catch up with the goals' step, apart (``deviation_after_stalls_mm``)."""
+        program = np.flatnonzero(~np.isnan(report.read_pos))
+        if not program.size:
+            return
+        times = np.rint(self.t.t_s / self.profile.control_period_s)
+        dev = tool_deviation_mm(self.robot, report.read[program], report.read_pos[program], self.t.ticks, times)
+        after = np.zeros(len(report.read_pos), dtype=bool)
+        for k in self._stall_reads:
+            after[k:k + STALL_RECOVERY_READS] = True
+        report.read_deviation_mm = np.full(len(report.read_pos), np.nan)
+        report.read_deviation_mm[program] = dev
+        report.read_after_stall = after
+        stalled = after[program]
+        if stalled.any():
+            report.deviation_after_stalls_mm = float(dev[stalled].max())
+        if (~stalled).any():
+            worst = int(np.argmax(np.where(stalled, -1.0, dev)))
+            report.max_deviation_mm = float(dev[worst])
+            report.max_deviation_at = self.t.line_of(int(report.read_row[program[worst]]))
 
 
-FOLLOW_ROWS = 3  # a servo reaches a goal up to its 2-period profile (+1 read) after it is sent
+def _lead(now, next_cycle, lag_periods: float) -> np.ndarray:
+    """The goal (float ticks) that brings a servo from the plan ``now`` to the plan at the next
+    cycle, ``next_cycle``, when its streaming profile covers 1 / ``lag_periods`` of the way to a
+    goal in a period (``servo_profile.streaming_lag_periods``): x' = x + (g - x) / lag, so
+    g = x + lag (x' - x). At a constant speed this is the plan ``lag_periods`` ahead; while the plan
+    accelerates it is the exact inverse of the profile, which a goal taken further ahead is not
+    (it overshoots by the acceleration). It rests where the plan rests."""
+    return now + lag_periods * (next_cycle - now)
+
+
+def _plan_at(ticks, times, i: int, pos: float):
+    """The plan at ``pos`` periods, between row ``i`` (at or before it) and the next: float ticks
+    (5,), and the goal ticks (the row's own ticks when ``pos`` is on it, else rounded)."""
+    if i + 1 >= len(ticks):
+        return ticks[i].astype(float), ticks[i]
+    frac = (pos - times[i]) / (times[i + 1] - times[i])
+    planned = ticks[i] + frac * (ticks[i + 1] - ticks[i]).astype(float)
+    return planned, (ticks[i] if frac < 1e-9 else np.rint(planned).astype(np.int64))
+
+
+#: reads after a stall of the host while the servos catch up with the goal's step (each period
+#: halves what is left: 1/32 after five), counted apart from the deviation of the run
+STALL_RECOVERY_READS = 5
 FOLLOW_GAIN = 0.05  # of the error, a cycle: a time constant of 20 periods (0.2 s)
 FOLLOW_STEP_TICKS = 0.5  # the most the correction changes in a cycle
 FOLLOW_SLOW_TICKS = 4.0  # plan speeds (ticks a period) above which the correction does not learn
 FOLLOW_MAX_TICKS = SETTLE_MAX_TOTAL_TICKS
 FOLLOW_DEADBAND_TICKS = 0.5  # an error this small is left alone (the goals then stay as they are)
+FOLLOW_MOTION_MAX_TICKS = 6.0  # the most the moving bias adds in a joint's direction of motion
 
 
-def tool_deviation_mm(robot, read_ticks, read_row, planned_ticks) -> np.ndarray:
-    """Distance (K,) mm between the tool the servos reported and the planned tool, allowing the
-    servos their follow-up time: each read is compared with the nearest of the last few planned
-    rows before it."""
-    tool_read = robot.fk(robot.ticks_to_joints(np.asarray(read_ticks)[:, :4], check=False))[0]
-    best = np.full(len(tool_read), np.inf)
-    n = len(planned_ticks)
-    for lag in range(FOLLOW_ROWS + 1):
-        rows = np.clip(np.asarray(read_row) - lag, 0, n - 1)
-        q_plan = robot.ticks_to_joints(np.asarray(planned_ticks)[rows, :4], check=False)
-        best = np.minimum(best, np.linalg.norm(tool_read - robot.fk(q_plan)[0], axis=1))
-    return best
+def _moving_weight(velocity_ticks) -> np.ndarray:
+    """Per joint (4,), how much of the moving bias applies and learns at a plan speed of
+    ``velocity_ticks`` a period: none below FOLLOW_SLOW_TICKS / 2, all above FOLLOW_SLOW_TICKS."""
+    return np.clip(2.0 * np.abs(np.asarray(velocity_ticks, dtype=float)) / FOLLOW_SLOW_TICKS - 1.0, 0.0, 1.0)
+
+
+def tool_deviation_mm(robot, read_ticks, read_pos, planned_ticks, planned_periods) -> np.ndarray:
+    """Distance (K,) mm between the tool the servos reported and the tool the plan puts there at
+    that moment: each read against the plan interpolated at ``read_pos`` (K,) periods into the
+    timeline, whose rows ``planned_ticks`` (N, 4+) are at ``planned_periods`` (N,). In time, not
+    along the path: a servo that trails its goals counts by how far it trails."""
+    planned = np.asarray(planned_ticks)[:, :4].astype(float)
+    times = np.asarray(planned_periods, dtype=float)
+    pos = np.asarray(read_pos, dtype=float)
+    j = np.clip(np.searchsorted(times, pos, side="right") - 1, 0, max(len(times) - 2, 0))
+    nxt = np.minimum(j + 1, len(times) - 1)
+    span = np.where(nxt > j, times[nxt] - times[j], 1.0)
+    frac = np.clip((pos - times[j]) / span, 0.0, 1.0)[:, None]
+    at = planned[j] + frac * (planned[nxt] - planned[j])
+    tool = [robot.fk(robot.ticks_to_joints(t, check=False))[0] for t in (np.asarray(read_ticks)[:, :4], at)]
+    return np.linalg.norm(tool[0] - tool[1], axis=1)

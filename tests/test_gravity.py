@@ -59,9 +59,9 @@ def test_an_integral_gain_takes_the_error_out_by_itself():
 
 
 def test_the_running_correction_alone_takes_the_error_out_during_the_hold():
-    """No end-of-move correction: the running one (Runtime._follow) learns what the weight leaves
-    while the plan moves slowly or holds, and the arm ends within a tick and a half of its pose."""
-    report, _, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0)
+    """No end-of-move correction and no load model: the running one (Runtime._follow) learns what
+    the weight leaves while the plan moves slowly or holds, and the arm ends within a tick of its pose."""
+    report, _, t = run_on_emulator(LOADED, speed=4, settle_timeout_s=0.0, load_model=False)
     assert report.completed, report.stop_reason
     _, end = _final_error_ticks(report, t)
     assert end[SHOULDER] <= 1

@@ -78,7 +78,7 @@ def run_plot(args) -> int:
 
     log = read = rows = None
     if args.log:
-        log, read, rows = plotting.executed_tool_path(checked.robot, args.log)
+        log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log)
         if not len(rows):
             sys.stderr.write(f"warning: {args.log} has no positions from the program itself (the run stopped "
                              "before the first pose); drawing the plan alone\n")
@@ -86,11 +86,7 @@ def run_plot(args) -> int:
     title = f"{args.program} — {dry.samples.t_s[-1]:.1f} s" + ("" if dry.ok else " (up to its first error)")
     fig, axes = plotting.plot_program(checked, dry, title, log=log, geometry=args.geometry)
     if log is not None:
-        from armscript.robot import servo_map
-        from armscript.robot.runtime import tool_deviation_mm
-
-        planned = servo_map.joints_to_ticks(checked.robot.profile, np.nan_to_num(dry.samples.q), check=False)
-        dev = tool_deviation_mm(checked.robot, read[:, :4], rows, planned)
+        dev = plotting.log_deviation_mm(checked.robot, dry, read, rows, pos)
         axes["top"].set_title(f"seen from above; the executed path deviates up to {dev.max():.1f} mm", fontsize=9)
     _save(fig, args.output)
     print(f"wrote {args.output}")

@@ -38,6 +38,11 @@ def register(sub) -> None:
     rn.add_argument("--no-follow", action="store_true",
                     help="no running correction: what the load leaves is corrected only at the end of a move "
                          "(to compare; docs/runtime.md)")
+    rn.add_argument("--no-lead", action="store_true",
+                    help="send each goal at its own time, not early by the servos' streaming lag (to compare)")
+    rn.add_argument("--no-load-model", action="store_true",
+                    help="no feed-forward of the arm's weight from the profile's [load]; the running correction "
+                         "alone follows the load (to compare)")
     rn.add_argument("--from", dest="from_line", metavar="LINE",
                     help="start at this source line of the program (LINE or FILE:LINE): the arm approaches the "
                          "pose the program has there; the world is as the program has made it by then")
@@ -332,7 +337,8 @@ def run_run(args) -> int:
     port = bus.port_path
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
-                         start_row=start_row, follow=not args.no_follow)
+                         start_row=start_row, follow=not args.no_follow, lead=not args.no_lead,
+                         load_model=not args.no_load_model)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
     # Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream and hold. They stay caught to the end of
@@ -374,7 +380,10 @@ def _print_summary(args, timeline, report) -> None:
         "settle_points": len(report.settles),
         "settle_worst_ticks": int(abs(worst_settle.error_ticks).max()) if worst_settle else 0,
         "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
-        "max_deviation_mm": round(report.max_deviation_mm, 3),
+        "max_deviation_mm": round(report.max_deviation_mm, 3), "max_deviation_at": report.max_deviation_at or None,
+        "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
+        "compensation": {"lead": not getattr(args, "no_lead", False), "follow": not getattr(args, "no_follow", False),
+                         "load_model": not (getattr(args, "no_load_model", False) or getattr(args, "no_follow", False))},
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
         "missed_reads": report.missed_reads,
@@ -413,7 +422,10 @@ def _print_summary(args, timeline, report) -> None:
         out.write(f"the host stalled {report.stalls} time{'s' if report.stalls != 1 else ''} (longest "
                   f"{summary['longest_stall_ms']:.0f} ms at {report.longest_stall_at}); the program ran "
                   f"{report.slip_s:.2f} s later than planned, at its planned speed\n")
-    out.write(f"largest tool deviation from the plan: {report.max_deviation_mm:.1f} mm\n")
+    at = f" at {report.max_deviation_at}" if report.max_deviation_at else ""
+    stalled = (f" ({report.deviation_after_stalls_mm:.1f} mm just after the host stalled)"
+               if report.deviation_after_stalls_mm > report.max_deviation_mm else "")
+    out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}\n")
     for w in report.warnings:
         sys.stderr.write(f"warning: {w}\n")
 

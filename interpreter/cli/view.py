@@ -5,8 +5,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from armscript.robot.errors import UsageError
 from armscript.robot.files import refuse_overwriting, write_text_atomic
 
@@ -73,12 +71,9 @@ def run_view(args) -> int:
 
 def _log(checked, dry, path: str):
     """(executed tool points (K, 3) mm, their rows (K,), deviations (K,) mm) of a run log, or None."""
-    from armscript.robot import servo_map
-    from armscript.robot.runtime import tool_deviation_mm
-
     from ..views import plotting
 
-    points, read, rows = plotting.executed_tool_path(checked.robot, path)
+    points, read, rows, pos = plotting.executed_tool_path(checked.robot, path)
     if not len(rows):
         sys.stderr.write(f"warning: {path} has no positions from the program itself (the run stopped before "
                          "the first pose); showing the plan alone\n")
@@ -86,5 +81,4 @@ def _log(checked, dry, path: str):
     if rows.max() >= len(dry.samples):
         raise UsageError(f"{path}: the log has rows beyond this program's {len(dry.samples):,} samples",
                          help="give the log of a run of this program")
-    planned = servo_map.joints_to_ticks(checked.robot.profile, np.nan_to_num(dry.samples.q), check=False)
-    return points, rows, tool_deviation_mm(checked.robot, read[:, :4], rows, planned)
+    return points, rows, plotting.log_deviation_mm(checked.robot, dry, read, rows, pos)

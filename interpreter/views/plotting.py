@@ -154,23 +154,41 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
     return fig, {"arm": ax3, "top": top, "joints": jt}
 
 
-def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """From a run log: the tool positions (K, 3) mm of the positions read back while the program
-    ran, those positions (K, 5) ticks, and the timeline row each was read at (K,). The approach
-    to the first pose (logged at row -1) is left out: it has no plan to be drawn over."""
+    ran, those positions (K, 5) ticks, the timeline row each was read at (K,), and when, in
+    control periods into the timeline (K,; NaN in a log from before armscript logged it: the
+    caller takes the row's own time). The approach to the first pose (logged at row -1) is left
+    out: it has no plan to be drawn over."""
     from armscript.robot.errors import UsageError
 
     try:
         with np.load(log_path) as z:
             read, rows = np.asarray(z["read"]).reshape(-1, 5), np.asarray(z["read_row"]).reshape(-1)
+            pos = np.asarray(z["read_pos"], dtype=float).reshape(-1) if "read_pos" in z.files else np.full(len(rows), np.nan)
     except (OSError, KeyError, ValueError, TypeError, EOFError) as exc:
         raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
                          help="make one with `arm run ... --log RUN.npz`") from None
     from armscript.robot.runtime import APPROACH_ROW
 
+    if len(pos) != len(rows):
+        raise UsageError(f"{log_path}: not a run log (read_pos and read_row differ in length)",
+                         help="make one with `arm run ... --log RUN.npz`")
     program = rows != APPROACH_ROW
-    read, rows = read[program], rows[program]
-    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows
+    read, rows, pos = read[program], rows[program], pos[program]
+    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows, pos
+
+
+def log_deviation_mm(robot, dry, read, rows, pos) -> np.ndarray:
+    """The deviation (K,) mm of each read of a run log from the dry run's plan at its moment
+    (``runtime.tool_deviation_mm``); a read without its moment is taken at its row's time."""
+    from armscript.robot import servo_map
+    from armscript.robot.runtime import tool_deviation_mm
+
+    planned = servo_map.joints_to_ticks(robot.profile, np.nan_to_num(dry.samples.q), check=False)
+    times = np.rint(np.asarray(dry.samples.t_s) / robot.profile.control_period_s)
+    pos = np.where(np.isnan(pos), times[np.clip(rows, 0, len(times) - 1)], pos)
+    return tool_deviation_mm(robot, read[:, :4], pos, planned, times)
 
 
 MAX_FRAMES = 1200  # the most frames a GIF gets

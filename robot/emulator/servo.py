@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import protocol as p
+from ..servo_profile import share_done
 from ..control_table import (
     DRIVE_REVERSE, DRIVE_TIME_BASED, DRIVE_TORQUE_ON_BY_GOAL, ControlTable, Item, TICKS_PER_REV, VELOCITY_UNIT_RPM,
     indirect_data_addresses,
@@ -59,22 +60,9 @@ class _Profile:
     def at(self, t: float) -> tuple[float, bool]:
         """Position at time t and whether the profile is still running."""
         dt = t - self.t0
-        delta = self.end - self.start
         if dt >= self.total or self.total <= 0:
             return self.end, False
-        if dt <= 0:
-            return self.start, True
-        ta, tt = self.ta, self.total
-        if ta <= 0:  # rectangle: constant speed
-            return self.start + delta * dt / tt, True
-        v = delta / (tt - ta)  # cruise speed, ticks/s
-        a = v / ta
-        if dt < ta:
-            return self.start + 0.5 * a * dt * dt, True
-        if dt < tt - ta:
-            return self.start + 0.5 * a * ta * ta + v * (dt - ta), True
-        rest = tt - dt
-        return self.end - 0.5 * a * rest * rest, True
+        return self.start + (self.end - self.start) * share_done(dt, self.ta, self.total), True
 
     def velocity(self, t: float) -> float:
         """Profile speed at time t, ticks/s."""

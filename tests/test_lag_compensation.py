@@ -1,0 +1,139 @@
+"""The executed path matches the plan in time: goals sent early by the servos' streaming lag (the
+documented time-based profile), the arm's weight fed forward from the profile's [load], and what
+is left learned while it runs. Checked on the profile's arithmetic, on the physics, and on the
+emulated arm through the real SDK against the same program run without them."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from armscript.robot import load, load_robot
+from armscript.robot.emulator.servo import _Profile
+from armscript.robot.runtime import _lead
+from armscript.robot.servo_profile import share_done, streaming_lag_periods
+
+from conftest import run_on_emulator
+
+ROBOT = load_robot()
+
+
+def test_robotis_streaming_profile_trails_two_periods():
+    # ROBOTIS's own 20 ms / 10 ms time-based profile, a goal every 10 ms
+    assert streaming_lag_periods(20, 10, 10) == 2.0
+    assert streaming_lag_periods(20, 0, 10) == 2.0  # a rectangle covers half too
+    assert streaming_lag_periods(10, 5, 10) == 1.0  # a profile as long as the period: one period
+
+
+@settings(max_examples=40, deadline=None)
+@given(total_ms=st.floats(10, 80), accel_share=st.floats(0, 0.5), speed=st.floats(0.5, 30))
+def test_a_servo_replanned_every_period_trails_by_the_lag_the_profile_predicts(total_ms, accel_share, speed):
+    """The emulator's own profile (a move from rest, re-planned at each goal) fed a ramp of goals
+    settles that many periods behind."""
+    period_s, accel_ms = 0.010, total_ms * accel_share
+    x = 0.0
+    for k in range(400):
+        move = _Profile(0.0, x, speed * k, accel_ms / 1000, total_ms / 1000, 3)
+        x = move.at(period_s)[0]
+    lag = (speed * 399 - x) / speed  # periods behind the last goal, one period after it was sent
+    assert math.isclose(lag + 1, streaming_lag_periods(total_ms, accel_ms, 10.0), rel_tol=1e-3)
+
+
+def test_share_done_is_a_smooth_monotone_profile():
+    t = np.linspace(-0.005, 0.025, 301)
+    s = np.array([share_done(v, 0.008, 0.020) for v in t])
+    assert s[0] == 0 and s[-1] == 1 and np.all(np.diff(s) >= 0)
+    assert math.isclose(share_done(0.010, 0.008, 0.020), 0.5)  # symmetric about the middle
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=3, max_size=60), st.floats(1.0, 4.0))
+def test_the_lead_is_the_exact_inverse_of_the_profile(accelerations, lag):
+    """Whatever the plan does (accelerating, turning back), a servo that covers 1/lag of the way
+    to its goal each period is on the plan at every period when the goals come from ``_lead``."""
+    plan = np.cumsum(np.cumsum(accelerations))  # from rest, ticks
+    plan = np.concatenate([[0.0], plan])
+    x = plan[0]
+    for k in range(len(plan) - 1):
+        goal = _lead(plan[k], plan[k + 1], lag)
+        x = x + (goal - x) / lag
+        assert math.isclose(x, plan[k + 1], abs_tol=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-1.2, 1.2), min_size=4, max_size=4))
+def test_the_weights_torque_is_each_mass_times_its_lever(q):
+    """The energy derivative (robot.load) against statics: joints 2-4 turn about their y axes,
+    positive down, so a link's weight pulls a joint with m g times its centre's horizontal
+    distance ahead of the joint, along the arm."""
+    q = np.array(q)
+    tau = load.torques_nm(ROBOT, ROBOT.profile.load.links, q[None])[0]
+    frames = ROBOT.frames(q[None])[0]
+    forward = np.array([math.cos(q[0]), math.sin(q[0])])
+    expected = np.zeros(4)
+    for link in ROBOT.profile.load.links:
+        a, b = frames[link.from_frame, :3, 3], frames[link.to_frame, :3, 3]
+        centre = (a + link.com_share * (b - a)) / 1000.0
+        for j in range(1, 4):
+            if link.to_frame > j:  # the link moves with joint j
+                lever = float(np.dot(centre[:2] - frames[j, :2, 3] / 1000.0, forward))
+                expected[j] += link.mass_kg * load.G_M_S2 * lever
+    assert abs(tau[0]) < 1e-6
+    assert np.allclose(tau, expected, atol=2e-4)
+
+
+def test_an_outstretched_arm_sags_the_shoulder_and_a_raised_one_does_not():
+    out = ROBOT.ik(np.array([[300.0, 0.0, 60.0]]), pitch_deg=-30.0).joints
+    sag = load.sag_ticks(ROBOT, out, 800)[0]
+    assert abs(sag[1]) > 5 and sag[0] == 0
+    # the servo reads beyond its goal in the direction the weight pulls: the arm down (+q), +ticks
+    assert np.sign(sag[1]) == np.sign(load.torques_nm(ROBOT, ROBOT.profile.load.links, out)[0, 1])
+    up = np.array([[0.0, -1.4, 1.4, 0.0]])  # upper arm nearly upright, forearm level and short
+    assert np.all(np.abs(load.sag_ticks(ROBOT, up, 800)) < np.abs(sag).max())
+    assert np.all(load.sag_ticks(ROBOT, out, 0) == 0)  # no position loop: no meaning
+
+
+SQUARE = """robot "openmanipulator-x"
+settings { pitch -60 deg }
+move to (150, -40, 50)
+move to (230, -40, 50) straight at 40 mm/s
+move to (230, 40, 50) straight at 40 mm/s
+move to (150, 40, 50) straight at 40 mm/s
+move to (150, -40, 50) straight at 40 mm/s
+move to (200, 0, 120)
+"""
+
+
+def _legs(report, timeline, lines=(4, 5, 6, 7)):
+    """The reads (mask) taken on the square's straight legs, apart from those just after a stall."""
+    seg = np.where(report.read_row >= 0, timeline.segment[np.maximum(report.read_row, 0)], -1)
+    on_leg = np.array([s >= 0 and int(timeline.segments[s]["line"]) in lines for s in seg])
+    return on_leg & ~report.read_after_stall
+
+
+def test_the_compensated_run_is_where_the_plan_is_at_each_moment():
+    """The same program with and without the compensation, on the emulated arm (its weight, the
+    time-based profile ending short): the run deviates a fraction of what it does without, and
+    on the slow straight legs it is within a millimetre of the plan at every moment."""
+    on, _, t = run_on_emulator(SQUARE, speed=2)
+    off, _, _ = run_on_emulator(SQUARE, speed=2, lead=False, load_model=False, follow=False)
+    assert on.completed and off.completed
+    assert np.all(~np.isnan(on.read_pos[on.read_row >= 0]))  # every program read has its moment
+    assert off.max_deviation_mm > 3.0  # without: the servos trail their goals by two periods and sag
+    assert on.max_deviation_mm < 0.5 * off.max_deviation_mm
+    legs_on, legs_off = on.read_deviation_mm[_legs(on, t)], off.read_deviation_mm[_legs(off, t)]
+    assert legs_off.max() > 1.5
+    assert legs_on.max() < 1.2 and np.percentile(legs_on, 95) < 0.5
+
+
+def test_the_load_model_takes_out_what_the_running_correction_follows_late():
+    """On the slow legs the weight's share changes along the line: fed forward from the profile's
+    [load] it is taken out at once; the running correction alone follows it a fifth of a second late."""
+    with_model, _, t = run_on_emulator(SQUARE, speed=2)
+    without, _, _ = run_on_emulator(SQUARE, speed=2, load_model=False)
+
+    def shoulder_error(report):
+        legs = _legs(report, t)
+        return np.abs(report.read[legs, 1].astype(float) - t.ticks[report.read_row[legs], 1]).mean()
+
+    assert shoulder_error(with_model) < 0.8 * shoulder_error(without)
