@@ -147,6 +147,7 @@ class Runtime:
         self._follow_bias = np.zeros(5)  # ticks added to the joints' goals: what the load leaves (see _follow)
         self._motion_bias = np.zeros(4)  # ticks added in each joint's direction of motion (see _follow)
         self._held_pose: np.ndarray | None = None
+        self._last_goal: np.ndarray | None = None  # the joints' last goal sent (ticks)
         self._sent_t, self._sent, self._sent_row = [], [], []
         self._read_t, self._read, self._read_row, self._read_pos = [], [], [], []
         self._lateness = []
@@ -175,6 +176,7 @@ class Runtime:
     def _send(self, ticks, row: int) -> None:
         goal = self._safe(ticks)
         self.bus.write_goals(goal)
+        self._last_goal = goal[:4].copy()
         self._sent_t.append(self.clock.now() - self._t0)
         self._sent.append(goal)
         self._sent_row.append(row)
@@ -414,6 +416,16 @@ class Runtime:
                     offset = offset + _plan_at(feed, times, j, nxt)[0]
                 goal = goal.copy()
                 goal[:4] = np.rint(aim[:4] + offset).astype(np.int64)
+            if (lead or follow) and self._last_goal is not None:
+                # the lead and the offsets never step a goal further than the plan steps near here
+                # in a cycle's largest advance (and a tick): rounding along a line makes the plan's
+                # ticks step unevenly, which the lead would otherwise pass on doubled
+                near = np.abs(step[:4])
+                if j + 1 < n:
+                    near = np.maximum(near, np.abs(ticks[j + 1, :4] - ticks[j, :4]))
+                room = np.floor(MAX_ADVANCE_ROWS * near).astype(np.int64) + 1
+                goal = goal.copy()
+                goal[:4] = np.clip(goal[:4], self._last_goal - room, self._last_goal + room)
             row = int(rows[i])
             self.current_row = row  # APPROACH_ROW during the approach
             if report is not None:

@@ -25,7 +25,7 @@ return pen
 """
 
 
-def drawn_circle(profile_path, follow=True):
+def drawn_circle(profile_path, **options):
     """(width across the base-centre line, width along it), mm, of what the emulated links drew."""
     robot = load_robot(profile_path)
     samples, stop, threads = [], threading.Event(), []
@@ -44,7 +44,7 @@ def drawn_circle(profile_path, follow=True):
         # the base's play alone: the arm's weight (which bends the reach, not the circle's width
         # across the base-centre line) is left out, as the compensation is not about it
         report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False,
-                                       follow=follow)
+                                       **options)
     finally:
         stop.set()
         for t in threads:
@@ -62,11 +62,11 @@ def test_base_play_compensation_makes_circles_round(tmp_path):
     plain.write_text(builtin.replace("base_play_gain = 0.03", "base_play_gain = 0.0"))
     compensated = tmp_path / "compensated.toml"
     compensated.write_text(builtin)
-    # the planner's compensation on its own (the runtime's running correction off: it sees the
-    # motor, not the play, but it changes how the base follows a slow circle)
-    across_plain, along_plain = drawn_circle(str(plain), follow=False)
-    across_comp, along_comp = drawn_circle(str(compensated), follow=False)
-    assert across_plain < along_plain - 1.0  # an oval, squashed across the base-centre line
+    # the planner's compensation on its own (the runtime's compensations off: they see the motor,
+    # not the play, but they change how the base follows a slow circle)
+    across_plain, along_plain = drawn_circle(str(plain), follow=False, lead=False)
+    across_comp, along_comp = drawn_circle(str(compensated), follow=False, lead=False)
+    assert across_plain < along_plain - 0.7  # an oval, squashed across the base-centre line (1.2 mm, measured)
     assert abs(across_comp - along_comp) < abs(across_plain - along_plain) / 2  # rounder by far
     # and as `arm run` draws it, with the running correction: no longer squashed, and nearer round
     # than without the compensation. (The correction's reads depend on timing, so this run's

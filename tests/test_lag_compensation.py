@@ -131,9 +131,22 @@ def test_the_load_model_takes_out_what_the_running_correction_follows_late():
     [load] it is taken out at once; the running correction alone follows it a fifth of a second late."""
     with_model, _, t = run_on_emulator(SQUARE, speed=2)
     without, _, _ = run_on_emulator(SQUARE, speed=2, load_model=False)
+    assert with_model.completed and without.completed
 
-    def shoulder_error(report):
-        legs = _legs(report, t)
-        return np.abs(report.read[legs, 1].astype(float) - t.ticks[report.read_row[legs], 1]).mean()
+    def legs_p95(report):
+        return np.percentile(report.read_deviation_mm[_legs(report, t)], 95)
 
-    assert shoulder_error(with_model) < 0.8 * shoulder_error(without)
+    assert legs_p95(with_model) < 0.7 * legs_p95(without)  # measured: 0.33-0.35 mm against 0.65
+
+
+def test_an_arm_whose_friction_differs_from_the_profiles_estimate_is_still_followed():
+    """The load model is an estimate (the profile's static friction is a guess): an emulated
+    gearbox that holds half as much leaves more to the running correction, which takes it."""
+    def less_friction(chain):
+        chain.gravity.friction_nm = 0.15
+
+    report, _, t = run_on_emulator(SQUARE, speed=2, on_chain=less_friction)
+    legs = _legs(report, t)
+    shoulder = np.abs(report.read[legs, 1].astype(float) - t.ticks[report.read_row[legs], 1])
+    assert report.completed and shoulder.mean() < 1.0
+    assert report.read_deviation_mm[legs].max() < 1.5
