@@ -93,6 +93,8 @@ def sample(plan, robot) -> Samples:
             cart_rows.append(np.arange(row, row + k))
             cart_up.append(np.full(k, s.elbow_up))
             cart_hint.append(np.full(k, s.q_start[0]))
+        elif s.joint_path is not None:
+            q[rows] = s.joint_path(tau)
         else:
             q[rows] = s.q_start + (s.q_end - s.q_start) * frac[:, None]
         row += k

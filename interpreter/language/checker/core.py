@@ -519,7 +519,6 @@ class Checker:
         profile = st["profile"]
         straight = straight_default
         blend = st["blend"] if blends is True else None
-        blend_span = None
         seen: dict[str, Span] = {}
         for opt in options:
             if opt.kind in seen:
@@ -557,21 +556,16 @@ class Checker:
                 straight = True
             elif opt.kind == "blend":
                 if not blends:
-                    self.err("E0215", "only a line or a straight move has corners to blend", opt.span,
+                    self.err("E0215", "only a line or a move has corners to blend", opt.span,
                              "`blend` here",
-                             help="blend the corners of a `line` (`line a -> b -> c blend 3 mm`), or a straight "
-                                  "move into the next (`move to p straight blend 5 mm`); other motions stop where "
-                                  "they end")
+                             help="blend the corners of a `line` (`line a -> b -> c blend 3 mm`), or a move into "
+                                  "the next move (`move to p blend 5 mm`); other motions stop where they end")
                     raise Abort
-                blend, blend_span = self.scalar(opt.value, "length"), opt.span
+                blend = self.scalar(opt.value, "length")
                 if blend < 0:
                     self.err("E0207", "a blend cannot be negative", opt.value.span, f"{blend:g} mm",
                              help="give 0 to stop at every corner, or a distance in mm")
                     raise Abort
-        if blend_span is not None and blends == "straight" and not straight:
-            self.err("E0215", "a joint move does not blend", blend_span, "`blend` on a joint move",
-                     help="add `straight`: a straight move blends into the next straight move")
-            raise Abort
         if "in" in seen and "at" in seen:
             self.err("E0213", "a motion has either a duration or a speed", seen["at"], "a speed",
                      related=((seen["in"], "and a duration"),), help="keep `in T` or `at SPEED`, not both")

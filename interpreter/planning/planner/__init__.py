@@ -56,7 +56,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
     ``MAX_PROGRAM_S`` (E0309), dropping that op's segments."""
     ctx = PlanContext(checked)
     total = moving = 0.0
-    consumed = -1  # the last op planned with an earlier one (straight moves blended into each other)
+    consumed = -1  # the last op planned with an earlier one (moves blended into each other)
     for i, op in enumerate(checked.ops):
         if i <= consumed:
             continue
@@ -67,7 +67,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
         pose = ctx.pose()
         try:
             end = moves.chain_end(checked.ops, i, skip)
-            if end is not None and moves.blended_moves(ctx, checked.ops, i, end):
+            if end is not None and moves.blended_chain(ctx, checked.ops, i, end):
                 consumed = end
                 ctx.op_index, ctx.op = i, op
             else:

@@ -50,6 +50,7 @@ class Segment:
     q_start: np.ndarray | None = None
     q_end: np.ndarray | None = None
     path: object = None  # callable s (n,) -> (points (n, 3) mm, pitch (n,) rad)
+    joint_path: object = None  # a blended joint move: callable tau (n,) in (0, 1] -> q (n, 4) rad
     elbow_up: bool = True
     gripper_start_mm: float = 0.0
     gripper_end_mm: float = 0.0

@@ -18,16 +18,16 @@ from ...language import ops as O
 from .core import VERTICAL, PlanContext, fmt_point
 
 
-def move_to(ctx: PlanContext, op: O.MoveToOp):
-    _move_to(ctx, op.target_mm, op.motion, "move")
+def move_to(ctx: PlanContext, op: O.MoveToOp, settle: bool = True):
+    _move_to(ctx, op.target_mm, op.motion, "move", settle)
 
 
-def move_by(ctx: PlanContext, op: O.MoveByOp):
+def move_by(ctx: PlanContext, op: O.MoveByOp, settle: bool = True):
     here, _ = ctx.tool()
-    _move_to(ctx, here + op.delta_mm, op.motion, "move by")
+    _move_to(ctx, here + op.delta_mm, op.motion, "move by", settle)
 
 
-def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str) -> None:
+def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool = True) -> None:
     pitch = ctx.target_pitch(motion)
     preferred = motion.pitch_rad if motion.pitch_rad is not None else VERTICAL
     if motion.straight:
@@ -39,7 +39,7 @@ def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str) -> None:
         ctx.explain(f"straight line to ({fmt_point(target)}) at pitch {fmt_deg(math.degrees(pitch))}")
     else:
         q = ctx.solve(target, pitch, motion.elbow_up, f"the {what} target", preferred=preferred)
-        ctx.joint_move(q, motion, f"joint {what}", settle=True)
+        ctx.joint_move(q, motion, f"joint {what}", settle=settle)
         reached_pitch = float(kin.forward(ctx.robot.geometry, q[None, :])[1][0])
         ctx.explain(f"joint move to ({fmt_point(target)}) at pitch {fmt_deg(math.degrees(reached_pitch))}, "
                     f"elbow {'up' if motion.elbow_up else 'down'}")
@@ -79,18 +79,34 @@ def _same_motion(a: O.Motion, b: O.Motion) -> bool:
 
 
 def chain_end(ops, i: int, skip=frozenset()) -> int | None:
-    """The last op of the straight moves from op ``i`` on that blend into each other (each but the
-    last has `blend R` above 0), or None when op ``i`` starts no such chain."""
+    """The last op of the moves from op ``i`` on that blend into each other (each but the last has
+    `blend R` above 0): straight moves into straight moves of the same motion, joint moves into
+    joint moves. None when op ``i`` starts no such chain."""
+    from .joint_blend import is_joint_move
+
     first = ops[i]
-    if i in skip or not _straight_move(first) or not (first.motion.blend_mm or 0.0) > 0:
+    straight = _straight_move(first)
+    if i in skip or not (straight or is_joint_move(first)) or not (first.motion.blend_mm or 0.0) > 0:
         return None
     j = i
     while j + 1 < len(ops) and (ops[j].motion.blend_mm or 0.0) > 0:
         nxt = ops[j + 1]
-        if j + 1 in skip or not _straight_move(nxt) or not _same_motion(first.motion, nxt.motion):
+        joins = (_straight_move(nxt) and _same_motion(first.motion, nxt.motion)) if straight else is_joint_move(nxt)
+        if j + 1 in skip or not joins:
             break
         j += 1
     return j if j > i else None
+
+
+def blended_chain(ctx: PlanContext, ops, i: int, j: int) -> bool:
+    """Plan the chain ``i``..``j`` (``chain_end``) blended; False, having planned nothing, when it
+    cannot be (each move is then planned on its own)."""
+    if _straight_move(ops[i]):
+        return blended_moves(ctx, ops, i, j)
+    from .joint_blend import blended_joint_moves
+
+    return blended_joint_moves(ctx, ops, i, j, lambda c, op, settle: (move_to if isinstance(op, O.MoveToOp)
+                                                                     else move_by)(c, op, settle))
 
 
 def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:

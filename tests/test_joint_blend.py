@@ -1,0 +1,100 @@
+"""Joint moves blended into each other (`move to P blend R`, no `straight`): the moves overlap in
+time near each corner, so the arm passes by it without stopping, the tool within R of it, every
+joint within its limits (the dry run checks every sample), each move on its own line."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning.dryrun import dry_run, explain
+
+from armscript.robot import load_robot
+
+from conftest import run_on_emulator
+
+CORNERS = [(200, -80, 80), (220, 0, 120), (200, 80, 80)]
+LAST = (180, 0, 60)
+
+
+def chain(blends, corners=CORNERS, last=LAST) -> str:
+    lines = ['robot "openmanipulator-x"', "settings { pitch -45 deg }"]
+    for p, b in zip(corners, blends):
+        lines.append(f"move to ({p[0]}, {p[1]}, {p[2]})" + (f" blend {b:g} mm" if b else ""))
+    lines.append(f"move to ({last[0]}, {last[1]}, {last[2]})")
+    return "\n".join(lines) + "\n"
+
+
+def planned(src: str):
+    checked = check(parse(src, "t.arm").program)
+    assert checked.ok, checked.diagnostics
+    return checked, dry_run(checked.program)
+
+
+def tool(checked, d):
+    return checked.program.robot.fk(d.samples.q)[0]
+
+
+def test_a_blended_chain_passes_each_corner_within_r_without_stopping_and_sooner():
+    blends = (20, 20, 10)
+    checked, d = planned(chain(blends))
+    _, plain = planned(chain((0, 0, 0)))
+    assert d.ok and plain.ok, d.diagnostics
+    assert d.samples.t_s[-1] < plain.samples.t_s[-1] - 0.2  # 2.1 s instead of 2.4 s
+    pts = tool(checked, d)
+    v = np.linalg.norm(np.diff(pts, axis=0), axis=1) / np.diff(d.samples.t_s)
+    segs = d.plan.segments
+    for n, (corner, radius) in enumerate(zip(CORNERS, blends)):
+        rows = np.flatnonzero(d.samples.segment == n)
+        cut = rows[-1]  # where move n hands over to move n + 1: the middle of their overlap
+        assert np.linalg.norm(pts[cut] - corner) <= radius + 1e-6
+        assert v[cut - 1] > 20 and v[cut] > 20  # mm/s: it keeps moving through the corner
+        assert segs[n].span.line == n + 3 and not segs[n].settle
+    assert segs[-1].settle and segs[-1].span.line == 6  # only the end of the chain settles
+    assert np.linalg.norm(pts[-1] - LAST) < 0.5
+    notes = "\n".join(explain(checked.program))
+    assert "blended into the next within 20 mm" in notes and "overlap" in notes
+
+
+def test_outside_the_overlaps_every_sample_is_the_moves_own():
+    checked, d = planned(chain((15, 0, 0)))
+    _, plain = planned(chain((0, 0, 0)))
+    first = np.flatnonzero(d.samples.segment == 0)
+    same = first[: len(first) // 2]  # the first half of move 1, before any overlap
+    assert np.allclose(d.samples.q[same], plain.samples.q[same], rtol=0, atol=1e-12)
+    # the unblended corners (blend 0) stop: their moves settle
+    assert [s.settle for s in d.plan.segments] == [False, True, True, True]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(xs=st.lists(st.integers(150, 240), min_size=3, max_size=3),
+       ys=st.lists(st.integers(-90, 90), min_size=3, max_size=3),
+       zs=st.lists(st.integers(40, 110), min_size=3, max_size=3),
+       blends=st.lists(st.sampled_from([0, 2, 10, 40, 200]), min_size=3, max_size=3))
+def test_blending_never_breaks_a_plan_and_never_leaves_r_of_the_path(xs, ys, zs, blends):
+    """Whatever the corners and radii: if the moves plan on their own, the blended chain plans
+    too (its every sample within the joints' limits: the dry run says so), and every sample is
+    on the moves' own path or within its corner's R of that corner."""
+    corners = list(zip(xs, ys, zs))
+    checked, plain = planned(chain((0, 0, 0), corners))
+    if not plain.ok:
+        return
+    checked, d = planned(chain(blends, corners))
+    assert d.ok, [x.message for x in d.diagnostics]
+    pts, own = tool(checked, d), tool(checked, plain)
+    near_path = np.linalg.norm(pts[:, None, :] - own[None, :, :], axis=2).min(axis=1) <= 0.5
+    near_corner = np.zeros(len(pts), dtype=bool)
+    for corner, radius in zip(corners, blends):
+        near_corner |= np.linalg.norm(pts - np.array(corner, dtype=float), axis=1) <= radius + 1e-6
+    assert np.all(near_path | near_corner)
+
+
+def test_a_blended_chain_runs_on_the_emulated_arm_settling_only_at_its_end():
+    report, _, t = run_on_emulator(chain((20, 20, 10)), speed=4)
+    assert report.completed, report.stop_reason
+    assert [s.line.rsplit(":", 1)[1] for s in report.settles] == ["6"]
+    robot = load_robot()  # the reads pass by each corner
+    reads = robot.fk(robot.ticks_to_joints(report.read[report.read_row >= 0, :4], check=False))[0]
+    for corner, radius in zip(CORNERS, (20, 20, 10)):
+        assert np.linalg.norm(reads - np.array(corner, dtype=float), axis=1).min() <= radius + 2.0
+    assert report.max_deviation_mm < 5.0
