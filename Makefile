@@ -12,6 +12,7 @@ $(PY):
 
 $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,plot,lsp,view]'
+	$(PY) -m compileall -q interpreter robot grammar >/dev/null  # bytecode, as a wheel install has (start-up)
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

@@ -152,7 +152,9 @@ def _no_chatter(exact, floor, score) -> np.ndarray:
                 need = runs[:, j][np.any(bits != best_bits, axis=1)]
             if need.size == 0:
                 continue
-            k = np.flatnonzero(np.isin(runs[:, j], np.unique(need)))
+            chosen = np.zeros(int(runs[-1, j]) + 1, dtype=bool)  # run ids grow along the samples
+            chosen[need] = True
+            k = np.flatnonzero(chosen[runs[:, j]])
             if sweep == 0:  # the joints after j are still free: the best of their combinations counts
                 # combination c = (bits 0..j) + (bits after j) << (j + 1): the best over the latter
                 by_lower = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1)).min(axis=1)  # (K, 2^(j+1))

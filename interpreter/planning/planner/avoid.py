@@ -47,7 +47,7 @@ def _hits(ctx: PlanContext, paths: list[np.ndarray]):
     frames = ctx.robot.frames(q)
     low = (frames[:, 2:4, 2, 3] < ctx.profile.limits.table_clearance_mm - 1e-6).any(axis=1) | (frames[:, 4, 2, 3] < 0)
     out: list = [None] * len(paths)
-    for i in np.unique(owner[low]):
+    for i in np.flatnonzero(np.bincount(owner[low], minlength=len(paths))):  # the paths that go low
         out[int(i)] = collisions.Hit(-1.0, 0, "arm", "the table", "table")
     if model is None:
         return out

@@ -99,7 +99,7 @@ def _evaluate(pieces, starts: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Points (n, 3) at arc lengths ``u`` (n,) mm along the pieces (``starts``: each one's first u)."""
     which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
     out = np.empty((u.size, 3))
-    for i in np.unique(which):  # only the pieces the points fall on
+    for i in np.flatnonzero(np.bincount(which, minlength=len(pieces))):  # only the pieces the points fall on
         p = pieces[i]
         m = which == i
         length = _piece_length(p)
