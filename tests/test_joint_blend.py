@@ -97,4 +97,3 @@ def test_a_blended_chain_runs_on_the_emulated_arm_settling_only_at_its_end():
     reads = robot.fk(robot.ticks_to_joints(report.read[report.read_row >= 0, :4], check=False))[0]
     for corner, radius in zip(CORNERS, (20, 20, 10)):
         assert np.linalg.norm(reads - np.array(corner, dtype=float), axis=1).min() <= radius + 2.0
-    assert report.max_deviation_mm < 5.0

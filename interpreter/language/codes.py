@@ -114,6 +114,9 @@ CODES: dict[str, tuple[str, str]] = {
               "(`wait 500 ms`, `wait 8 s`); the warning comes from 30 s up."),
     "W0013": ("a joint at its limit", "A joint comes within 1° of its limit (inside it): no room for the "
               "end-of-move correction or the arm's play."),
+    "W0014": ("a blend with nothing to blend into", "A move's `blend R` needs a next move of its kind: a straight move "
+              "with the same speed, pitch, elbow and no `in T` after a straight one, a joint move after a joint one. "
+              "Otherwise the tool stops there, as without it."),
 }
 
 

@@ -57,6 +57,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
     ctx = PlanContext(checked)
     total = moving = 0.0
     consumed = -1  # the last op planned with an earlier one (moves blended into each other)
+    unused_blends: set = set()  # the moves warned of a blend with nothing to blend into (W0014)
     for i, op in enumerate(checked.ops):
         if i <= consumed:
             continue
@@ -71,7 +72,16 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
                 consumed = end
                 ctx.op_index, ctx.op = i, op
             else:
+                end = i
                 HANDLERS[type(op)](ctx, op)
+            why = moves.unused_blend(checked.ops, end)
+            if why is not None and checked.ops[end].span not in unused_blends:  # once, if in a loop
+                unused_blends.add(checked.ops[end].span)
+                ctx.op_index, ctx.op = end, checked.ops[end]
+                ctx.warn("W0014", "this blend has nothing to blend into", f"`blend` here, but {why}",
+                         help="the tool stops here as without it; follow it with a move of its kind (a straight "
+                              "move with the same speed and pitch after a straight one), or drop `blend`")
+                ctx.op_index, ctx.op = i, op
             whole = getattr(getattr(op, "motion", None), "command_s", None)
             if whole is not None and type(op) in WHOLE_COMMAND_OPS:
                 ctx.fit_segments(before, whole, WHOLE_COMMAND_OPS[type(op)])

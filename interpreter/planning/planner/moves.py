@@ -98,6 +98,25 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     return j if j > i else None
 
 
+def unused_blend(ops, k: int) -> str | None:
+    """Why move ``k``'s `blend` has nothing to blend into (the last move of its chain with a blend
+    above 0), or None when it has none or blends."""
+    from .joint_blend import is_joint_move
+
+    op = ops[k]
+    if not (_straight_move(op) or is_joint_move(op)) or not (op.motion.blend_mm or 0.0) > 0:
+        return None
+    nxt = ops[k + 1] if k + 1 < len(ops) else None
+    if nxt is None:
+        return "it is the last command"
+    if _straight_move(op):
+        if not _straight_move(nxt):
+            return "the next command is not a straight move"
+        return "the next straight move has another speed, pitch, elbow or time" if not _same_motion(
+            op.motion, nxt.motion) else None
+    return None if is_joint_move(nxt) else "the next command is not a joint move"
+
+
 def blended_chain(ctx: PlanContext, ops, i: int, j: int) -> bool:
     """Plan the chain ``i``..``j`` (``chain_end``) blended; False, having planned nothing, when it
     cannot be (each move is then planned on its own)."""
