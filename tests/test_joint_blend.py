@@ -97,3 +97,15 @@ def test_a_blended_chain_runs_on_the_emulated_arm_settling_only_at_its_end():
     reads = robot.fk(robot.ticks_to_joints(report.read[report.read_row >= 0, :4], check=False))[0]
     for corner, radius in zip(CORNERS, (20, 20, 10)):
         assert np.linalg.norm(reads - np.array(corner, dtype=float), axis=1).min() <= radius + 2.0
+
+
+def test_a_joint_move_blends_into_home_and_a_dangling_blend_is_a_warning():
+    src = 'robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (200, -80, 80) blend 20 mm\nhome\n'
+    checked, d = planned(src)
+    assert d.ok and not [x for x in d.diagnostics if x.code == "W0014"]
+    assert [s.settle for s in d.plan.segments] == [False, True]
+    dangling = src.replace("home\n", "grip close\nhome\n")
+    _, d = planned(dangling)
+    (w,) = [x for x in d.diagnostics if x.code == "W0014"]
+    assert w.span.line == 3 and "not a joint move or `home`" in w.label
+    assert d.plan.segments[0].settle  # it stops there, as without a blend
