@@ -118,6 +118,19 @@ class PlanContext:
         q, self.gripper_mm, self.carried_mm, self.resting_on, self.current_force = pose
         self.q = q.copy()
 
+    def mark(self) -> tuple:
+        """Where the plan is now, for ``undo``: its segments, diagnostics and the arm's state."""
+        return len(self.out.segments), len(self.out.diagnostics), self.pose()
+
+    def undo(self, mark: tuple, op_indices) -> None:
+        """Forget what was planned since ``mark``, and the explanations of ``op_indices``."""
+        segments, diagnostics, pose = mark
+        del self.out.segments[segments:]
+        del self.out.diagnostics[diagnostics:]
+        self.restore_pose(pose)
+        for k in op_indices:
+            self.out.explain.pop(k, None)
+
     def world(self) -> dict:
         """The world a new segment runs in (the Segment fields the collision check reads)."""
         return {"stacks": dict(self.stacks), "touching": self.touching, "plate_angle_rad": self.plate_angle,

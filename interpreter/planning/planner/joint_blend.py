@@ -31,7 +31,7 @@ def blended_joint_moves(ctx: PlanContext, ops, i: int, j: int, plan_move) -> boo
     """Plan joint moves ``i``..``j`` (``plan_move(ctx, op, settle)`` plans one), then blend each
     corner by its move's ``blend``. Returns False, having planned nothing, when a move plans to
     other than one joint segment: each is then planned on its own and reports its own errors."""
-    start, pose, diags = len(ctx.out.segments), ctx.pose(), len(ctx.out.diagnostics)
+    mark = ctx.mark()
     try:
         for k in range(i, j + 1):
             ctx.op_index, ctx.op = k, ops[k]
@@ -41,13 +41,9 @@ def blended_joint_moves(ctx: PlanContext, ops, i: int, j: int, plan_move) -> boo
             if len(added) != 1 or added[0].space != "joint":
                 raise _Unblendable
     except (PlanError, _Unblendable):
-        del ctx.out.segments[start:]
-        del ctx.out.diagnostics[diags:]
-        ctx.restore_pose(pose)
-        for k in range(i, j + 1):
-            ctx.out.explain.pop(k, None)
+        ctx.undo(mark, range(i, j + 1))
         return False
-    segs = ctx.out.segments[start:]
+    segs = ctx.out.segments[mark[0]:]
     blends = [float(ops[k].motion.blend_mm or 0.0) for k in range(i, j)]
     chain = _Chain(ctx, segs)
     overlaps = chain.fit(blends)

@@ -157,7 +157,7 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
                      cuts=range(1, j - i + 1))
     if len(b.parts) != j - i + 1:
         return False
-    start, pose, diags = len(ctx.out.segments), ctx.pose(), len(ctx.out.diagnostics)
+    mark = ctx.mark()
     notes = []
     for n in range(j - i + 1):
         note = f"straight line to ({fmt_point(targets[n])})"
@@ -170,10 +170,6 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
         ctx.blended_segments(b, ops[i:j + 1], pitch, motion, "straight move", op_indices=range(i, j + 1),
                              settle_last=True, notes=notes)
     except PlanError:
-        del ctx.out.segments[start:]
-        del ctx.out.diagnostics[diags:]
-        ctx.restore_pose(pose)
-        for k in range(i, j + 1):
-            ctx.out.explain.pop(k, None)
+        ctx.undo(mark, range(i, j + 1))
         return False
     return True
