@@ -402,7 +402,7 @@ class Runtime:
             # the plan where the next cycle will be (never past the next settle point or the end):
             # the joints' goals lead towards it by the servos' lag, so they get there on time
             limit = float(times[settles[next_settle]]) if next_settle < len(settles) else end
-            nxt = min(pos + share, limit)
+            nxt = pos if at_settle else min(pos + share, limit)  # a settle point is held: no lead
             j = int(np.searchsorted(times, nxt, side="right")) - 1
             aim = planned
             if lead and nxt > pos:
