@@ -6,6 +6,7 @@ emulated arm through the real SDK against the same program run without them."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from armscript.robot import load, load_robot
@@ -111,13 +112,22 @@ def _legs(report, timeline, lines=(4, 5, 6, 7)):
     return on_leg & ~report.read_after_stall
 
 
-def test_the_compensated_run_is_where_the_plan_is_at_each_moment():
+@pytest.fixture(scope="module")
+def square_runs():
+    """The square on the emulated arm: with every compensation, without any, and without the load
+    model (the lead and the running correction only); and the timeline."""
+    on, _, t = run_on_emulator(SQUARE, speed=2)
+    off, _, _ = run_on_emulator(SQUARE, speed=2, lead=False, load_model=False, follow=False)
+    no_model, _, _ = run_on_emulator(SQUARE, speed=2, load_model=False)
+    assert on.completed and off.completed and no_model.completed
+    return on, off, no_model, t
+
+
+def test_the_compensated_run_is_where_the_plan_is_at_each_moment(square_runs):
     """The same program with and without the compensation, on the emulated arm (its weight, the
     time-based profile ending short): the run deviates a fraction of what it does without, and
     on the slow straight legs it is within a millimetre of the plan at every moment."""
-    on, _, t = run_on_emulator(SQUARE, speed=2)
-    off, _, _ = run_on_emulator(SQUARE, speed=2, lead=False, load_model=False, follow=False)
-    assert on.completed and off.completed
+    on, off, _, t = square_runs
     assert np.all(~np.isnan(on.read_pos[on.read_row >= 0]))  # every program read has its moment
     assert off.max_deviation_mm > 3.0  # without: the servos trail their goals by two periods and sag
     assert on.max_deviation_mm < 0.5 * off.max_deviation_mm
@@ -126,12 +136,10 @@ def test_the_compensated_run_is_where_the_plan_is_at_each_moment():
     assert legs_on.max() < 1.2 and np.percentile(legs_on, 95) < 0.5
 
 
-def test_the_load_model_takes_out_what_the_running_correction_follows_late():
+def test_the_load_model_takes_out_what_the_running_correction_follows_late(square_runs):
     """On the slow legs the weight's share changes along the line: fed forward from the profile's
     [load] it is taken out at once; the running correction alone follows it a fifth of a second late."""
-    with_model, _, t = run_on_emulator(SQUARE, speed=2)
-    without, _, _ = run_on_emulator(SQUARE, speed=2, load_model=False)
-    assert with_model.completed and without.completed
+    with_model, _, without, t = square_runs
 
     def legs_p95(report):
         return np.percentile(report.read_deviation_mm[_legs(report, t)], 95)
