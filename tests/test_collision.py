@@ -201,6 +201,8 @@ _point = hst.tuples(_coord, _coord, _coord)
 # found by CI: a segment 1.2e-7 mm long, one end on the other segment, was taken for its first point
 @example((0.0, 0.0, 1.192092896e-07), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "free")
 @example((0.0, 0.0, 0.0), (1e-9, 0.0, 0.0), (5.0, 1.0, 0.0), (5.0, -1.0, 0.0), "free")
+# found by CI: two segments meeting at an end, 1e-6 rad from parallel, came out 1e-6 mm apart
+@example((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (62.0, 6.103515625e-05, 0.0), "free")
 def test_segment_distance_in_closed_form_matches_dense_sampling(p1, q1, p2, q2, kind):
     p1, q1, p2, q2 = map(np.array, (p1, q1, p2, q2))
     if kind == "parallel":
