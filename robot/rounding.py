@@ -46,6 +46,10 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     q = np.asarray(q_rad, dtype=float).reshape(-1, 4)
     finite = np.all(np.isfinite(q), axis=1)
     exact = np.where(finite[:, None], q * gain + zero, 0.0)
+    # a value within STILL_TICKS of a whole tick is that tick: IK's last digits must not carry a
+    # still joint across a tick boundary, where the rule against chatter does not link samples
+    whole = np.rint(exact)
+    exact = np.where(np.abs(exact - whole) < STILL_TICKS, whole, exact)
     floor = np.floor(exact)
     frac = exact - floor
     lo, hi = robot.joint_tick_limits

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from armscript.interpreter.language.checker import check
@@ -92,6 +92,8 @@ def _assert_rule(exact, ticks):
 @given(start=st.tuples(st.floats(-1.0, 1.0), st.floats(-0.8, 0.4), st.floats(-0.2, 0.9), st.floats(-0.6, 0.6)),
        turn=st.tuples(*[st.floats(-0.02, 0.02)] * 4), wobble=st.floats(0.0, 0.004), n=st.integers(2, 400),
        pause=st.integers(0, 50))
+# found under load: a still joint on a whole tick whose IK digits crossed it stepped a tick
+@example(start=(0.0, 0.0, 0.125, 0.0), turn=(0.0, 0.0, 0.0, 0.0), wobble=4.647901820812462e-14, n=3, pause=0)
 def test_slow_paths_round_without_chatter(start, turn, wobble, n, pause):
     """Slow moves (a few ticks over hundreds of samples, with a turn and a pause) are where the
     best combination would flip a joint back and forth: it never does."""
