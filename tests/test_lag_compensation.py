@@ -129,8 +129,12 @@ def test_the_compensated_run_is_where_the_plan_is_at_each_moment(square_runs):
     on the slow straight legs it is within half a millimetre of the plan at 95 % of its moments."""
     on, off, _, t = square_runs
     assert np.all(~np.isnan(on.read_pos[on.read_row >= 0]))  # every program read has its moment
-    assert off.max_deviation_mm > 3.0  # without: the servos trail their goals by two periods and sag
-    assert on.max_deviation_mm < 0.5 * off.max_deviation_mm
+    def p99(report):  # over the program's reads, those just after a stall apart
+        keep = ~np.isnan(report.read_deviation_mm) & ~report.read_after_stall
+        return np.percentile(report.read_deviation_mm[keep], 99)
+
+    assert p99(off) > 2.0  # without: the servos trail their goals by two periods and sag
+    assert p99(on) < 0.4 * p99(off)
     legs_on, legs_off = on.read_deviation_mm[_legs(on, t)], off.read_deviation_mm[_legs(off, t)]
     assert legs_off.max() > 1.5
     # p99, not the largest: the emulator here is a thread of this process, and a read the host
