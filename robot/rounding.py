@@ -19,8 +19,9 @@ tick value rises (falls, stays) the rounded tick rises or stays (falls or stays,
 one integer tick a joint's choice is then a switch from floor to ceiling (rising) or back, and
 across ticks the rule holds by itself. ``_no_chatter`` keeps each sample's best combination where
 that keeps the rule and solves the runs that break it again, joint by joint, each exactly as a
-two-state chain (``_chain_best``: switch points from cumulative sums; ``_scan_best``: min-plus
-scans where a joint turns inside a tick). Everything is vectorized over the samples.
+two-state chain (``_chain_best``: switch points from cumulative sums; ``_scan_best``, where a joint
+turns inside a tick: the run cut into one-way pieces, chained by min-plus scans). Everything is
+vectorized over the samples.
 """
 
 from __future__ import annotations
@@ -213,7 +214,7 @@ def _chain_best(cost, motion, link, nearest):
     (sample k is bound to k - 1: the same tick) the bit never moves against ``motion`` (K,): rising
     only 0 -> 1, falling only 1 -> 0, still no change. The bound samples form runs; a run whose
     links go one way (or rest) is a step function with one switch, found from cumulative sums;
-    a run that turns within the tick is solved by a min-plus scan (rare; on a tie between two best
+    a run that turns within the tick is solved by ``_scan_best`` (rare; on a tie between two best
     choices, costs nudged by a billionth break it, and failing that the run takes ``nearest``)."""
     k_n = len(cost)
     c = np.minimum(cost, BIG)
@@ -260,45 +261,70 @@ def _minplus(a, b):
 
 
 def _scan_best(cost, motion, link):
-    """``_chain_best`` for any runs, exactly, by min-plus scans from both ends of every run at once
-    (log of the longest run's length in steps); None where two choices tie (the caller then keeps
-    the rule another way)."""
+    """``_chain_best`` for any runs, exactly. Each run is cut into pieces whose links all go one way
+    (rising, falling or still; a run's first sample is a piece of its own); a piece's least cost
+    from the bit before it to its own last bit is a 2 x 2 matrix read off cumulative sums (a rising
+    or falling piece switches at most once), and each run's pieces are chained by min-plus scans
+    from both ends (log of the most pieces in a run in steps). None where two choices tie (the
+    caller then keeps the rule another way)."""
     n = len(cost)
     inf = np.inf
-    idx = np.arange(n)
     new = ~link
     new[0] = True
-    starts = np.flatnonzero(new)
-    run = np.cumsum(new) - 1
-    first = starts[run]
-    last = (np.append(starts[1:], n) - 1)[run]
-    longest = int((last - first).max()) + 1
-    allowed = np.zeros((n, 2, 2))  # allowed[k, a, b]: from bit a at k-1 to bit b at k, 0 or inf
-    allowed[link & (motion > 0), 1, 0] = inf
-    allowed[link & (motion < 0), 0, 1] = inf
-    still = link & (motion == 0)
-    allowed[still, 0, 1] = inf
-    allowed[still, 1, 0] = inf
-    step = allowed + cost[:, None, :]
-    step[new] = np.array([[0.0, inf], [inf, 0.0]]) + cost[new][:, None, :]  # a run's first sample: its own cost
-    prefix = step.copy()  # prefix[k][a, b]: the best from bit a at the run's start to bit b at k
+    kind = np.where(new, 0, np.sign(motion).astype(np.int64) + 2)  # 0 a run's start, 1 falling, 2 still, 3 rising
+    opens = new.copy()
+    opens[1:] |= kind[1:] != kind[:-1]
+    starts = np.flatnonzero(opens)
+    ends = np.append(starts[1:], n)  # one past each piece's last sample
+    m = len(starts)
+    piece = np.cumsum(opens) - 1
+    c = np.asarray(cost, dtype=float)
+    s0, s1 = _sums(c[:, 0]), _sums(c[:, 1])
+    total0, total1 = s0[ends] - s0[starts], s1[ends] - s1[starts]
+    pkind = kind[starts]
+    # a rising piece entered on 0 switches to 1 at its first sample s with 1 (falling: 1 -> 0)
+    idx = np.arange(n)
+    rising = pkind[piece] == 3
+    before = np.where(rising, s0[idx] - s0[starts[piece]], s1[idx] - s1[starts[piece]])
+    after = np.where(rising, s1[ends[piece]] - s1[idx], s0[ends[piece]] - s0[idx])
+    value = before + after  # the piece's cost switching at this sample
+    switch_cost = np.minimum.reduceat(value, starts)
+    switch_at = np.minimum.reduceat(np.where(value == switch_cost[piece], idx, n), starts)
+    step = np.full((m, 2, 2), inf)  # step[p, a, b]: from bit a before piece p to bit b at its end
+    step[:, 0, 0] = total0
+    step[:, 1, 1] = total1
+    step[pkind == 3, 0, 1] = switch_cost[pkind == 3]
+    step[pkind == 1, 1, 0] = switch_cost[pkind == 1]
+    first = pkind == 0  # a run's first sample: its own cost, whatever came before
+    step[first] = np.stack([c[starts[first]]] * 2, axis=1)
+    run = np.cumsum(first) - 1
+    head = np.flatnonzero(first)[run]
+    tail = (np.append(np.flatnonzero(first)[1:], m) - 1)[run]
+    longest = int((tail - head).max()) + 1
+    at = np.arange(m)
+    prefix = step.copy()  # prefix[p][a, b]: the best from the run's start to bit b at piece p's end
     offset = 1
     while offset < longest:
-        k = idx[idx - offset >= first]
+        k = at[at - offset >= head]
         prefix[k] = _minplus(prefix[k - offset], prefix[k])
         offset *= 2
-    forward = np.minimum(prefix[:, 0, :], prefix[:, 1, :])
-    suffix = np.zeros_like(step)  # suffix[k][a, b]: the best after k, from bit a at k, to the run's end
-    inner = idx < last
-    suffix[inner] = step[idx[inner] + 1]
+    suffix = np.full_like(step, inf)  # suffix[p][a, b]: the best after piece p ending on a, to the run's end
+    suffix[:, 0, 0] = suffix[:, 1, 1] = 0.0
+    inner = at < tail
+    suffix[inner] = step[at[inner] + 1]
     offset = 1
     while offset < longest:
-        k = idx[idx + offset <= last]
+        k = at[at + offset <= tail]
         suffix[k] = _minplus(suffix[k], suffix[k + offset])
         offset *= 2
-    backward = np.minimum(suffix[:, :, 0], suffix[:, :, 1])
-    total = forward + backward
+    total = prefix.min(axis=1) + suffix.min(axis=2)  # (m, 2): the best with each bit at the piece's end
     best = total.min(axis=1)
     if not np.isfinite(best).all() or (np.abs(total[:, 0] - total[:, 1]) <= 1e-9 * np.maximum(best, 1e-300)).any():
         return None
-    return np.argmin(total, axis=1)
+    last = np.argmin(total, axis=1)  # each piece's last bit
+    entry = np.empty(m, dtype=np.int64)  # the bit before each piece
+    entry[1:] = last[:-1]
+    entry[first] = last[first]
+    switched = np.where(idx >= switch_at[piece], 1, 0)
+    moving = entry[piece] != last[piece]  # a rising or falling piece that switches
+    return np.where(moving, np.where(rising, switched, 1 - switched), last[piece])

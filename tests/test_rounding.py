@@ -165,3 +165,46 @@ def test_the_chain_solvers_are_exact(n, seed):
             if link[k]:
                 step = bits[k] - bits[k - 1]
                 assert (motion[k] > 0 and step >= 0) or (motion[k] < 0 and step <= 0) or (motion[k] == 0 and step == 0)
+
+
+def _dp_chain(cost, motion, link):
+    """The least total cost keeping the rule, by dynamic programming sample after sample (a
+    reference for long chains: written as a loop, plainly)."""
+    best = [cost[0, 0], cost[0, 1]]
+    total = 0.0
+    for k in range(1, len(cost)):
+        if not link[k]:
+            total += min(best)
+            best = [cost[k, 0], cost[k, 1]]
+            continue
+        b0, b1 = best
+        if motion[k] > 0:
+            best = [b0 + cost[k, 0], min(b0, b1) + cost[k, 1]]
+        elif motion[k] < 0:
+            best = [min(b0, b1) + cost[k, 0], b1 + cost[k, 1]]
+        else:
+            best = [b0 + cost[k, 0], b1 + cost[k, 1]]
+    return total + min(best)
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(10, 600), turns=st.floats(0.0, 0.5), seed=st.integers(0, 2**31 - 1))
+def test_the_scan_is_exact_on_long_runs_that_turn_often(n, turns, seed):
+    """Long runs whose joint turns within the tick many times (a wobble on a slow move) are cut
+    into many pieces: the scan still reaches the least cost, keeping the rule."""
+    rng = np.random.default_rng(seed)
+    cost = rng.random((n, 2)) ** 4
+    motion = np.ones(n, dtype=np.int64)
+    flips = rng.random(n) < turns
+    motion = motion * np.where(np.cumsum(flips) % 2 == 0, 1, -1)
+    motion[rng.random(n) < 0.1] = 0
+    link = rng.random(n) < 0.97
+    link[0] = False
+    bits = rounding._scan_best(cost, motion, link)
+    if bits is None:  # a tie the scan declines to read off
+        return
+    assert abs(cost[np.arange(n), bits].sum() - _dp_chain(cost, motion, link)) < 1e-9
+    step = np.diff(bits)
+    m = motion[1:]
+    bound = link[1:]
+    assert not np.any(bound & (((m > 0) & (step < 0)) | ((m < 0) & (step > 0)) | ((m == 0) & (step != 0))))
