@@ -34,6 +34,7 @@ from . import servo_map
 PITCH_WEIGHT_MM_PER_RAD = 10.0
 STILL_TICKS = 1e-6  # a joint that moves less than this between samples is still (IK's last digits)
 COMBOS = ((np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1).astype(np.int64)  # (16, 4): bit j ceil joint j
+COMBOS_F = COMBOS.astype(float)
 SCORE_CHUNK = 4096  # rows scored at a time
 SWEEPS = 2  # rounds over the four joints (each settles every joint; the second improves on the first)
 
@@ -52,65 +53,75 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     whole = np.rint(exact)
     exact = np.where(np.abs(exact - whole) < STILL_TICKS, whole, exact)
     floor = np.floor(exact)
-    frac = exact - floor
     lo, hi = robot.joint_tick_limits
-    # the score of each combination: ticks from the exact values (nearest first), and for the
-    # rows with a target, the tool's distance from it (mm) instead
-    combos = COMBOS.astype(float)
-    cartesian = np.zeros(len(q), dtype=bool)
-    if target_mm is not None and len(q):
-        target = np.asarray(target_mm, dtype=float).reshape(-1, 3)
-        cartesian = np.all(np.isfinite(target), axis=1) & finite
-    score = np.empty((len(q), 16))
-    other = ~cartesian
-    score[other] = frac[other].sum(axis=1)[:, None] + (1.0 - 2.0 * frac[other]) @ combos.T  # sum of |bit - frac|
-    rows = np.flatnonzero(cartesian)
-    pitch_all = None if pitch_rad is None else np.asarray(pitch_rad, dtype=float)
-    for a in range(0, rows.size, SCORE_CHUNK):  # in cache-sized pieces: the (rows, 16) temporaries stay small
-        r = rows[a:a + SCORE_CHUNK]
-        score[r] = _tool_score(robot, exact[r], floor[r], target[r], None if pitch_all is None else pitch_all[r],
-                               gain, zero)
-    # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
-    no_ceiling = (floor + 1 > hi) | (frac == 0.0)
-    no_floor = floor < lo
-    flagged = np.flatnonzero((no_ceiling | no_floor).any(axis=1))
-    if flagged.size:
-        banned = no_ceiling[flagged].astype(float) @ combos.T + no_floor[flagged].astype(float) @ (1.0 - combos).T
-        score[flagged] = np.where(banned > 0, np.inf, score[flagged])
     # a sample the same as the one before (a hold) takes the same ticks: solve the distinct ones
     same = np.zeros(len(q), dtype=bool)
     same[1:] = np.all(exact[1:] == exact[:-1], axis=1)
-    if same.any():
+    held = same.any()
+    if held:
         keep = np.flatnonzero(~same)
-        choice = _no_chatter(exact[keep], floor[keep], score[keep])[np.cumsum(~same) - 1]
+        ex, fl, ok = exact[keep], floor[keep], finite[keep]
     else:
-        choice = _no_chatter(exact, floor, score)
+        ex, fl, ok = exact, floor, finite
+    frac = ex - fl
+    # the cost of each combination: its score to the fourth power (the worst samples weigh most);
+    # the score is the ticks from the exact values (nearest first), and for the rows with a
+    # target, the tool's distance from it (mm) instead
+    cartesian = np.zeros(len(ex), dtype=bool)
+    if target_mm is not None and len(q):
+        target = np.asarray(target_mm, dtype=float).reshape(-1, 3)
+        pitch = None if pitch_rad is None else np.asarray(pitch_rad, dtype=float)
+        if held:
+            target, pitch = target[keep], None if pitch is None else pitch[keep]
+        cartesian = np.all(np.isfinite(target), axis=1) & ok
+    cost = np.empty((len(ex), 16))
+    other = np.flatnonzero(~cartesian)
+    if other.size:
+        f = frac[other]
+        cost[other] = _fourth(f.sum(axis=1)[:, None] + (1.0 - 2.0 * f) @ COMBOS_F.T)  # score: sum of |bit - frac|
+    rows = np.flatnonzero(cartesian)
+    for a in range(0, rows.size, SCORE_CHUNK):  # in cache-sized pieces: the (rows, 16) temporaries stay small
+        r = rows[a:a + SCORE_CHUNK]
+        cost[r] = _fourth(_tool_score(robot, ex[r], fl[r], target[r], None if pitch is None else pitch[r],
+                                      gain, zero))
+    # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
+    no_ceiling = (fl + 1 > hi) | (frac == 0.0)
+    no_floor = fl < lo
+    flagged = np.flatnonzero((no_ceiling | no_floor).any(axis=1))
+    if flagged.size:
+        banned = no_ceiling[flagged].astype(float) @ COMBOS_F.T + no_floor[flagged].astype(float) @ (1.0 - COMBOS_F).T
+        cost[flagged] = np.where(banned > 0, np.inf, cost[flagged])
+    choice = _no_chatter(ex, fl, cost)
+    if held:
+        choice = choice[np.cumsum(~same) - 1]
     ticks = floor + COMBOS[choice]
     return np.clip(np.where(finite[:, None], ticks, 0.0), lo, hi).astype(np.int64)
+
+
+def _fourth(score):
+    """A score's fourth power, in place."""
+    score *= score
+    score *= score
+    return score
 
 
 def _tool_score(robot, exact, floor, target, pitch, gain, zero) -> np.ndarray:
     """(M, 16): each combination's tool distance from ``target`` (M, 3) mm, plus the pitch term."""
     per_tick = 1.0 / gain  # rad per tick, signed by the direction
     pos, pitch0, jac, dpitch = kin.tool_jacobian(robot.geometry, (exact - zero) * per_tick)
-    jac = jac * per_tick[None, :, None]  # (M, 4, 3) mm per tick
+    jac *= per_tick[None, :, None]  # (M, 4, 3) mm per tick
     frac = exact - floor
     m = len(exact)
-    # each combination's miss is base + bits @ jac: its square expands into small matrix products
-    base = pos - target - np.einsum("mj,mjk->mk", frac, jac)  # (M, 3): the all-floor miss
-    combos = COMBOS.astype(float)
-    jx, jy, jz = jac[:, :, 0], jac[:, :, 1], jac[:, :, 2]  # (M, 4) each
-    cross = (jx * base[:, 0, None] + jy * base[:, 1, None] + jz * base[:, 2, None]) @ combos.T  # base . (bits @ jac)
-    gram = np.empty((m, 4, 4))  # jac jac^T, by its entries
-    for i in range(4):
-        for j in range(i, 4):
-            gram[:, i, j] = gram[:, j, i] = jx[:, i] * jx[:, j] + jy[:, i] * jy[:, j] + jz[:, i] * jz[:, j]
-    pairs = (combos[:, :, None] * combos[:, None, :]).reshape(16, 16).T  # (4 x 4, 16 combos)
-    square = (base * base).sum(axis=1)[:, None] + 2.0 * cross + gram.reshape(m, 16) @ pairs
-    score = np.sqrt(np.maximum(square, 0.0))
+    # each combination's miss is the all-floor miss plus its bits times the Jacobian: one product
+    base = pos - target - np.einsum("mj,mjk->mk", frac, jac)  # (M, 3)
+    miss = (jac.transpose(0, 2, 1).reshape(3 * m, 4) @ COMBOS_F.T).reshape(m, 3, 16)
+    miss += base[:, :, None]
+    miss *= miss
+    score = miss.sum(axis=1)
+    np.sqrt(score, out=score)
     if pitch is not None:
         dp = dpitch * per_tick[None, :]  # (M, 4) rad per tick
-        p = (pitch0 - (frac * dp).sum(axis=1) - np.nan_to_num(pitch))[:, None] + dp @ combos.T
+        p = (pitch0 - (frac * dp).sum(axis=1) - np.nan_to_num(pitch))[:, None] + dp @ COMBOS_F.T
         score += PITCH_WEIGHT_MM_PER_RAD * np.abs(p)
     return score
 
@@ -121,64 +132,67 @@ def _agrees(t_from, t_to, motion) -> np.ndarray:
             | ((motion == 0) & (t_to == t_from)))
 
 
-def _no_chatter(exact, floor, score) -> np.ndarray:
-    """(N,) the combination per sample that keeps the rule. Each sample starts from its best
+def _no_chatter(exact, floor, cost) -> np.ndarray:
+    """(N,) the combination per sample that keeps the rule, for combination costs ``cost`` (N, 16)
+    (a combination's bit j: joint j on its ceiling). Each sample starts from its best
     combination; then, joint by joint, only the runs (in one tick) where the joint would step
     against its motion are solved again: with the joints settled before it fixed and the others
-    free, a sample's cost with j on its floor and on its ceiling is the best score (to the fourth
-    power: the worst samples weigh most) of the combinations that allow, and the floor/ceiling
-    sequence of least total cost that keeps the rule is found exactly (``_chain_best``); the free
-    joints then take their best given it. A second sweep solves the runs the first changed once
-    more with every other joint as settled. Runs already keeping the rule keep their best."""
+    free, a sample's cost with j on its floor and on its ceiling is the least cost of the
+    combinations that allow, and the floor/ceiling sequence of least total cost that keeps the
+    rule is found exactly (``_chain_best``); the free joints then take their best given it. A
+    second sweep solves the runs the first changed once more with every other joint as settled.
+    Runs already keeping the rule keep their best."""
     n = len(exact)
-    cost = score * score
-    cost *= cost  # the fourth power (inf stays inf)
-    choice = np.argmin(cost, axis=1)
+    code = np.argmin(cost, axis=1)  # each sample's combination, as its bits
     if n < 2:
-        return choice
+        return code
+    flat = cost.ravel()
+    row16 = np.arange(n) * 16  # where each sample's costs start in ``flat``
     d = np.zeros((n, 4), dtype=np.int64)  # d[k]: the motion from sample k-1 to k
     de = np.diff(exact, axis=0)
     d[1:] = np.where(np.abs(de) < STILL_TICKS, 0, np.sign(de)).astype(np.int64)
     same_cell = np.zeros((n, 4), dtype=bool)
     same_cell[1:] = floor[1:] == floor[:-1]
-    bits = COMBOS[choice].copy()  # start from the best of each sample, then settle joint by joint
-    best_bits = bits.copy()
-    weights = 1 << np.arange(4)
+    nearest = (np.rint(exact) - floor).astype(np.int64)
+    best_code = code.copy()
     runs = np.cumsum(~same_cell, axis=0)  # per joint, its runs in one tick
     for sweep in range(SWEEPS):
         for j in range(4):
             # only the runs that need it: where the bits step against the motion (the first
             # sweep), or where the first changed anything (the second, to do better there)
             if sweep == 0:
-                b = bits[:, j]
+                b = (code >> j) & 1
                 wrong = same_cell[1:, j] & ~_agrees(b[:-1], b[1:], d[1:, j])
                 need = runs[1:, j][wrong]
             else:
-                need = runs[:, j][np.any(bits != best_bits, axis=1)]
+                need = runs[:, j][code != best_code]
             if need.size == 0:
                 continue
             chosen = np.zeros(int(runs[-1, j]) + 1, dtype=bool)  # run ids grow along the samples
             chosen[need] = True
             k = np.flatnonzero(chosen[runs[:, j]])
+            at = row16[k]
+            bit = 1 << j
+            per_bit = np.empty((len(k), 2))
             if sweep == 0:  # the joints after j are still free: the best of their combinations counts
-                # combination c = (bits 0..j) + (bits after j) << (j + 1): the best over the latter
-                by_lower = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1)).min(axis=1)  # (K, 2^(j+1))
-                lower = (bits[k, :j] @ weights[:j]) if j else np.zeros(len(k), dtype=np.int64)
-                at = np.arange(len(k))
-                per_bit = np.stack([by_lower[at, lower], by_lower[at, lower | (1 << j)]], axis=1)  # (K, 2)
+                lower = code[k] & (bit - 1)
+                free = np.arange(1 << (3 - j)) << (j + 1)  # the combinations of the joints after j
+                for b in (0, 1):
+                    per_bit[:, b] = flat[(at + (lower | (b * bit)))[:, None] + free].min(axis=1)
             else:  # the others as settled
-                rest = (bits[k] @ weights) & ~(1 << j)
-                per_bit = np.stack([cost[k, rest], cost[k, rest | (1 << j)]], axis=1)  # (K, 2)
+                rest = at + (code[k] & ~bit)
+                per_bit[:, 0] = flat[rest]
+                per_bit[:, 1] = flat[rest + bit]
             link = same_cell[k, j].copy()
             link[1:] &= k[1:] == k[:-1] + 1  # a link only to the sample just before
             link[0] = False
-            bits[k, j] = _chain_best(per_bit, d[k, j], link, (np.rint(exact[k, j]) - floor[k, j]).astype(np.int64))
-            if sweep == 0 and j < 3:  # the free joints follow where j changed: the best given those settled
-                lower = bits[k, :j + 1] @ weights[:j + 1]
-                grid = cost[k].reshape(len(k), 1 << (3 - j), 1 << (j + 1))
-                best_upper = np.argmin(grid[np.arange(len(k)), :, lower], axis=1) << (j + 1)
-                bits[k, j + 1:] = COMBOS[lower | best_upper][:, j + 1:]
-    return bits @ weights
+            settled = _chain_best(per_bit, d[k, j], link, nearest[k, j]) * bit
+            if sweep == 0 and j < 3:  # the free joints follow: the best given those settled
+                lower = (code[k] & (bit - 1)) | settled
+                code[k] = lower | free[np.argmin(flat[(at + lower)[:, None] + free], axis=1)]
+            else:
+                code[k] = (code[k] & ~bit) | settled
+    return code
 
 
 def _sums(values):
