@@ -108,8 +108,9 @@ def forward(geo: ArmGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def tool_jacobian(geo: ArmGeometry, q: np.ndarray):
     """Tool point (N, 3) mm, pitch (N,) rad, and their derivatives by each joint: (N, 4, 3) mm/rad
-    and (N, 4) rad/rad, for joint angles q (N, 4) rad. Closed form: the base turns the point
-    about z; a pitch joint turns the rest of the chain about its own axis in the arm's plane."""
+    and (4,) rad/rad (the same in every pose: the pitch is -(q2 + q3 + q4)), for joint angles q
+    (N, 4) rad. Closed form: the base turns the point about z; a pitch joint turns the rest of the
+    chain about its own axis in the arm's plane."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     (_, _, r2, z2, r3, z3, r4, z4), (_, _, s4) = _planar_chain(geo, q)
     r1, z1 = geo.shoulder_r_mm, geo.shoulder_z_mm
@@ -119,8 +120,7 @@ def tool_jacobian(geo: ArmGeometry, q: np.ndarray):
     for j, (rj, zj) in enumerate(((r1, z1), (r2, z2), (r3, z3)), start=1):
         dr, dz = z4 - zj, -(r4 - rj)  # d(r, z)/ds of the chain beyond joint j (see _planar_chain)
         jac[:, j, 0], jac[:, j, 1], jac[:, j, 2] = dr * c1, dr * n1, dz
-    dpitch = np.zeros((len(q), 4))
-    dpitch[:, 1:] = -1.0  # pitch = -(q2 + q3 + q4)
+    dpitch = np.array([0.0, -1.0, -1.0, -1.0])  # pitch = -(q2 + q3 + q4)
     return np.stack([r4 * c1, r4 * n1, z4], axis=1), wrap_angle(-s4), jac, dpitch
 
 

@@ -111,18 +111,19 @@ def _tool_score(robot, exact, floor, target, pitch, gain, zero) -> np.ndarray:
     pos, pitch0, jac, dpitch = kin.tool_jacobian(robot.geometry, (exact - zero) * per_tick)
     jac *= per_tick[None, :, None]  # (M, 4, 3) mm per tick
     frac = exact - floor
-    m = len(exact)
-    # each combination's miss is the all-floor miss plus its bits times the Jacobian: one product
+    # each combination's miss is the all-floor miss plus its bits times the Jacobian: per axis, one
+    # product (M, 4) x (4, 16), squared and summed
     base = pos - target - np.einsum("mj,mjk->mk", frac, jac)  # (M, 3)
-    miss = (jac.transpose(0, 2, 1).reshape(3 * m, 4) @ COMBOS_F.T).reshape(m, 3, 16)
-    miss += base[:, :, None]
-    miss *= miss
-    score = miss.sum(axis=1)
-    np.sqrt(score, out=score)
+    square = None
+    for k in range(3):
+        miss = jac[:, :, k] @ COMBOS_F.T
+        miss += base[:, k, None]
+        miss *= miss
+        square = miss if square is None else square + miss
+    score = np.sqrt(square, out=square)
     if pitch is not None:
-        dp = dpitch * per_tick[None, :]  # (M, 4) rad per tick
-        p = (pitch0 - (frac * dp).sum(axis=1) - np.nan_to_num(pitch))[:, None] + dp @ COMBOS_F.T
-        score += PITCH_WEIGHT_MM_PER_RAD * np.abs(p)
+        dp = dpitch * per_tick  # (4,) rad per tick
+        score += PITCH_WEIGHT_MM_PER_RAD * np.abs((pitch0 - frac @ dp - np.nan_to_num(pitch))[:, None] + COMBOS_F @ dp)
     return score
 
 

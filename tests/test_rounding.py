@@ -128,7 +128,7 @@ def test_the_closed_form_jacobian_matches_finite_differences():
         p1, a1 = kin.forward(ROBOT.geometry, q + dq)
         p0, a0 = kin.forward(ROBOT.geometry, q - dq)
         assert np.allclose((p1 - p0) / (2 * h), jac[:, j], atol=1e-4)
-        assert np.allclose((a1 - a0) / (2 * h), dpitch[:, j], atol=1e-6)
+        assert np.allclose((a1 - a0) / (2 * h), dpitch[j], atol=1e-6)
     assert np.allclose(pos, kin.forward(ROBOT.geometry, q)[0]) and np.allclose(pitch, kin.forward(ROBOT.geometry, q)[1])
 
 
