@@ -149,14 +149,14 @@ def _no_chatter(exact, floor, cost) -> np.ndarray:
         return code
     flat = cost.ravel()
     row16 = np.arange(n) * 16  # where each sample's costs start in ``flat``
-    d = np.zeros((n, 4), dtype=np.int64)  # d[k]: the motion from sample k-1 to k
+    d = np.zeros((n, 4), dtype=np.int8)  # d[k]: the motion from sample k-1 to k (-1, 0, 1)
     de = np.diff(exact, axis=0)
-    d[1:] = np.where(np.abs(de) < STILL_TICKS, 0, np.sign(de)).astype(np.int64)
+    np.subtract(de > STILL_TICKS, de < -STILL_TICKS, out=d[1:], dtype=np.int8)
     same_cell = np.zeros((n, 4), dtype=bool)
-    same_cell[1:] = floor[1:] == floor[:-1]
-    nearest = (np.rint(exact) - floor).astype(np.int64)
+    np.equal(floor[1:], floor[:-1], out=same_cell[1:])
+    nearest = (exact - floor > 0.5).astype(np.int8)  # the bit of the nearest tick
     best_code = code.copy()
-    runs = np.cumsum(~same_cell, axis=0)  # per joint, its runs in one tick
+    runs = np.cumsum(~same_cell, axis=0, dtype=np.int32)  # per joint, its runs in one tick
     for sweep in range(SWEEPS):
         for j in range(4):
             # only the runs that need it: where the bits step against the motion (the first
