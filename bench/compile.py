@@ -1,7 +1,7 @@
 """Compile a long drawing (>= 60,000 samples) and compare with the CLI's own start-up, same run.
 
 Prints samples per second and the ratio of compile time to `arm --version` start-up time
-(target <= 2x), and checks that `arm check` does not import matplotlib. Then the check's cost per
+(target <= 2x; the two run in turn, nine times, and the pairs' median ratio is the verdict), and checks that `arm check` does not import matplotlib. Then the check's cost per
 line: `arm check` of programs of N and 5N lines of `wait` (the start-up subtracted), which must be
 linear (per line, the second costs at most 1.2x the first) and is reported in ms per line.
 
@@ -47,6 +47,16 @@ def timed(cmd, repeats=5) -> float:
     return statistics.median(times)
 
 
+def timed_pairs(first, second, repeats=9) -> tuple[float, float, float]:
+    """Medians (s) of two commands run in turn (first, second, first, ...), so both meet the
+    machine in the same moods, and the median of the pairs' ratios second / first."""
+    a, b = [], []
+    for _ in range(repeats):
+        a.append(timed(first, repeats=1))
+        b.append(timed(second, repeats=1))
+    return statistics.median(a), statistics.median(b), statistics.median(y / x for x, y in zip(a, b))
+
+
 def check_per_line(arm, tmp: Path, lines: int, startup: float) -> tuple[float, float]:
     """(ms per line at N lines, at 5N lines) of `arm check`, start-up subtracted."""
     out = []
@@ -88,8 +98,8 @@ def main() -> None:
         prog = Path(tmp) / "long.arm"
         prog.write_text(DRAWING)
         out = Path(tmp) / "long.npz"
-        startup = timed(arm + ["--version"])
-        compile_s = timed(arm + ["compile", str(prog), "-o", str(out)])
+        timed(arm + ["compile", str(prog), "-o", str(out)], repeats=1)  # the grammar's cache, the page cache
+        startup, compile_s, ratio = timed_pairs(arm + ["--version"], arm + ["compile", str(prog), "-o", str(out)])
         from armscript.interpreter.planning import timeline
 
         n = len(timeline.load(str(out)))
@@ -100,8 +110,8 @@ def main() -> None:
     print(f"samples: {n:,}")
     print(f"CLI start-up (arm --version): {startup * 1000:.0f} ms")
     print(f"arm compile (whole process):  {compile_s * 1000:.0f} ms = {n / compile_s:,.0f} samples/s")
-    ratio = compile_s / startup
-    print(f"ratio compile / start-up: {ratio:.2f} (target <= 2: {'met' if ratio <= 2 else 'NOT met'})")
+    print(f"ratio compile / start-up: {ratio:.2f} (the median of 9 pairs run in turn; "
+          f"target <= 2: {'met' if ratio <= 2 else 'NOT met'})")
     heavy = [m for m in ("matplotlib", "scipy", "pandas") if f" {m}" in check_imports]
     print(f"arm check imports matplotlib: {'yes (BAD)' if 'matplotlib' in heavy else 'no'}")
     cubes = Path(__file__).parent.parent / "programs" / "cubes.arm"

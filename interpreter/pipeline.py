@@ -9,9 +9,10 @@ from .language.parser import parse
 from .language.source import read_source
 
 
-def check_file(path: str, robot=None, source=None, trace=None):
+def check_file(path: str, robot=None, source=None, trace=None, round_ahead: bool = False):
     """(parse result, check result or None, diagnostics, dry run or None) for one program file
-    (``source``: its text, if already read; ``trace``: a ``CheckTrace`` to fill, for the editor);
+    (``source``: its text, if already read; ``trace``: a ``CheckTrace`` to fill, for the editor;
+    ``round_ahead``: a caller that compiles, ``dryrun.dry_run``);
     the dry run is None when the check did not get that far, and is returned so that no caller
     runs it twice."""
     source = source or read_source(path)
@@ -24,6 +25,6 @@ def check_file(path: str, robot=None, source=None, trace=None):
     if checked.program is not None:
         from .planning import dryrun  # the kinematic dry run: every sample of every motion
 
-        dry = dryrun.dry_run(checked.program)
+        dry = dryrun.dry_run(checked.program, round_ahead)
         diags += dry.diagnostics
     return parsed, checked, sorted(diags, key=sort_key), dry

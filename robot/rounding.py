@@ -47,12 +47,16 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     gain, zero = servo_map.tick_gain_and_zero(prof)
     q = np.asarray(q_rad, dtype=float).reshape(-1, 4)
     finite = np.all(np.isfinite(q), axis=1)
-    exact = np.where(finite[:, None], q * gain + zero, 0.0)
+    exact = q * gain
+    exact += zero
+    if not finite.all():
+        exact[~finite] = 0.0
     # a value within STILL_TICKS of a whole tick is that tick: IK's last digits must not carry a
     # still joint across a tick boundary, where the rule against chatter does not link samples
     whole = np.rint(exact)
-    exact = np.where(np.abs(exact - whole) < STILL_TICKS, whole, exact)
-    floor = np.floor(exact)
+    near = np.abs(exact - whole) < STILL_TICKS
+    np.copyto(exact, whole, where=near)
+    floor = np.floor(exact, out=whole)
     lo, hi = robot.joint_tick_limits
     # a sample the same as the one before (a hold) takes the same ticks: solve the distinct ones
     same = np.zeros(len(q), dtype=bool)
@@ -95,7 +99,9 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     if held:
         choice = choice[np.cumsum(~same) - 1]
     ticks = floor + COMBOS[choice]
-    return np.clip(np.where(finite[:, None], ticks, 0.0), lo, hi).astype(np.int64)
+    if not finite.all():
+        ticks[~finite] = 0.0
+    return np.clip(ticks, lo, hi, out=ticks).astype(np.int64)
 
 
 def _fourth(score):
@@ -239,26 +245,28 @@ def _chain_best(cost, motion, link, nearest):
     ends = np.append(starts[1:], k_n)  # one past each run's last sample
     up = link & (motion > 0)
     down = link & (motion < 0)
-    has_up = np.add.reduceat(up.astype(np.int64), starts) > 0
-    has_down = np.add.reduceat(down.astype(np.int64), starts) > 0
+    has_up = np.logical_or.reduceat(up, starts)
+    has_down = np.logical_or.reduceat(down, starts)
     # a run that falls is one that rises with the bits swapped
-    falling = has_down[run] & ~has_up[run]
+    falling = (has_down & ~has_up)[run]
     lo = np.where(falling, c[:, 1], c[:, 0])  # the cost before the switch
     hi = np.where(falling, c[:, 0], c[:, 1])  # ... and from it on
     c_lo, c_hi = _sums(lo), _sums(hi)
     idx = np.arange(k_n)
     may_switch = new | np.where(falling, down, up)  # before the run, or at a link that goes its way
-    value = (c_lo[idx] - c_lo[starts[run]]) + (c_hi[ends[run]] - c_hi[idx])
-    value = np.where(may_switch, value, np.inf)
+    value = (c_lo[:-1] - c_lo[starts[run]]) + (c_hi[ends[run]] - c_hi[:-1])
+    value[~may_switch] = np.inf
     never = c_lo[ends] - c_lo[starts]  # no switch: the "before" bit all along
     best_at = np.minimum.reduceat(value, starts)
     first = np.minimum.reduceat(np.where(value == best_at[run], idx, k_n), starts)
     switch = np.where(never <= best_at, ends, first)  # the first sample with the "after" bit
-    step = (idx >= switch[run]).astype(np.int64)
-    bits = np.where(falling, 1 - step, step)
+    bits = ((idx >= switch[run]) != falling).astype(np.int64)
+    # a run at rest keeps one bit: the cheaper all along (a tie: the floor)
     still = ~has_up & ~has_down
-    sums = np.stack([np.add.reduceat(c[:, b], starts) for b in (0, 1)], axis=1)
-    bits = np.where(still[run], np.argmin(sums, axis=1)[run], bits)
+    if still.any():
+        ceiling = (c_hi[ends] - c_hi[starts]) < never  # in a run at rest, "before" is the floor
+        rows = still[run]
+        bits[rows] = ceiling[run][rows]
     turning = has_up & has_down
     if turning.any():
         rows = np.flatnonzero(turning[run])

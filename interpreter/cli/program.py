@@ -83,14 +83,16 @@ def _explain(checked) -> None:
         print("  " + line)
 
 
-def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing: bool = False):
+def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing: bool = False,
+          compiling: bool = False):
     """Read, check and dry-run a program; print its diagnostics. Returns (checked, dry run), or
     None when it has errors; an unreadable file raises UsageError (exit 2).
 
     With ``keep_failing`` (the pictures), a program whose names and units check but whose dry
     run fails is still returned, its plan cut after the first failing command
-    (``DryRun.up_to_first_error``), so the picture shows what went wrong."""
-    parsed, checked, diags, dry = check_file(path, robot)
+    (``DryRun.up_to_first_error``), so the picture shows what went wrong. ``compiling``: the
+    caller compiles the timeline next (its rounding starts beside the checks)."""
+    parsed, checked, diags, dry = check_file(path, robot, round_ahead=compiling)
     for d in diags:
         text = render_full(d, {path: parsed.source}) if diagnostics_format == "full" else render_concise(d)
         sys.stderr.write(text + ("\n\n" if diagnostics_format == "full" else "\n"))
@@ -113,7 +115,7 @@ def run_compile(args) -> int:
     from ..planning import timeline as tl
 
     refuse_overwriting(args.output, [args.program], "timeline")
-    built = build(args.program, diagnostics_format=args.format)
+    built = build(args.program, diagnostics_format=args.format, compiling=True)
     if built is None:
         return 1
     checked, dry = built

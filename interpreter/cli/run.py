@@ -71,7 +71,7 @@ def _timeline_for(path: str, robot_name: str | None):
 
     robot = load_robot(robot_name) if robot_name else None
     if Path(path).suffix.lower() == ".arm":
-        built = build(path, robot)
+        built = build(path, robot, compiling=True)
         if built is None:
             return None, None
         checked, dry = built

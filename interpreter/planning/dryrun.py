@@ -9,11 +9,13 @@ and xyz), which constraint binds and what would fix it.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from armscript.robot import kinematics as kin
+from armscript.robot import rounding
 from armscript.robot.model import common_intervals, describe_status, format_intervals_deg, nearest_pitch_deg
 
 from ..language import ops as O
@@ -31,10 +33,19 @@ class DryRun:
     plan: Plan
     samples: Samples
     diagnostics: list[Diagnostic]
+    rounded: Future | None = None  # the samples' joint ticks, rounded beside the checks (``round_ahead``)
 
     @property
     def ok(self) -> bool:
         return not any(d.is_error for d in self.diagnostics)
+
+    def joint_ticks(self, robot) -> np.ndarray:
+        """The samples' joint ticks (N, 4) int64, rounded for the tool (``rounding.path_ticks``):
+        the rounding started beside the checks if there was one, else now."""
+        if self.rounded is not None:
+            return self.rounded.result()
+        s = self.samples
+        return rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad)
 
     def up_to_first_error(self, ops) -> tuple["DryRun", int | None]:
         """The plan and samples up to and including the first command with an error (of ``ops``,
@@ -52,13 +63,21 @@ class DryRun:
         return DryRun(cut, self.samples.head(max(rows, 1)), self.diagnostics), ops[first].span.line
 
 
-def dry_run(checked) -> DryRun:
-    """Plan, sample and check (cached on the checked program)."""
+def dry_run(checked, round_ahead: bool = False) -> DryRun:
+    """Plan, sample and check (cached on the checked program). With ``round_ahead`` (a caller
+    that compiles), the samples' ticks are rounded in a thread while the samples are checked:
+    numpy lets go of the GIL in its loops, so on a second CPU the two overlap (the result is the
+    same either way; it is dropped if the check finds an error)."""
     cached = getattr(checked, "_dry_run", None)
     if cached is not None:
         return cached
     p = plan(checked)
     s = sample(p, checked.robot)
+    rounded = None
+    if round_ahead:
+        pool = ThreadPoolExecutor(1, thread_name_prefix="armscript-rounding")
+        rounded = pool.submit(rounding.path_ticks, checked.robot, s.q, s.target_mm, s.pitch_rad)
+        pool.shutdown(wait=False)  # the thread ends with its one task
     current = _sample_diagnostics(checked, p, s)
     plan_diags = p.diagnostics
     by_span = op_index_by_span(checked.ops)
@@ -78,7 +97,7 @@ def dry_run(checked) -> DryRun:
     diags = list(plan_diags) + collisions.declaration_diagnostics(checked) + final + current
     failed = _failed_ops(by_span, diags)
     diags += _limit_warnings(p, s, checked.robot, failed)
-    result = DryRun(p, s, diags)
+    result = DryRun(p, s, diags, rounded)
     checked._dry_run = result
     return result
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armscript.robot import rounding, servo_map
+from armscript.robot import servo_map
 from armscript.robot.errors import ArmError, UsageError
 from armscript.robot.files import atomic_output, check_regular
 
@@ -102,7 +102,7 @@ def compile_timeline(checked, dry) -> Timeline:
     prof = robot.profile
     s = dry.samples
     servo_map.joints_to_ticks(prof, s.q, check=True)  # every angle inside its limits, or an error
-    joints = rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad)  # the ticks nearest the path
+    joints = dry.joint_ticks(robot)  # the ticks nearest the path (robot.rounding)
     grip = servo_map.gripper_mm_to_ticks(prof.gripper, s.gripper_mm)
     current = servo_map.force_percent_to_current_units(prof.gripper, s.force_percent)
     ticks = np.column_stack([joints, grip]).astype(np.int32)
