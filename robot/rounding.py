@@ -147,7 +147,10 @@ def _no_chatter(exact, floor, cost) -> np.ndarray:
     free, a sample's cost with j on its floor and on its ceiling is the least cost of the
     combinations that allow, and the floor/ceiling sequence of least total cost that keeps the
     rule is found exactly (``_chain_best``); the free joints then take their best given it. A
-    second sweep solves the runs the first changed once more with every other joint as settled.
+    second sweep solves once more, with every other joint as settled, the runs where another
+    joint's bit changed since this one's was chosen: elsewhere it is at its best already (each
+    sample at its own best given the others, keeping the rule; or a chain solved with the later
+    joints free, whose costs for the chosen bits are unchanged and for the others no lower).
     Runs already keeping the rule keep their best."""
     n = len(exact)
     code = np.argmin(cost, axis=1)  # each sample's combination, as its bits
@@ -161,18 +164,20 @@ def _no_chatter(exact, floor, cost) -> np.ndarray:
     same_cell = np.zeros((n, 4), dtype=bool)
     np.equal(floor[1:], floor[:-1], out=same_cell[1:])
     nearest = (exact - floor > 0.5).astype(np.int8)  # the bit of the nearest tick
-    best_code = code.copy()
+    # stale bit j of a sample: another joint's bit there changed since joint j's was last chosen
+    # at its best (a run where no sample is stale for j is already at its best for j: see below)
+    stale = np.zeros(n, dtype=np.int64)
     runs = np.cumsum(~same_cell, axis=0, dtype=np.int32)  # per joint, its runs in one tick
     for sweep in range(SWEEPS):
         for j in range(4):
             # only the runs that need it: where the bits step against the motion (the first
-            # sweep), or where the first changed anything (the second, to do better there)
+            # sweep), or where another joint changed since (the second, to do better there)
             if sweep == 0:
                 b = (code >> j) & 1
                 wrong = same_cell[1:, j] & ~_agrees(b[:-1], b[1:], d[1:, j])
                 need = runs[1:, j][wrong]
             else:
-                need = runs[:, j][code != best_code]
+                need = runs[:, j][(stale >> j) & 1 == 1]
             if need.size == 0:
                 continue
             chosen = np.zeros(int(runs[-1, j]) + 1, dtype=bool)  # run ids grow along the samples
@@ -194,11 +199,18 @@ def _no_chatter(exact, floor, cost) -> np.ndarray:
             link[1:] &= k[1:] == k[:-1] + 1  # a link only to the sample just before
             link[0] = False
             settled = _chain_best(per_bit, d[k, j], link, nearest[k, j]) * bit
+            before = code[k]
             if sweep == 0 and j < 3:  # the free joints follow: the best given those settled
-                lower = (code[k] & (bit - 1)) | settled
-                code[k] = lower | free[np.argmin(flat[(at + lower)[:, None] + free], axis=1)]
+                lower = (before & (bit - 1)) | settled
+                after = lower | free[np.argmin(flat[(at + lower)[:, None] + free], axis=1)]
+                chosen_now = 16 - bit  # j and the joints after it: at their best given the rest
             else:
-                code[k] = (code[k] & ~bit) | settled
+                after = (before & ~bit) | settled
+                chosen_now = bit
+            code[k] = after
+            moved = after != before
+            stale[k] &= ~chosen_now
+            stale[k[moved]] |= 15 & ~chosen_now
     return code
 
 
