@@ -216,7 +216,10 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
         hard = np.all(np.isfinite(acc), axis=1) & ~near_jump & (np.abs(acc) > amax * (1 + 1e-6)).any(axis=1)
         for r in _first_per_segment(np.flatnonzero(hard), np.maximum(s.segment, np.roll(s.segment, -1))):
             j = int(np.argmax(np.abs(acc[r])))
-            row = r if s.segment[r] >= 0 else r + 1
+            # where two motions meet, the one moving faster there starts (or stops) abruptly
+            later = r + 1 < len(s) and (s.segment[r] < 0 or (s.segment[r + 1] != s.segment[r]
+                                                              and abs(vel[r + 1, j]) > abs(vel[r, j])))
+            row = r + 1 if later else r
             seg = p.segments[s.segment[row]]
             # a smooth profile's peak acceleration scales with 1/T², a linear one's start (a step in
             # velocity) with 1/T: this much longer brings the peak to the limit
