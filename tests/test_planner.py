@@ -66,6 +66,31 @@ def test_pen_down_is_slow():
     assert seg.duration_s == pytest.approx(1.875 * 10 / 5, abs=0.011)
 
 
+def _peak_tool_speed(d, line):
+    """The largest planned tool speed (mm/s) of the strokes written on ``line`` of t.arm."""
+    s = d.samples
+    segs = [i for i, seg in enumerate(d.plan.segments) if seg.span.line == line and seg.label in ("line", "arc")]
+    rows = np.flatnonzero(np.isin(s.segment, segs))
+    rows = rows[rows > 0]
+    step = np.linalg.norm(s.target_mm[rows] - s.target_mm[rows - 1], axis=1) / np.diff(s.t_s)[rows - 1]
+    return float(np.nanmax(step))
+
+
+def test_a_stroke_in_a_drawing_takes_its_own_speed_and_profile():
+    src = ("pen holder at (60, -160, 45)\npaper at z 15 mm\nsettings { speed 30 mm/s }\npick pen\n"
+           "draw on paper {\n  line (160, -40) -> (240, -40) at 5 mm/s\n  line (240, -40) -> (240, 40)\n"
+           "  line (240, 40) -> (160, 40) at 12 mm/s profile linear\n}\nreturn pen\n")
+    _, d = planned(src)
+    assert d.ok, d.diagnostics
+    assert _peak_tool_speed(d, 7) == pytest.approx(5.0, rel=0.03)
+    assert _peak_tool_speed(d, 8) == pytest.approx(30.0, rel=0.03)  # the speed setting
+    linear = next(seg for seg in d.plan.segments if seg.span.line == 9 and seg.label == "line")
+    assert linear.profile == "linear" and linear.duration_s == pytest.approx(80 / 12, abs=0.011)
+    # joined strokes at different speeds are drawn one by one, each at its own speed
+    ours = [seg for seg in d.plan.segments if seg.span.line in (7, 8)]
+    assert len({seg.span.line for seg in ours}) == 2
+
+
 def test_time_and_speed_based_durations():
     _, d = planned("settings { pitch -60 deg }\nmove to (200, 0, 60) in 2.5 s\nmove to (200, 50, 60) straight at 25 mm/s "
                    "profile linear\n")

@@ -117,6 +117,9 @@ CODES: dict[str, tuple[str, str]] = {
     "W0014": ("a blend with nothing to blend into", "A move's `blend R` needs a next move of its kind: a straight move "
               "with the same speed, pitch, elbow and no `in T` after a straight one, a joint move after a joint one. "
               "Otherwise the tool stops there, as without it."),
+    "W0015": ("an option a drawing sets for its strokes", "A stroke inside `draw` takes its own `at`, `in`, "
+              "`profile` and `blend`, but its pitch and elbow are the drawing's, one for all its strokes (the "
+              "`pen pitch` and `elbow` settings): a stroke's own `pitch` or `elbow` is not used."),
 }
 
 

@@ -92,8 +92,20 @@ def rotate_plate(ck: Checker, s):
     ck.command(op)
 
 
+DRAWING_OWNS = {  # a stroke's options that a drawing sets once for all its strokes: what to set instead
+    "pitch": "a drawing has one pitch for all its strokes, pen up and down: set `pen pitch` in `settings` "
+             "before it",
+    "elbow": "a drawing has one elbow for all its strokes: set `elbow` in `settings` before it",
+}
+
+
 def _stroke(ck: Checker, s, on_paper: bool):
     z = ck.paper_z if on_paper else None
+    if on_paper:
+        for opt in s.options:
+            if opt.kind in DRAWING_OWNS:
+                ck.warn("W0015", f"a stroke's `{opt.kind}` does nothing in a drawing", opt.span,
+                        "the drawing's is used", help=DRAWING_OWNS[opt.kind])
     if isinstance(s, ast.Line):
         pts = [ck.point(p, size=2 if on_paper else 3) for p in s.points]
         pts = np.array(pts)

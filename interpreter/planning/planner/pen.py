@@ -71,7 +71,8 @@ def draw(ctx: PlanContext, op: O.DrawOp):
     # joined lines with blends run on through the corners where they meet: drawn as one path
     group = [1] * len(op.strokes)  # how many strokes, from each, are drawn together
     for i in range(len(op.strokes) - 1, -1, -1):
-        if i + 1 < len(op.strokes) and joined[i + 1] and _chains(op.strokes[i]) and _chains(op.strokes[i + 1]):
+        if (i + 1 < len(op.strokes) and joined[i + 1] and _chains(op.strokes[i]) and _chains(op.strokes[i + 1])
+                and op.strokes[i].motion.speed_mm_s == op.strokes[i + 1].motion.speed_mm_s):
             group[i] = group[i + 1] + 1
     i = 0
     while i < len(op.strokes):
@@ -90,9 +91,9 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         if group[i] > 1:
             chain = list(op.strokes[i:i + group[i]])
             chain_ramps = [(joined[k], k + 1 < len(joined) and joined[k + 1]) for k in range(i, i + group[i])]
-            down, length = _blended_strokes(ctx, chain, pitch, draw, chain_ramps)
+            down, length = _blended_strokes(ctx, chain, pitch, stroke_motion(draw, stroke), chain_ramps)
         else:
-            down, length = _stroke(ctx, stroke, pitch, draw, ramps)
+            down, length = _stroke(ctx, stroke, pitch, stroke_motion(draw, stroke), ramps)
         total += length
         i += group[i]
     if down is not None:
@@ -197,6 +198,14 @@ def drawing_points(op: O.DrawOp) -> np.ndarray:
     return np.concatenate([flat, flat + np.array([0.0, 0.0, op.pen_lift_mm])])
 
 
+def stroke_motion(draw: O.Motion, stroke) -> O.Motion:
+    """How a stroke of a drawing moves: at its own speed (`at`, else the speed setting) and with
+    its own profile; the pitch and elbow are the drawing's (one for all its strokes)."""
+    own = stroke.motion
+    return dataclasses.replace(draw, speed_mm_s=own.speed_mm_s, joint_speed_rad_s=own.joint_speed_rad_s,
+                               profile=own.profile, ramp_share=own.ramp_share)
+
+
 def _pen_motion(ctx: PlanContext, speed: float) -> O.Motion:
     return O.Motion(None, False, True, None, speed, None, "quintic", 0.25, True)
 
@@ -250,8 +259,9 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
 
 def _chains(stroke) -> bool:
     """Whether a stroke can be drawn as one path with a joined neighbour: a line that blends, or an
-    arc, with no `in T` of its own (that would time it apart)."""
-    if stroke.motion.command_s is not None:
+    arc, with no `in T` of its own (that would time it apart) and a tool speed (not `at` a joint
+    speed); the neighbours also share their speed (``draw``)."""
+    if stroke.motion.command_s is not None or stroke.motion.speed_mm_s is None:
         return False
     return isinstance(stroke, O.ArcOp) or line_blend_mm(stroke) > 0
 
