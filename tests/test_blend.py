@@ -124,7 +124,8 @@ def test_the_setting_sets_every_lines_blend_and_explain_says_where_it_shrinks():
 
 
 def test_blend_belongs_to_lines_only():
-    for src, code in [('robot "openmanipulator-x"\nhome blend 3 mm\n', "E0215"),
+    for src, code in [('robot "openmanipulator-x"\narc center (200, 0, 120) radius 30 from 0 deg to 90 deg blend 3 mm\n',
+                       "E0215"),
                       ('robot "openmanipulator-x"\nline (200, 0, 100) -> (220, 0, 100) -> (220, 20, 100) blend -1 mm\n',
                        "E0207")]:
         result = check(parse(src, "t.arm").program)

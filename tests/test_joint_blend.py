@@ -109,3 +109,23 @@ def test_a_joint_move_blends_into_home_and_a_dangling_blend_is_a_warning():
     (w,) = [x for x in d.diagnostics if x.code == "W0014"]
     assert w.span.line == 3 and "not a joint move or `home`" in w.label
     assert d.plan.segments[0].settle  # it stops there, as without a blend
+
+
+def test_home_blends_into_the_next_move_as_any_joint_move_does():
+    """`home blend R` leaves the home pose's neighbourhood without stopping there."""
+    src = ('robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (200, -80, 80)\nhome blend 30 mm\n'
+           "move to (200, 80, 80)\n")
+    checked, d = planned(src)
+    assert d.ok, d.diagnostics
+    segs = d.plan.segments
+    assert segs[1].label == "home"
+    assert not segs[1].settle and segs[2].settle
+    robot = checked.program.robot
+    home_mm = robot.fk(np.array([robot.profile.home_rad]))[0][0]
+    pts = tool(checked, d)
+    v = np.linalg.norm(np.diff(pts, axis=0), axis=1) / np.diff(d.samples.t_s)
+    cut = np.flatnonzero(d.samples.segment == 1)[-1]
+    assert np.linalg.norm(pts[cut] - home_mm) <= 30 + 1e-6
+    assert v[cut - 1] > 20 and v[cut] > 20  # mm/s through the home pose's corner
+    _, plain = planned(src.replace(" blend 30 mm", ""))
+    assert d.samples.t_s[-1] < plain.samples.t_s[-1]

@@ -56,7 +56,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0212": ("option given twice", "Each motion option appears at most once per command."),
     "E0213": ("both a duration and a speed", "A motion takes `in T` or `at SPEED`, not both."),
     "E0214": ("degenerate stroke", "A line with one point, or an arc from an angle to the same angle."),
-    "E0215": ("blend where there is no corner", "`blend R` rounds the corners of a `line`, a straight move into the next straight move, or a joint move into the next joint move; other motions stop where they end."),
+    "E0215": ("blend where there is no corner", "`blend R` rounds the corners of a `line`, a straight move into the next straight move, or a joint move (or `home`) into the next joint move (or `home`); other motions stop where they end."),
     # world state
     "E0301": ("no cube at the spot", "Picking from an empty spot; the note says where its last cube went."),
     "E0302": ("the pen is not held", "Drawing or returning the pen without `pick pen` first."),

@@ -35,7 +35,7 @@ def down(ck: Checker, s):
 
 
 def home(ck: Checker, s):
-    ck.command(O.HomeOp(s.span, ck.call_stack, ck.motion(s.options)))
+    ck.command(O.HomeOp(s.span, ck.call_stack, ck.motion(s.options, blends="straight")))
 
 
 def grip(ck: Checker, s):

@@ -152,10 +152,6 @@ class _Chain:
 
 
 def is_joint_move(op) -> bool:
-    """A move that may start or carry on a chain of blended joint moves."""
-    return isinstance(op, (O.MoveToOp, O.MoveByOp)) and not op.motion.straight
-
-
-def ends_joint_chain(op) -> bool:
-    """A joint move a blended one may run into: another, or `home`."""
-    return is_joint_move(op) or isinstance(op, O.HomeOp)
+    """A move that may start, carry on or end a chain of blended joint moves: a joint move, or
+    `home`."""
+    return (isinstance(op, (O.MoveToOp, O.MoveByOp)) and not op.motion.straight) or isinstance(op, O.HomeOp)

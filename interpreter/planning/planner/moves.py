@@ -45,8 +45,8 @@ def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool
                     f"elbow {'up' if motion.elbow_up else 'down'}")
 
 
-def home(ctx: PlanContext, op: O.HomeOp):
-    ctx.joint_move(np.array(ctx.profile.home_rad), op.motion, "home", settle=True)
+def home(ctx: PlanContext, op: O.HomeOp, settle: bool = True):
+    ctx.joint_move(np.array(ctx.profile.home_rad), op.motion, "home", settle=settle)
     ctx.explain("joint move to the home pose")
 
 
@@ -82,7 +82,7 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     """The last op of the moves from op ``i`` on that blend into each other (each but the last has
     `blend R` above 0): straight moves into straight moves of the same motion, joint moves into
     joint moves. None when op ``i`` starts no such chain."""
-    from .joint_blend import ends_joint_chain, is_joint_move
+    from .joint_blend import is_joint_move
 
     first = ops[i]
     straight = _straight_move(first)
@@ -91,7 +91,7 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     j = i
     while j + 1 < len(ops) and (ops[j].motion.blend_mm or 0.0) > 0:
         nxt = ops[j + 1]
-        joins = (_straight_move(nxt) and _same_motion(first.motion, nxt.motion)) if straight else ends_joint_chain(nxt)
+        joins = (_straight_move(nxt) and _same_motion(first.motion, nxt.motion)) if straight else is_joint_move(nxt)
         if j + 1 in skip or not joins:
             break
         j += 1
@@ -101,7 +101,7 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
 def unused_blend(ops, k: int) -> str | None:
     """Why move ``k``'s `blend` has nothing to blend into (the last move of its chain with a blend
     above 0), or None when it has none or blends."""
-    from .joint_blend import ends_joint_chain, is_joint_move
+    from .joint_blend import is_joint_move
 
     op = ops[k]
     if not (_straight_move(op) or is_joint_move(op)) or not (op.motion.blend_mm or 0.0) > 0:
@@ -114,7 +114,7 @@ def unused_blend(ops, k: int) -> str | None:
             return "the next command is not a straight move"
         return "the next straight move has another speed, pitch, elbow or time" if not _same_motion(
             op.motion, nxt.motion) else None
-    return None if ends_joint_chain(nxt) else "the next command is not a joint move or `home`"
+    return None if is_joint_move(nxt) else "the next command is not a joint move or `home`"
 
 
 def blended_chain(ctx: PlanContext, ops, i: int, j: int) -> bool:
@@ -126,7 +126,7 @@ def blended_chain(ctx: PlanContext, ops, i: int, j: int) -> bool:
 
     def plan_move(c, op, settle):
         if isinstance(op, O.HomeOp):
-            home(c, op)  # only the last of a chain: it settles
+            home(c, op, settle)
         else:
             (move_to if isinstance(op, O.MoveToOp) else move_by)(c, op, settle)
 
