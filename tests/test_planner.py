@@ -91,6 +91,36 @@ def test_a_stroke_in_a_drawing_takes_its_own_speed_and_profile():
     assert len({seg.span.line for seg in ours}) == 2
 
 
+@pytest.mark.parametrize("cmd, speed_deg_s, end", [
+    ("line (180, -30, 120) -> (240, -30, 120) at 30 deg/s", 30, (240, -30, 120)),
+    ("move to (240, -30, 120) straight at 30 deg/s", 30, (240, -30, 120)),
+    ("up 20 mm at 10 deg/s", 10, (180, -30, 140)),
+    ("arc center (200, -30, 120) radius 20 from 180 deg to 360 deg at 20 deg/s", 20, (220, -30, 120))])
+def test_a_cartesian_motion_at_a_joint_speed_is_timed_by_its_fastest_joint(cmd, speed_deg_s, end):
+    """`at S deg/s` on a line, a straight move or an arc: no joint turns faster than S, the
+    fastest nearly at S; the motion takes its time and gets where it goes (it was planned in
+    no time at all, a jump, and when last, never made)."""
+    prog, d = planned(f"settings {{ pitch -30 deg }}\nmove to (180, -30, 120)\n{cmd}\n")
+    assert d.ok, d.diagnostics
+    s = d.samples
+    ours = [i for i, seg in enumerate(d.plan.segments) if seg.span.line == 4 and seg.space == "cartesian"]
+    assert ours and all(d.plan.segments[i].duration_s > 0.2 for i in ours)
+    rows = np.flatnonzero(np.isin(s.segment, ours))
+    peak = np.degrees(np.abs(np.diff(s.q[rows[0] - 1:rows[-1] + 1], axis=0)).max()) / prog.robot.profile.control_period_s
+    assert 0.8 * speed_deg_s <= peak <= speed_deg_s * 1.02
+    assert np.linalg.norm(prog.robot.fk(s.q[-1:])[0][0] - np.array(end, dtype=float)) < 0.5
+
+
+def test_a_blend_at_a_joint_speed_is_a_warning_and_a_stop():
+    _, d = planned("settings { pitch -30 deg }\nline (180, -30, 120) -> (240, -30, 120) -> (240, 30, 120) at 30 deg/s "
+                   "blend 5 mm\nmove to (200, 0, 100) straight at 20 deg/s blend 5 mm\nmove to (220, 0, 100) straight "
+                   "at 20 deg/s\n")
+    assert d.ok, d.diagnostics
+    codes = sorted((x.code, x.span.line) for x in d.diagnostics if not x.is_error)
+    assert codes == [("W0014", 4), ("W0016", 3)]
+    assert [seg.settle for seg in d.plan.segments if seg.span.line == 4] == [True]
+
+
 def test_time_and_speed_based_durations():
     _, d = planned("settings { pitch -60 deg }\nmove to (200, 0, 60) in 2.5 s\nmove to (200, 50, 60) straight at 25 mm/s "
                    "profile linear\n")

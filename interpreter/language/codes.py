@@ -120,6 +120,8 @@ CODES: dict[str, tuple[str, str]] = {
     "W0015": ("an option a drawing sets for its strokes", "A stroke inside `draw` takes its own `at`, `in`, "
               "`profile` and `blend`, but its pitch and elbow are the drawing's, one for all its strokes (the "
               "`pen pitch` and `elbow` settings): a stroke's own `pitch` or `elbow` is not used."),
+    "W0016": ("a blend at a joint speed", "A line's `blend R` is timed by a tool speed; a line `at` a joint speed "
+              "(deg/s) stops at each corner. Give its speed in mm/s to blend it."),
 }
 
 

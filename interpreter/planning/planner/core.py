@@ -79,6 +79,9 @@ class Plan:
     start_gripper_mm: float = 0.0
 
 
+JOINT_RATE_POINTS = 64  # points of a Cartesian path that measure its joints' speeds (`at S deg/s`)
+
+
 class PlanError(Exception):
     """An op cannot be planned; its diagnostic is already recorded."""
 
@@ -99,6 +102,7 @@ class PlanContext:
         self.stacks = dict(self.scene.initial_stacks)
         self.plate_angle = 0.0
         self.out = Plan(ops=checked.ops, start_q=self.q.copy(), start_gripper_mm=self.gripper_mm)
+        self._warned: set = set()  # (code, span, label) of the warnings given (``warn``)
         self.op_index = 0
         self.op = None
         self.current_force = g.default_force_percent
@@ -120,13 +124,14 @@ class PlanContext:
 
     def mark(self) -> tuple:
         """Where the plan is now, for ``undo``: its segments, diagnostics and the arm's state."""
-        return len(self.out.segments), len(self.out.diagnostics), self.pose()
+        return len(self.out.segments), len(self.out.diagnostics), self.pose(), set(self._warned)
 
     def undo(self, mark: tuple, op_indices) -> None:
         """Forget what was planned since ``mark``, and the explanations of ``op_indices``."""
-        segments, diagnostics, pose = mark
+        segments, diagnostics, pose, warned = mark
         del self.out.segments[segments:]
         del self.out.diagnostics[diagnostics:]
+        self._warned = warned
         self.restore_pose(pose)
         for k in op_indices:
             self.out.explain.pop(k, None)
@@ -145,7 +150,12 @@ class PlanContext:
         raise PlanError
 
     def warn(self, code: str, message: str, label: str, help: str | None = None) -> None:
-        self.out.diagnostics.append(warning(code, message, self.op.span, label, help=help))
+        """A warning at the op's span, once: a command planned again (in a loop, a task called
+        twice) does not repeat it."""
+        key = (code, self.op.span, label)
+        if key not in self._warned:
+            self._warned.add(key)
+            self.out.diagnostics.append(warning(code, message, self.op.span, label, help=help))
 
     def tool(self) -> tuple[np.ndarray, float]:
         pos, pitch = kin.forward(self.robot.geometry, self.q[None, :])
@@ -248,8 +258,8 @@ class PlanContext:
             factor = accel_factor(profile, ramp)
             if accel and factor:
                 d = max(d, math.sqrt(factor * distance / accel))
-        else:
-            d = 0.0
+        else:  # no time and no speed to time it by: never a jump (the dry run judges one period's speed)
+            d = self.period if distance > 0 else 0.0
         return math.ceil(d / self.period - 1e-9) * self.period
 
     @property
@@ -287,9 +297,13 @@ class PlanContext:
         motion's speed and profile take over ``length_mm``."""
         if length_mm < 1e-6 and motion.duration_s is None:
             return
+        speed = speed or motion.speed_mm_s
+        if duration_s is None and speed is None and motion.duration_s is None and motion.joint_speed_rad_s:
+            # `at S deg/s` on a Cartesian motion: the fastest joint, where it is fastest, turns at S
+            duration_s = self.duration(self._peak_joint_rate(path, motion.elbow_up), motion.joint_speed_rad_s,
+                                       motion, motion.profile, motion.ramp_share, self.joint_accel)
         duration = duration_s if duration_s is not None else self.duration(
-            length_mm, speed or motion.speed_mm_s, motion, motion.profile, motion.ramp_share,
-            self.joint_accel * TOOL_LEVER_MM)
+            length_mm, speed, motion, motion.profile, motion.ramp_share, self.joint_accel * TOOL_LEVER_MM)
         q_end = self.solve(end_point, end_pitch, motion.elbow_up, label)
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
@@ -297,6 +311,20 @@ class PlanContext:
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
             settle=settle, **self.world()))
         self.q = q_end.copy()
+
+    def _peak_joint_rate(self, path, elbow_up: bool) -> float:
+        """The fastest any joint turns along ``path`` (s in [0, 1] -> points, pitch), in rad per
+        unit of s, from ``JOINT_RATE_POINTS`` points of it (unreachable ones left out: the dry
+        run reports them)."""
+        s = np.linspace(0.0, 1.0, JOINT_RATE_POINTS)
+        pts, pitch = path(s)
+        res = self.robot.ik(pts, pitch_deg=np.degrees(pitch), elbow="up" if elbow_up else "down",
+                            base_hint_rad=self.q[0])
+        ok = res.reachable
+        if ok.sum() < 2:
+            return 0.0
+        rate = np.abs(np.diff(res.joints[ok], axis=0)) / np.diff(s[ok])[:, None]
+        return float(rate.max())
 
     def blended_segments(self, blended, owners, pitch: float, motion: O.Motion, label: str, op_indices=None,
                          settle_last: bool = False, notes=None) -> None:

@@ -88,6 +88,8 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     straight = _straight_move(first)
     if i in skip or not (straight or is_joint_move(first)) or not (first.motion.blend_mm or 0.0) > 0:
         return None
+    if straight and first.motion.speed_mm_s is None:  # a blended path is timed by a tool speed
+        return None
     j = i
     while j + 1 < len(ops) and (ops[j].motion.blend_mm or 0.0) > 0:
         nxt = ops[j + 1]
@@ -110,6 +112,8 @@ def unused_blend(ops, k: int) -> str | None:
     if nxt is None:
         return "it is the last command"
     if _straight_move(op):
+        if op.motion.speed_mm_s is None:
+            return "it moves at a joint speed (a blend is timed by a tool speed: give `at` in mm/s)"
         if not _straight_move(nxt):
             return "the next command is not a straight move"
         return "the next straight move has another speed, pitch, elbow or time" if not _same_motion(

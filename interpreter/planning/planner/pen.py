@@ -244,6 +244,10 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
             blend = line_blend_mm(stroke)
             if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
                 return _blended_strokes(ctx, [stroke], pitch, motion)
+            if blend > 0 and len(pts) > 2 and not motion.speed_mm_s and stroke.motion.blend_mm:
+                ctx.warn("W0016", "this line's corners are not blended", "`at` a joint speed",
+                         help="a blend is timed by a tool speed: give the line's speed in mm/s (`at 20 mm/s`), or "
+                              "drop `blend`; at a joint speed it stops at each corner")
             total = 0.0
             for k, p in enumerate(pts[1:]):
                 here, _ = ctx.tool()
