@@ -111,8 +111,9 @@ def _stroke(ck: Checker, s, on_paper: bool):
         pts = np.array(pts)
         if on_paper:
             pts[:, 2] = z
-        if len(pts) < 2 and not s.closed:
-            ck.err("E0214", "a line needs two points", s.span, "one point")
+        if len(pts) < 2:
+            ck.err("E0214", "a line needs two points", s.span, "one point" + (", closed on itself" if s.closed else ""),
+                   help="give the line another point: `line a -> b`")
             raise Abort
         return O.LineOp(s.span, ck.call_stack, pts, s.closed, on_paper,
                         ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True, blends=True))
