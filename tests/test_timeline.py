@@ -75,3 +75,24 @@ def test_expected_digests_of_the_example_programs(tmp_path, monkeypatch):
         rel = program.relative_to(ROOT)
         got[str(rel)] = tl.load(str(compile_to(tmp_path, rel, program.stem + ".npz"))).digest
     assert got == expected
+
+
+def test_the_rounding_beside_the_checks_gives_the_ticks_of_the_rounding_alone():
+    """`arm compile` rounds in a thread while the dry run checks (dry_run(round_ahead=True)): the
+    ticks are those of rounding.path_ticks called after the checks, and a program with errors
+    still checks in full."""
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+    from armscript.robot import rounding
+
+    for program in sorted((ROOT / "programs").glob("*.arm")):
+        checked = check(parse(program.read_text(), str(program)).program).program
+        ahead = dry_run(checked, round_ahead=True)
+        assert ahead.rounded is not None
+        s = ahead.samples
+        assert np.array_equal(ahead.joint_ticks(checked.robot),
+                              rounding.path_ticks(checked.robot, s.q, s.target_mm, s.pitch_rad)), program.name
+    bad = check(parse('robot "openmanipulator-x"\nmove to (500, 0, 0)\n', "bad.arm").program)
+    d = dry_run(bad.program, round_ahead=True)
+    assert [x.code for x in d.diagnostics if x.is_error] == ["E0401"]
