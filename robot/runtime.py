@@ -108,7 +108,8 @@ class RunReport:
 
     def _write_log(self, path: str, meta: dict) -> None:
         np.savez_compressed(path, sent_t=self.sent_t, sent=self.sent, sent_row=self.sent_row, read_t=self.read_t,
-                            read=self.read, read_row=self.read_row, read_pos=self.read_pos, lateness_s=self.lateness_s,
+                            read=self.read, read_row=self.read_row, read_pos=self.read_pos,
+                            read_after_stall=self.read_after_stall, lateness_s=self.lateness_s,
                             meta_json=np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8))
 
 
@@ -651,17 +652,17 @@ class Runtime:
         """The largest deviation from the plan in time over the program's own reads (the approach
         has no plan to follow), and where; the few reads after each stall of the host, while the
         servos catch up with the goals' step, apart (``deviation_after_stalls_mm``)."""
+        after = np.zeros(len(report.read_pos), dtype=bool)
+        for k in self._stall_reads:
+            after[k:k + STALL_RECOVERY_READS] = True
+        report.read_after_stall = after
         program = np.flatnonzero(~np.isnan(report.read_pos))
         if not program.size:
             return
         times = np.rint(self.t.t_s / self.profile.control_period_s)
         dev = tool_deviation_mm(self.robot, report.read[program], report.read_pos[program], self.t.ticks, times)
-        after = np.zeros(len(report.read_pos), dtype=bool)
-        for k in self._stall_reads:
-            after[k:k + STALL_RECOVERY_READS] = True
         report.read_deviation_mm = np.full(len(report.read_pos), np.nan)
         report.read_deviation_mm[program] = dev
-        report.read_after_stall = after
         stalled = after[program]
         if stalled.any():
             report.deviation_after_stalls_mm = float(dev[stalled].max())

@@ -22,3 +22,14 @@ def test_bench_script_runs(script, args, expect):
     proc = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert any(line in proc.stdout for line in expect), proc.stdout
+
+
+def test_the_follow_bench_runs_a_program_with_and_without_compensation(tmp_path):
+    program = tmp_path / "short.arm"
+    program.write_text('robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (180, -30, 80)\n'
+                       "line (180, -30, 80) -> (220, -30, 80)\n")
+    proc = subprocess.run([sys.executable, str(BENCH / "follow.py"), "--program", str(program), "--emulator-speed", "4"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [line for line in proc.stdout.splitlines() if "whole run: largest" in line]
+    assert [line.split()[0] for line in lines] == ["all", "none"], proc.stdout

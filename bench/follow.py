@@ -1,0 +1,97 @@
+"""How closely a run on the emulated arm follows its plan in time, with and without the compensation.
+
+Runs a program (programs/draw.arm by default) on the built-in realistic emulator, once per setting,
+logs every read, and prints the tool's deviation from the plan at each read's own moment (the
+measure of `arm run`'s summary, ``runtime.tool_deviation_mm``): the largest, p99 and p95 over the
+whole run and over the strokes (the lines and arcs), the reads just after a stall of the host
+counted apart, as the summary counts them. The settings: all the compensation (the lead, the load
+model and the running correction), none of it, and with ``--each`` each of the three left out.
+Target (issue 15): the largest <= 0.5 mm on draw.arm in a run without stalls.
+
+    python bench/follow.py [--program programs/draw.arm] [--each] [--repeats 1] [--emulator-speed N]
+
+The emulated servos stop 1-3 ticks short of a far goal at random (docs/emulator.md), so runs vary:
+give ``--repeats`` for the spread. ``--emulator-speed`` runs faster than real time (the servos'
+own time is the same; the host's stalls are not).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SETTINGS = {
+    "all": [],
+    "no lead": ["--no-lead"],
+    "no load model": ["--no-load-model"],
+    "no running correction": ["--no-follow"],
+    "none": ["--no-lead", "--no-load-model", "--no-follow"],
+}
+STROKES = ("line", "arc")
+
+
+def deviations(program: Path, log: Path):
+    """(deviation per read mm, strokes mask, after-a-stall mask) of a run log, the program's own
+    reads only (the approach has no plan)."""
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.planning import timeline as tl
+    from armscript.robot.runtime import tool_deviation_mm
+
+    _, checked, _, dry = pipeline.check_file(str(program))
+    t = tl.compile_timeline(checked.program, dry)
+    robot = checked.program.robot
+    d = np.load(log)
+    own = ~np.isnan(d["read_pos"])
+    rows = d["read_row"][own]
+    dev = tool_deviation_mm(robot, d["read"][own, :4], d["read_pos"][own], t.ticks,
+                            np.rint(t.t_s / robot.profile.control_period_s))
+    labels = np.array([s["label"] for s in t.segments] + [""])
+    strokes = np.isin(labels[t.segment[np.clip(rows, 0, len(t.segment) - 1)]], STROKES)
+    stalled = d["read_after_stall"][own] if "read_after_stall" in d else np.zeros(len(dev), dtype=bool)
+    return dev, strokes, stalled
+
+
+def figures(values: np.ndarray) -> str:
+    if not values.size:
+        return "(none)"
+    return (f"largest {values.max():.2f}  p99 {np.percentile(values, 99):.2f}  "
+            f"p95 {np.percentile(values, 95):.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--program", type=Path, default=ROOT / "programs" / "draw.arm")
+    ap.add_argument("--each", action="store_true", help="also each compensation left out alone")
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--emulator-speed", type=float, default=1.0)
+    args = ap.parse_args()
+    names = list(SETTINGS) if args.each else ["all", "none"]
+    arm = [sys.executable, "-m", "armscript.interpreter", "run"]
+    print(f"{args.program}: deviation from the plan at each read's moment, mm (stalled reads apart)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            for k in range(args.repeats):
+                log = Path(tmp) / f"run{k}.npz"
+                cmd = arm + [str(args.program), "--log", str(log), "--progress", "none", "--quiet",
+                             "--emulator-speed", str(args.emulator_speed), *SETTINGS[name]]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                if proc.returncode != 0:
+                    sys.exit(f"{name}: the run failed:\n{proc.stderr[-2000:]}")
+                dev, strokes, stalled = deviations(args.program, log)
+                calm = ~stalled
+                print(f"  {name:22s} whole run: {figures(dev[calm])} | strokes: {figures(dev[calm & strokes])}"
+                      f" | {int(stalled.sum())} reads after stalls, largest "
+                      f"{dev[stalled].max() if stalled.any() else 0.0:.2f}")
+                if name == "all" and args.program.name == "draw.arm" and calm.any():
+                    met = dev[calm].max() <= 0.5
+                    print(f"  target (largest <= 0.5 mm on draw.arm): {'met' if met else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
