@@ -180,9 +180,9 @@ def _no_chatter(exact, floor, cost) -> np.ndarray:
                 need = runs[:, j][(stale >> j) & 1 == 1]
             if need.size == 0:
                 continue
-            chosen = np.zeros(int(runs[-1, j]) + 1, dtype=bool)  # run ids grow along the samples
-            chosen[need] = True
-            k = np.flatnonzero(chosen[runs[:, j]])
+            redo = np.zeros(int(runs[-1, j]) + 1, dtype=bool)  # run ids grow along the samples
+            redo[need] = True
+            k = np.flatnonzero(redo[runs[:, j]])
             at = row16[k]
             bit = 1 << j
             per_bit = np.empty((len(k), 2))
