@@ -121,6 +121,24 @@ def test_a_blend_at_a_joint_speed_is_a_warning_and_a_stop():
     assert [seg.settle for seg in d.plan.segments if seg.span.line == 4] == [True]
 
 
+def test_a_drawing_draws_the_strokes_of_the_tasks_it_calls_and_of_its_repeats():
+    src = ("pen holder at (60, -160, 45)\npaper at z 15 mm\ntask square(c, s) {\n"
+           "  line c + (-s, -s) -> c + (s, -s) -> c + (s, s) -> c + (-s, s) -> close\n}\npick pen\n"
+           "draw on paper {\n  square((190, 0), 30 mm)\n  repeat 2 { arc center (190, 0) radius 12 from 0 deg to 360 deg }\n"
+           "}\nreturn pen\n")
+    _, d = planned(src)
+    assert d.ok, d.diagnostics
+    (draw,) = [op for op in d.plan.ops if type(op).__name__ == "DrawOp"]
+    assert [type(st).__name__ for st in draw.strokes] == ["LineOp", "ArcOp", "ArcOp"]
+    assert draw.strokes[0].span.line == 5 and [c.line for c in draw.strokes[0].call_stack] == [9]
+    strokes = [i for i, seg in enumerate(d.plan.segments) if seg.label in ("line", "arc")]
+    rows = np.isin(d.samples.segment, strokes)
+    assert np.allclose(d.samples.target_mm[rows, 2], 15.0)  # on the paper
+    square = np.isin(d.samples.segment, [i for i in strokes if d.plan.segments[i].span.line == 5])
+    xy = d.samples.target_mm[square, :2]
+    assert xy[:, 0].min() == pytest.approx(160, abs=2.5) and xy[:, 1].max() == pytest.approx(30, abs=2.5)
+
+
 def test_time_and_speed_based_durations():
     _, d = planned("settings { pitch -60 deg }\nmove to (200, 0, 60) in 2.5 s\nmove to (200, 50, 60) straight at 25 mm/s "
                    "profile linear\n")

@@ -38,7 +38,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0104": ("tasks call each other in a cycle", "Recursion is refused: every call is unrolled before the arm moves."),
     "E0105": ("not a task", "Only tasks can be called with `name(...)`."),
     "E0106": ("declaration inside a block", "The scene (`spot`, `cube size`, ...) and tasks are declared at the top level."),
-    "E0108": ("not a stroke", "Inside `draw on paper { }` go `line`, `arc` and `let`."),
+    "E0108": ("not a stroke", "Inside `draw on paper { }` go `line`, `arc`, `let`, `repeat` and calls of tasks that "
+              "draw (their lines and arcs are the drawing's strokes); anything else there, also inside such a task, "
+              "and a `draw` inside a drawing, is this error."),
     "E0109": ("scene changed after the first task", "The scene declarations describe the initial state."),
     "E0110": ("cannot load the robot profile", "The `robot` line names no built-in profile and no readable file."),
     # values and units

@@ -36,6 +36,10 @@ DEFAULT_ROBOT = "openmanipulator-x"
 DEFAULT_CUBE_SIZE_MM = 25.0  # `cube size` unless the program says
 
 
+# what may go inside `draw` (a `draw` there, from a task, is its own E0108)
+IN_A_DRAWING = (ast.Let, ast.Line, ast.Arc, ast.Call, ast.Repeat, ast.Draw)
+
+
 @dataclass
 class CheckTrace:
     """What the check saw, for an editor (hover, go to definition), keyed by character offsets of
@@ -134,6 +138,7 @@ class Checker:
         self.pen_holder = None
         self.pen_holder_span = None
         self.pen_held_since: Span | None = None
+        self.drawing: list | None = None  # the strokes of the `draw` being checked (its body, its calls)
         self.paper_z = None
         self.plate = None
         self.commands_seen = False
@@ -454,6 +459,11 @@ class Checker:
         try:
             self.step(s.span)
             handler = self.handlers[type(s)]
+            if self.drawing is not None and not isinstance(s, IN_A_DRAWING):
+                self.err("E0108", f"`{keyword_of(s)}` cannot go inside `draw`", s.span, "not a stroke",
+                         help="a drawing holds `line` and `arc` strokes, `let`, `repeat` and calls of tasks that "
+                              "draw")
+                return
             if not top_level and isinstance(s, ast.DECLARATIONS) and not isinstance(s, ast.Settings):
                 self.err("E0106", f"`{keyword_of(s)}` belongs at the top level", s.span, "inside a block",
                          help="declare the scene and tasks outside any block")

@@ -8,9 +8,8 @@ import numpy as np
 
 from .. import ast
 from .. import ops as O
-from .core import Abort, Checker, keyword_of
+from .core import Abort, Checker
 from .cubes import require_free_gripper
-from .scene import let
 
 
 def pick_pen(ck: Checker, s):
@@ -44,22 +43,15 @@ def draw(ck: Checker, s):
         raise Abort
     ck.settings_used.add("draw")
     strokes = []
-    ck.scopes.append({})
+    if ck.drawing is not None:  # a task that draws, called inside a drawing
+        ck.err("E0108", "`draw` cannot go inside `draw`", s.span, "a drawing in a drawing",
+               help="call the task's strokes without their own `draw`, or call the task outside the drawing")
+        raise Abort
+    ck.drawing = strokes  # its lines and arcs, also those of the tasks and repeats inside it
     try:
-        for stmt in s.body:
-            try:
-                ck.step(stmt.span)
-                if isinstance(stmt, ast.Let):
-                    let(ck, stmt)
-                elif isinstance(stmt, (ast.Line, ast.Arc)):
-                    strokes.append(_stroke(ck, stmt, on_paper=True))
-                else:
-                    ck.err("E0108", f"`{keyword_of(stmt)}` cannot go inside `draw`", stmt.span,
-                           "not a stroke", help="a drawing holds `line` and `arc` strokes (and `let`)")
-            except Abort:
-                pass
+        ck.block(s.body)
     finally:
-        ck.scopes.pop()
+        ck.drawing = None
     pen_motion = O.Motion(ck.settings["pen pitch"], False, ck.settings["elbow"] == "up", None,
                           ck.settings["speed"], None, ck.settings["profile"], ck.settings["ramp"] / 100, True)
     ck.command(O.DrawOp(s.span, ck.call_stack, tuple(strokes), ck.settings["pen lift"],
@@ -67,11 +59,19 @@ def draw(ck: Checker, s):
 
 
 def line(ck: Checker, s):
-    ck.command(_stroke(ck, s, on_paper=False))
+    _line_or_arc(ck, s)
 
 
 def arc(ck: Checker, s):
-    ck.command(_stroke(ck, s, on_paper=False))
+    _line_or_arc(ck, s)
+
+
+def _line_or_arc(ck: Checker, s):
+    """A stroke of the drawing being checked (``Checker.drawing``), or a motion in the air."""
+    if ck.drawing is not None:
+        ck.drawing.append(_stroke(ck, s, on_paper=True))
+    else:
+        ck.command(_stroke(ck, s, on_paper=False))
 
 
 def rotate_plate(ck: Checker, s):
