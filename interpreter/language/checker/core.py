@@ -418,8 +418,9 @@ class Checker:
             raise Abort
         return int(value)
 
-    def point(self, e, size: int | None = 3, on_paper: bool = False) -> np.ndarray:
-        """A point in mm. ``size`` 3 needs (x, y, z); 2 needs (x, y); None takes either (z = 0)."""
+    def point(self, e, size: int | None = 3, on_paper: bool = False, stroke: bool = False) -> np.ndarray:
+        """A point in mm. ``size`` 3 needs (x, y, z); 2 needs (x, y); None takes either (z = 0).
+        ``stroke``: a point of a line or arc (whose help then names the other place it could go)."""
         v = self.eval(e)
         if isinstance(v, Unknown):
             raise Abort
@@ -430,11 +431,13 @@ class Checker:
         n = v.values.size
         if size == 3 and n != 3:
             self.err("E0202", "expected a point (x, y, z)", e.span, "this point has 2 coordinates",
-                     help="add the height: (x, y, z)")
+                     help="add the height: (x, y, z)" + (", or draw it on the paper, inside `draw on paper { }`"
+                                                         if stroke else ""))
             raise Abort
         if size == 2 and n != 2:
             self.err("E0202", "points on the paper are (x, y)", e.span, "this point has 3 coordinates",
-                     help="drop the z: the paper's height is set by `paper at z ...`")
+                     help="drop the z: the paper's height is set by `paper at z ...`" + (
+                         " (a line or arc in the air goes outside `draw`)" if stroke else ""))
             raise Abort
         values = v.values if n == 3 else np.append(v.values, 0.0)
         if np.any(np.abs(values) > U.SANE_LIMIT[U.LENGTH]):

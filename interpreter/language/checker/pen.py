@@ -107,7 +107,7 @@ def _stroke(ck: Checker, s, on_paper: bool):
                 ck.warn("W0015", f"a stroke's `{opt.kind}` does nothing in a drawing", opt.span,
                         "the drawing's is used", help=DRAWING_OWNS[opt.kind])
     if isinstance(s, ast.Line):
-        pts = [ck.point(p, size=2 if on_paper else 3) for p in s.points]
+        pts = [ck.point(p, size=2 if on_paper else 3, stroke=True) for p in s.points]
         pts = np.array(pts)
         if on_paper:
             pts[:, 2] = z
@@ -117,7 +117,7 @@ def _stroke(ck: Checker, s, on_paper: bool):
             raise Abort
         return O.LineOp(s.span, ck.call_stack, pts, s.closed, on_paper,
                         ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True, blends=True))
-    center = ck.point(s.center, size=2 if on_paper else 3)
+    center = ck.point(s.center, size=2 if on_paper else 3, stroke=True)
     if on_paper:
         center[2] = z
     radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
