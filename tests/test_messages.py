@@ -102,3 +102,13 @@ def test_long_bare_waits_warn_and_written_units_do_not():
     codes = lambda src: [d.code for d in diagnostics(src) if not d.is_error]  # noqa: E731
     assert codes(head + "wait 500\n") == ["W0012"]
     assert codes(head + "wait 500 ms\n") == [] and codes(head + "wait 40 s\n") == [] and codes(head + "wait 2\n") == []
+
+
+def test_a_strokes_point_of_the_wrong_size_names_where_it_would_fit():
+    paper = 'robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\n'
+    (air,) = errors('robot "openmanipulator-x"\nline (190, 0) -> (220, 0)\n')
+    assert air.code == "E0202" and "inside `draw on paper { }`" in air.help
+    (on_paper,) = errors(paper + "draw on paper {\n  line (190, 0, 15) -> (220, 0)\n}\nreturn pen\n")
+    assert on_paper.code == "E0202" and "outside `draw`" in on_paper.help
+    (move,) = errors('robot "openmanipulator-x"\nmove to (190, 0)\n')
+    assert move.help == "add the height: (x, y, z)"  # a move has no paper to go on
