@@ -119,9 +119,11 @@ CODES: dict[str, tuple[str, str]] = {
     "W0014": ("a blend with nothing to blend into", "A move's `blend R` needs a next move of its kind: a straight move "
               "with the same speed, pitch, elbow and no `in T` after a straight one, a joint move after a joint one. "
               "Otherwise the tool stops there, as without it."),
-    "W0015": ("an option a drawing sets for its strokes", "A stroke inside `draw` takes its own `at`, `in`, "
-              "`profile` and `blend`, but its pitch and elbow are the drawing's, one for all its strokes (the "
-              "`pen pitch` and `elbow` settings): a stroke's own `pitch` or `elbow` is not used."),
+    "W0015": ("an option the command does not use", "The command sets this itself: a stroke inside `draw` "
+              "takes its own `at`, `in`, `profile` and `blend`, but its pitch and elbow are the drawing's (the "
+              "`pen pitch` and `elbow` settings); `home` is a pose of the joints (no `pitch`, `elbow` or "
+              "`straight`); `move cube` chooses its grasps' pitch and elbow and its straight parts; `rotate_plate` "
+              "its pitch, elbow, profile and straight drags, at a tool speed. The help says which."),
     "W0016": ("a blend at a joint speed", "A line's `blend R` is timed by a tool speed; a line `at` a joint speed "
               "(deg/s) stops at each corner. Give its speed in mm/s to blend it."),
 }

@@ -595,6 +595,13 @@ class Checker:
         return O.Motion(pitch, auto, elbow_up, duration, speed, joint_speed, profile, st["ramp"] / 100.0, straight,
                         keep, command_s, blend)
 
+    def unused_options(self, options, unused: dict, where: str, label: str = "not used") -> None:
+        """W0015 for each of ``options`` the command does not use: ``unused`` maps an option's kind
+        to the help (why not, and what to do instead); ``where`` names the command ("on `home`")."""
+        for opt in options:
+            if opt.kind in unused:
+                self.warn("W0015", f"`{opt.kind}` does nothing {where}", opt.span, label, help=unused[opt.kind])
+
     def command(self, op) -> None:
         self.commands_seen = True
         self.ops.append(op)

@@ -12,6 +12,13 @@ from ..source import Span
 from .core import Abort, Checker
 
 
+CUBE_MOVE_CHOOSES = {  # a cube move's options that its planner sets itself
+    "pitch": "the planner chooses each grasp's pitch (a flip needs its own); `--explain` gives them",
+    "elbow": "cubes are moved elbow up",
+    "straight": "the approach, the lift and the descent are straight already, the carry a joint move",
+}
+
+
 def move_cube(ck: Checker, s):
     require_free_gripper(ck, s, "move a cube")
     src, level = _take_cube(ck, s.source)
@@ -27,7 +34,9 @@ def move_cube(ck: Checker, s):
                help=f"to turn it in place write `flip cube at {src.name} by 90 deg`")
         raise Abort
     level_to = len(ck.stacks[dst.name]) - (1 if src.name == dst.name else 0)
-    ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, flip, ck.motion(s.options, whole_command=True),
+    motion = ck.motion(s.options, whole_command=True)
+    ck.unused_options(s.options, CUBE_MOVE_CHOOSES, "on `move cube`")
+    ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, flip, motion,
                             level, level_to, ck.settings["clearance"], ck.settings["grip force"]))
     _move_stack_top(ck, src.name, dst.name, s.span)
 

@@ -34,8 +34,18 @@ def down(ck: Checker, s):
                           ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")))
 
 
+HOME_IS_A_POSE = {  # `home`'s options that its pose sets
+    "pitch": "`home` is a pose of the joints (the profile's): its pitch is the pose's",
+    "elbow": "`home` is a pose of the joints (the profile's): its elbow is the pose's",
+    "straight": "`home` is a joint move to a pose of the joints; to reach a point in a straight line, `move to` "
+                "it `straight`",
+}
+
+
 def home(ck: Checker, s):
-    ck.command(O.HomeOp(s.span, ck.call_stack, ck.motion(s.options, blends="straight")))
+    motion = ck.motion(s.options, blends="straight")
+    ck.unused_options(s.options, HOME_IS_A_POSE, "on `home`")
+    ck.command(O.HomeOp(s.span, ck.call_stack, motion))
 
 
 def grip(ck: Checker, s):

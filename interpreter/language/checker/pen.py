@@ -82,6 +82,10 @@ def rotate_plate(ck: Checker, s):
     require_free_gripper(ck, s, "turn the plate")
     ck.settings_used.add("cubes")
     motion = ck.motion(s.options, kind="cartesian", whole_command=True)
+    ck.unused_options(s.options, PLATE_CHOOSES, "on `rotate_plate`")
+    if motion.joint_speed_rad_s is not None:
+        ck.warn("W0015", "a joint speed does nothing on `rotate_plate`", next(o.span for o in s.options if o.kind == "at"),
+                "not used", help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
     if s.mode == "face":
         point = ck.point(s.value, size=None)
         op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],
@@ -92,6 +96,12 @@ def rotate_plate(ck: Checker, s):
     ck.command(op)
 
 
+PLATE_CHOOSES = {  # a plate turn's options that its planner sets itself
+    "pitch": "the planner chooses the pitch that keeps the gripper clear of the plate",
+    "elbow": "the knob is dragged elbow up",
+    "straight": "the drags are straight already, and the moves between them joint moves",
+    "profile": "each drag starts and ends smoothly (quintic)",
+}
 DRAWING_OWNS = {  # a stroke's options that a drawing sets once for all its strokes: what to set instead
     "pitch": "a drawing has one pitch for all its strokes, pen up and down: set `pen pitch` in `settings` "
              "before it",
@@ -102,10 +112,7 @@ DRAWING_OWNS = {  # a stroke's options that a drawing sets once for all its stro
 def _stroke(ck: Checker, s, on_paper: bool):
     z = ck.paper_z if on_paper else None
     if on_paper:
-        for opt in s.options:
-            if opt.kind in DRAWING_OWNS:
-                ck.warn("W0015", f"a stroke's `{opt.kind}` does nothing in a drawing", opt.span,
-                        "the drawing's is used", help=DRAWING_OWNS[opt.kind])
+        ck.unused_options(s.options, DRAWING_OWNS, "on a stroke of a drawing", "the drawing's is used")
     if isinstance(s, ast.Line):
         pts = [ck.point(p, size=2 if on_paper else 3, stroke=True) for p in s.points]
         pts = np.array(pts)
