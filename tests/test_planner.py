@@ -139,6 +139,30 @@ def test_a_drawing_draws_the_strokes_of_the_tasks_it_calls_and_of_its_repeats():
     assert xy[:, 0].min() == pytest.approx(160, abs=2.5) and xy[:, 1].max() == pytest.approx(30, abs=2.5)
 
 
+def test_the_pen_is_taken_with_the_grip_force_and_at_the_pen_pitch_without_a_drawing():
+    """The `grip force` setting grips the pen too (it took the profile's default), and a program
+    that takes and returns the pen without drawing does so at `pen pitch` (it took 0°, out of reach)."""
+    _, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\nsettings { grip force 80 %; pen pitch -60 deg }\n"
+                   "pick pen\nreturn pen\n")
+    assert d.ok, d.diagnostics
+    grip = next(seg for seg in d.plan.segments if seg.label == "grip the pen")
+    assert grip.force_percent == 80.0
+    ends = [seg.q_end for seg in d.plan.segments if seg.label in ("down to the pen", "pen into the holder")]
+    prog = planned("move to (200, 0, 100) pitch -45 deg\n")[0]
+    pitches = prog.robot.fk(np.array(ends))[1]
+    assert np.allclose(pitches, -60.0, atol=0.01)
+
+
+def test_settings_that_nothing_uses_are_warned_of():
+    checked = check(parse(HEAD + "settings { blend 5 mm; grip force 60 % }\nmove to (200, 0, 100) pitch -45 deg\n",
+                          "t.arm").program)
+    warned = sorted(d.label for d in checked.diagnostics if d.code == "W0004")
+    assert warned == ["this program draws no line", "this program grips nothing with it"]
+    used = check(parse(HEAD + "settings { blend 5 mm; grip force 60 % }\nline (180, 0, 100) -> (220, 0, 100) -> "
+                       "(220, 40, 100) pitch -45 deg\ngrip close\n", "t.arm").program)
+    assert not [d for d in used.diagnostics if d.code == "W0004"]
+
+
 def test_time_and_speed_based_durations():
     _, d = planned("settings { pitch -60 deg }\nmove to (200, 0, 60) in 2.5 s\nmove to (200, 50, 60) straight at 25 mm/s "
                    "profile linear\n")

@@ -106,7 +106,8 @@ CODES: dict[str, tuple[str, str]] = {
     "W0001": ("unused name", "A `let` that nothing uses."),
     "W0002": ("unused spot", "A spot no command moves a cube to or from."),
     "W0003": ("unused task", "A task that is never called."),
-    "W0004": ("setting has no effect", "A pen setting in a program that does not draw, `ramp` without trapezoid, ..."),
+    "W0004": ("setting has no effect", "A pen setting in a program that does not draw, `clearance` without cubes or "
+              "a plate, `blend` without a line, `grip force` where nothing grips by it, `ramp` without trapezoid, ..."),
     "W0006": ("no robot declared", "The program assumes the OpenManipulator-X."),
     "W0008": ("the program ends holding the pen", "Add `return pen`."),
     "W0009": ("places no cube", "`place 0 cubes`."),

@@ -94,11 +94,14 @@ class FlipCubeOp(Op):
 @dataclass(frozen=True)
 class PickPenOp(Op):
     motion: Motion = None
+    force_percent: float | None = None  # the grip on the pen (the `grip force` setting)
+    pen_pitch_rad: float | None = None  # the `pen pitch` setting here (a program that never draws)
 
 
 @dataclass(frozen=True)
 class ReturnPenOp(Op):
     motion: Motion = None
+    pen_pitch_rad: float | None = None  # the `pen pitch` setting here (a program that never draws)
 
 
 @dataclass(frozen=True)

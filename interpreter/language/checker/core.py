@@ -199,12 +199,19 @@ class Checker:
                 self.warn("W0003", f"task `{name}` is never called", b.span, "defined here",
                           help=f"call it as `{name}(...)`, or remove it")
         for key in ("pen lift", "pen pitch", "pen speed"):
-            if key in self.setting_spans and not self.settings_used & {"draw"}:
+            users = {"draw", "pen"} if key == "pen pitch" else {"draw"}  # `pen pitch` also takes the pen
+            if key in self.setting_spans and not self.settings_used & users:
                 self.warn("W0004", f"setting `{key}` has no effect", self.setting_spans[key],
                           "this program does not draw", help="remove it")
         if "clearance" in self.setting_spans and not self.settings_used & {"cubes"}:
             self.warn("W0004", "setting `clearance` has no effect", self.setting_spans["clearance"],
                       "this program moves no cube and turns no plate", help="remove it")
+        if "blend" in self.setting_spans and not self.settings_used & {"lines"}:
+            self.warn("W0004", "setting `blend` has no effect", self.setting_spans["blend"],
+                      "this program draws no line", help="remove it; a move blends by its own `blend R`")
+        if "grip force" in self.setting_spans and not self.settings_used & {"grips", "cubes"}:
+            self.warn("W0004", "setting `grip force` has no effect", self.setting_spans["grip force"],
+                      "this program grips nothing with it", help="remove it (a `grip ... force` gives its own)")
         if self.pen_held_since is not None:
             self.warn("W0008", "the program ends holding the pen", self.pen_held_since, "picked up here",
                       help="add `return pen` at the end")

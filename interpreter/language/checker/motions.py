@@ -49,6 +49,8 @@ def home(ck: Checker, s):
 
 
 def grip(ck: Checker, s):
+    if s.force is None:
+        ck.settings_used.add("grips")
     force = ck.settings["grip force"] if s.force is None else ck.scalar(s.force, "percent", positive=True)
     if force > 100:
         ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {force:g} %")

@@ -21,7 +21,9 @@ def pick_pen(ck: Checker, s):
         ck.err("E0304", "the pen is already held", s.span, "picked again",
                related=((ck.pen_held_since, "picked up here"),))
         raise Abort
-    ck.command(O.PickPenOp(s.span, ck.call_stack, ck.motion(())))
+    ck.settings_used.add("grips")
+    ck.settings_used.add("pen")  # `pen pitch` takes it (and returns it)
+    ck.command(O.PickPenOp(s.span, ck.call_stack, ck.motion(()), ck.settings["grip force"], ck.settings["pen pitch"]))
     ck.pen_held_since = s.span
 
 
@@ -29,7 +31,7 @@ def return_pen(ck: Checker, s):
     if ck.pen_held_since is None:
         ck.err("E0302", "the pen is not held", s.span, "nothing to return", help="`pick pen` first")
         raise Abort
-    ck.command(O.ReturnPenOp(s.span, ck.call_stack, ck.motion(())))
+    ck.command(O.ReturnPenOp(s.span, ck.call_stack, ck.motion(()), ck.settings["pen pitch"]))
     ck.pen_held_since = None
 
 
@@ -84,8 +86,8 @@ def rotate_plate(ck: Checker, s):
     motion = ck.motion(s.options, kind="cartesian", whole_command=True)
     ck.unused_options(s.options, PLATE_CHOOSES, "on `rotate_plate`")
     if motion.joint_speed_rad_s is not None:
-        ck.warn("W0015", "a joint speed does nothing on `rotate_plate`", next(o.span for o in s.options if o.kind == "at"),
-                "not used", help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
+        at = next(o.span for o in s.options if o.kind == "at")
+        ck.warn("W0015", "a joint speed does nothing on `rotate_plate`", at, "not used", help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
     if s.mode == "face":
         point = ck.point(s.value, size=None)
         op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],
@@ -118,6 +120,7 @@ def _stroke(ck: Checker, s, on_paper: bool):
         pts = np.array(pts)
         if on_paper:
             pts[:, 2] = z
+        ck.settings_used.add("lines")
         if len(pts) < 2:
             ck.err("E0214", "a line needs two points", s.span, "one point" + (", closed on itself" if s.closed else ""),
                    help="give the line another point: `line a -> b`")

@@ -31,8 +31,10 @@ PEN_BLEND_MM = 2.0  # a pen stroke's corners are rounded from this far away unle
 def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     ctx.touching = frozenset({("holder",)})
     holder = ctx.scene.pen_holder_mm
-    pitch = _pen_pitch(ctx)
+    pitch = _pen_pitch(ctx, op)
     g = ctx.profile.gripper
+    if op.force_percent is not None:
+        ctx.current_force = op.force_percent  # the pen is held with the `grip force` setting
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
@@ -45,7 +47,7 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
 def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     ctx.touching = frozenset({("holder",)})
     holder = ctx.scene.pen_holder_mm
-    pitch = _pen_pitch(ctx)
+    pitch = _pen_pitch(ctx, op)
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True)
@@ -210,9 +212,13 @@ def _pen_motion(ctx: PlanContext, speed: float) -> O.Motion:
     return O.Motion(None, False, True, None, speed, None, "quintic", 0.25, True)
 
 
-def _pen_pitch(ctx: PlanContext) -> float:
+def _pen_pitch(ctx: PlanContext, op) -> float:
+    """The pitch (rad) the pen is taken and returned at: the drawing's (one for all), else the
+    `pen pitch` setting where ``op`` is."""
     draw = next((o for o in ctx.checked.ops if isinstance(o, O.DrawOp)), None)
-    return draw.motion.pitch_rad if draw is not None else HORIZONTAL
+    if draw is not None:
+        return draw.motion.pitch_rad
+    return op.pen_pitch_rad if op.pen_pitch_rad is not None else HORIZONTAL
 
 
 def _stroke_start(ctx: PlanContext, stroke) -> np.ndarray:
