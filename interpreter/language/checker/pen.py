@@ -93,7 +93,10 @@ def rotate_plate(ck: Checker, s):
         op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],
                              ck.settings["grip force"])
     else:
-        op = O.RotatePlateOp(s.span, ck.call_stack, s.mode, ck.scalar(s.value, "angle"), None, motion,
+        angle = ck.scalar(s.value, "angle")
+        if s.mode == "by" and angle == 0:
+            ck.warn("W0010", "turns the plate by 0°", s.value.span, "does nothing")
+        op = O.RotatePlateOp(s.span, ck.call_stack, s.mode, angle, None, motion,
                              ck.settings["clearance"], ck.settings["grip force"])
     ck.command(op)
 
