@@ -187,3 +187,34 @@ def test_the_page_works_in_a_real_browser(browser_tools, cubes_page, tmp_path):
     assert bad["page_errors"] == [] and "stops at line 6" in bad["failing"] and "E0401" in bad["failing"]
     for shot in shots:
         assert shot.stat().st_size > 20_000  # a real picture, for a person to look at
+
+
+def test_the_views_deviation_is_the_runs_own_measure(tmp_path):
+    """`arm plot --log` and `arm view --log` measure a read against the ticks the run was sent,
+    as the run's summary does: over the reads it counts, the same largest deviation."""
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.planning import timeline as tl
+    from armscript.interpreter.views import plotting
+    from armscript.robot.runtime import tool_deviation_mm
+
+    prog = tmp_path / "short.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (180, -30, 80)\n'
+                    "line (180, -30, 80) -> (230, -30, 80) -> (230, 20, 80)\n")
+    log = tmp_path / "run.npz"
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(prog), "--quiet", "--json",
+                           "--log", str(log), "--emulator-speed", "4"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    _, checked, _, dry = pipeline.check_file(str(prog))
+    with np.load(log) as z:
+        read, rows, pos, after = z["read"], z["read_row"], z["read_pos"], z["read_after_stall"]
+    own = ~np.isnan(pos)
+    robot = checked.program.robot
+    dev = plotting.log_deviation_mm(robot, dry, read[own], rows[own], pos[own])
+    counted = ~after[own]
+    assert counted.any()
+    assert float(dev[counted].max()) == pytest.approx(summary["max_deviation_mm"], abs=1e-3)
+    # read by read, against the compiled timeline's ticks (not the nearest ticks of the plan)
+    t = tl.compile_timeline(checked.program, dry)
+    sent = tool_deviation_mm(robot, read[own], pos[own], t.ticks, np.rint(t.t_s / robot.profile.control_period_s))
+    assert np.allclose(dev, sent, atol=1e-9)

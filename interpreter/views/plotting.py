@@ -181,11 +181,11 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
 
 def log_deviation_mm(robot, dry, read, rows, pos) -> np.ndarray:
     """The deviation (K,) mm of each read of a run log from the dry run's plan at its moment
-    (``runtime.tool_deviation_mm``); a read without its moment is taken at its row's time."""
-    from armscript.robot import servo_map
+    (``runtime.tool_deviation_mm``), against the ticks the timeline has (``DryRun.joint_ticks``),
+    as the run's summary measures it; a read without its moment is taken at its row's time."""
     from armscript.robot.runtime import tool_deviation_mm
 
-    planned = servo_map.joints_to_ticks(robot.profile, np.nan_to_num(dry.samples.q), check=False)
+    planned = dry.joint_ticks(robot)
     times = np.rint(np.asarray(dry.samples.t_s) / robot.profile.control_period_s)
     pos = np.where(np.isnan(pos), times[np.clip(rows, 0, len(times) - 1)], pos)
     return tool_deviation_mm(robot, read[:, :4], pos, planned, times)
