@@ -43,3 +43,19 @@ def test_every_example_program_checks(capsys, monkeypatch):
     assert {p.stem for p in programs} >= {"squares", "cubes", "draw", "sushi"}
     for p in programs:
         assert main(["check", str(p)]) == 0, capsys.readouterr().err
+
+
+def test_the_readme_examples_check(tmp_path, capsys, monkeypatch):
+    """Every whole program in the README's tutorial checks (its failing example is a fragment)."""
+    import re
+
+    readme = (HERE.parent.parent / "README.md").read_text()
+    blocks = re.findall(r"```\n(robot .*?)```", readme, re.S)
+    assert len(blocks) >= 3
+    results = []
+    for i, block in enumerate(blocks):
+        path = tmp_path / f"block{i}.arm"
+        path.write_text(block)
+        results.append(main(["check", str(path)]))
+        capsys.readouterr()
+    assert results == [0] * len(blocks), results
