@@ -340,3 +340,11 @@ def test_pitch_auto_on_an_arc_is_honoured():
     checked = check(parse(HEAD + "arc center (300, 0, 40) radius 40 from 0 deg to 360 deg pitch -90 deg\n",
                           "t.arm").program)
     assert not dry_run(checked.program).ok
+
+
+def test_a_planner_warning_is_given_once_per_command_and_message_in_a_loop():
+    """Two spots on the plate are two warnings; a loop turning it twice gives them once each."""
+    _, d = planned("plate center (200, 0, 20) radius 80 knob height 30 mm\nspot A at (200, -40)\nspot B at (200, 40)\n"
+                   "place 1 cube at A\nplace 1 cube at B\nrepeat 2 {\n  rotate_plate by 90 deg\n}\n")
+    warned = sorted(x.message for x in d.diagnostics if x.code == "W0011")
+    assert warned == ["cubes on spot `A` turn with the plate", "cubes on spot `B` turn with the plate"]

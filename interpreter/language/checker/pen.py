@@ -87,7 +87,8 @@ def rotate_plate(ck: Checker, s):
     ck.unused_options(s.options, PLATE_CHOOSES, "on `rotate_plate`")
     if motion.joint_speed_rad_s is not None:
         at = next(o.span for o in s.options if o.kind == "at")
-        ck.warn("W0015", "a joint speed does nothing on `rotate_plate`", at, "not used", help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
+        ck.warn("W0015", "a joint speed does nothing on `rotate_plate`", at, "not used",
+                help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
     if s.mode == "face":
         point = ck.point(s.value, size=None)
         op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],

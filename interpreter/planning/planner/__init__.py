@@ -57,7 +57,6 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
     ctx = PlanContext(checked)
     total = moving = 0.0
     consumed = -1  # the last op planned with an earlier one (moves blended into each other)
-    unused_blends: set = set()  # the moves warned of a blend with nothing to blend into (W0014)
     for i, op in enumerate(checked.ops):
         if i <= consumed:
             continue
@@ -75,8 +74,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
                 end = i
                 HANDLERS[type(op)](ctx, op)
             why = moves.unused_blend(checked.ops, end)
-            if why is not None and checked.ops[end].span not in unused_blends:  # once, if in a loop
-                unused_blends.add(checked.ops[end].span)
+            if why is not None:  # given once at its move (``PlanContext.warn``), in a loop too
                 ctx.op_index, ctx.op = end, checked.ops[end]
                 ctx.warn("W0014", "this blend has nothing to blend into", f"`blend` here, but {why}",
                          help="the tool stops here as without it; follow it with a move of its kind (a straight "

@@ -102,7 +102,7 @@ class PlanContext:
         self.stacks = dict(self.scene.initial_stacks)
         self.plate_angle = 0.0
         self.out = Plan(ops=checked.ops, start_q=self.q.copy(), start_gripper_mm=self.gripper_mm)
-        self._warned: set = set()  # (code, span, label) of the warnings given (``warn``)
+        self._warned: set = set()  # (code, span, message) of the warnings given (``warn``)
         self.op_index = 0
         self.op = None
         self.current_force = g.default_force_percent
@@ -150,9 +150,9 @@ class PlanContext:
         raise PlanError
 
     def warn(self, code: str, message: str, label: str, help: str | None = None) -> None:
-        """A warning at the op's span, once: a command planned again (in a loop, a task called
-        twice) does not repeat it."""
-        key = (code, self.op.span, label)
+        """A warning at the op's span, once for each message: a command planned again (in a loop,
+        a task called twice) does not repeat it, even where its label differs from time to time."""
+        key = (code, self.op.span, message)
         if key not in self._warned:
             self._warned.add(key)
             self.out.diagnostics.append(warning(code, message, self.op.span, label, help=help))
