@@ -169,18 +169,12 @@ def segment_segment_distance(p1, q1, p2, q2) -> np.ndarray:
     near = seg1 & seg2 & (denom <= 1e-8 * a * e)
     if np.any(near):
         p1n, q1n, p2n, q2n = (np.broadcast_to(v, near.shape + (3,))[near] for v in (p1, q1, p2, q2))
-        ends = np.minimum(np.minimum(_point_segment(p1n, p2n, q2n), _point_segment(q1n, p2n, q2n)),
-                          np.minimum(_point_segment(p2n, p1n, q1n), _point_segment(q2n, p1n, q1n)))
+        ps = point_segment_distance
+        ends = np.minimum(np.minimum(ps(p1n, p2n, q2n), ps(q1n, p2n, q2n)),
+                          np.minimum(ps(p2n, p1n, q1n), ps(q2n, p1n, q1n)))
         dist = np.array(dist, dtype=float, copy=True)
         dist[near] = np.minimum(dist[near], ends)
     return dist
-
-
-def _point_segment(point, a, b) -> np.ndarray:
-    """Distance (K,) mm of points (K, 3) from segments a-b (K, 3), none of them a point."""
-    d = b - a
-    t = np.clip(np.einsum("ki,ki->k", point - a, d) / np.einsum("ki,ki->k", d, d), 0.0, 1.0)
-    return np.linalg.norm(point - (a + d * t[:, None]), axis=1)
 
 
 def capsule_capsule_distance(a1, b1, r1, a2, b2, r2) -> np.ndarray:
