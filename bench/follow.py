@@ -18,6 +18,7 @@ own time is the same; the host's stalls are not).
 from __future__ import annotations
 
 import argparse
+import functools
 import subprocess
 import sys
 import tempfile
@@ -36,16 +37,22 @@ SETTINGS = {
 STROKES = ("line", "arc")
 
 
+@functools.lru_cache(maxsize=None)
+def compiled(program: Path):
+    """(timeline, robot) of a program, compiled once for all its runs."""
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.planning import timeline as tl
+
+    _, checked, _, dry = pipeline.check_file(str(program))
+    return tl.compile_timeline(checked.program, dry), checked.program.robot
+
+
 def deviations(program: Path, log: Path):
     """(deviation per read mm, strokes mask, after-a-stall mask) of a run log, the program's own
     reads only (the approach has no plan)."""
-    from armscript.interpreter import pipeline
-    from armscript.interpreter.planning import timeline as tl
     from armscript.robot.runtime import tool_deviation_mm
 
-    _, checked, _, dry = pipeline.check_file(str(program))
-    t = tl.compile_timeline(checked.program, dry)
-    robot = checked.program.robot
+    t, robot = compiled(program)
     d = np.load(log)
     own = ~np.isnan(d["read_pos"])
     rows = d["read_row"][own]
