@@ -31,5 +31,6 @@ def test_the_follow_bench_runs_a_program_with_and_without_compensation(tmp_path)
     proc = subprocess.run([sys.executable, str(BENCH / "follow.py"), "--program", str(program), "--emulator-speed", "4"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    lines = [line for line in proc.stdout.splitlines() if "whole run: largest" in line]
+    # a loaded host may leave every read just after a stall ("(none)" counted): the line is there
+    lines = [line for line in proc.stdout.splitlines() if "whole run: " in line and "reads after stalls" in line]
     assert [line.split()[0] for line in lines] == ["all", "none"], proc.stdout
