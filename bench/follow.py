@@ -4,11 +4,12 @@ Runs a program (programs/draw.arm by default) on the built-in realistic emulator
 logs every read, and prints the tool's deviation from the plan at each read's own moment (the
 measure of `arm run`'s summary, ``runtime.tool_deviation_mm``): the largest, p99 and p95 over the
 whole run and over the strokes (the lines and arcs), the reads just after a stall of the host
-counted apart, as the summary counts them. The settings: all the compensation (the lead, the load
-model and the running correction), none of it, and with ``--each`` each of the three left out.
+counted apart, as the summary counts them. The settings: all the compensation (the lead from the read, the
+load model and the running correction), none of it, and with ``--each`` each left out and the
+ideal emulator's servos.
 Target (issue 15): the largest <= 0.5 mm on draw.arm in a run without stalls.
 
-    python bench/follow.py [--program programs/draw.arm] [--each] [--repeats 1] [--emulator-speed N]
+    python bench/follow.py [--program programs/draw.arm] [--each] [--only NAME] [--repeats 1] [--emulator-speed N]
 
 The emulated servos stop 1-3 ticks short of a far goal at random (docs/emulator.md), so runs vary:
 give ``--repeats`` for the spread. ``--emulator-speed`` runs faster than real time (the servos'
@@ -29,10 +30,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS = {
     "all": [],
+    "no feedback": ["--no-feedback"],
     "no lead": ["--no-lead"],
     "no load model": ["--no-load-model"],
     "no running correction": ["--no-follow"],
     "none": ["--no-lead", "--no-load-model", "--no-follow"],
+    # servos that do what their profile says (no weight, so no load model): the runtime's own floor
+    "ideal servos": ["--ideal-emulator", "--no-load-model"],
 }
 STROKES = ("line", "arc")
 
@@ -76,9 +80,10 @@ def main() -> None:
     ap.add_argument("--program", type=Path, default=ROOT / "programs" / "draw.arm")
     ap.add_argument("--each", action="store_true", help="also each compensation left out alone")
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--only", action="append", choices=list(SETTINGS), help="run only these settings")
     ap.add_argument("--emulator-speed", type=float, default=1.0)
     args = ap.parse_args()
-    names = list(SETTINGS) if args.each else ["all", "none"]
+    names = args.only or (list(SETTINGS) if args.each else ["all", "none"])
     arm = [sys.executable, "-m", "armscript.interpreter", "run"]
     print(f"{args.program}: deviation from the plan at each read's moment, mm (stalled reads apart)")
     with tempfile.TemporaryDirectory() as tmp:

@@ -21,7 +21,7 @@ from .bus import BusError, DynamixelBus
 from .errors import ArmError
 from .files import atomic_output
 from .host_clock import HostClock
-from .servo_profile import streaming_lag_periods
+from .servo_profile import share_done, streaming_lag_periods
 from .stop_signals import STOP_SIGNALS, ignore_stop_signals, install_interrupt  # noqa: F401 - re-exported
 
 
@@ -55,6 +55,7 @@ class RunOptions:
     follow: bool = True  # correct, during motions too, what the load leaves (Runtime._follow, FOLLOW_*)
     lead: bool = True  # send the joints' goals early by the streaming profile's lag (Runtime.lead_periods)
     load_model: bool = True  # add to the goals what the arm's weight will hold each joint short by (robot.load)
+    feedback: bool = True  # the lead starts where the servos are (the last read), not the plan (Runtime._lead_from)
 
 
 @dataclass
@@ -149,6 +150,11 @@ class Runtime:
         self._motion_bias = np.zeros(4)  # ticks added in each joint's direction of motion (see _follow)
         self._held_pose: np.ndarray | None = None
         self._last_goal: np.ndarray | None = None  # the joints' last goal sent (ticks)
+        self._last_aim: np.ndarray | None = None  # that goal less the offsets (float ticks), for _lead_from
+        self._last_pace: np.ndarray | None = None
+        self._last_aim_t = 0.0  # when the servos took it up (clock s): see _read_state's ``answer_late_s``
+        self._read_span_s = math.inf  # how long a read's answer usually takes (a slowly rising floor), s
+        self.answer_late_s = 0.0  # how much longer than usual the last read's answer took, s
         self._sent_t, self._sent, self._sent_row = [], [], []
         self._read_t, self._read, self._read_row, self._read_pos = [], [], [], []
         self._lateness = []
@@ -201,6 +207,11 @@ class Runtime:
                 self.missed_reads += 1
                 self.clock.sleep(self.period)
         after = self.clock.now()
+        # an answer slower than usual: the servos (an emulator a process the OS can deschedule, or
+        # a bus whose adapter held the bytes) took up the goal written just before about as late
+        span = after - before
+        self._read_span_s = min(span, self._read_span_s + READ_SPAN_RISE_S)
+        self.answer_late_s = max(0.0, span - self._read_span_s)
         if since is not None:
             pos += ((before + after) / 2 - since) / self.period * rate
             if after - before > self.period:  # stalled inside the read: its moment is uncertain
@@ -406,13 +417,16 @@ class Runtime:
             nxt = pos if at_settle else min(pos + share, limit)  # a settle point is held: no lead
             j = int(np.searchsorted(times, nxt, side="right")) - 1
             aim = planned
+            velocity = step[:4] / (times[i + 1] - times[i]) if i + 1 < n else np.zeros(4)  # ticks a period
+            pace = velocity
             if lead and nxt > pos:
-                aim = _lead(planned, _plan_at(ticks, times, j, nxt)[0], lead)
+                start = self._lead_from(now, planned) if self.opt.feedback else planned
+                aim = _lead(start, _plan_at(ticks, times, j, nxt)[0], lead)
+                pace = (aim[:4] - start[:4]) / lead
                 goal = goal.copy()
                 goal[:4] = np.rint(aim[:4]).astype(np.int64)  # the gripper keeps its time
-            velocity = step[:4] / (times[i + 1] - times[i]) if i + 1 < n else np.zeros(4)  # ticks a period
             if follow:  # the running correction of what the load leaves (see _follow), and its model
-                offset = self._follow_bias[:4] + _moving_weight(velocity) * np.sign(velocity) * self._motion_bias
+                offset = self._follow_bias[:4] + _moving_weight(pace) * np.sign(pace) * self._motion_bias
                 if feed is not None:
                     offset = offset + _plan_at(feed, times, j, nxt)[0]
                 goal = goal.copy()
@@ -450,9 +464,12 @@ class Runtime:
                 else:
                     self._hold_bias = None
             self._send(goal, row)
+            self._last_aim = goal[:4] - (offset if follow else 0.0)
             state = self._read_state(row, pos, since=now, rate=share) if report is not None else self._read_state(row)
+            self._last_aim_t = now + self.answer_late_s
             if follow and not at_settle:
-                self._follow(planned, state.position, velocity)
+                self._follow(planned, state.position, velocity, self._last_pace)
+            self._last_pace = pace
             self._cycles += 1
             if report is not None and (self._cycles % self.opt.hardware_check_every == 0 or self._missed_hw):
                 self._check_hardware()
@@ -466,12 +483,27 @@ class Runtime:
                     self._follow_bias[:4] = push - modelled  # what the settle found beyond the model
                 self._check_grip(row, report)
             if at_settle:
+                self._last_aim = None  # the settle's goals are its own
                 next_deadline = clock.now()  # the schedule restarts after a settle
                 last_cycle = None
             if i == n - 1:
                 return row
             next_deadline += period
             clock.sleep_until(next_deadline)
+
+    def _lead_from(self, now: float, planned) -> np.ndarray:
+        """Where the joints are now (float ticks, (5,) with the gripper's plan): the last read
+        moved on by the share of the way to the last aim its profile has covered since it was sent
+        (``servo_profile.share_done``), so the lead makes up what the last cycle left instead of
+        carrying it; the plan ``planned`` itself when there is no last cycle to go from."""
+        if self._last_aim is None or not self._read:
+            return planned
+        total_ms, accel_ms = self.bus.stream_profile_ms
+        elapsed = (now - self._last_aim_t) / self.period * self.profile.control_period_s  # the servos' time
+        done = share_done(elapsed, accel_ms / 1000.0, total_ms / 1000.0)
+        at = np.array(planned, dtype=float)
+        at[:4] = _present_estimate(self._read[-1][:4], self._last_aim, done)
+        return at
 
     def _load_offsets(self, ticks) -> np.ndarray | None:
         """Per row (K, 4) float ticks to add to the joints' goals: what the arm's weight will hold
@@ -488,7 +520,7 @@ class Runtime:
         scale = np.array([128.0 / p if p > 0 and i == 0 else 0.0 for p, i in gains[:4]])
         return -unit * scale
 
-    def _follow(self, planned, present, velocity_ticks) -> None:
+    def _follow(self, planned, present, velocity_ticks, pace_ticks=None) -> None:
         """The running correction: the joints' goals carry biases that slow integrals of the error
         (the plan now less the position read) build up, by at most FOLLOW_STEP_TICKS a cycle; so
         what the load leaves (beyond the load model) is corrected during the motion, not only at
@@ -512,8 +544,9 @@ class Runtime:
         if learn > 0.0:
             step = np.clip(err * FOLLOW_GAIN * learn, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
             self._follow_bias[:4] = np.clip(self._follow_bias[:4] + step, -FOLLOW_MAX_TICKS, FOLLOW_MAX_TICKS)
-        moving = _moving_weight(v)
-        step = np.clip(err * np.sign(v) * FOLLOW_GAIN * moving, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
+        pace = v if pace_ticks is None else np.asarray(pace_ticks, dtype=float)
+        moving = _moving_weight(pace)
+        step = np.clip(err * np.sign(pace) * FOLLOW_GAIN * moving, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
         self._motion_bias = np.clip(self._motion_bias + step, -FOLLOW_MOTION_MAX_TICKS, FOLLOW_MOTION_MAX_TICKS)
 
     def _stall(self, gap_s: float, slip_s: float, row: int) -> None:
@@ -682,6 +715,16 @@ def _lead(now, next_cycle, lag_periods: float) -> np.ndarray:
     return now + lag_periods * (next_cycle - now)
 
 
+def _present_estimate(read, aim, done: float) -> np.ndarray:
+    """Where a servo is (float ticks) that was read at ``read`` just as it took up the goal
+    ``aim``, once its profile has done the share ``done`` of the way: read + done (aim - read).
+    What it really did differently (a goal it stopped short of, a goal it took up late) shows in
+    the next read, and the lead from this estimate makes it up in the cycle after, instead of
+    passing it on (tests/test_lag_compensation.py)."""
+    read = np.asarray(read, dtype=float)
+    return read + done * (np.asarray(aim, dtype=float) - read)
+
+
 def _plan_at(ticks, times, i: int, pos: float):
     """The plan at ``pos`` periods, between row ``i`` (at or before it) and the next: float ticks
     (5,), and the goal ticks (the row's own ticks when ``pos`` is on it, else rounded)."""
@@ -695,6 +738,7 @@ def _plan_at(ticks, times, i: int, pos: float):
 #: reads after a stall of the host while the servos catch up with the goal's step (each period
 #: halves what is left: 1/32 after five), counted apart from the deviation of the run
 STALL_RECOVERY_READS = 5
+READ_SPAN_RISE_S = 1e-5  # how fast the usual read's duration may rise, a read (0.01 ms)
 FOLLOW_GAIN = 0.05  # of the error, a cycle: a time constant of 20 periods (0.2 s)
 FOLLOW_STEP_TICKS = 0.5  # the most the correction changes in a cycle
 FOLLOW_SLOW_TICKS = 4.0  # plan speeds (ticks a period) above which the correction does not learn

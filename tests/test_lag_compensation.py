@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from armscript.robot import load, load_robot
 from armscript.robot.emulator.servo import _Profile
-from armscript.robot.runtime import _lead
+from armscript.robot.runtime import _lead, _present_estimate
 from armscript.robot.servo_profile import share_done, streaming_lag_periods
 
 from conftest import run_on_emulator
@@ -59,6 +59,33 @@ def test_the_lead_is_the_exact_inverse_of_the_profile(accelerations, lag):
         goal = _lead(plan[k], plan[k + 1], lag)
         x = x + (goal - x) / lag
         assert math.isclose(x, plan[k + 1], abs_tol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=3, max_size=60))
+def test_the_lead_from_the_read_makes_up_what_the_servo_did_not_do(steps):
+    """A servo that stops short of (or past) each goal by its own amount, unknown to the runtime:
+    with the lead taken from where it was read as it took up the last goal (``_present_estimate``),
+    each cycle it is off the plan by the share s of this cycle's miss and s (1 - s) of the last
+    one's, never by what earlier cycles missed; with the lead taken from the plan, a steady miss is
+    carried in full. The servo is the emulator's own profile (from rest, ROBOTIS's 20 ms / 10 ms),
+    re-planned every 10 ms."""
+    accelerations, misses = zip(*steps)
+    plan = np.concatenate([[0.0], np.cumsum(np.cumsum(accelerations))])
+    period, lag = 0.010, streaming_lag_periods(20, 10, 10)
+    s = share_done(period, 0.010, 0.020)
+    x = plan[0]
+    read = aim = None  # the last read, just as the servo took up the last goal ``aim``
+    for k in range(len(plan) - 1):
+        start = plan[k] if read is None else _present_estimate(read, aim, s)
+        read, aim = x, _lead(start, plan[k + 1], lag)
+        x = _Profile(0.0, x, aim + misses[k], 0.010, 0.020, 3).at(period)[0]
+        earlier = misses[k - 1] if k else 0.0
+        assert abs(x - plan[k + 1]) <= s * abs(misses[k]) + s * (1 - s) * abs(earlier) + 1e-6
+    x = 0.0  # a steady miss of one tick, the lead from the plan: the servo settles a tick off
+    for k in range(200):
+        x = _Profile(0.0, x, _lead(float(k), k + 1.0, lag) - 1.0, 0.010, 0.020, 3).at(period)[0]
+    assert math.isclose(200.0 - x, 1.0, abs_tol=1e-3)
 
 
 @settings(max_examples=50, deadline=None)
@@ -169,3 +196,25 @@ def test_an_arm_whose_friction_differs_from_the_profiles_estimate_is_still_follo
     shoulder = np.abs(report.read[legs, 1].astype(float) - t.ticks[report.read_row[legs], 1])
     assert report.completed and shoulder.mean() < 1.0
     assert report.read_deviation_mm[legs].max() < 1.5
+
+
+@pytest.mark.parametrize("flags, off", [
+    ([], set()),
+    (["--no-feedback"], {"feedback"}),
+    (["--no-lead"], {"lead", "feedback"}),  # the feedback is the lead's starting point
+    (["--no-follow"], {"follow", "load_model"}),
+])
+def test_the_summary_says_which_compensation_was_on(tmp_path, flags, off):
+    import json
+    import subprocess
+    import sys
+
+    prog = tmp_path / "short.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (180, -30, 80)\n'
+                    "line (180, -30, 80) -> (220, -30, 80)\n")
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(prog), "--quiet", "--json",
+                           "--emulator-speed", "4", *flags], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    compensation = json.loads(proc.stdout)["compensation"]
+    assert {name for name, on in compensation.items() if not on} == off
+    assert set(compensation) == {"lead", "feedback", "follow", "load_model"}

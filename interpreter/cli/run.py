@@ -40,6 +40,8 @@ def register(sub) -> None:
                          "(to compare; docs/runtime.md)")
     rn.add_argument("--no-lead", action="store_true",
                     help="send each goal at its own time, not early by the servos' streaming lag (to compare)")
+    rn.add_argument("--no-feedback", action="store_true",
+                    help="lead from where the plan is, not from where the servos were read (to compare)")
     rn.add_argument("--no-load-model", action="store_true",
                     help="no feed-forward of the arm's weight from the profile's [load]; the running correction "
                          "alone follows the load (to compare)")
@@ -338,7 +340,7 @@ def run_run(args) -> int:
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
                          start_row=start_row, follow=not args.no_follow, lead=not args.no_lead,
-                         load_model=not args.no_load_model)
+                         load_model=not args.no_load_model, feedback=not args.no_feedback)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
     # Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream and hold. They stay caught to the end of
@@ -370,6 +372,13 @@ def run_run(args) -> int:
     return report.exit_code
 
 
+def _compensation(args) -> dict[str, bool]:
+    """Which of the runtime's compensations the run had on (docs/runtime.md, "In time")."""
+    off = {flag: bool(getattr(args, flag, False)) for flag in ("no_lead", "no_feedback", "no_follow", "no_load_model")}
+    return {"lead": not off["no_lead"], "feedback": not (off["no_feedback"] or off["no_lead"]),
+            "follow": not off["no_follow"], "load_model": not (off["no_load_model"] or off["no_follow"])}
+
+
 def _print_summary(args, timeline, report) -> None:
     worst_settle = max(report.settles, key=lambda s: abs(s.error_ticks).max(), default=None)
     summary = {
@@ -382,8 +391,7 @@ def _print_summary(args, timeline, report) -> None:
         "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
         "max_deviation_mm": round(report.max_deviation_mm, 3), "max_deviation_at": report.max_deviation_at or None,
         "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
-        "compensation": {"lead": not getattr(args, "no_lead", False), "follow": not getattr(args, "no_follow", False),
-                         "load_model": not (getattr(args, "no_load_model", False) or getattr(args, "no_follow", False))},
+        "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
         "missed_reads": report.missed_reads,
