@@ -420,8 +420,12 @@ class Runtime:
             velocity = step[:4] / (times[i + 1] - times[i]) if i + 1 < n else np.zeros(4)  # ticks a period
             pace = velocity
             if lead and nxt > pos:
-                start = self._lead_from(now, planned) if self.opt.feedback else planned
-                aim = _lead(start, _plan_at(ticks, times, j, nxt)[0], lead)
+                ahead = _plan_at(ticks, times, j, nxt)[0]
+                aim = _lead(planned, ahead, lead)
+                start = planned
+                if self.opt.feedback:  # from where the servos are, never far from the plan's own lead
+                    start = self._lead_from(now, planned)
+                    aim = aim + np.clip(_lead(start, ahead, lead) - aim, -FEEDBACK_MAX_TICKS, FEEDBACK_MAX_TICKS)
                 pace = (aim[:4] - start[:4]) / lead
                 goal = goal.copy()
                 goal[:4] = np.rint(aim[:4]).astype(np.int64)  # the gripper keeps its time
@@ -738,6 +742,9 @@ def _plan_at(ticks, times, i: int, pos: float):
 #: reads after a stall of the host while the servos catch up with the goal's step (each period
 #: halves what is left: 1/32 after five), counted apart from the deviation of the run
 STALL_RECOVERY_READS = 5
+#: the most the feedback moves a goal from the plan's own lead (ticks): a joint held back (blocked,
+#: or slower than the plan) is not chased by goals running ahead of the plan it was checked on
+FEEDBACK_MAX_TICKS = 8.0
 READ_SPAN_RISE_S = 1e-5  # how fast the usual read's duration may rise, a read (0.01 ms)
 FOLLOW_GAIN = 0.05  # of the error, a cycle: a time constant of 20 periods (0.2 s)
 FOLLOW_STEP_TICKS = 0.5  # the most the correction changes in a cycle

@@ -195,7 +195,9 @@ def test_an_arm_whose_friction_differs_from_the_profiles_estimate_is_still_follo
     legs = _legs(report, t)
     shoulder = np.abs(report.read[legs, 1].astype(float) - t.ticks[report.read_row[legs], 1])
     assert report.completed and shoulder.mean() < 1.0
-    assert report.read_deviation_mm[legs].max() < 1.5
+    # p99, not the largest: one read the host delays (its moment uncertain by a fraction of a period)
+    # reached 0.94-1.52 mm in runs with and without the feedback alike; the p99 was 0.60-0.75 mm
+    assert np.percentile(report.read_deviation_mm[legs], 99) < 1.0
 
 
 @pytest.mark.parametrize("flags, off", [
@@ -218,3 +220,32 @@ def test_the_summary_says_which_compensation_was_on(tmp_path, flags, off):
     compensation = json.loads(proc.stdout)["compensation"]
     assert {name for name, on in compensation.items() if not on} == off
     assert set(compensation) == {"lead", "feedback", "follow", "load_model"}
+
+
+def test_a_joint_held_back_is_not_chased_past_the_plan():
+    """The feedback leads from where the servos are: a base far slower than the plan (here a
+    motor with a sixth of its speed) would have goals run ahead of the plan by what it is behind,
+    and dash past the planned pose when it catches up. The goals stay within the plan's own lead
+    and the runtime's bounded offsets, whatever the servo does."""
+    from dataclasses import replace
+
+    from armscript.robot import runtime
+    from armscript.robot.emulator.servo import Realism
+
+    def slow_base(chain):
+        base = min(chain.servos)
+        chain.servos[base].realism = replace(Realism.typical(base), max_speed_rpm=8.0)
+
+    program = 'robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (0, 200, 120)\nmove to (0, -200, 120)\n'
+    report, _, t = run_on_emulator(program, speed=2, on_chain=slow_base)
+    own = report.sent_row >= 0
+    sent, rows = report.sent[own, 0].astype(float), report.sent_row[own]
+    assert np.abs(report.read[report.read_row >= 0, 0] - t.ticks[report.read_row[report.read_row >= 0], 0]).max() > 100
+    assert runtime.FEEDBACK_MAX_TICKS <= 10  # under a degree (unbounded, it sent goals 200-300 ticks off here)
+    bound = runtime.FEEDBACK_MAX_TICKS + runtime.FOLLOW_MAX_TICKS + runtime.FOLLOW_MOTION_MAX_TICKS + 1
+    lo, hi = t.ticks[:, 0].min(), t.ticks[:, 0].max()
+    assert sent.min() >= lo - bound and sent.max() <= hi + bound
+    # and near every moment: no goal further from the plan there than its two periods' lead and those offsets
+    step = np.abs(np.diff(t.ticks[:, 0].astype(float), append=t.ticks[-1, 0]))
+    reach = 2 * runtime.MAX_ADVANCE_ROWS * np.maximum.accumulate(step)[rows] + bound
+    assert np.all(np.abs(sent - t.ticks[rows, 0]) <= reach)
