@@ -151,7 +151,7 @@ class Runtime:
         self._held_pose: np.ndarray | None = None
         self._last_goal: np.ndarray | None = None  # the joints' last goal sent (ticks)
         self._last_aim: np.ndarray | None = None  # that goal less the offsets (float ticks), for _lead_from
-        self._last_pace: np.ndarray | None = None
+        self._last_pace: np.ndarray | None = None  # the pace (4,) ticks a period the last goal asked (see _follow)
         self._last_aim_t = 0.0  # when the servos took it up (clock s): see _read_state's ``answer_late_s``
         self._read_span_s = math.inf  # how long a read's answer usually takes (a slowly rising floor), s
         self.answer_late_s = 0.0  # how much longer than usual the last read's answer took, s
@@ -468,7 +468,7 @@ class Runtime:
                 else:
                     self._hold_bias = None
             self._send(goal, row)
-            self._last_aim = goal[:4] - (offset if follow else 0.0)
+            self._last_aim = self._last_goal - (offset if follow else 0.0)  # as sent: within the limits
             state = self._read_state(row, pos, since=now, rate=share) if report is not None else self._read_state(row)
             self._last_aim_t = now + self.answer_late_s
             if follow and not at_settle:
