@@ -80,6 +80,22 @@ def point_box_distance(p: np.ndarray, box: Box) -> np.ndarray:
     return outside + inside
 
 
+def segment_box_lower_bound(a: np.ndarray, b: np.ndarray, box: Box) -> np.ndarray:
+    """A lower bound (...,) mm on the distance from segments a-b (..., 3) to an oriented box, in
+    closed form: the gap between the box and the segment's bounding box in the box's own axes
+    (every point of the segment is in that bounding box). Zero where they overlap."""
+    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
+    center, half = np.asarray(box.center_mm, dtype=float), np.asarray(box.half_mm, dtype=float)
+
+    def local(p):
+        d = p - center
+        return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
+
+    la, lb = local(a), local(b)
+    gap = np.maximum(np.maximum(np.minimum(la, lb) - half, -half - np.maximum(la, lb)), 0.0)
+    return np.linalg.norm(gap, axis=-1)
+
+
 def point_cylinder_distance(p: np.ndarray, cyl: Cylinder) -> np.ndarray:
     """Signed distance (...,) mm from points (..., 3) to a vertical cylinder."""
     radial = np.hypot(p[..., 0] - cyl.center_xy_mm[0], p[..., 1] - cyl.center_xy_mm[1]) - cyl.radius_mm

@@ -1,8 +1,11 @@
 """The collision distances against an independent implementation: python-fcl (the Flexible
 Collision Library MoveIt uses) on random arm poses and random objects; the check's cost."""
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from armscript.robot import collision as col
 from armscript.robot import load_robot
@@ -65,6 +68,22 @@ def test_link_to_box_and_cylinder_distances_match_fcl():
                     else:
                         assert ours[n, j] < 0.06
     assert checked > 200
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-200, 200), min_size=6, max_size=6), st.lists(st.floats(1, 80), min_size=3, max_size=3),
+       st.floats(-math.pi, math.pi))
+def test_the_box_lower_bound_never_exceeds_the_distance(ends, half, yaw):
+    """The closed-form bound the narrow phase filters by is at most the exact segment-box
+    distance (golden-section, checked against fcl above), and exact at a segment's ends when it
+    is a point: a pair it drops is never one within the margin."""
+    a, b = np.array(ends[:3])[None], np.array(ends[3:])[None]
+    box = col.Box("b", (10.0, -20.0, 30.0), tuple(half), yaw)
+    exact, _ = col.capsule_object_distance(a[:, None], b[:, None], np.zeros(1), box)
+    bound = col.segment_box_lower_bound(a, b, box)
+    assert bound[0] <= max(exact[0, 0], 0.0) + 1e-6
+    point = col.segment_box_lower_bound(a, a, box)[0]
+    assert point == pytest.approx(max(col.point_box_distance(a[0], box), 0.0), abs=1e-9)
 
 
 def test_self_distances_match_fcl():

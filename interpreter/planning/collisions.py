@@ -224,6 +224,11 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
         if not near.any():
             continue
         si, li = np.nonzero(near)
+        if isinstance(obj.shape, col.Box):  # a box's own axes bound the distance in closed form first
+            close = col.segment_box_lower_bound(a[si, li], b[si, li], obj.shape) - radius[li] < margin_mm
+            si, li = si[close], li[close]
+            if not si.size:
+                continue
         d, _ = col.capsule_object_distance(a[si, li][:, None], b[si, li][:, None], radius[li][:, None], obj.shape)
         record("object", d[:, 0], li, si, obj.words)
     for i, j in model.self_pairs:
