@@ -55,7 +55,7 @@ class RunOptions:
     follow: bool = True  # correct, during motions too, what the load leaves (Runtime._follow, FOLLOW_*)
     lead: bool = True  # send the joints' goals early by the streaming profile's lag (Runtime.lead_periods)
     load_model: bool = True  # add to the goals what the arm's weight will hold each joint short by (robot.load)
-    feedback: bool = True  # the lead starts where the servos are (the last read), not the plan (Runtime._lead_from)
+    feedback: bool = True  # with follow, the lead starts where the servos are, not the plan (Runtime._lead_from)
 
 
 @dataclass
@@ -423,7 +423,7 @@ class Runtime:
                 ahead = _plan_at(ticks, times, j, nxt)[0]
                 aim = _lead(planned, ahead, lead)
                 start = planned
-                if self.opt.feedback:  # from where the servos are, never far from the plan's own lead
+                if follow and self.opt.feedback:  # from where the servos are, never far from the plan's own lead
                     start = self._lead_from(now, planned)
                     aim = aim + np.clip(_lead(start, ahead, lead) - aim, -FEEDBACK_MAX_TICKS, FEEDBACK_MAX_TICKS)
                 pace = (aim[:4] - start[:4]) / lead

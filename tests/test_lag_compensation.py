@@ -204,7 +204,7 @@ def test_an_arm_whose_friction_differs_from_the_profiles_estimate_is_still_follo
     ([], set()),
     (["--no-feedback"], {"feedback"}),
     (["--no-lead"], {"lead", "feedback"}),  # the feedback is the lead's starting point
-    (["--no-follow"], {"follow", "load_model"}),
+    (["--no-follow"], {"follow", "load_model", "feedback"}),  # the feedback corrects what the load leaves too
 ])
 def test_the_summary_says_which_compensation_was_on(tmp_path, flags, off):
     import json

@@ -375,7 +375,7 @@ def run_run(args) -> int:
 def _compensation(args) -> dict[str, bool]:
     """Which of the runtime's compensations the run had on (docs/runtime.md, "In time")."""
     off = {flag: bool(getattr(args, flag, False)) for flag in ("no_lead", "no_feedback", "no_follow", "no_load_model")}
-    return {"lead": not off["no_lead"], "feedback": not (off["no_feedback"] or off["no_lead"]),
+    return {"lead": not off["no_lead"], "feedback": not (off["no_feedback"] or off["no_lead"] or off["no_follow"]),
             "follow": not off["no_follow"], "load_model": not (off["no_load_model"] or off["no_follow"])}
 
 
