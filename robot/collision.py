@@ -69,12 +69,16 @@ def link_points(links: list[LinkShape], frames: np.ndarray, opening_mm: np.ndarr
     return a, b, np.array([link.radius_mm for link in links])
 
 
+def _box_local(p: np.ndarray, box: Box) -> np.ndarray:
+    """Points (..., 3) mm in the box's own axes, its centre the origin."""
+    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
+    d = p - np.asarray(box.center_mm, dtype=float)
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
+
+
 def point_box_distance(p: np.ndarray, box: Box) -> np.ndarray:
     """Signed distance (...,) mm from points (..., 3) to an oriented box."""
-    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
-    d = p - np.asarray(box.center_mm)
-    local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
-    q = np.abs(local) - np.asarray(box.half_mm)
+    q = np.abs(_box_local(p, box)) - np.asarray(box.half_mm)
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
     inside = np.minimum(q.max(axis=-1), 0.0)
     return outside + inside
@@ -84,14 +88,8 @@ def segment_box_lower_bound(a: np.ndarray, b: np.ndarray, box: Box) -> np.ndarra
     """A lower bound (...,) mm on the distance from segments a-b (..., 3) to an oriented box, in
     closed form: the gap between the box and the segment's bounding box in the box's own axes
     (every point of the segment is in that bounding box). Zero where they overlap."""
-    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
-    center, half = np.asarray(box.center_mm, dtype=float), np.asarray(box.half_mm, dtype=float)
-
-    def local(p):
-        d = p - center
-        return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
-
-    la, lb = local(a), local(b)
+    half = np.asarray(box.half_mm, dtype=float)
+    la, lb = _box_local(a, box), _box_local(b, box)
     gap = np.maximum(np.maximum(np.minimum(la, lb) - half, -half - np.maximum(la, lb)), 0.0)
     return np.linalg.norm(gap, axis=-1)
 

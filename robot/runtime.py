@@ -152,9 +152,9 @@ class Runtime:
         self._last_goal: np.ndarray | None = None  # the joints' last goal sent (ticks)
         self._last_aim: np.ndarray | None = None  # that goal less the offsets (float ticks), for _lead_from
         self._last_pace: np.ndarray | None = None  # the pace (4,) ticks a period the last goal asked (see _follow)
-        self._last_aim_t = 0.0  # when the servos took it up (clock s): see _read_state's ``answer_late_s``
+        self._last_aim_t = 0.0  # when the servos took it up (clock s): see _read_state's ``_answer_late_s``
         self._read_span_s = math.inf  # how long a read's answer usually takes (a slowly rising floor), s
-        self.answer_late_s = 0.0  # how much longer than usual the last read's answer took, s
+        self._answer_late_s = 0.0  # how much longer than usual the last read's answer took, s
         self._sent_t, self._sent, self._sent_row = [], [], []
         self._read_t, self._read, self._read_row, self._read_pos = [], [], [], []
         self._lateness = []
@@ -211,7 +211,7 @@ class Runtime:
         # a bus whose adapter held the bytes) took up the goal written just before about as late
         span = after - before
         self._read_span_s = min(span, self._read_span_s + READ_SPAN_RISE_S)
-        self.answer_late_s = max(0.0, span - self._read_span_s)
+        self._answer_late_s = max(0.0, span - self._read_span_s)
         if since is not None:
             pos += ((before + after) / 2 - since) / self.period * rate
             if after - before > self.period:  # stalled inside the read: its moment is uncertain
@@ -470,7 +470,7 @@ class Runtime:
             self._send(goal, row)
             self._last_aim = self._last_goal - (offset if follow else 0.0)  # as sent: within the limits
             state = self._read_state(row, pos, since=now, rate=share) if report is not None else self._read_state(row)
-            self._last_aim_t = now + self.answer_late_s
+            self._last_aim_t = now + self._answer_late_s
             if follow and not at_settle:
                 self._follow(planned, state.position, velocity, self._last_pace)
             self._last_pace = pace

@@ -61,19 +61,15 @@ def draw(ck: Checker, s):
 
 
 def line(ck: Checker, s):
-    _line_or_arc(ck, s)
-
-
-def arc(ck: Checker, s):
-    _line_or_arc(ck, s)
-
-
-def _line_or_arc(ck: Checker, s):
-    """A stroke of the drawing being checked (``Checker.drawing``), or a motion in the air."""
+    """A line or an arc: a stroke of the drawing being checked (``Checker.drawing``), or a motion
+    in the air."""
     if ck.drawing is not None:
         ck.drawing.append(_stroke(ck, s, on_paper=True))
     else:
         ck.command(_stroke(ck, s, on_paper=False))
+
+
+arc = line
 
 
 def rotate_plate(ck: Checker, s):
