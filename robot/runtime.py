@@ -425,6 +425,10 @@ class Runtime:
                 start = planned
                 if follow and self.opt.feedback:  # from where the servos are, never far from the plan's own lead
                     start = self._lead_from(now, planned)
+                    # only for the joints the plan moves: a held joint keeps one goal, as the running
+                    # correction's deadband keeps it (fed back, it would hunt by the read's tick)
+                    moving = ahead != planned
+                    start = np.where(moving, start, planned)
                     aim = aim + np.clip(_lead(start, ahead, lead) - aim, -FEEDBACK_MAX_TICKS, FEEDBACK_MAX_TICKS)
                 pace = (aim[:4] - start[:4]) / lead
                 goal = goal.copy()
