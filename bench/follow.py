@@ -65,22 +65,36 @@ def ideal_deviation_mm(robot, read_ticks, read_pos, ideal_mm, planned_periods) -
     return np.linalg.norm(tool - at, axis=1)
 
 
-def deviations(program: Path, log: Path):
-    """(deviation per read mm, strokes mask, after-a-stall mask, deviation from the ideal path per
-    read mm) of a run log, the program's own reads only (the approach has no plan)."""
+def deviations(program: Path, log: Path, exact: Path | None = None) -> dict[str, np.ndarray]:
+    """Per read of a run log, the program's own reads only (the approach has no plan): "plan", the
+    deviation (mm) from the plan (the summary's measure), "ideal", from the ideal path, and the
+    masks "strokes" and "stalled" (after a stall). With the emulator's ``exact`` reads of the same
+    run (``--emulator-exact-reads``), also "exact", the unrounded positions' deviation from the
+    plan, and "ink", the links' (after the backlash) from the ideal path."""
+    from armscript.robot.emulator import exact_reads
     from armscript.robot.runtime import tool_deviation_mm
 
     t, robot, ideal = compiled(program)
     d = np.load(log)
     own = ~np.isnan(d["read_pos"])
     rows = d["read_row"][own]
+    pos = d["read_pos"][own]
     periods = np.rint(t.t_s / robot.profile.control_period_s)
-    dev = tool_deviation_mm(robot, d["read"][own, :4], d["read_pos"][own], t.ticks, periods)
-    off_ideal = ideal_deviation_mm(robot, d["read"][own, :4], d["read_pos"][own], ideal, periods)
+    out = {"plan": tool_deviation_mm(robot, d["read"][own, :4], pos, t.ticks, periods),
+           "ideal": ideal_deviation_mm(robot, d["read"][own, :4], pos, ideal, periods)}
     labels = np.array([s["label"] for s in t.segments] + [""])
-    strokes = np.isin(labels[t.segment[np.clip(rows, 0, len(t.segment) - 1)]], STROKES)
-    stalled = d["read_after_stall"][own] if "read_after_stall" in d else np.zeros(len(dev), dtype=bool)
-    return dev, strokes, stalled, off_ideal
+    out["strokes"] = np.isin(labels[t.segment[np.clip(rows, 0, len(t.segment) - 1)]], STROKES)
+    out["stalled"] = d["read_after_stall"][own] if "read_after_stall" in d else np.zeros(len(pos), dtype=bool)
+    if exact is not None:
+        e = exact_reads.load(str(exact))
+        columns = [int(np.flatnonzero(e.ids == sid)[0]) for sid in robot.profile.servo_ids]
+        at = exact_reads.match(d["read"], e.present[:, columns])
+        if at is None:
+            sys.exit(f"{exact}: the exact reads do not match the run's log")
+        present, link = e.present[at][own][:, columns[:4]], e.link[at][own][:, columns[:4]]
+        out["exact"] = tool_deviation_mm(robot, present, pos, t.ticks, periods)
+        out["ink"] = ideal_deviation_mm(robot, link, pos, ideal, periods)
+    return out
 
 
 def figures(values: np.ndarray) -> str:
@@ -104,19 +118,24 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             for k in range(args.repeats):
-                log = Path(tmp) / f"run{k}.npz"
+                log, exact = Path(tmp) / f"run{k}.npz", Path(tmp) / f"exact{k}.npz"
                 cmd = arm + [str(args.program), "--log", str(log), "--progress", "none", "--quiet",
-                             "--emulator-speed", str(args.emulator_speed), *SETTINGS[name]]
+                             "--emulator-exact-reads", str(exact), "--emulator-speed", str(args.emulator_speed),
+                             *SETTINGS[name]]
                 proc = subprocess.run(cmd, capture_output=True, text=True)
-                if proc.returncode != 0:
+                if proc.returncode != 0 or "warning: could not write the exact reads" in proc.stderr:
                     sys.exit(f"{name}: the run failed:\n{proc.stderr[-2000:]}")
-                dev, strokes, stalled, off_ideal = deviations(args.program, log)
+                m = deviations(args.program, log, exact)
+                dev, strokes, stalled = m["plan"], m["strokes"], m["stalled"]
                 calm = ~stalled
-                inked = calm & strokes & ~np.isnan(off_ideal)
+                inked = calm & strokes & ~np.isnan(m["ideal"])
                 print(f"  {name:22s} whole run: {figures(dev[calm])} | strokes: {figures(dev[calm & strokes])}"
                       f" | {int(stalled.sum())} reads after stalls, largest "
                       f"{dev[stalled].max() if stalled.any() else 0.0:.2f}")
-                print(f"  {'':22s} strokes against the ideal path (unrounded): {figures(off_ideal[inked])}")
+                print(f"  {'':22s} exact (unrounded) positions, from the plan: whole run: {figures(m['exact'][calm])}"
+                      f" | strokes: {figures(m['exact'][calm & strokes])}")
+                print(f"  {'':22s} strokes against the ideal path: reads {figures(m['ideal'][inked])}"
+                      f" | ink (the links, after the backlash) {figures(m['ink'][inked])}")
                 if name == "all" and args.program.name == "draw.arm" and calm.any():
                     met = dev[calm].max() <= 0.5
                     print(f"  target (largest <= 0.5 mm on draw.arm): {'met' if met else 'NOT met'}")

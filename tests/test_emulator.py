@@ -8,6 +8,7 @@ import sys
 import time
 
 import dynamixel_sdk.port_handler as sdk_port
+import numpy as np
 import pytest
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite, PacketHandler,
@@ -600,3 +601,59 @@ def test_a_servo_switched_to_protocol_1_no_longer_hears_protocol_2(bus):
     assert ph.ping(port, 14)[1] == COMM_RX_TIMEOUT
     port.margin_ms = PATIENT_MS
     assert ph.ping(port, 15)[:2] == (1020, COMM_SUCCESS)
+
+
+def test_exact_reads_are_what_present_position_rounds_and_the_link_after_the_play(tmp_path):
+    from armscript.robot.emulator import exact_reads
+
+    chain = ServoChain(IDS, realism={sid: Realism(backlash_ticks=8.0) for sid in IDS}, gravity=False)
+    chain.start()
+    port = open_port(chain)
+    ph = PacketHandler(2.0)
+    try:
+        assert chain.exact_reads is None  # kept only when asked: a long-serving emulator does not fill up
+        chain.keep_exact_reads()
+        for sid in IDS:
+            ph.write1ByteTxRx(port, sid, T["Torque_Enable"].address, 1)
+        goal = GroupSyncWrite(port, ph, T["Goal_Position"].address, 4)
+        for sid in IDS:
+            goal.addParam(sid, list((2048 + 400).to_bytes(4, "little")))
+        assert goal.txPacket() == COMM_SUCCESS
+        read = GroupSyncRead(port, ph, T["Moving"].address, T["Present_Position"].address + 4 - T["Moving"].address)
+        for sid in IDS:
+            read.addParam(sid)
+        logged = []
+        for _ in range(30):  # while the servos move (a velocity-based move of 400 ticks at full speed)
+            assert read.txRxPacket() == COMM_SUCCESS
+            logged.append([read.getData(sid, T["Present_Position"].address, 4) for sid in IDS])
+        # a read of another register is no read of the position
+        assert ph.read1ByteTxRx(port, IDS[0], T["LED"].address)[1] == COMM_SUCCESS
+    finally:
+        port.closePort()
+        chain.stop()
+    path = tmp_path / "exact.npz"
+    assert chain.save_exact_reads(str(path)) == len(logged)
+    e = exact_reads.load(str(path))
+    assert list(e.ids) == sorted(IDS) and np.all(np.diff(e.t_s) > 0)
+    logged = np.array(logged, dtype=float)
+    at = exact_reads.match(logged, e.present)
+    assert at is not None and list(at) == list(range(len(logged)))
+    assert np.array_equal(np.rint(e.present), logged)  # a read is the exact value rounded
+    moved = np.abs(np.diff(e.present, axis=0)).max()
+    assert moved > 1 and np.any(np.abs(e.present - logged) > 0.05)  # the servos moved between the ticks
+    assert np.all(np.abs(e.link - e.present) <= 4.0 + 1e-9)  # the link trails by at most half the play
+    assert np.abs(e.link - e.present).max() == pytest.approx(4.0)
+    # a log of another run does not match
+    assert exact_reads.match(logged + 7, e.present) is None
+
+
+def test_an_exact_reads_file_that_is_not_one_is_refused(tmp_path):
+    from armscript.robot.emulator import exact_reads
+
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(UsageError, match="not an emulator's exact reads"):
+        exact_reads.load(str(bad))
+    np.savez(tmp_path / "odd.npz", t_s=np.zeros(2), ids=np.arange(5), present=np.zeros((2, 5)), link=np.zeros((3, 5)))
+    with pytest.raises(UsageError, match="do not agree"):
+        exact_reads.load(str(tmp_path / "odd.npz"))

@@ -169,15 +169,53 @@ def test_tampered_or_mismatched_timelines_are_refused(tmp_path, short_program):
 
 
 def test_run_log_and_summary(tmp_path, short_program):
-    log = tmp_path / "run.npz"
-    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "4", "--log", str(log), "--json")
+    from armscript.robot.emulator import exact_reads
+    from armscript.robot.runtime import tool_deviation_mm
+
+    log, exact = tmp_path / "run.npz", tmp_path / "exact.npz"
+    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "4", "--log", str(log), "--json",
+                   "--emulator-exact-reads", str(exact))
     assert proc.returncode == 0, proc.stderr
+    assert "warning" not in proc.stderr, proc.stderr
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["completed"] and summary["settle_points"] >= 3 and summary["cycles"] > 100
     assert len(summary["settles"]) == summary["settle_points"]
     assert all(len(s["error_ticks"]) == 4 and s["line"].startswith(str(short_program)) for s in summary["settles"])
     with np.load(log) as z:
         assert z["sent"].shape[1] == 5 and z["read"].shape[1] == 5 and len(z["read_t"]) == len(z["read_row"])
+        read, pos = z["read"], z["read_pos"]
+    # the emulator's exact positions pair with the log read for read, each the read unrounded
+    e = exact_reads.load(str(exact))
+    assert list(e.ids) == list(ROBOT.profile.servo_ids)
+    at = exact_reads.match(read, e.present)
+    assert at is not None and len(at) == len(read)
+    present = e.present[at]
+    assert np.all(np.abs(present - read) <= 0.5 + 1e-9)
+    # without the encoder's rounding the deviation from the plan differs from the summary's by
+    # what half a tick on each joint moves the tool (under a millimetre on this arm), and no more
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.planning import timeline as tl
+
+    _, checked, _, dry = pipeline.check_file(str(short_program))
+    t = tl.compile_timeline(checked.program, dry)
+    own = ~np.isnan(pos)
+    periods = np.rint(t.t_s / ROBOT.profile.control_period_s)
+    by_read = tool_deviation_mm(ROBOT, read[own, :4], pos[own], t.ticks, periods)
+    by_exact = tool_deviation_mm(ROBOT, present[own, :4], pos[own], t.ticks, periods)
+    rounding_mm = np.linalg.norm(ROBOT.fk(ROBOT.ticks_to_joints(read[own, :4], check=False))[0]
+                                 - ROBOT.fk(ROBOT.ticks_to_joints(present[own, :4], check=False))[0], axis=1)
+    assert rounding_mm.max() < 1.0 and rounding_mm.max() > 0.01
+    assert np.all(np.abs(by_read - by_exact) <= rounding_mm + 1e-9)
+    # the realistic emulator's base has play: its link is off the motor by up to half of it
+    play = np.abs(e.link[at][:, 0] - present[:, 0])
+    assert play.max() <= 4.0 + 1e-9 and play.max() > 1.0
+
+
+def test_exact_reads_that_cannot_be_written_are_a_warning_and_the_run_still_completes(tmp_path, short_program):
+    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "8",
+                   "--emulator-exact-reads", str(tmp_path / "no-such-folder" / "exact.npz"))
+    assert proc.returncode == 0, proc.stderr
+    assert "warning: could not write the exact reads" in proc.stderr and "no-such-folder" in proc.stderr
 
 
 def test_usage_errors_of_run(short_program):

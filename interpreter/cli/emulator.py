@@ -31,6 +31,10 @@ def register(sub) -> None:
                     help="read commands from standard input, one JSON object a line: "
                          '{"grip": [ID, TICK, -1|1]} puts an object between the fingers, {"release": ID} takes it, '
                          '{"hand": [ID, TICK]} turns a servo whose torque is off by hand')
+    em.add_argument("--exact-reads", metavar="FILE.npz",
+                    help="when it stops, write the exact positions behind every read of Present Position: what "
+                         "the encoder's whole ticks round, and the output shaft after the backlash "
+                         "(docs/emulator.md; `python bench/follow.py` uses them)")
     em.set_defaults(handler=run_emulator)
 
 
@@ -87,6 +91,10 @@ def run_emulator(args) -> int:
         initial = dict(zip(ids, ticks))
     if not 0.1 <= args.speed <= 20:
         raise UsageError("--speed takes 0.1 to 20")
+    if args.exact_reads:
+        from armscript.robot.files import check_path
+
+        check_path(args.exact_reads, "exact reads")
     chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults), initial_ticks=initial,
                        clock=ScaledClock(args.speed), mount_offsets_ticks=parse_offsets(args.offsets, ids))
     if args.factory:
@@ -94,6 +102,8 @@ def run_emulator(args) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    if args.exact_reads:
+        chain.keep_exact_reads()
     port = chain.start()
     print(f"port: {port}", flush=True)
     kind = "ideal" if args.ideal else "realistic"
@@ -108,6 +118,9 @@ def run_emulator(args) -> int:
                 break
     finally:
         chain.stop()
+        if args.exact_reads:
+            count = chain.save_exact_reads(args.exact_reads)
+            sys.stderr.write(f"wrote {count:,} exact reads to {args.exact_reads}\n")
     return 0
 
 

@@ -31,6 +31,9 @@ def register(sub) -> None:
     rn.add_argument("--ideal-emulator", action="store_true", help="an emulator without imperfections")
     rn.add_argument("--emulator-without-objects", action="store_true",
                     help="the built-in emulator's grips find nothing (to see the grip check stop the run)")
+    rn.add_argument("--emulator-exact-reads", metavar="FILE.npz",
+                    help="the built-in emulator writes the exact positions behind every read (`arm emulator "
+                         "--exact-reads`): with --log, what the servos and the tool did between the ticks")
     rn.add_argument("--emulator-speed", type=float, default=1.0, metavar="N",
                     help="run the built-in emulator and the stream N times faster than real time")
     rn.add_argument("--log", metavar="RUN.npz", help="save every goal sent and every position read")
@@ -108,9 +111,10 @@ class _EmulatorProcess:
     interpreter, as real servos do not."""
 
     def __init__(self, robot, ideal: bool, faults: str | None, speed: float, at_zero: bool = False,
-                 offsets: str | None = None):
+                 offsets: str | None = None, exact_reads: str | None = None):
         """At the profile's home pose; ``at_zero``: at the zero pose (every servo at 2048), with
-        ``offsets`` (``arm emulator --offsets``: servos mounted off zero) added."""
+        ``offsets`` (``arm emulator --offsets``: servos mounted off zero) added; ``exact_reads``:
+        the file its exact reads go to when it stops (``arm emulator --exact-reads``)."""
         import subprocess
 
         home = robot.joints_to_ticks([robot.profile.home_rad])[0]
@@ -126,6 +130,9 @@ class _EmulatorProcess:
             cmd.append("--ideal")
         if faults:
             cmd += ["--faults", faults]
+        if exact_reads:
+            cmd += ["--exact-reads", exact_reads]
+        self.exact_reads = exact_reads
         # its own session: a Ctrl-C at the terminal reaches the runtime (which stops and holds), not
         # the servos, as with real hardware
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -152,15 +159,22 @@ class _EmulatorProcess:
     def move_by_hand(self, servo_id: int, tick: float) -> None:
         self._send({"hand": [servo_id, tick]})
 
-    def stop(self) -> None:
+    def stop(self) -> str | None:
+        """Stop the process (its exact reads written first); returns what went wrong writing them,
+        if anything."""
         try:
             self.proc.stdin.close()
         except OSError:
             pass
         try:
-            self.proc.wait(timeout=3)
+            self.proc.wait(timeout=60 if self.exact_reads else 3)
         except Exception:  # noqa: BLE001
             self.proc.kill()
+            return "the emulator did not stop in time" if self.exact_reads else None
+        if self.exact_reads and self.proc.returncode != 0:
+            lines = [ln for ln in self.proc.stderr.read().splitlines() if ln.strip()]
+            return lines[-1] if lines else f"the emulator ended with exit code {self.proc.returncode}"
+        return None
 
 
 class _KeyReader:
@@ -314,9 +328,9 @@ def run_run(args) -> int:
     from ..planning import timeline as tl
 
     if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0
-                      or args.emulator_without_objects):
-        raise UsageError("--emulator-faults, --ideal-emulator, --emulator-speed and --emulator-without-objects are "
-                         "for the built-in emulator, not --port")
+                      or args.emulator_without_objects or args.emulator_exact_reads):
+        raise UsageError("--emulator-faults, --ideal-emulator, --emulator-speed, --emulator-without-objects and "
+                         "--emulator-exact-reads are for the built-in emulator, not --port")
     check_baud(args.baud)
     if not 0.1 <= args.emulator_speed <= 20:
         raise UsageError("--emulator-speed takes 0.1 to 20")
@@ -327,6 +341,8 @@ def run_run(args) -> int:
         parse_faults(args.emulator_faults)  # a bad spec is bad usage, before anything runs
     if args.log:
         refuse_overwriting(args.log, [args.program], "log")
+    if args.emulator_exact_reads:
+        refuse_overwriting(args.emulator_exact_reads, [args.program, args.log], "exact reads")
     timeline, robot = _timeline_for(args.program, args.robot)
     if timeline is None:
         return 1
@@ -335,7 +351,8 @@ def run_run(args) -> int:
     kind = "ideal" if args.ideal_emulator else "realistic"
     bus, chain = open_bus(robot, args.port, args.baud,
                           f"no --port: running on the built-in emulator ({kind} XM430 chain at {{port}})",
-                          ideal=args.ideal_emulator, faults=args.emulator_faults, speed=args.emulator_speed)
+                          ideal=args.ideal_emulator, faults=args.emulator_faults, speed=args.emulator_speed,
+                          exact_reads=args.emulator_exact_reads)
     port = bus.port_path
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
@@ -356,7 +373,9 @@ def run_run(args) -> int:
         if keys is not None:
             keys.stop()
         if chain is not None:
-            chain.stop()
+            problem = chain.stop()
+            if problem:
+                sys.stderr.write(f"warning: could not write the exact reads: {problem}\n")
     if args.log:
         try:
             report.save_log(args.log, {"program": args.program, "timeline_digest": timeline.digest,

@@ -92,6 +92,9 @@ class ServoChain:
 
             self.gravity = GravityLoad()
         self.trace: list[TraceEvent] = []
+        # with ``keep_exact_reads()``, every read of Present Position, exact: (time s since the
+        # start, {servo ID: (present, link) unrounded ticks})
+        self.exact_reads: list[tuple[float, dict[int, tuple[float, float]]]] | None = None
         self.errors: list[str] = []  # exceptions inside the emulator (a bug if any)
         self.lock = threading.RLock()
         self._reader = p.PacketReader()
@@ -397,6 +400,7 @@ class ServoChain:
             return
         address, length = struct.unpack("<HH", inst.params)
         error, data = servo.read(now, address, length)
+        self._note_exact(now, [(servo, address, length, error)])
         self._reply(servo, error, data, level=1)
 
     def _write_inst(self, inst, now):
@@ -474,7 +478,7 @@ class ServoChain:
 
     def _group_read(self, entries, fast: bool, now: float) -> None:
         """Replies in parameter order; a fast read sends them in one packet; absent IDs are skipped."""
-        segments = []
+        segments, answered = [], []
         for sid, address, length in entries:
             servo = self._live(sid)
             if servo is None:
@@ -484,12 +488,52 @@ class ServoChain:
             if fast and servo.get("Firmware_Version") < 45:
                 return
             error, data = servo.read(now, address, length)
+            answered.append((servo, address, length, error))
             if fast:
                 segments.append((servo.error_byte(error), sid, data if not error else bytes(length)))
             else:
                 self._reply(servo, error, data, level=1)
+        self._note_exact(now, answered)
         if fast and segments:
             self._send(p.fast_status_packet(segments))
+
+    def _note_exact(self, now: float, reads) -> None:
+        """Keep the exact positions behind one read instruction's answers (``reads``: (servo,
+        address, length, error) of each servo answering), if it read Present Position."""
+        if self.exact_reads is None:
+            return
+        item = self.table["Present_Position"]
+        exact = {servo.servo_id: servo.exact_position() for servo, address, length, error in reads
+                 if not error and address <= item.address and address + length >= item.address + item.size}
+        if exact and len(self.exact_reads) < MAX_TRACE:
+            self.exact_reads.append((now - self._t_start, exact))
+
+    def keep_exact_reads(self) -> None:
+        """From now on, keep the exact positions behind every read of Present Position (what the
+        encoder's whole ticks round, and the link after the backlash), for ``save_exact_reads``."""
+        with self.lock:
+            if self.exact_reads is None:
+                self.exact_reads = []
+
+    def save_exact_reads(self, path: str) -> int:
+        """Write ``exact_reads`` to ``path`` (.npz; see docs/emulator.md): ``t_s`` (K,) s since the
+        chain started, ``ids`` (n,), ``present`` and ``link`` (K, n) unrounded ticks in the
+        register's frame, NaN where a servo did not answer. Returns K."""
+        from armscript.robot.files import atomic_output
+
+        with self.lock:
+            reads = list(self.exact_reads or [])
+        ids = sorted(self.servos)
+        present = np.full((len(reads), len(ids)), np.nan)
+        link = np.full_like(present, np.nan)
+        for k, (_, exact) in enumerate(reads):
+            for c, sid in enumerate(ids):
+                if sid in exact:
+                    present[k, c], link[k, c] = exact[sid]
+        with atomic_output(path, "exact reads") as tmp:
+            np.savez_compressed(tmp, t_s=np.array([t for t, _ in reads]), ids=np.array(ids), present=present,
+                                link=link)
+        return len(reads)
 
     def _sync_write(self, inst, now):
         if inst.id != p.BROADCAST_ID or len(inst.params) < 4:

@@ -294,9 +294,18 @@ class EmulatedServo:
         self.sag = 0.0
 
     def _present_register(self) -> float:
-        held = self.motor + self.sag  # off the profile by what the load bends the loop
-        v = (TICKS_PER_REV - held) if self.get("Drive_Mode") & DRIVE_REVERSE else held
+        return self._register_of(self.motor + self.sag)  # off the profile by what the load bends the loop
+
+    def _register_of(self, internal: float) -> float:
+        """Motor ticks -> the register's frame (Reverse mode, Homing Offset), unrounded."""
+        v = (TICKS_PER_REV - internal) if self.get("Drive_Mode") & DRIVE_REVERSE else internal
         return v + self.get("Homing_Offset")
+
+    def exact_position(self) -> tuple[float, float]:
+        """(what Present Position reads before it is rounded to a tick, where the output shaft is
+        after the backlash), both in the register's ticks, as of the last update: what the
+        encoder's whole ticks hide, and what the link (the tool) does."""
+        return self._present_register(), self._register_of(self.link)
 
     def _plan(self, now: float, goal_register: int) -> None:
         start = self.motor

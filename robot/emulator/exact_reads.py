@@ -1,0 +1,75 @@
+"""The exact positions behind an emulated run's reads (``arm emulator --exact-reads``), matched to
+the run's own log (``arm run --log``), read for read.
+
+A read is a whole tick: on an XM430 a tick is 0.088°, and one tick on one joint moves the
+OpenManipulator-X's tool 0.3–0.5 mm. The emulator knows where its motors really are between the
+ticks, and where the links are after the backlash (what the tool does), so a run on it can be
+judged without the encoder's rounding, and by its ink.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UsageError
+from ..files import read_regular
+
+MAX_FILE_BYTES = 512 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class ExactReads:
+    """Per read instruction of Present Position: ``t_s`` (K,) s since the emulator started,
+    ``present`` (K, n) the unrounded Present Position, ``link`` (K, n) the output shaft after the
+    backlash, both in the register's ticks, columns in the order of ``ids`` (n,); NaN where a
+    servo did not answer."""
+
+    t_s: np.ndarray
+    ids: np.ndarray
+    present: np.ndarray
+    link: np.ndarray
+
+
+def load(path: str) -> ExactReads:
+    """Read an ``--exact-reads`` file; a file that is not one is a ``UsageError``."""
+    import io
+    import zipfile
+
+    data = read_regular(path, MAX_FILE_BYTES, "exact reads")
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            out = ExactReads(z["t_s"], z["ids"], z["present"], z["link"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise UsageError(f"{path}: not an emulator's exact reads ({exc})",
+                         help="write one with `arm run --emulator-exact-reads FILE` "
+                              "or `arm emulator --exact-reads FILE`") from None
+    if out.present.shape != out.link.shape or out.present.shape != (len(out.t_s), len(out.ids)):
+        raise UsageError(f"{path}: its arrays do not agree in shape (not an emulator's exact reads)")
+    return out
+
+
+def match(read_ticks, present) -> np.ndarray | None:
+    """For each logged read (K, n) of whole ticks, the index into ``present`` (M, n) of the exact
+    read it was rounded from (Present Position is the exact value rounded to the nearest tick):
+    the reads in order, each at the first exact read after the one before whose ticks it has.
+    None when some logged read has no such exact read (the files are not of the same run)."""
+    read = np.asarray(read_ticks, dtype=float)
+    whole = np.rint(np.asarray(present, dtype=float))
+    if len(read) == len(whole) and np.array_equal(read, whole):
+        return np.arange(len(read))  # one exact read per logged read: the usual case
+    same = {}  # ticks -> indices of the exact reads that round to them, in order
+    for j, row in enumerate(map(tuple, whole)):
+        same.setdefault(row, []).append(j)
+    out = np.empty(len(read), dtype=np.int64)
+    at = -1
+    for k, row in enumerate(map(tuple, read)):
+        candidates = same.get(row)
+        if not candidates:
+            return None
+        later = int(np.searchsorted(candidates, at, side="right"))
+        if later == len(candidates):
+            return None
+        at = out[k] = candidates[later]
+    return out
