@@ -11,6 +11,11 @@ ideal emulator's servos. A second line per run gives the strokes' reads against 
 Target (issue 15): the largest <= 0.5 mm on draw.arm in a run without stalls.
 
     python bench/follow.py [--program programs/draw.arm] [--each] [--only NAME] [--repeats 1] [--emulator-speed N]
+                           [--emulated-play]
+
+Each run is also judged by the emulator's exact reads (``--emulator-exact-reads``): the unrounded
+positions against the plan, and the ink (the links, after the backlash) against the ideal path.
+``--emulated-play`` runs with a profile that knows the emulator's play (docs/planning.md, "Backlash").
 
 The emulated servos stop 1-3 ticks short of a far goal at random (docs/emulator.md), so runs vary:
 give ``--repeats`` for the spread. ``--emulator-speed`` runs faster than real time (the servos'
@@ -43,15 +48,33 @@ STROKES = ("line", "arc")
 
 
 @functools.lru_cache(maxsize=None)
-def compiled(program: Path):
-    """(timeline, robot, ideal) of a program, compiled once for all its runs: ``ideal`` (N, 3) mm is
+def compiled(program: Path, profile: str | None = None):
+    """(timeline, robot, ideal) of a program, compiled once for all its runs (with the robot
+    profile file ``profile`` instead of its own, as `arm run --robot` does): ``ideal`` (N, 3) mm is
     the tool's Cartesian target at each row before any rounding (NaN where the motion is planned in
     joint space)."""
     from armscript.interpreter import pipeline
     from armscript.interpreter.planning import timeline as tl
+    from armscript.robot import load_robot
 
-    _, checked, _, dry = pipeline.check_file(str(program))
+    _, checked, _, dry = pipeline.check_file(str(program), robot=load_robot(profile) if profile else None)
     return tl.compile_timeline(checked.program, dry), checked.program.robot, dry.samples.target_mm.copy()
+
+
+def emulated_play_profile(folder: Path) -> Path:
+    """The shipped profile with the built-in emulator's own play (``Realism.typical``) in
+    ``servo.backlash_deg`` and the report's base-play gain off: an arm whose play was measured."""
+    from importlib import resources
+
+    from armscript.robot.emulator import Realism
+
+    play = [Realism.typical(sid).backlash_ticks * 360 / 4096 for sid in (11, 12, 13, 14)]
+    text = (resources.files("armscript.robot.profiles") / "openmanipulator-x.toml").read_text()
+    text = text.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]", f"backlash_deg = {play!r}")
+    text = text.replace("base_play_gain = 0.03", "base_play_gain = 0.0")
+    path = folder / "emulated-play.toml"
+    path.write_text(text)
+    return path
 
 
 def ideal_deviation_mm(robot, read_ticks, read_pos, ideal_mm, planned_periods) -> np.ndarray:
@@ -65,7 +88,8 @@ def ideal_deviation_mm(robot, read_ticks, read_pos, ideal_mm, planned_periods) -
     return np.linalg.norm(tool - at, axis=1)
 
 
-def deviations(program: Path, log: Path, exact: Path | None = None) -> dict[str, np.ndarray]:
+def deviations(program: Path, log: Path, exact: Path | None = None, profile: str | None = None
+               ) -> dict[str, np.ndarray]:
     """Per read of a run log, the program's own reads only (the approach has no plan): "plan", the
     deviation (mm) from the plan (the summary's measure), "ideal", from the ideal path, and the
     masks "strokes" and "stalled" (after a stall). With the emulator's ``exact`` reads of the same
@@ -74,7 +98,7 @@ def deviations(program: Path, log: Path, exact: Path | None = None) -> dict[str,
     from armscript.robot.emulator import exact_reads
     from armscript.robot.runtime import tool_deviation_mm
 
-    t, robot, ideal = compiled(program)
+    t, robot, ideal = compiled(program, profile)
     d = np.load(log)
     own = ~np.isnan(d["read_pos"])
     rows = d["read_row"][own]
@@ -111,21 +135,26 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--only", action="append", choices=list(SETTINGS), help="run only these settings")
     ap.add_argument("--emulator-speed", type=float, default=1.0)
+    ap.add_argument("--emulated-play", action="store_true",
+                    help="run with a profile that knows the emulator's play (servo.backlash_deg; base_play_gain 0)")
     args = ap.parse_args()
     names = args.only or (list(SETTINGS) if args.each else ["all", "none"])
     arm = [sys.executable, "-m", "armscript.interpreter", "run"]
     print(f"{args.program}: deviation from the plan at each read's moment, mm (stalled reads apart)")
     with tempfile.TemporaryDirectory() as tmp:
+        profile = str(emulated_play_profile(Path(tmp))) if args.emulated_play else None
+        if profile:
+            print("  with the emulator's play in the profile (servo.backlash_deg), base_play_gain 0")
         for name in names:
             for k in range(args.repeats):
                 log, exact = Path(tmp) / f"run{k}.npz", Path(tmp) / f"exact{k}.npz"
                 cmd = arm + [str(args.program), "--log", str(log), "--progress", "none", "--quiet",
                              "--emulator-exact-reads", str(exact), "--emulator-speed", str(args.emulator_speed),
-                             *SETTINGS[name]]
+                             *SETTINGS[name], *(["--robot", profile] if profile else [])]
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0 or "warning: could not write the exact reads" in proc.stderr:
                     sys.exit(f"{name}: the run failed:\n{proc.stderr[-2000:]}")
-                m = deviations(args.program, log, exact)
+                m = deviations(args.program, log, exact, profile)
                 dev, strokes, stalled = m["plan"], m["strokes"], m["stalled"]
                 calm = ~stalled
                 inked = calm & strokes & ~np.isnan(m["ideal"])

@@ -18,6 +18,7 @@ import numpy as np
 from .errors import ProfileError
 
 PROFILE_FORMAT = 1
+MAX_BACKLASH_DEG = 5.0  # more play than this is a loose joint to fix, not to compensate
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,9 @@ class ServoMapping:
     tick_range: tuple[int, int]
     offset_rad: tuple[float, ...]
     direction: tuple[int, ...]
+    # the play between each motor and its link (rad): the encoder sees the motor, the tool the link;
+    # the compiled ticks lead the links by half of it in their direction of motion (robot/backlash.py)
+    backlash_rad: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -211,12 +215,17 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
     direction = s.vector("direction", 4, integer=True)
     if any(d not in (-1, 1) for d in direction):
         raise ProfileError(source, "servo.direction", "each direction must be 1 or -1")
+    backlash = s.vector("backlash_deg", 4) if "backlash_deg" in s.table else [0.0] * 4
+    if any(not 0.0 <= v <= MAX_BACKLASH_DEG for v in backlash):
+        raise ProfileError(source, "servo.backlash_deg", f"each joint's play must be 0 to {MAX_BACKLASH_DEG:g}°",
+                           help="measure it (docs/robot-profile.md: programs/play.arm draws the marks to measure)")
     servo = ServoMapping(
         ticks_per_rev=ticks_per_rev,
         zero_tick=s.integer("zero_tick", low=tick_range[0], high=tick_range[1]),
         tick_range=(int(tick_range[0]), int(tick_range[1])),
         offset_rad=tuple(math.radians(v) for v in offsets),
         direction=tuple(int(d) for d in direction),
+        backlash_rad=tuple(math.radians(v) for v in backlash),
     )
 
     lim = r.sub("limits")

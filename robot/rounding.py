@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import backlash, servo_map
 from . import kinematics as kin
-from . import servo_map
 
 PITCH_WEIGHT_MM_PER_RAD = 10.0
 STILL_TICKS = 1e-6  # a joint that moves less than this between samples is still (IK's last digits)
@@ -39,10 +39,13 @@ SCORE_CHUNK = 4096  # rows scored at a time
 SWEEPS = 2  # rounds over the four joints (each settles every joint; the second improves on the first)
 
 
-def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
-    """Ticks (N, 4) int64 for joint angles ``q_rad`` (N, 4), each within one tick of the exact
-    value and inside the profile's tick limits; rows with a finite ``target_mm`` (N, 3) (and
-    ``pitch_rad`` (N,)) are rounded for the tool's sake, the rest to the nearest tick."""
+def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None, t_s=None) -> np.ndarray:
+    """The motors' ticks (N, 4) int64 for link angles ``q_rad`` (N, 4), each within one tick of the
+    exact value and inside the profile's tick limits; rows with a finite ``target_mm`` (N, 3) (and
+    ``pitch_rad`` (N,)) are rounded for the tool's sake, the rest to the nearest tick. With the
+    profile's backlash, the exact value leads the link by half the play in its direction of
+    motion (``backlash.offsets_ticks``, over the samples' times ``t_s`` (N,) s), and the tool is
+    scored where the links put it."""
     prof = robot.profile
     gain, zero = servo_map.tick_gain_and_zero(prof)
     q = np.asarray(q_rad, dtype=float).reshape(-1, 4)
@@ -51,6 +54,9 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     exact += zero
     if not finite.all():
         exact[~finite] = 0.0
+    play = backlash.offsets_ticks(robot, q, t_s) if any(prof.servo.backlash_rad) else None
+    if play is not None:
+        exact += play
     # a value within STILL_TICKS of a whole tick is that tick: IK's last digits must not carry a
     # still joint across a tick boundary, where the rule against chatter does not link samples
     whole = np.rint(exact)
@@ -67,6 +73,7 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
         ex, fl, ok = exact[keep], floor[keep], finite[keep]
     else:
         ex, fl, ok = exact, floor, finite
+    link = ex if play is None else ex - (play[keep] if held else play)  # where the links are: scored
     frac = ex - fl
     # the cost of each combination: its score to the fourth power (the worst samples weigh most);
     # the score is the ticks from the exact values (nearest first), and for the rows with a
@@ -87,7 +94,7 @@ def path_ticks(robot, q_rad, target_mm=None, pitch_rad=None) -> np.ndarray:
     for a in range(0, rows.size, SCORE_CHUNK):  # in cache-sized pieces: the (rows, 16) temporaries stay small
         r = rows[a:a + SCORE_CHUNK]
         cost[r] = _fourth(_tool_score(robot, ex[r], fl[r], target[r], None if pitch is None else pitch[r],
-                                      gain, zero))
+                                      gain, zero, link[r]))
     # a ceiling above the tick limit (or equal to the floor: an exact tick), a floor below it: never
     no_ceiling = (fl + 1 > hi) | (frac == 0.0)
     no_floor = fl < lo
@@ -111,10 +118,11 @@ def _fourth(score):
     return score
 
 
-def _tool_score(robot, exact, floor, target, pitch, gain, zero) -> np.ndarray:
-    """(M, 16): each combination's tool distance from ``target`` (M, 3) mm, plus the pitch term."""
+def _tool_score(robot, exact, floor, target, pitch, gain, zero, link) -> np.ndarray:
+    """(M, 16): each combination's tool distance from ``target`` (M, 3) mm, plus the pitch term;
+    ``exact`` the motors' exact ticks, ``link`` the links' (the tool is where they put it)."""
     per_tick = 1.0 / gain  # rad per tick, signed by the direction
-    pos, pitch0, jac, dpitch = kin.tool_jacobian(robot.geometry, (exact - zero) * per_tick)
+    pos, pitch0, jac, dpitch = kin.tool_jacobian(robot.geometry, (link - zero) * per_tick)
     jac *= per_tick[None, :, None]  # (M, 4, 3) mm per tick
     frac = exact - floor
     # each combination's miss is the all-floor miss plus its bits times the Jacobian: per axis, one

@@ -34,3 +34,10 @@ def test_the_follow_bench_runs_a_program_with_and_without_compensation(tmp_path)
     # a loaded host may leave every read just after a stall ("(none)" counted): the line is there
     lines = [line for line in proc.stdout.splitlines() if "whole run: " in line and "reads after stalls" in line]
     assert [line.split()[0] for line in lines] == ["all", "none"], proc.stdout
+    # every run is also judged by the emulator's exact reads: unrounded, and by the links
+    assert sum("exact (unrounded) positions" in line for line in proc.stdout.splitlines()) == 2, proc.stdout
+    assert sum("ink (the links, after the backlash)" in line for line in proc.stdout.splitlines()) == 2
+    played = subprocess.run([sys.executable, str(BENCH / "follow.py"), "--program", str(program), "--emulator-speed",
+                             "4", "--only", "all", "--emulated-play"], capture_output=True, text=True, timeout=120)
+    assert played.returncode == 0, played.stderr[-2000:]
+    assert "with the emulator's play in the profile" in played.stdout and "ink (the links" in played.stdout

@@ -46,6 +46,10 @@ def _write(tmp_path, text):
     (lambda t: t.replace("opening_mm = [0.0, 62.0]", "opening_mm = [62.0, 0.0]"), "gripper.opening_mm",
      "out of order"),
     (lambda t: t.replace("format = 1", "format = 9"), "format", "unsupported"),
+    (lambda t: t.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]", "backlash_deg = [0.7, -0.1, 0.0, 0.0]"),
+     "servo.backlash_deg", "0 to 5°"),
+    (lambda t: t.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]", "backlash_deg = [0.7, 0.1]"),
+     "servo.backlash_deg", "a list of 4 numbers"),
 ])
 def test_malformed_profiles_name_file_and_key(tmp_path, edit, key, words):
     f = _write(tmp_path, edit(BUILTIN))
@@ -94,3 +98,12 @@ def test_a_shared_robot_is_reused_until_its_file_changes(tmp_path):
     second = load_robot_shared(str(path))
     assert second is not first and second.profile.base_play_gain == 0.05
     assert load_robot_shared("openmanipulator-x") is load_robot_shared("openmanipulator-x")
+
+
+def test_the_play_is_optional_and_in_radians_inside(tmp_path):
+    assert load_profile("openmanipulator-x").servo.backlash_rad == (0.0, 0.0, 0.0, 0.0)
+    without = load_profile(_write(tmp_path, BUILTIN.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]\n", "")))
+    assert without.servo.backlash_rad == (0.0, 0.0, 0.0, 0.0)
+    with_play = load_profile(_write(tmp_path, BUILTIN.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]",
+                                                              "backlash_deg = [0.7, 0.25, 0.25, 0.25]")))
+    assert with_play.servo.backlash_rad == pytest.approx(tuple(math.radians(v) for v in (0.7, 0.25, 0.25, 0.25)))

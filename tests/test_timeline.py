@@ -92,7 +92,7 @@ def test_the_rounding_beside_the_checks_gives_the_ticks_of_the_rounding_alone():
         assert ahead.rounded is not None
         s = ahead.samples
         assert np.array_equal(ahead.joint_ticks(checked.robot),
-                              rounding.path_ticks(checked.robot, s.q, s.target_mm, s.pitch_rad)), program.name
+                              rounding.path_ticks(checked.robot, s.q, s.target_mm, s.pitch_rad, s.t_s)), program.name
     bad = check(parse('robot "openmanipulator-x"\nmove to (500, 0, 0)\n', "bad.arm").program)
     d = dry_run(bad.program, round_ahead=True)
     assert [x.code for x in d.diagnostics if x.is_error] == ["E0401"]

@@ -78,7 +78,7 @@ def run_plot(args) -> int:
 
     log = read = rows = None
     if args.log:
-        log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log)
+        log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log, dry)
         if not len(rows):
             sys.stderr.write(f"warning: {args.log} has no positions from the program itself (the run stopped "
                              "before the first pose); drawing the plan alone\n")

@@ -45,7 +45,7 @@ class DryRun:
         if self.rounded is not None:
             return self.rounded.result()
         s = self.samples
-        return rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad)
+        return rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad, s.t_s)
 
     def up_to_first_error(self, ops) -> tuple["DryRun", int | None]:
         """The plan and samples up to and including the first command with an error (of ``ops``,
@@ -76,7 +76,7 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
     rounded = None
     if round_ahead:
         pool = ThreadPoolExecutor(1, thread_name_prefix="armscript-rounding")
-        rounded = pool.submit(rounding.path_ticks, checked.robot, s.q, s.target_mm, s.pitch_rad)
+        rounded = pool.submit(rounding.path_ticks, checked.robot, s.q, s.target_mm, s.pitch_rad, s.t_s)
         pool.shutdown(wait=False)  # the thread ends with its one task
     current = _sample_diagnostics(checked, p, s)
     plan_diags = p.diagnostics

@@ -154,12 +154,15 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
     return fig, {"arm": ax3, "top": top, "joints": jt}
 
 
-def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def executed_tool_path(robot, log_path: str, dry=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """From a run log: the tool positions (K, 3) mm of the positions read back while the program
     ran, those positions (K, 5) ticks, the timeline row each was read at (K,), and when, in
     control periods into the timeline (K,; NaN in a log from before armscript logged it: the
     caller takes the row's own time). The approach to the first pose (logged at row -1) is left
-    out: it has no plan to be drawn over."""
+    out: it has no plan to be drawn over. With the program's ``dry`` run and a profile with
+    backlash, the tool is where the links were: the reads (the motors) less the plan's lead over
+    the play at their moment (``backlash.offsets_ticks``), as the plan it is drawn over is the
+    links'."""
     from armscript.robot.errors import UsageError
 
     try:
@@ -176,7 +179,16 @@ def executed_tool_path(robot, log_path: str) -> tuple[np.ndarray, np.ndarray, np
                          help="make one with `arm run ... --log RUN.npz`")
     program = rows != APPROACH_ROW
     read, rows, pos = read[program], rows[program], pos[program]
-    return robot.fk(robot.ticks_to_joints(read[:, :4], check=False))[0], read, rows, pos
+    links = read[:, :4].astype(float)
+    if dry is not None and any(robot.profile.servo.backlash_rad) and len(rows):
+        from armscript.robot import backlash
+        from armscript.robot.runtime import rows_at
+
+        s = dry.samples
+        times = np.rint(np.asarray(s.t_s) / robot.profile.control_period_s)
+        at = np.where(np.isnan(pos), times[np.clip(rows, 0, len(times) - 1)], pos)
+        links -= rows_at(backlash.offsets_ticks(robot, s.q, s.t_s), times, at)
+    return robot.fk(robot.ticks_to_joints(links, check=False))[0], read, rows, pos
 
 
 def log_deviation_mm(robot, dry, read, rows, pos) -> np.ndarray:

@@ -1,0 +1,238 @@
+"""Backlash compensation (robot/backlash.py): with the profile's play, the compiled motor ticks
+lead the links by half of it in their direction of motion, so the links (what the pen draws) are
+where the plan puts them. Checked on the offsets themselves, on every shipped program's timeline,
+and on the emulated links while the real SDK streams a drawing."""
+
+import threading
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from armscript.robot import backlash, load_robot
+from armscript.robot.emulator import Realism
+
+from conftest import run_on_emulator
+
+ROOT = Path(__file__).parent.parent
+BUILTIN = (resources.files("armscript.robot.profiles") / "openmanipulator-x.toml").read_text()
+EMULATED_PLAY_DEG = [Realism.typical(sid).backlash_ticks * 360 / 4096 for sid in (11, 12, 13, 14)]
+
+
+def profile_with_play(tmp_path, play_deg, base_play_gain=0.0) -> str:
+    """The shipped profile with ``play_deg`` (4,) of backlash and the report's base-play gain."""
+    text = BUILTIN.replace("backlash_deg = [0.0, 0.0, 0.0, 0.0]",
+                           "backlash_deg = [" + ", ".join(map(repr, play_deg)) + "]")
+    text = text.replace("base_play_gain = 0.03", f"base_play_gain = {base_play_gain}")
+    assert text.count("backlash_deg = [") == 1 and (not any(play_deg) or text != BUILTIN)
+    path = tmp_path / "play.toml"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def play_robot(tmp_path_factory):
+    return load_robot(profile_with_play(tmp_path_factory.mktemp("p"), EMULATED_PLAY_DEG))
+
+
+def test_a_profile_without_play_compiles_as_before():
+    robot = load_robot()
+    assert not any(robot.profile.servo.backlash_rad)
+    q = np.tile(robot.profile.home_rad, (50, 1)) + np.linspace(0, 0.3, 50)[:, None]
+    assert not backlash.offsets_ticks(robot, q).any()
+
+
+@settings(max_examples=200, deadline=None)
+@given(steps=st.lists(st.sampled_from([-3.0, -1.0, -0.2, 0.0, 0.0, 0.2, 1.0, 3.0]), min_size=2, max_size=120),
+       hold_at=st.integers(0, 119))
+def test_the_offset_is_half_the_play_on_the_side_of_the_last_motion(play_robot, steps, hold_at):
+    period = play_robot.profile.control_period_s
+    ticks = 2048 + np.cumsum([0.0] + steps)  # the base's ticks; the other joints stand
+    t = np.arange(len(ticks)) * period
+    # a held pose: the same ticks again, later than a period
+    k = min(hold_at, len(ticks) - 1)
+    ticks = np.insert(ticks, k + 1, ticks[k])
+    t = np.insert(t + np.where(np.arange(len(t)) > k, 0.5, 0.0), k + 1, t[k] + 0.5)
+    q = np.tile(play_robot.profile.home_rad, (len(ticks), 1))
+    q[:, 0] = play_robot.ticks_to_joints(np.column_stack([ticks] + [np.full(len(ticks), 2048)] * 3))[:, 0]
+    off = backlash.offsets_ticks(play_robot, q, t)[:, 0]
+    half = backlash.play_ticks(play_robot.profile)[0] / 2
+    assert np.all(np.abs(off) <= half + 1e-9)
+    assert off[k + 1] == off[k]  # a held pose stays one pose (the timeline's compact holds)
+    # where the base moves one way for a whole take-up around a sample, the motor is half the
+    # play ahead of it there
+    n = int(backlash.take_up_samples(play_robot.profile)[0])
+    m = (n - 1) // 2
+    d = np.sign(np.diff(ticks))
+    for i in range(m + 1, len(ticks) - m):
+        window = d[i - m - 1:i + m]  # the steps into the samples the curve at i weighs
+        if np.all(window == window[0]) and window[0] != 0:  # n steps the same way, none still or held
+            assert off[i] == pytest.approx(half * window[0])
+    # the offset changes smoothly: never more than the S-curve's steepest step in a period
+    assert np.abs(np.diff(off)).max() <= 2 * half * 4 / n + 1e-9
+
+
+def test_the_take_up_adds_a_tenth_of_the_acceleration_limit_at_most(play_robot):
+    prof = play_robot.profile
+    n = backlash.take_up_samples(prof)
+    period = prof.control_period_s
+    q = np.tile(prof.home_rad, (400, 1))
+    q[:, 0] += np.radians(10) * np.sin(np.linspace(0, 4 * np.pi, 400))  # the base turns back four times
+    off = backlash.offsets_ticks(play_robot, q, np.arange(400) * period)
+    accel = np.abs(np.diff(off[:, 0], 2)).max() / period ** 2 * 2 * np.pi / 4096  # rad/s^2
+    assert accel <= backlash.TAKE_UP_ACCEL_SHARE * prof.limits.max_acceleration_rad_s2 * 1.25
+    assert n[0] % 2 == 1 and n[0] >= 3
+
+
+@pytest.mark.parametrize("program", sorted((ROOT / "programs").glob("*.arm")), ids=lambda p: p.stem)
+def test_every_shipped_program_compiles_with_play_to_a_valid_timeline(tmp_path, program):
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.planning import timeline as tl
+
+    timelines = []
+    for name, play in (("play", EMULATED_PLAY_DEG), ("none", [0.0] * 4)):
+        (tmp_path / name).mkdir()
+        profile = profile_with_play(tmp_path / name, play)
+        source = tmp_path / name / program.name
+        source.write_text(program.read_text().replace('robot "openmanipulator-x"', f'robot "{profile}"'))
+        _, checked, _, dry = pipeline.check_file(str(source))
+        assert dry.ok, dry.diagnostics
+        t = tl.compile_timeline(checked.program, dry)
+        robot = checked.program.robot
+        tl.validate(t, robot, str(source))  # limits, speeds, and a held pose stays one
+        timelines.append(t)
+    # the motors are off the plan without play by half the play at most (and a tick of rounding),
+    # and by about that on the base somewhere (every program turns the base)
+    half = np.array(EMULATED_PLAY_DEG) * 4096 / 360 / 2
+    apart = np.abs(timelines[0].ticks[:, :4] - timelines[1].ticks[:, :4])
+    assert np.all(apart <= np.ceil(half) + 1)
+    assert apart[:, 0].max() >= half[0] - 1
+
+
+CIRCLE = """robot "{profile}"
+pen holder at (60, -160, 45)
+paper at z 15 mm
+settings {{
+  speed 20 mm/s
+}}
+pick pen
+draw on paper {{
+  arc center (200, 0) radius 25 from 0 deg to 720 deg
+}}
+return pen
+"""
+
+
+def drawn_off_circle_mm(profile_path):
+    """How far from the circle (mm) the emulated links drew, sampled every millisecond while the
+    pen was on the paper: (95th percentile, largest)."""
+    robot = load_robot(profile_path)
+    samples, stop, threads = [], threading.Event(), []
+
+    def watch(chain):
+        def loop():
+            while not stop.is_set():
+                with chain.lock:
+                    samples.append([chain.servos[sid].link for sid in robot.profile.servo_ids[:4]])
+                stop.wait(0.001)
+
+        threads.append(threading.Thread(target=loop, daemon=True))
+        threads[-1].start()
+
+    try:
+        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False)
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
+    assert report.completed, report.stop_reason
+    tool = robot.fk(robot.ticks_to_joints(np.array(samples), check=False))[0]
+    on_paper = (np.abs(tool[:, 2] - 15) < 0.7) & (np.hypot(tool[:, 0] - 200, tool[:, 1]) < 35)
+    off = np.abs(np.hypot(tool[on_paper, 0] - 200, tool[on_paper, 1]) - 25)
+    return float(np.percentile(off, 95)), float(off.max())
+
+
+def test_with_the_arms_play_in_its_profile_the_pen_draws_on_the_circle(tmp_path):
+    # the emulated arm's own play (8 ticks at the base, a tick elsewhere), known to the profile;
+    # against the report's shape correction (its gain) and no correction at all
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir(), (tmp_path / "c").mkdir()
+    known = drawn_off_circle_mm(profile_with_play(tmp_path / "a", EMULATED_PLAY_DEG))
+    report = drawn_off_circle_mm(profile_with_play(tmp_path / "b", [0.0] * 4, base_play_gain=0.03))
+    plain = drawn_off_circle_mm(profile_with_play(tmp_path / "c", [0.0] * 4))
+    assert plain[0] > 0.8  # the play alone: the links are off the circle by most of the base's half play
+    assert known[0] < 0.5 * min(plain[0], report[0])  # half as far off, or better, as either
+    assert known[0] < 0.5 and known[1] < 0.6
+
+
+def _lines_out_mm(program_text, robot):
+    """Where (y mm) each of play.arm's two lines out crosses x = 200 mm, as the emulated links drew
+    them and as the motors went (the emulator's exact reads, matched to the run's reads):
+    ((links' first, second), (motors' first, second))."""
+    from armscript.robot.emulator import exact_reads
+
+    report, chain, _ = run_on_emulator(program_text[program_text.index("\nrobot \"") + 1:], speed=8,
+                                       on_chain=lambda c: c.keep_exact_reads())
+    assert report.completed, report.stop_reason
+    ids = sorted(chain.servos)
+    link = np.array([[exact[sid][1] for sid in ids] for _, exact in chain.exact_reads])
+    present = np.array([[exact[sid][0] for sid in ids] for _, exact in chain.exact_reads])
+    at = exact_reads.match(report.read, present)
+    assert at is not None
+    tool = robot.fk(robot.ticks_to_joints(link[at][:, :4], check=False))[0]
+    motor = robot.fk(robot.ticks_to_joints(present[at][:, :4], check=False))[0]
+    on = np.flatnonzero((np.abs(tool[:, 2] - 15) < 0.7) & (np.abs(tool[:, 0] - 200) < 0.5) & (np.abs(tool[:, 1]) < 5))
+    strokes = np.split(on, np.flatnonzero(np.diff(on) > 50) + 1)
+    assert len(strokes) == 2
+    return [float(tool[k, 1].mean()) for k in strokes], [float(motor[k, 1].mean()) for k in strokes]
+
+
+def test_play_arm_measures_the_play_and_with_it_in_the_profile_the_marks_meet(tmp_path):
+    # The marks' distance is the play, less where a motor's last move backed off within it (the
+    # link then stays off its side: 2.21 mm once, against 2.45), so a measurement is good to a
+    # few tenths of a millimetre.
+    text = (ROOT / "programs" / "play.arm").read_text()
+    robot = load_robot()
+    play_mm = np.radians(EMULATED_PLAY_DEG[0]) * 200  # the emulated base's 8 ticks: 2.45 mm at 200 mm
+    (right, left), (motor_right, motor_left) = _lines_out_mm(text, robot)
+    assert left - right == pytest.approx(play_mm, abs=0.7)
+    assert abs(motor_left - motor_right) < 0.4  # the motors drew both on y = 0: the gap is the play's
+    profile = profile_with_play(tmp_path, EMULATED_PLAY_DEG)
+    (right, left), (motor_right, motor_left) = _lines_out_mm(
+        text.replace('robot "openmanipulator-x"', f'robot "{profile}"'), robot)
+    assert abs(left - right) < 0.4  # the marks meet: the motors lead by the play, the other way
+    assert motor_left - motor_right == pytest.approx(-play_mm, abs=0.4)
+
+
+def test_the_views_draw_where_the_links_were_not_where_the_motors_led(tmp_path):
+    from armscript.interpreter import pipeline
+    from armscript.interpreter.views import plotting
+    from armscript.robot.emulator import exact_reads
+
+    profile = profile_with_play(tmp_path, EMULATED_PLAY_DEG)
+    program = tmp_path / "stroke.arm"
+    program.write_text(f'robot "{profile}"\npen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\n'
+                       "draw on paper {\n  line (200, -30) -> (200, 30)\n}\nreturn pen\n")
+    report, chain, _ = run_on_emulator(str(program), speed=8, on_chain=lambda c: c.keep_exact_reads())
+    assert report.completed, report.stop_reason
+    log = tmp_path / "run.npz"
+    report.save_log(str(log), {})
+    _, checked, _, dry = pipeline.check_file(str(program))
+    robot = checked.program.robot
+    links, read, rows, pos = plotting.executed_tool_path(robot, str(log), dry)
+    motors = plotting.executed_tool_path(robot, str(log))[0]
+    # the emulator's own links at the same reads
+    ids = sorted(chain.servos)
+    exact = np.array([[e[sid][1] for sid in ids] for _, e in chain.exact_reads])
+    present = np.array([[e[sid][0] for sid in ids] for _, e in chain.exact_reads])
+    at = exact_reads.match(report.read, present)[report.read_row != -1]
+    truth = robot.fk(robot.ticks_to_joints(exact[at][:, :4], check=False))[0]
+    stroke = np.abs(truth[:, 2] - 15) < 0.7
+    assert stroke.sum() > 100
+    off_links = np.linalg.norm(links - truth, axis=1)[stroke]
+    off_motors = np.linalg.norm(motors - truth, axis=1)[stroke]
+    # the links as the views draw them are off the emulator's by the reads' whole ticks (up to half
+    # a tick a joint, 0.4 mm here), no more; the motors lead by half the play, 1.2 mm at 200 mm
+    assert np.percentile(off_links, 95) < 0.6 and np.percentile(off_motors, 95) > 1.0
+    assert np.percentile(off_links, 95) < np.percentile(off_motors, 95) / 2
