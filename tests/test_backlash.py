@@ -37,6 +37,18 @@ def play_robot(tmp_path_factory):
     return load_robot(profile_with_play(tmp_path_factory.mktemp("p"), EMULATED_PLAY_DEG))
 
 
+def test_explain_says_the_motors_lead_by_the_play(tmp_path):
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import explain
+
+    profile = profile_with_play(tmp_path, EMULATED_PLAY_DEG)
+    for path, said in ((profile, True), ("openmanipulator-x", False)):
+        checked = check(parse(f'robot "{path}"\nmove to (200, 0, 80)\n', "e.arm").program)
+        lines = explain(checked.program)
+        assert any("backlash" in x and "4.0" in x and "15/" in x for x in lines) == said, lines
+
+
 def test_a_profile_without_play_compiles_as_before():
     robot = load_robot()
     assert not any(robot.profile.servo.backlash_rad)

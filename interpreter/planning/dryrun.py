@@ -338,6 +338,15 @@ def explain(checked) -> list[str]:
     """Per source line: what the planner chose (strategy, heights, durations)."""
     d = dry_run(checked)
     lines = []
+    prof = checked.robot.profile
+    if any(prof.servo.backlash_rad):
+        from armscript.robot import backlash
+
+        lead = ", ".join(f"{j.name} {p / 2:.1f}" for j, p in zip(prof.joints, backlash.play_ticks(prof)))
+        turns = "/".join(str(int(n)) for n in backlash.take_up_samples(prof))
+        lines.append(f"     = backlash (the profile's servo.backlash_deg): each motor leads its link by half the "
+                     f"play in its direction of motion ({lead} ticks), changing sides across a turn over "
+                     f"{turns} periods")
     src = checked.source
     durations: dict[int, float] = {}
     for seg in d.plan.segments:
