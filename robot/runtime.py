@@ -429,8 +429,9 @@ class Runtime:
             pace = velocity
             speed = np.zeros(4)
             if lead and nxt > pos:
-                taken = _plan_near(ticks, times, pos + up)
-                ahead = _plan_at(ticks, times, j, nxt)[0]
+                # from the plan a period either side too: the rounded plan steps unevenly
+                taken = _plan_smoothed(ticks, times, pos + up, float(times[0]), limit)
+                ahead = _plan_smoothed(ticks, times, nxt, float(times[0]), limit)
                 aim = _lead(taken, ahead, lead)
                 start = taken
                 speed = (ahead[:4] - taken[:4]) / self.profile.control_period_s  # ticks/s, the servos' time
@@ -774,6 +775,19 @@ def _made_up(planned, start, share: float) -> np.ndarray:
     start + (x' - start - c v) / s; less the plan's own lead from ``planned``, that is
     (planned - start) (1 / s - 1): the gap, which a goal that much further makes up."""
     return (np.asarray(planned, dtype=float) - np.asarray(start, dtype=float)) * (1.0 / share - 1.0)
+
+
+def _plan_smoothed(ticks, times, pos: float, lo: float, hi: float) -> np.ndarray:
+    """The plan at ``pos`` periods averaged with the plan a period before and a period after it
+    (each within ``lo``..``hi`` periods: the timeline's start, the next settle point or its end),
+    float ticks: what the lead goes from and towards. The rounded plan steps unevenly: its ticks
+    are chosen for the tool (``rounding.path_ticks``), so a joint whose path moves 2 ticks a period
+    steps 1, 3, 1, 3. A servo that keeps its speed into each goal cannot follow such steps, and a
+    lead that passes them on makes it lurch; the average follows the path the ticks were rounded
+    from. At a constant speed it is the plan itself; while the plan accelerates by a ticks a
+    period², it is a / 3 ahead (tests/test_lag_compensation.py). On draw.arm's strokes it took the
+    largest deviation from 0.78–1.27 mm to 0.48–0.73 mm (docs/runtime.md)."""
+    return sum(_plan_near(ticks, times, min(max(pos + k, lo), hi)) for k in (-1.0, 0.0, 1.0)) / 3.0
 
 
 def _plan_near(ticks, times, pos: float) -> np.ndarray:

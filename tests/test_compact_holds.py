@@ -65,12 +65,14 @@ def test_the_runtime_holds_the_pose_for_the_whole_wait():
     # a goal every period through the hold (a late cycle may take 1.5 periods, never more) ...
     assert during.sum() >= hold_s / period / MAX_ADVANCE_ROWS
     # the plan's pose all along, with the correction of what the load leaves: it changes by at
-    # most a tick a cycle, stays within its bound, and settles to one goal (no hunting)
+    # most a tick a cycle, stays within its bound, and settles to one goal (no hunting), until
+    # the lead takes the servos into the motion after the wait (it looks 1.5 periods ahead, from
+    # the plan averaged a period either side: the hold's last three goals)
     sent = report.sent[during]
     assert np.all(sent[:, 4] == t.ticks[hold][4])
     assert np.abs(sent[:, :4] - t.ticks[hold][:4]).max() <= SETTLE_MAX_TOTAL_TICKS
     assert np.abs(np.diff(sent[:, :4], axis=0)).max(initial=0) <= 1
-    assert np.all(sent[len(sent) // 2:] == sent[-1])
+    assert np.all(sent[len(sent) // 2:-3] == sent[-4])
     # ... and the hold lasted its time: the next row went out no sooner than the wait allows
     first, after = np.flatnonzero(during)[0], np.flatnonzero(report.sent_row > hold)[0]
     assert report.sent_t[after] - report.sent_t[first] >= 0.99 * hold_s / 8

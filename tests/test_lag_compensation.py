@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from armscript.robot import load, load_robot
 from armscript.robot.emulator.servo import _Profile
-from armscript.robot.runtime import _lead, _made_up, _present_estimate
+from armscript.robot.runtime import _lead, _made_up, _plan_smoothed, _present_estimate
 from armscript.robot.servo_profile import carried_rate, carried_s, share_done, streaming_lag_periods
 
 from conftest import run_on_emulator
@@ -32,25 +32,32 @@ def test_robotis_streaming_profile_leads_by_one_and_a_half_periods():
     assert streaming_lag_periods(10, 5, 10) == 1.0  # a profile as long as the period: one period
 
 
-def _stream(plan, misses=None, feedback=True, start_speed=None):
+def _stream(plan, misses=None, feedback=True, start_speed=None, path=None):
     """ROBOTIS's 20 ms / 10 ms profile of the emulator (``_Profile``, each goal taken up at the
-    speed the servo has) fed a goal every period by the runtime's lead, from the plan or (with
-    ``feedback``) from the last read (``_present_estimate``, ``_made_up``); each goal's profile
-    stops ``misses[k]`` past it. Returns (K, 4) the servo less the plan a quarter, half, three
-    quarters and all of each period after its goal, ticks."""
+    speed the servo has) fed a goal every period by the runtime's lead, from the plan (a period
+    either side too, ``_plan_smoothed``) or (with ``feedback``) from the last read
+    (``_present_estimate``, ``_made_up``); each goal's profile stops ``misses[k]`` past it.
+    Returns (K, 4) the servo less ``path`` (default: the plan) a quarter, half, three quarters
+    and all of each period after its goal, ticks."""
     lag = streaming_lag_periods(20, 10, 10)
     misses = np.zeros(len(plan) - 1) if misses is None else misses
+    path = plan if path is None else path
+    # the plan goes on beyond the periods looked at, at its speed there (a timeline's own ends are at rest)
+    plan = np.asarray(plan, dtype=float)
+    rows = np.concatenate([[2 * plan[0] - plan[1]], plan, [2 * plan[-1] - plan[-2]]])[:, None]
+    times, end = np.arange(-1.0, len(plan) + 1.0), float(len(plan))
     x = plan[0]
     v = (plan[1] - plan[0]) / PERIOD_S if start_speed is None else start_speed
     read = aim = None
     speed = 0.0
     errors = []
     for k in range(len(plan) - 1):
-        start = plan[k] if read is None or not feedback else _present_estimate(read, aim, S, C * speed)
-        read, speed = x, (plan[k + 1] - plan[k]) / PERIOD_S
-        aim = _lead(plan[k], plan[k + 1], lag) + _made_up(plan[k], start, S)
+        taken, ahead = (_plan_smoothed(rows, times, float(p), -1.0, end)[0] for p in (k, k + 1))
+        start = taken if read is None or not feedback else _present_estimate(read, aim, S, C * speed)
+        read, speed = x, (ahead - taken) / PERIOD_S
+        aim = _lead(taken, ahead, lag) + _made_up(taken, start, S)
         move = _Profile(0.0, x, aim + misses[k], 0.010, 0.020, 3, v)
-        errors.append([move.at(f * PERIOD_S)[0] - (plan[k] + f * (plan[k + 1] - plan[k]))
+        errors.append([move.at(f * PERIOD_S)[0] - (path[k] + f * (path[k + 1] - path[k]))
                        for f in (0.25, 0.5, 0.75, 1)])
         x, v = move.at(PERIOD_S)[0], move.velocity(PERIOD_S)
     return np.array(errors)
@@ -100,18 +107,36 @@ def test_the_lead_keeps_a_servo_on_the_plan_all_through_each_period(speed, accel
     """At a constant speed the servo fed the plan's own lead is on the plan at every moment of
     every period, not only where the goals are; while the plan accelerates (up to the base's
     1.7 ticks a period squared at 1500 deg/s^2 and beyond) it is off by at most half of the
-    largest acceleration of the last five periods, and what an acceleration leaves dies out
-    (by 0.6 a period after those five)."""
+    largest acceleration of the last five periods and the next (the lead averages the plan a
+    period either side: ``_plan_smoothed``), and what an acceleration leaves dies out (by 0.6 a
+    period after those five)."""
     plan = np.arange(40) * speed
     assert np.abs(_stream(plan, feedback=False)).max() < 1e-6
     assert np.abs(_stream(plan)).max() < 1e-6
     plan = np.concatenate([[0.0], np.cumsum(np.cumsum(accelerations) + speed)])
     a = np.abs(np.asarray(accelerations))
     ages = np.arange(len(a))[:, None] - np.arange(len(a))[None, :]  # periods since each acceleration
-    fade = np.where(ages < 0, 0.0, 0.6 ** np.maximum(ages - 4, 0))
+    fade = np.where(ages < -1, 0.0, 0.6 ** np.maximum(ages - 4, 0))
     worst = (fade * a[None, :]).max(axis=1)
     for feedback in (False, True):
         assert np.all(np.abs(_stream(plan, feedback=feedback)).max(axis=1) <= 0.55 * worst + 1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.3, 4.0), st.integers(0, 2**32 - 1))
+def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(speed, seed):
+    """The rounded plan takes, per sample, the tick below or above the path (``rounding``: for the
+    tool, so a joint steps 1, 3, 1, 3 where its path moves 2 a period). Averaged a period either
+    side (``_plan_smoothed``), the lead brings the servo closer to the path than the ticks
+    themselves are (a lead from the ticks alone passes their steps on: as far off as they are,
+    and up to 1.15 times, in 300 random plans); and never more than 1.25 ticks off it."""
+    rng = np.random.default_rng(seed)
+    path = 1000 + np.arange(60) * speed
+    plan = np.floor(path) + (rng.random(60) < 0.5)
+    err = _stream(plan, path=path)[5:]  # once past its first periods
+    rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
+    assert rms(err) <= 0.9 * rms((plan - path)[5:]) + 1e-9
+    assert np.abs(err).max() <= 1.25
 
 
 @settings(max_examples=40, deadline=None)
