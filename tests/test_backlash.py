@@ -3,7 +3,6 @@ lead the links by half of it in their direction of motion, so the links (what th
 where the plan puts them. Checked on the offsets themselves, on every shipped program's timeline,
 and on the emulated links while the real SDK streams a drawing."""
 
-import threading
 from importlib import resources
 from pathlib import Path
 
@@ -123,46 +122,13 @@ def test_every_shipped_program_compiles_with_play_to_a_valid_timeline(tmp_path, 
     assert apart[:, 0].max() >= half[0] - 1
 
 
-CIRCLE = """robot "{profile}"
-pen holder at (60, -160, 45)
-paper at z 15 mm
-settings {{
-  speed 20 mm/s
-}}
-pick pen
-draw on paper {{
-  arc center (200, 0) radius 25 from 0 deg to 720 deg
-}}
-return pen
-"""
-
-
 def drawn_off_circle_mm(profile_path):
-    """How far from the circle (mm) the emulated links drew, sampled every millisecond while the
-    pen was on the paper: (95th percentile, largest)."""
-    robot = load_robot(profile_path)
-    samples, stop, threads = [], threading.Event(), []
+    """How far from the circle (mm) the emulated links drew while the pen was on the paper
+    (``test_base_play.drawn_on_paper``, the arm's weight left out): (95th percentile, largest)."""
+    from test_base_play import drawn_on_paper
 
-    def watch(chain):
-        def loop():
-            while not stop.is_set():
-                with chain.lock:
-                    samples.append([chain.servos[sid].link for sid in robot.profile.servo_ids[:4]])
-                stop.wait(0.001)
-
-        threads.append(threading.Thread(target=loop, daemon=True))
-        threads[-1].start()
-
-    try:
-        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False)
-    finally:
-        stop.set()
-        for t in threads:
-            t.join()
-    assert report.completed, report.stop_reason
-    tool = robot.fk(robot.ticks_to_joints(np.array(samples), check=False))[0]
-    on_paper = (np.abs(tool[:, 2] - 15) < 0.7) & (np.hypot(tool[:, 0] - 200, tool[:, 1]) < 35)
-    off = np.abs(np.hypot(tool[on_paper, 0] - 200, tool[on_paper, 1]) - 25)
+    pts = drawn_on_paper(profile_path)
+    off = np.abs(np.hypot(pts[:, 0] - 200, pts[:, 1]) - 25)
     return float(np.percentile(off, 95)), float(off.max())
 
 

@@ -27,6 +27,14 @@ return pen
 
 def drawn_circle(profile_path, **options):
     """(width across the base-centre line, width along it), mm, of what the emulated links drew."""
+    pts = drawn_on_paper(profile_path, **options)
+    return float(np.ptp(pts[:, 1])), float(np.ptp(pts[:, 0]))
+
+
+def drawn_on_paper(profile_path, **options) -> np.ndarray:
+    """The tool points (K, 3) mm of the emulated links (what the pen draws), sampled every
+    millisecond while the real SDK streams ``CIRCLE`` (a 25 mm circle at (200, 0), twice round),
+    where the pen was on the paper."""
     robot = load_robot(profile_path)
     samples, stop, threads = [], threading.Event(), []
 
@@ -52,8 +60,7 @@ def drawn_circle(profile_path, **options):
     assert report.completed, report.stop_reason
     tool = robot.fk(robot.ticks_to_joints(np.array(samples), check=False))[0]
     on_paper = (np.abs(tool[:, 2] - 15) < 0.7) & (np.hypot(tool[:, 0] - 200, tool[:, 1]) < 35)
-    pts = tool[on_paper]
-    return float(np.ptp(pts[:, 1])), float(np.ptp(pts[:, 0]))
+    return tool[on_paper]
 
 
 def test_base_play_compensation_makes_circles_round(tmp_path):
