@@ -12,8 +12,8 @@ around the turn the link is off by up to half the play, for half the curve befor
 half after (without the compensation it is off by half the play all along; a curve that started
 at the turn would leave it off by up to all of it, after the turn). Through a held pose the
 curve stands still, so a held pose stays one pose; where a joint turns back at a hold, the link
-stops short of the held pose by up to half the play. A joint that has not
-moved yet has no side: no offset.
+stops short of the held pose by up to half the play. A joint that has not moved yet has no side:
+no offset.
 
 This is the compensation CNC controllers give a leadscrew (LinuxCNC's BACKLASH, Marlin's
 BACKLASH_COMPENSATION), on a joint. It needs the play to be known. The XM430's datasheet gives

@@ -75,6 +75,23 @@ def test_usage_errors_exit_2(tmp_path, capsys):
     assert code == 2 and "unknown robot profile" in err
 
 
+def test_a_batch_output_never_costs_the_input_or_an_old_file(tmp_path, capsys):
+    src = tmp_path / "in.csv"
+    text = "x,y,z\n200,0,100\n"
+    src.write_text(text)
+    code, _, err = run(capsys, "ik", "--batch", str(src), "-o", str(src))  # the input itself
+    assert code == 2 and "would overwrite its input" in err and src.read_text() == text
+    code, out, err = run(capsys, "ik", "--batch", str(src), "-o", "")  # an empty path is no "stdout"
+    assert code == 2 and "bad output path" in err and out == ""
+    code, _, err = run(capsys, "ik", "--batch", str(src), "-o", str(tmp_path / "no-such-folder" / "out.csv"))
+    assert code == 2 and "cannot write" in err and "internal error" not in err
+    old = tmp_path / "old.csv"
+    old.write_text("kept\n")
+    assert run(capsys, "ik", "--batch", str(src), "-o", str(old))[0] == 0
+    assert old.read_text().startswith("x,y,z,pitch_deg") and list(tmp_path.glob(".old.csv.*")) == []
+    assert run(capsys, "ik", "200", "0", "100", "-o", "")[0] == 2  # -o without --batch, even empty
+
+
 def test_installed_entry_point_version_and_help():
     out = subprocess.run([sys.executable, "-m", "armscript.interpreter", "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.startswith("armscript ")

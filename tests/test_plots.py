@@ -184,3 +184,14 @@ def test_geometry_draws_the_collision_model(tmp_path):
             return int(((np.abs(px - [76, 114, 176]) < 40).all(axis=2)).sum())
 
         assert blue_ink(b) > blue_ink(a) + 500
+
+
+def test_an_empty_log_path_is_bad_usage_for_the_plot_and_the_page(tmp_path, capsys):
+    # an empty --log is a mistake to name, not a plot without the run drawn over it
+    prog = tmp_path / "p.arm"
+    prog.write_text('robot "openmanipulator-x"\nmove to (200, 0, 80)\n')
+    for argv in (["plot", str(prog), "-o", str(tmp_path / "p.png"), "--log", ""],
+                 ["view", str(prog), "-o", str(tmp_path / "p.html"), "--log", ""]):
+        assert main(argv) == 2, argv
+        assert "bad run log path" in capsys.readouterr().err
+        assert not list(tmp_path.glob("p.png")) and not list(tmp_path.glob("p.html"))

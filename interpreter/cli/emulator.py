@@ -91,7 +91,7 @@ def run_emulator(args) -> int:
         initial = dict(zip(ids, ticks))
     if not 0.1 <= args.speed <= 20:
         raise UsageError("--speed takes 0.1 to 20")
-    if args.exact_reads:
+    if args.exact_reads is not None:
         from armscript.robot.files import check_path
 
         check_path(args.exact_reads, "exact reads")

@@ -11,6 +11,7 @@ import numpy as np
 
 from armscript.robot import FRAME_NAMES, load_robot
 from armscript.robot.errors import UsageError
+from armscript.robot.files import atomic_output, refuse_overwriting
 from armscript.robot.model import base_direction_help, format_intervals_deg
 
 
@@ -81,7 +82,7 @@ def run_ik(args) -> int:
         return _run_ik_batch(robot, args)
     if len(args.xyz) != 3:
         raise UsageError(f"expected X Y Z in mm, got {len(args.xyz)} numbers", help="e.g. arm ik 200 0 100 --pitch -60")
-    if args.output:
+    if args.output is not None:
         raise UsageError("-o goes with --batch")
     res = robot.ik([args.xyz], pitch_deg=args.pitch, elbow=args.elbow)
     ok = bool(res.reachable[0])
@@ -147,6 +148,8 @@ _BATCH_COLUMNS = ["x", "y", "z", "pitch_deg", "elbow", "reachable", "j1_rad", "j
 
 
 def _run_ik_batch(robot, args) -> int:
+    if args.output is not None:  # before anything is read: an empty path, or the input itself, is bad usage
+        refuse_overwriting(args.output, [args.batch], "output")
     try:
         with open(args.batch, newline="", encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
@@ -167,8 +170,7 @@ def _run_ik_batch(robot, args) -> int:
             raise UsageError(f"{args.batch}:{line}: elbow must be 'up' or 'down', not {elbow!r}")
         elbows.append(elbow)
     res = robot.ik(np.array(targets), pitch_deg=np.array(pitches), elbow=np.array(elbows))
-    out = open(args.output, "w", newline="", encoding="utf-8") if args.output else sys.stdout
-    try:
+    def write(out) -> None:
         w = csv.writer(out, lineterminator="\n")
         w.writerow(_BATCH_COLUMNS)
         for i in range(len(targets)):
@@ -177,9 +179,13 @@ def _run_ik_batch(robot, args) -> int:
             t = [str(int(v)) if ok else "" for v in res.ticks[i]]
             w.writerow([*(f"{v:g}" for v in targets[i]), f"{pitches[i]:g}", elbows[i], int(ok), *q, *t,
                         res.reason(i) or ""])
-    finally:
-        if out is not sys.stdout:
-            out.close()
+
+    if args.output is None:
+        write(sys.stdout)
+    else:  # whole or not at all: an old file at the path stays as it was on any failure
+        with atomic_output(args.output, "output") as tmp:
+            with open(tmp, "w", newline="", encoding="utf-8") as out:
+                write(out)
     bad = int((~res.reachable).sum())
     if bad:
         sys.stderr.write(f"{bad} of {len(targets)} targets are out of reach (see the reason column)\n")

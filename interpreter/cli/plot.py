@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from armscript.robot.errors import UsageError
-from armscript.robot.files import atomic_output, refuse_overwriting
+from armscript.robot.files import atomic_output, check_path, refuse_overwriting
 
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 
@@ -77,7 +77,8 @@ def run_plot(args) -> int:
     from ..views import plotting
 
     log = read = rows = None
-    if args.log:
+    if args.log is not None:  # an empty path is bad usage, not no log
+        check_path(args.log, "run log")
         log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log, dry)
         if not len(rows):
             sys.stderr.write(f"warning: {args.log} has no positions from the program itself (the run stopped "

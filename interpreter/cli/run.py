@@ -328,7 +328,7 @@ def run_run(args) -> int:
     from ..planning import timeline as tl
 
     if args.port and (args.emulator_faults or args.ideal_emulator or args.emulator_speed != 1.0
-                      or args.emulator_without_objects or args.emulator_exact_reads):
+                      or args.emulator_without_objects or args.emulator_exact_reads is not None):
         raise UsageError("--emulator-faults, --ideal-emulator, --emulator-speed, --emulator-without-objects and "
                          "--emulator-exact-reads are for the built-in emulator, not --port")
     check_baud(args.baud)
@@ -339,9 +339,9 @@ def run_run(args) -> int:
         from armscript.robot.emulator import parse_faults
 
         parse_faults(args.emulator_faults)  # a bad spec is bad usage, before anything runs
-    if args.log:
+    if args.log is not None:  # an empty path is bad usage, not no log
         refuse_overwriting(args.log, [args.program], "log")
-    if args.emulator_exact_reads:
+    if args.emulator_exact_reads is not None:
         refuse_overwriting(args.emulator_exact_reads, [args.program, args.log], "exact reads")
     timeline, robot = _timeline_for(args.program, args.robot)
     if timeline is None:

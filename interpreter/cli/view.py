@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from armscript.robot.errors import UsageError
-from armscript.robot.files import refuse_overwriting, write_text_atomic
+from armscript.robot.files import check_path, refuse_overwriting, write_text_atomic
 
 SIZE_WARNING_BYTES = 20 * 1024 * 1024
 
@@ -56,7 +56,8 @@ def run_view(args) -> int:
         failing = (first.span.line if first.span else line or 0,
                    f"error[{first.code}]: {first.message}" + (f": {first.label}" if first.label else ""))
     log = None
-    if args.log:
+    if args.log is not None:  # an empty path is bad usage, not no log
+        check_path(args.log, "run log")
         log = _log(checked, dry, args.log)
     data = web.page_data(checked, dry, Path(args.program).name, every_s=args.every, log=log, failing=failing)
     page = web.render_page(data)
