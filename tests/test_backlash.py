@@ -127,20 +127,20 @@ def drawn_off_circle_mm(profile_path):
     (``test_base_play.drawn_on_paper``, the arm's weight left out): (95th percentile, largest)."""
     from test_base_play import drawn_on_paper
 
-    pts = drawn_on_paper(profile_path)
+    pts = drawn_on_paper(profile_path, speed=8)
     off = np.abs(np.hypot(pts[:, 0] - 200, pts[:, 1]) - 25)
     return float(np.percentile(off, 95)), float(off.max())
 
 
 def test_with_the_arms_play_in_its_profile_the_pen_draws_on_the_circle(tmp_path):
-    # the emulated arm's own play (8 ticks at the base, a tick elsewhere), known to the profile;
-    # against the report's shape correction (its gain) and no correction at all
-    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir(), (tmp_path / "c").mkdir()
+    # the emulated arm's own play (8 ticks at the base, a tick elsewhere), known to the profile,
+    # against no correction at all (the report's shape correction leaves the circle off by more:
+    # 1.55 mm (95 %) at 4x, docs/planning.md; tests/test_base_play.py tests its shape)
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
     known = drawn_off_circle_mm(profile_with_play(tmp_path / "a", EMULATED_PLAY_DEG))
-    report = drawn_off_circle_mm(profile_with_play(tmp_path / "b", [0.0] * 4, base_play_gain=0.03))
-    plain = drawn_off_circle_mm(profile_with_play(tmp_path / "c", [0.0] * 4))
+    plain = drawn_off_circle_mm(profile_with_play(tmp_path / "b", [0.0] * 4))
     assert plain[0] > 0.8  # the play alone: the links are off the circle by most of the base's half play
-    assert known[0] < 0.5 * min(plain[0], report[0])  # half as far off, or better, as either
+    assert known[0] < 0.5 * plain[0]  # half as far off, or better
     assert known[0] < 0.5 and known[1] < 0.6
 
 

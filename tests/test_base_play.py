@@ -31,10 +31,10 @@ def drawn_circle(profile_path, **options):
     return float(np.ptp(pts[:, 1])), float(np.ptp(pts[:, 0]))
 
 
-def drawn_on_paper(profile_path, **options) -> np.ndarray:
+def drawn_on_paper(profile_path, speed=4, **options) -> np.ndarray:
     """The tool points (K, 3) mm of the emulated links (what the pen draws), sampled every
-    millisecond while the real SDK streams ``CIRCLE`` (a 25 mm circle at (200, 0), twice round),
-    where the pen was on the paper."""
+    millisecond while the real SDK streams ``CIRCLE`` (a 25 mm circle at (200, 0), twice round)
+    ``speed`` times faster than real time, where the pen was on the paper."""
     robot = load_robot(profile_path)
     samples, stop, threads = [], threading.Event(), []
 
@@ -51,7 +51,7 @@ def drawn_on_paper(profile_path, **options) -> np.ndarray:
     try:
         # the base's play alone: the arm's weight (which bends the reach, not the circle's width
         # across the base-centre line) is left out, as the compensation is not about it
-        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=4, on_chain=watch, gravity=False,
+        report, _, _ = run_on_emulator(CIRCLE.format(profile=profile_path), speed=speed, on_chain=watch, gravity=False,
                                        **options)
     finally:
         stop.set()

@@ -195,3 +195,10 @@ def test_an_empty_log_path_is_bad_usage_for_the_plot_and_the_page(tmp_path, caps
         assert main(argv) == 2, argv
         assert "bad run log path" in capsys.readouterr().err
         assert not list(tmp_path.glob("p.png")) and not list(tmp_path.glob("p.html"))
+    # and an empty -o is bad usage too, never the default page beside the program
+    for argv, words in ((["plot", str(prog), "-o", ""], "bad output path"),
+                        (["view", str(prog), "-o", ""], "bad page path"),
+                        (["animate", str(prog), "-o", ""], "bad output path")):
+        assert main(argv) == 2, argv
+        assert words in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [prog]

@@ -227,6 +227,8 @@ def test_usage_errors_of_run(short_program):
     assert proc.returncode == 2
     proc = arm_run(str(short_program), "--port", "/dev/null", "--emulator-exact-reads", "exact.npz")
     assert proc.returncode == 2 and "--emulator-exact-reads" in proc.stderr
+    proc = arm_run("")
+    assert proc.returncode == 2 and "bad program or timeline path" in proc.stderr
     for flag in ("--log", "--emulator-exact-reads"):  # an empty path is bad usage, not "none"
         proc = arm_run(str(short_program), flag, "")
         assert proc.returncode == 2 and "bad" in proc.stderr and "path" in proc.stderr, (flag, proc.stderr)

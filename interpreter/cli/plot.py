@@ -50,6 +50,7 @@ def register(sub) -> None:
 
 
 def _suffix(path: str, allowed) -> None:
+    check_path(path, "output")
     if Path(path).suffix.lower() not in allowed:
         raise UsageError(f"{path}: the output must end in {' or '.join(allowed)}")
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from armscript.robot.errors import ArmError, UsageError
-from armscript.robot.files import refuse_overwriting
+from armscript.robot.files import check_path, refuse_overwriting
 
 #: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -74,6 +74,7 @@ def _timeline_for(path: str, robot_name: str | None):
     from ..planning import timeline as tl
     from .program import build
 
+    check_path(path, "program or timeline")
     robot = load_robot(robot_name) if robot_name else None
     if Path(path).suffix.lower() == ".arm":
         built = build(path, robot, compiling=True)

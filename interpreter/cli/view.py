@@ -28,7 +28,8 @@ def register(sub) -> None:
 
 
 def run_view(args) -> int:
-    output = args.output or str(Path(args.program).with_suffix(".html"))
+    output = args.output if args.output is not None else str(Path(args.program).with_suffix(".html"))
+    check_path(output, "page")  # an empty -o is bad usage, not the default page
     if Path(output).suffix.lower() not in (".html", ".htm"):
         raise UsageError(f"{output}: the page must end in .html")
     if args.every is not None and not 0.01 <= args.every <= 3600:
