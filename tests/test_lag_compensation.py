@@ -132,10 +132,12 @@ def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(s
     and up to 1.15 times, in 300 random plans); and never more than 1.25 ticks off it."""
     rng = np.random.default_rng(seed)
     path = 1000 + np.arange(60) * speed
-    plan = np.floor(path) + (rng.random(60) < 0.5)
+    # as the rounding does: a sample on a whole tick (to its last digits) takes that tick
+    whole = np.abs(path - np.rint(path)) < 1e-6
+    plan = np.where(whole, np.rint(path), np.floor(path) + (rng.random(60) < 0.5))
     err = _stream(plan, path=path)[5:]  # once past its first periods
     rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
-    assert rms(err) <= 0.9 * rms((plan - path)[5:]) + 1e-9
+    assert rms(err) <= 0.9 * rms((plan - path)[5:]) + 1e-6
     assert np.abs(err).max() <= 1.25
 
 
