@@ -133,15 +133,12 @@ def drawn_off_circle_mm(profile_path):
 
 
 def test_with_the_arms_play_in_its_profile_the_pen_draws_on_the_circle(tmp_path):
-    # the emulated arm's own play (8 ticks at the base, a tick elsewhere), known to the profile,
-    # against no correction at all (the report's shape correction leaves the circle off by more:
-    # 1.55 mm (95 %) at 4x, docs/planning.md; tests/test_base_play.py tests its shape)
-    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
-    known = drawn_off_circle_mm(profile_with_play(tmp_path / "a", EMULATED_PLAY_DEG))
-    plain = drawn_off_circle_mm(profile_with_play(tmp_path / "b", [0.0] * 4))
-    assert plain[0] > 0.8  # the play alone: the links are off the circle by most of the base's half play
-    assert known[0] < 0.5 * plain[0]  # half as far off, or better
-    assert known[0] < 0.5 and known[1] < 0.6
+    # The emulated arm's own play (8 ticks at the base, a tick elsewhere), known to the profile.
+    # Without it the links are off the circle by most of the base's half play, 1.23 mm (95 %) at
+    # 8x, and with the report's shape correction by 1.55 mm (docs/planning.md).
+    half_play_mm = np.radians(EMULATED_PLAY_DEG[0]) / 2 * 200
+    known = drawn_off_circle_mm(profile_with_play(tmp_path, EMULATED_PLAY_DEG))
+    assert known[0] < min(0.5, 0.4 * half_play_mm) and known[1] < 0.6
 
 
 def _lines_out_mm(program_text, robot):

@@ -71,15 +71,15 @@ def test_base_play_compensation_makes_circles_round(tmp_path):
     compensated.write_text(builtin)
     # the planner's compensation on its own (the runtime's compensations off: they see the motor,
     # not the play, but they change how the base follows a slow circle)
-    across_plain, along_plain = drawn_circle(str(plain), follow=False, lead=False)
-    across_comp, along_comp = drawn_circle(str(compensated), follow=False, lead=False)
-    assert across_plain < along_plain - 0.7  # an oval, squashed across the base-centre line (1.2 mm, measured)
+    across_plain, along_plain = drawn_circle(str(plain), speed=8, follow=False, lead=False)
+    across_comp, along_comp = drawn_circle(str(compensated), speed=8, follow=False, lead=False)
+    assert across_plain < along_plain - 0.7  # an oval, squashed across the base-centre line (1.15 mm, measured)
     assert abs(across_comp - along_comp) < abs(across_plain - along_plain) / 2  # rounder by far
     # and as `arm run` draws it, with the running correction: no longer squashed, and nearer round
     # than without the compensation. (The correction's reads depend on timing, so this run's
     # width varies by a few tenths between runs and under load: the bound leaves room for that.
     # On the emulator the report's gain over-corrects slightly, by 0.3 to 0.7 mm across.)
-    across_run, along_run = drawn_circle(str(compensated))
+    across_run, along_run = drawn_circle(str(compensated), speed=8)
     assert across_run > along_run - 0.3
     assert abs(across_run - along_run) < abs(across_plain - along_plain)
 
