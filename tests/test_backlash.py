@@ -150,9 +150,8 @@ def _lines_out_mm(program_text, robot):
     report, chain, _ = run_on_emulator(program_text[program_text.index("\nrobot \"") + 1:], speed=8,
                                        on_chain=lambda c: c.keep_exact_reads())
     assert report.completed, report.stop_reason
-    ids = sorted(chain.servos)
-    link = np.array([[exact[sid][1] for sid in ids] for _, exact in chain.exact_reads])
-    present = np.array([[exact[sid][0] for sid in ids] for _, exact in chain.exact_reads])
+    table = chain.exact_read_table()
+    link, present = table.link, table.present
     at = exact_reads.match(report.read, present)
     assert at is not None
     tool = robot.fk(robot.ticks_to_joints(link[at][:, :4], check=False))[0]
@@ -198,9 +197,8 @@ def test_the_views_draw_where_the_links_were_not_where_the_motors_led(tmp_path):
     links, read, rows, pos = plotting.executed_tool_path(robot, str(log), dry)
     motors = plotting.executed_tool_path(robot, str(log))[0]
     # the emulator's own links at the same reads
-    ids = sorted(chain.servos)
-    exact = np.array([[e[sid][1] for sid in ids] for _, e in chain.exact_reads])
-    present = np.array([[e[sid][0] for sid in ids] for _, e in chain.exact_reads])
+    table = chain.exact_read_table()
+    exact, present = table.link, table.present
     at = exact_reads.match(report.read, present)[report.read_row != -1]
     truth = robot.fk(robot.ticks_to_joints(exact[at][:, :4], check=False))[0]
     stroke = np.abs(truth[:, 2] - 15) < 0.7

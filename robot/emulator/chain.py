@@ -515,11 +515,10 @@ class ServoChain:
             if self.exact_reads is None:
                 self.exact_reads = []
 
-    def save_exact_reads(self, path: str) -> int:
-        """Write ``exact_reads`` to ``path`` (.npz; see docs/emulator.md): ``t_s`` (K,) s since the
-        chain started, ``ids`` (n,), ``present`` and ``link`` (K, n) unrounded ticks in the
-        register's frame, NaN where a servo did not answer. Returns K."""
-        from armscript.robot.files import atomic_output
+    def exact_read_table(self):
+        """``exact_reads`` as arrays (``exact_reads.ExactReads``): a row per read instruction, a
+        column per servo (sorted IDs), NaN where a servo did not answer."""
+        from .exact_reads import ExactReads
 
         with self.lock:
             reads = list(self.exact_reads or [])
@@ -530,10 +529,18 @@ class ServoChain:
             for c, sid in enumerate(ids):
                 if sid in exact:
                     present[k, c], link[k, c] = exact[sid]
+        return ExactReads(np.array([t for t, _ in reads]), np.array(ids), present, link)
+
+    def save_exact_reads(self, path: str) -> int:
+        """Write ``exact_read_table()`` to ``path`` (.npz; see docs/emulator.md): ``t_s`` (K,) s since
+        the chain started, ``ids`` (n,), ``present`` and ``link`` (K, n) unrounded ticks in the
+        register's frame, NaN where a servo did not answer. Returns K."""
+        from armscript.robot.files import atomic_output
+
+        table = self.exact_read_table()
         with atomic_output(path, "exact reads") as tmp:
-            np.savez_compressed(tmp, t_s=np.array([t for t, _ in reads]), ids=np.array(ids), present=present,
-                                link=link)
-        return len(reads)
+            np.savez_compressed(tmp, t_s=table.t_s, ids=table.ids, present=table.present, link=table.link)
+        return len(table.t_s)
 
     def _sync_write(self, inst, now):
         if inst.id != p.BROADCAST_ID or len(inst.params) < 4:
