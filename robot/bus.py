@@ -12,6 +12,7 @@ from __future__ import annotations
 import errno
 import glob
 import os
+import select
 import time
 from dataclasses import dataclass
 
@@ -44,6 +45,9 @@ CHECK_HELP = "is the U2D2 powered and plugged in? are the servos powered (12 V)?
 #: answers in hardware while the host sleeps and its reply waits in the adapter's buffer). Runs on
 #: the built-in emulator and the tests use it; a real port keeps the SDK's own timeouts.
 EMULATOR_REPLY_MARGIN_MS = 500.0
+#: The longest one read of the port waits for its first byte (``PatientPortHandler.readPort``): a
+#: tenth of a control period, so a read loop that is not waiting for a reply is never held up long.
+READ_WAIT_S = 0.001
 
 
 class PatientPortHandler(PortHandler):
@@ -59,6 +63,20 @@ class PatientPortHandler(PortHandler):
 
     def setPacketTimeoutMillis(self, msec):  # noqa: N802 - the SDK's name
         super().setPacketTimeoutMillis(msec + self.margin_ms)
+
+    def readPort(self, length):  # noqa: N802 - the SDK's name
+        """The SDK's read of up to ``length`` bytes, which first waits for a byte to arrive (at most
+        ``READ_WAIT_S``, never past the packet's timeout) instead of answering at once with none.
+        The SDK's reply loops call it until the packet is whole or its time is up, so a read that
+        answers at once makes them spin: a core taken from the runtime's own loop, and with an
+        emulator in the same interpreter (the tests) the interpreter it needs to answer. The
+        bytes, their order and every timeout are the SDK's own; the wait ends as a byte comes."""
+        ser = self.ser
+        if not ser.in_waiting:
+            left_s = (self.packet_timeout - self.getTimeSinceStart()) / 1000.0
+            if left_s > 0:
+                select.select([ser.fileno()], [], [], min(READ_WAIT_S, left_s))
+        return ser.read(length)
 
 
 def no_answer_help(silent: list[int], ids: list[int]) -> str:

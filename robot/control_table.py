@@ -40,23 +40,31 @@ class ControlTable:
     items: tuple[Item, ...]
     by_name: dict = field(init=False, repr=False, compare=False)
     by_address: dict = field(init=False, repr=False, compare=False)
+    size: int = field(init=False, repr=False, compare=False)  # bytes from address 0 to the end of the last item
+    _spans: dict = field(init=False, repr=False, compare=False)  # (address, length) -> items_in, as asked
+    #: name -> (address, end address, signed): where each item's bytes are, for reads of memory
+    layout: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "by_name", {i.name: i for i in self.items})
         object.__setattr__(self, "by_address", {i.address: i for i in self.items})
+        object.__setattr__(self, "size", max(i.address + i.size for i in self.items))
+        object.__setattr__(self, "_spans", {})
+        object.__setattr__(self, "layout", {i.name: (i.address, i.address + i.size, i.signed) for i in self.items})
 
     def __getitem__(self, name: str) -> Item:
         return self.by_name[name]
 
-    @property
-    def size(self) -> int:
-        """Bytes from address 0 to the end of the last item."""
-        return max(i.address + i.size for i in self.items)
-
-    def items_in(self, address: int, length: int) -> list[Item]:
-        """Items overlapping [address, address + length)."""
-        end = address + length
-        return [i for i in self.items if i.address < end and address < i.address + i.size]
+    def items_in(self, address: int, length: int) -> tuple[Item, ...]:
+        """Items overlapping [address, address + length), in address order (found once per span:
+        the table never changes, and a servo is asked the same few spans every control period)."""
+        span = self._spans.get((address, length))
+        if span is None:
+            end = address + length
+            span = tuple(i for i in self.items if i.address < end and address < i.address + i.size)
+            if len(self._spans) < 4096:  # any span a client can name is cheap to find again
+                self._spans[(address, length)] = span
+        return span
 
 
 def _e(name, address, size, default, low, high, signed=False, limits=None):

@@ -121,8 +121,8 @@ class EmulatedServo:
             self._set("Baud_Rate", baud)
 
     def get(self, name: str) -> int:
-        item = self.table[name]
-        return int.from_bytes(self.memory[item.address:item.address + item.size], "little", signed=item.signed)
+        address, end, signed = self.table.layout[name]
+        return int.from_bytes(self.memory[address:end], "little", signed=signed)
 
     def _set(self, name: str, value: int) -> None:
         item = self.table[name]
