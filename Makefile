@@ -28,8 +28,12 @@ demo: $(STAMP)
 	@echo "== the same in 3-D, to scrub and play in a browser (one self-contained page) =="
 	$(ARM) view programs/draw.arm --log out/draw-run.npz -o out/draw.html
 
+# One worker a core (pytest-xdist), a test file to a worker: most tests wait on an emulated arm's
+# real time or on a subprocess, so two files at once take about half as long.
+PYTEST := $(PY) -m pytest -n auto --dist loadfile
+
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PYTEST)
 
 # The suite must pass on a busy machine: the same tests with two CPU-bound processes beside them.
 test-loaded: $(STAMP)
@@ -37,7 +41,7 @@ test-loaded: $(STAMP)
 	@$(PY) -c "while True: pass" >/dev/null 2>&1 & p1=$$!; \
 	 $(PY) -c "while True: pass" >/dev/null 2>&1 & p2=$$!; \
 	 trap 'kill $$p1 $$p2 2>/dev/null' EXIT INT TERM; \
-	 $(PY) -m pytest
+	 $(PYTEST)
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'

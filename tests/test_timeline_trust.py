@@ -101,6 +101,15 @@ def test_a_timeline_cannot_choose_a_profile_with_wider_limits(compiled, tmp_path
     path = tampered(compiled, tmp_path, change)
     message = refused(path)
     assert "compiled for robot profile" in message and "evil.toml" in message
+    # however long the path the file names, the message keeps its file name (and stays short)
+    deep = tmp_path / ("d" * 120) / "evil.toml"
+
+    def change_deep(doc):
+        doc["meta"]["robot"] = str(deep)
+        resign(doc)
+
+    message = refused(tampered(compiled, tmp_path, change_deep))
+    assert "evil.toml'" in message and str(deep) not in message and "…" in message
     proc = arm_run(path, "--quiet")
     assert proc.returncode == 1 and "evil.toml" in proc.stderr
 

@@ -267,6 +267,16 @@ _SEGMENT_FIELDS = {"file": str, "line": int, "column": int, "end_line": int, "en
                    "space": str, "settle": bool, "duration_s": (int, float), "calls": list}
 
 
+def _shown(value, limit: int = 80) -> str:
+    """A name the file gives, for a message: whole up to ``limit`` characters, else its start and
+    its end (a profile's path ends in its file name, which is what the user must see)."""
+    text = str(value)
+    if len(text) <= limit:
+        return text
+    keep = limit - 1
+    return text[:keep // 3] + "…" + text[len(text) - (keep - keep // 3):]
+
+
 def validate(t: Timeline, robot, source: str = "the timeline") -> None:
     """Refuse a timeline that was tampered with or does not fit this robot, before anything moves.
 
@@ -282,7 +292,7 @@ def validate(t: Timeline, robot, source: str = "the timeline") -> None:
         raise TimelineError(f"{source}: the digest does not match its contents (the file was changed)",
                             help="compile the program again; never edit a timeline by hand")
     if t.meta.get("robot") != prof.name or t.meta.get("profile_digest") != prof.digest:
-        raise TimelineError(f"{source}: compiled for robot profile {str(t.meta.get('robot'))[:80]!r} "
+        raise TimelineError(f"{source}: compiled for robot profile {_shown(t.meta.get('robot'))!r} "
                             f"(digest {str(t.meta.get('profile_digest'))[:12]}), not for {prof.name!r} "
                             f"(digest {prof.digest[:12]}), the profile this run uses",
                             help="compile the program again for this robot, or name the profile it was compiled "
