@@ -5,13 +5,14 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from armscript.interpreter.language.checker import check
 from armscript.interpreter.planning.dryrun import dry_run, explain
 from armscript.interpreter.language.parser import parse
 from armscript.interpreter.planning.planner import object_alignment
+from armscript.interpreter.planning.planner.plate import face_turn
 from armscript.interpreter.planning.trajectory import accel_factor, peak_factor, time_scaling
 from armscript.robot import load_robot
 
@@ -200,6 +201,30 @@ def test_object_alignment_is_the_reports_formula():
     assert np.linalg.norm(p_new) == pytest.approx(50)
     theta_neg, _ = object_alignment(np.array([30.0, -40.0]), 200.0)
     assert theta_neg == pytest.approx(-theta)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-math.pi, math.pi), st.floats(120.0, 300.0), st.floats(0.0, 2 * math.pi), st.floats(1.0, 60.0))
+def test_a_plate_beside_the_robots_x_axis_turns_as_the_same_plate_on_it_would(phi, d, bearing, r):
+    # the report's formula holds for a plate on the x axis; the whole scene turned about the base
+    # by phi is the same task, so the same turn, and the object ends turned with the scene
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+    p = r * np.array([math.cos(bearing), math.sin(bearing)])
+    # the formula turns by atan(|p| / d) towards the side of the line the object is on, and not at
+    # all on the line: a side closer to it than the frame's rounding is no side
+    assume(abs(p[1]) > 1e-6 or p[1] == 0.0)
+    theta, p_new = object_alignment(p, d)
+    turned, end = face_turn(rot @ (np.array([d, 0.0]) + p), rot @ np.array([d, 0.0]))
+    assert turned == pytest.approx(theta, abs=1e-9)
+    assert end == pytest.approx(rot @ (np.array([d, 0.0]) + p_new), abs=1e-9)
+
+
+def test_facing_a_point_off_the_plate_is_an_error_at_the_point():
+    checked = check(parse(HEAD + "plate center (220, 40, 30) radius 70 knob height 25\n"
+                          "rotate_plate to face (220, 40)\nrotate_plate to face (300, 80)\n", "t.arm").program)
+    errors = [d for d in checked.diagnostics if d.severity == "error"]
+    assert [d.code for d in errors] == ["E0315"]  # the centre is on the plate: it faces the robot already
+    assert errors[0].span.line == 4 and "89 mm from the plate's centre" in errors[0].label
 
 
 def test_plate_turns_are_tracked():

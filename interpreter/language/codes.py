@@ -57,7 +57,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0211": ("flip not in quarter turns", "Cubes flip by multiples of 90°."),
     "E0212": ("option given twice", "Each motion option appears at most once per command."),
     "E0213": ("both a duration and a speed", "A motion takes `in T` or `at SPEED`, not both."),
-    "E0214": ("degenerate stroke", "A line with one point, or an arc from an angle to the same angle."),
+    "E0214": ("degenerate stroke", "A line with one point, or all its points the same, or an arc from an angle to the same angle."),
     "E0215": ("blend where there is no corner", "`blend R` rounds the corners of a `line`, a straight move into the next straight move, or a joint move (or `home`) into the next joint move (or `home`); other motions stop where they end."),
     # world state
     "E0301": ("no cube at the spot", "Picking from an empty spot; the note says where its last cube went."),
@@ -75,6 +75,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
     "E0312": ("cubes wider than the gripper", "`cube size` exceeds the gripper's opening in the robot profile."),
+    "E0315": ("not on the plate", "`rotate_plate to face P` turns the plate until the object at P faces the "
+              "robot: P must lie on the plate, within its radius of its centre."),
     # dry run
     "E0314": ("not enough time for the command", "`in T` on a command of several motions (moving a cube, turning "
               "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "

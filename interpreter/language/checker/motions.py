@@ -55,6 +55,10 @@ def grip(ck: Checker, s):
     if force > 100:
         ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {force:g} %")
         raise Abort
+    if force == 0 and s.force is not None:
+        ck.err("E0207", "grip force must be more than 0 %", s.force.span, "this is 0 %",
+               help="the gripper closes by its current: at 0 % it does not move and holds nothing")
+        raise Abort
     if ck.pen_held_since is not None and s.mode == "open":
         ck.err("E0311", "opening the gripper drops the pen", s.span, "the pen is held",
                related=((ck.pen_held_since, "picked up here"),), help="use `return pen` to put it back")

@@ -87,6 +87,15 @@ def rotate_plate(ck: Checker, s):
                 help="the knob is dragged at a tool speed: give it in mm/s (`at 30 mm/s`)")
     if s.mode == "face":
         point = ck.point(s.value, size=None)
+        plate = ck.plate
+        off_mm = float(np.linalg.norm(point[:2] - plate.center_mm[:2]))
+        if off_mm > plate.radius_mm + 1e-9:
+            ck.err("E0315", "the point to face is not on the plate", s.value.span,
+                   f"{off_mm:.0f} mm from the plate's centre; its radius is {plate.radius_mm:g} mm",
+                   related=((plate.span, "the plate is declared here"),),
+                   help=f"give the point of the object on the plate: within {plate.radius_mm:g} mm of "
+                        f"({plate.center_mm[0]:g}, {plate.center_mm[1]:g})")
+            raise Abort
         op = O.RotatePlateOp(s.span, ck.call_stack, "face", 0.0, point, motion, ck.settings["clearance"],
                              ck.settings["grip force"])
     else:
@@ -124,6 +133,11 @@ def _stroke(ck: Checker, s, on_paper: bool):
         if len(pts) < 2:
             ck.err("E0214", "a line needs two points", s.span, "one point" + (", closed on itself" if s.closed else ""),
                    help="give the line another point: `line a -> b`")
+            raise Abort
+        if np.abs(pts - pts[0]).max() < 1e-9:  # a line of one place: it draws nothing and goes nowhere
+            where = ", ".join(f"{v:g}" for v in pts[0][:2 if on_paper else 3])
+            ck.err("E0214", "a line needs two different points", s.span, f"every point is ({where})",
+                   help="give the line a point elsewhere; to go there, `move to` it")
             raise Abort
         return O.LineOp(s.span, ck.call_stack, pts, s.closed, on_paper,
                         ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True, blends=True))

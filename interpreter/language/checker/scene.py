@@ -98,6 +98,17 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
         if spec.kind == "percent" and value > 100:
             ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {value:g} %")
             raise Abort
+        if item.key == "ramp" and not 0 < value <= 50:
+            # a share of the time at each end: none would be an infinite acceleration, and two ends
+            # of more than half each would overlap
+            ck.err("E0207", "`ramp` is more than 0 % and at most 50 %", item.value.span, f"this is {value:g} %",
+                   help="the share of a trapezoid's time spent accelerating at each end: 50 % accelerates "
+                        "half the time and slows down the other half")
+            raise Abort
+        if item.key == "grip force" and value == 0:
+            ck.err("E0207", "`grip force` must be more than 0 %", item.value.span, "this is 0 %",
+                   help="the gripper closes by its current: at 0 % it does not move and holds nothing")
+            raise Abort
     ck.settings[item.key] = value
     ck.setting_spans[item.key] = item.span
     if item.key == "ramp" and ck.settings["profile"] != "trapezoid":

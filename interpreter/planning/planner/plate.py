@@ -27,11 +27,10 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
     elif op.mode == "to":
         delta = op.angle_rad - ctx.plate_angle
     else:
-        theta, p_new = object_alignment(op.face_point_mm[:2] - plate.center_mm[:2], float(np.linalg.norm(
-            plate.center_mm[:2])))
+        theta, p_new = face_turn(op.face_point_mm[:2], plate.center_mm[:2])
         delta = theta
         ctx.explain(f"object alignment (report §4.2): turn {math.degrees(theta):.1f}°, the object ends at "
-                    f"({p_new[0] + plate.center_mm[0]:.0f}, {p_new[1] + plate.center_mm[1]:.0f})")
+                    f"({p_new[0]:.0f}, {p_new[1]:.0f})")
     _warn_cubes_on_plate(ctx)
     if abs(delta) < 1e-9:
         ctx.explain("the plate is already there")
@@ -100,6 +99,21 @@ def _warn_cubes_on_plate(ctx: PlanContext) -> None:
         if n and 5.0 < off < plate.radius_mm:
             ctx.warn("W0011", f"cubes on spot `{name}` turn with the plate", "the plate turns under them",
                      help="armscript tracks spots, not places on the plate: keep cubes at its centre")
+
+
+def face_turn(point_mm, center_mm) -> tuple[float, np.ndarray]:
+    """The plate turn (rad) that makes the object at ``point_mm`` (x, y on the table) face the
+    robot, and where the object ends (x, y mm): the report's object alignment (§4.2) in the frame
+    whose x axis runs from the robot through the plate's centre. The report's plate stands on the
+    robot's x axis; a plate beside it is the same turn, seen from the line the robot sees it on."""
+    c = np.asarray(center_mm, dtype=float)
+    phi = math.atan2(c[1], c[0])
+    to_plate = np.array([[math.cos(phi), math.sin(phi)], [-math.sin(phi), math.cos(phi)]])  # R(-phi)
+    p = to_plate @ (np.asarray(point_mm, dtype=float) - c)
+    if abs(p[1]) < 1e-9:  # on the line through the centre: the frame's rounding is no side of it
+        p[1] = 0.0
+    theta, p_new = object_alignment(p, float(np.linalg.norm(c)))
+    return theta, c + to_plate.T @ p_new
 
 
 def object_alignment(p_mm: np.ndarray, d_mm: float) -> tuple[float, np.ndarray]:
