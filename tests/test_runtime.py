@@ -221,6 +221,9 @@ def test_exact_reads_that_cannot_be_written_are_a_warning_and_the_run_still_comp
 def test_usage_errors_of_run(short_program):
     proc = arm_run(str(short_program), "--port", "/dev/nonexistent-u2d2")
     assert proc.returncode == 1 and "no serial port" in proc.stderr and "arm ports" in proc.stderr
+    # a run that never started says so, and gives no figures of a run (no deviation of 0.00 mm)
+    assert "could not start" in proc.stderr and "the arm did not move" in proc.stderr
+    assert "deviation" not in proc.stderr + proc.stdout and "lateness" not in proc.stderr + proc.stdout
     proc = arm_run(str(short_program), "--emulator-faults", "explode=1")
     assert proc.returncode == 2 and "unknown fault" in proc.stderr
     proc = arm_run(str(short_program), "--port", "/dev/null", "--emulator-faults", "drop=0.1")

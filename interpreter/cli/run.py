@@ -425,6 +425,8 @@ def _print_summary(args, timeline, report) -> None:
         where = f" at {report.stopped_at}" if report.stopped_at else ""
         if report.stop_reason == "interrupted":
             sys.stderr.write(f"stopped{where}: interrupted; the arm holds where it is\n")
+        elif not len(report.sent_t):  # no goal went out: the arm never moved
+            sys.stderr.write(f"error: the run could not start: {report.stop_reason}\n")
         else:
             sys.stderr.write(f"error: the run stopped{where}: {report.stop_reason}\n")
     if args.json:
@@ -437,6 +439,12 @@ def _print_summary(args, timeline, report) -> None:
                f"{left_s / share:.1f} s planned at {share:.0%} speed, {left_s:.1f} s at 100%")
     if start:
         planned += f" from {timeline.line_of(start + 1)}"
+    if not report.cycles:  # stopped before the program's first cycle: no figures of it to give
+        moved = "the approach to its first pose moved the arm" if len(report.sent_t) else "the arm did not move"
+        out.write(f"ran: none of the program ({planned}); {moved}\n")
+        for w in report.warnings:
+            sys.stderr.write(f"warning: {w}\n")
+        return
     out.write(f"{'done' if report.completed else 'ran'}: {report.duration_s:.1f} s ({planned}), "
               f"{report.cycles:,} cycles; lateness p99 {summary['lateness_p99_ms']:.2f} ms, worst "
               f"{summary['lateness_max_ms']:.2f} ms\n")

@@ -164,11 +164,14 @@ class ServoChain:
     def now(self) -> float:
         return self.clock.now()
 
-    def wait_processed(self, timeout: float = 2.0, quiet_s: float = 0.003) -> bool:
+    def wait_processed(self, timeout: float = 2.0, quiet_s: float = 0.05) -> bool:
         """Block until every byte written to the port so far has been read and handled.
 
-        A pty hands bytes to the other side asynchronously, so the port must also have been quiet
-        for ``quiet_s`` (and that long since this call) before it counts as drained.
+        A pty hands bytes to the other side asynchronously (the kernel moves them in a worker of its
+        own, which a busy host delays by milliseconds: 3 ms was too short beside four CPU-bound
+        processes), so the port must also have been quiet for ``quiet_s`` (and that long since this
+        call) before it counts as drained. A read through the SDK after the writes is a barrier
+        that needs no wait: the chain answers in order.
         """
         start = time.monotonic()
         deadline = start + timeout
