@@ -348,7 +348,9 @@ def test_faults_drop_and_corrupt_are_seeded():
 
 
 def test_faults_silence_overload_unplug():
-    spec = parse_faults("silence=12@0,overload=11@0,unplug@0.6")
+    # the unplug comes after the checks before it: a silent servo's ping waits out its timeout, and
+    # on a busy host the checks took more than the 0.6 s this once allowed
+    spec = parse_faults("silence=12@0,overload=11@0,unplug@2")
     with ServoChain(IDS, ideal=True, faults=spec) as chain:
         port = open_port(chain)
         ph = PacketHandler(2.0)
@@ -359,7 +361,10 @@ def test_faults_silence_overload_unplug():
         assert ph.read1ByteTxRx(port, 11, T["Torque_Enable"].address)[0] == 0
         assert ph.reboot(port, 11)[0] == COMM_SUCCESS
         assert ph.read1ByteTxRx(port, 11, T["Hardware_Error_Status"].address)[:3] == (0, COMM_SUCCESS, 0)
-        time.sleep(0.7)
+        assert not chain.unplugged, "the checks before the unplug took more than its 2 s"
+        deadline = time.monotonic() + 10
+        while not chain.unplugged and time.monotonic() < deadline:
+            time.sleep(0.05)
         with pytest.raises(Exception):  # the port is gone: pyserial reports the disconnect
             for _ in range(3):
                 if ph.ping(port, 13)[1] != COMM_SUCCESS:

@@ -7,6 +7,7 @@ points are pushed across the base-centre line against the base's play (report §
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -85,11 +86,13 @@ def draw(ctx: PlanContext, op: O.DrawOp):
             if down is not None:
                 ctx.straight(down + lift, pitch, pen, "pen up")
             travel = O.Motion(pitch, False, draw.elbow_up, None, None, None, "quintic", 0.25, False)
-            ctx.joint_move(ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
-                           "to the next stroke")
-            ctx.straight(start, pitch, pen, "pen down", settle=True)
+            with _at(ctx, stroke):  # the way to a stroke is the stroke's: its errors point at its line
+                ctx.joint_move(ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
+                               "to the next stroke")
+                ctx.straight(start, pitch, pen, "pen down", settle=True)
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
-            ctx.straight(start, pitch, pen, "join")
+            with _at(ctx, stroke):
+                ctx.straight(start, pitch, pen, "join")
         if group[i] > 1:
             chain = list(op.strokes[i:i + group[i]])
             chain_ramps = [(joined[k], k + 1 < len(joined) and joined[k + 1]) for k in range(i, i + group[i])]
@@ -237,34 +240,46 @@ def _stroke_end(stroke) -> np.ndarray:
     return c + stroke.radius_mm * np.array([math.cos(stroke.end_rad), math.sin(stroke.end_rad), 0.0])
 
 
+@contextlib.contextmanager
+def _at(ctx: PlanContext, stroke):
+    """Plan as the stroke: its segments and diagnostics carry the stroke's span and call stack (a
+    stroke of a task called in the drawing points at its line and the call), not the drawing's."""
+    saved, ctx.op = ctx.op, stroke
+    try:
+        yield
+    finally:
+        ctx.op = saved
+
+
 def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
             ramps: tuple[bool, bool] = (False, False), vertex_pitches=None) -> tuple[np.ndarray, float]:
     """Draw one line or arc from where the pen is; returns its end and length."""
-    saved, ctx.op = ctx.op, stroke  # diagnostics point at the stroke's own line
+    with _at(ctx, stroke):  # diagnostics point at the stroke's own line
+        return _stroke_as_op(ctx, stroke, pitch, motion, ramps, vertex_pitches)
+
+
+def _stroke_as_op(ctx: PlanContext, stroke, pitch: float, motion: O.Motion, ramps, vertex_pitches):
     start = len(ctx.out.segments)
-    try:
-        if isinstance(stroke, O.LineOp):
-            pts = stroke.points_mm
-            if stroke.closed:
-                pts = np.vstack([pts, pts[:1]])
-            blend = line_blend_mm(stroke)
-            if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
-                return _blended_strokes(ctx, [stroke], pitch, motion)
-            if blend > 0 and len(pts) > 2 and not motion.speed_mm_s and stroke.motion.blend_mm:
-                ctx.warn("W0016", "this line's corners are not blended", "`at` a joint speed",
-                         help="a blend is timed by a tool speed: give the line's speed in mm/s (`at 20 mm/s`), or "
-                              "drop `blend`; at a joint speed it stops at each corner")
-            total = 0.0
-            for k, p in enumerate(pts[1:]):
-                here, _ = ctx.tool()
-                total += float(np.linalg.norm(p - here))
-                ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line")
-            if stroke.motion.command_s is not None:  # `in T`: the whole line, every leg
-                ctx.fit_segments(start, stroke.motion.command_s, "line")
-            return pts[-1], total
-        return _arc(ctx, stroke, pitch, motion, ramps)
-    finally:
-        ctx.op = saved
+    if isinstance(stroke, O.LineOp):
+        pts = stroke.points_mm
+        if stroke.closed:
+            pts = np.vstack([pts, pts[:1]])
+        blend = line_blend_mm(stroke)
+        if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
+            return _blended_strokes(ctx, [stroke], pitch, motion)
+        if blend > 0 and len(pts) > 2 and not motion.speed_mm_s and stroke.motion.blend_mm:
+            ctx.warn("W0016", "this line's corners are not blended", "`at` a joint speed",
+                     help="a blend is timed by a tool speed: give the line's speed in mm/s (`at 20 mm/s`), or "
+                          "drop `blend`; at a joint speed it stops at each corner")
+        total = 0.0
+        for k, p in enumerate(pts[1:]):
+            here, _ = ctx.tool()
+            total += float(np.linalg.norm(p - here))
+            ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line")
+        if stroke.motion.command_s is not None:  # `in T`: the whole line, every leg
+            ctx.fit_segments(start, stroke.motion.command_s, "line")
+        return pts[-1], total
+    return _arc(ctx, stroke, pitch, motion, ramps)
 
 
 def _chains(stroke) -> bool:
