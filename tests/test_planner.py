@@ -373,3 +373,13 @@ def test_a_planner_warning_is_given_once_per_command_and_message_in_a_loop():
                    "place 1 cube at A\nplace 1 cube at B\nrepeat 2 {\n  rotate_plate by 90 deg\n}\n")
     warned = sorted(x.message for x in d.diagnostics if x.code == "W0011")
     assert warned == ["cubes on spot `A` turn with the plate", "cubes on spot `B` turn with the plate"]
+
+
+def test_a_stroke_out_of_reach_in_a_task_is_reported_at_the_stroke_and_its_call():
+    from pathlib import Path
+
+    path = Path(__file__).parent / "programs" / "invalid" / "E0401_stroke_out_of_reach_in_a_task.arm"
+    checked = check(parse(path.read_text(), str(path)).program)
+    errors = [d for d in dry_run(checked.program).diagnostics if d.severity == "error"]
+    assert [(d.code, d.span.line) for d in errors] == [("E0401", 6)]  # the stroke, not `draw on paper {`
+    assert any("called at" in n and ":12:" in n for n in errors[0].notes)
