@@ -112,3 +112,12 @@ def test_a_strokes_point_of_the_wrong_size_names_where_it_would_fit():
     assert on_paper.code == "E0202" and "outside `draw`" in on_paper.help
     (move,) = errors('robot "openmanipulator-x"\nmove to (190, 0)\n')
     assert move.help == "add the height: (x, y, z)"  # a move has no paper to go on
+
+
+def test_a_letter_beyond_ascii_in_a_name_says_how_names_are_spelled():
+    result = parse('robot "openmanipulator-x"\nlet café = 3\n', "t.arm")
+    (diag,) = [d for d in result.diagnostics if d.code == "E0001"]
+    assert (diag.span.line, diag.span.column) == (2, 8) and "a-z" in diag.help and "accents" in diag.help
+    # a symbol is still just removed
+    (symbol,) = [d for d in parse('robot "openmanipulator-x"\nlet x = 3 @\n', "t.arm").diagnostics if d.code == "E0001"]
+    assert "comments start with" in symbol.help

@@ -344,6 +344,11 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         if ch == '"':
             return error("E0003", "string is not closed", source.span(offset, offset + 1),
                          "this string has no closing `\"` on its line", help="close the string on the same line")
+        if ch.isalnum():  # a letter or digit beyond ASCII, most often in a name
+            return error("E0001", f"unexpected character `{shown}`", source.span(offset, offset + 1),
+                         "not part of the language",
+                         help="names use the letters a-z and A-Z, the digits 0-9 and `_`: spell it without "
+                              "accents (comments, after `#`, take any text)")
         return error("E0001", f"unexpected character `{shown}`", source.span(offset, offset + 1),
                      "not part of the language", help="remove it; comments start with `#`")
     hint = hints.foreign_comment(source, offset) or hints.misspelled_statement(source, min(offset, len(source.text)))
