@@ -60,3 +60,25 @@ def test_fault_times_take_seconds_or_milliseconds():
     assert spec.unplug_at == 2.0
     with pytest.raises(UsageError):
         parse_faults("silence=13@1.5h")
+
+
+def test_a_pseudo_terminal_port_gets_the_room_a_process_needs_and_a_device_does_not(tmp_path):
+    import os
+
+    from armscript.interpreter.cli.run import open_bus
+    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, is_pseudo_terminal
+
+    master, slave = os.openpty()
+    try:
+        pts = os.ttyname(slave)
+        assert is_pseudo_terminal(pts)
+        assert not is_pseudo_terminal("/dev/null") and not is_pseudo_terminal(str(tmp_path / "ttyUSB0"))
+        # `arm run --port /dev/pts/N` (arm emulator in another terminal): answers may come late
+        bus, chain = open_bus(ROBOT, pts, None, "")
+        assert chain is None and bus.reply_margin_ms == EMULATOR_REPLY_MARGIN_MS
+        # a character device that is not a pty (a stand-in for a U2D2's ttyUSB) keeps the SDK's timeouts
+        bus, chain = open_bus(ROBOT, "/dev/null", None, "")
+        assert bus.reply_margin_ms == 0.0
+    finally:
+        os.close(master)
+        os.close(slave)

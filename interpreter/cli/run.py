@@ -300,9 +300,10 @@ def open_bus(robot, port_arg: str | None, baud: int | None, emulator_note: str, 
     """(bus, chain): a bus (not yet open) on ``--port`` (``auto`` resolved), or, with none, on a
     built-in emulator started with ``emulator`` (``_EmulatorProcess``'s options; ``chain`` is it,
     else None), said on stderr as ``emulator_note`` with ``{port}`` filled in. An emulated servo is
-    a process the OS can deschedule: its bus gives it room to answer late; a real port keeps the
-    SDK's timeouts, and its latency timer is checked."""
-    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus, latency_timer_warnings
+    a process the OS can deschedule: its bus gives it room to answer late, as it does to any
+    ``--port`` that is a pseudo-terminal (`arm emulator` in another terminal, a bridge); a real
+    port keeps the SDK's timeouts, and its latency timer is checked."""
+    from armscript.robot.bus import EMULATOR_REPLY_MARGIN_MS, DynamixelBus, is_pseudo_terminal, latency_timer_warnings
 
     chain = None
     port = resolve_port(port_arg)
@@ -313,11 +314,11 @@ def open_bus(robot, port_arg: str | None, baud: int | None, emulator_note: str, 
         chain = _EmulatorProcess(robot, **emulator)
         port = chain.port
         sys.stderr.write(emulator_note.format(port=port) + "\n")
-    else:
+    elif not is_pseudo_terminal(port):
         for w in latency_timer_warnings():
             sys.stderr.write(f"warning: {w}\n")
-    bus = DynamixelBus(port, robot.profile, baud=baud,
-                       reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if chain is not None else 0.0)
+    software = chain is not None or is_pseudo_terminal(port)
+    bus = DynamixelBus(port, robot.profile, baud=baud, reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if software else 0.0)
     return bus, chain
 
 
