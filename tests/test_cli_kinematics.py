@@ -5,6 +5,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 from armscript.interpreter.cli import main
 
@@ -97,3 +99,17 @@ def test_installed_entry_point_version_and_help():
     assert out.returncode == 0 and out.stdout.startswith("armscript ")
     helped = subprocess.run([sys.executable, "-m", "armscript.interpreter", "--help"], capture_output=True, text=True)
     assert helped.returncode == 0 and "fk" in helped.stdout and "ik" in helped.stdout
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["fk", "0", "0", "0", "1e400"], "argument J"),
+    (["ik", "nan", "0", "0"], "argument X Y Z"),
+    (["ik", "200", "0", "100", "--pitch", "inf"], "argument --pitch"),
+    (["reach", "--z", "nan", "--pitch", "-60"], "argument --z"),
+    (["run", "programs/draw.arm", "--emulator-speed", "nan"], "argument --emulator-speed"),
+    (["animate", "programs/draw.arm", "--fps", "inf"], "argument --fps"),
+])
+def test_a_number_that_is_not_finite_is_bad_usage_at_its_option(capsys, argv, option):
+    # nan and inf reached the kinematics (a base "at nan°") or drew an empty picture
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and option in err and "not a finite number" in err and not out

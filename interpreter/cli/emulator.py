@@ -10,6 +10,8 @@ import threading
 
 from armscript.robot.errors import UsageError
 
+from .args import finite_float
+
 
 def register(sub) -> None:
     em = sub.add_parser("emulator", help="serve an emulated Dynamixel servo chain on a pseudo-terminal",
@@ -19,7 +21,7 @@ def register(sub) -> None:
     em.add_argument("--faults", metavar="SPEC", help="e.g. drop=0.05,silence=12@3,overload=11@5,unplug@9,seed=1")
     em.add_argument("--servos", default="11-15", metavar="IDS", help="IDs: 11-15 or 11,12,15 (default 11-15)")
     em.add_argument("--initial", metavar="TICKS", help="start positions, one per servo: 2048,1396,2700,2048,3159")
-    em.add_argument("--speed", type=float, default=1.0, metavar="N", help="run N times faster than real time")
+    em.add_argument("--speed", type=finite_float, default=1.0, metavar="N", help="run N times faster than real time")
     em.add_argument("--factory", action="store_true",
                     help="start at the servos' factory settings (57,600 bps) instead of the OpenManipulator-X's "
                          "1 Mbps; the IDs are still --servos")

@@ -18,6 +18,8 @@ import numpy as np
 
 from armscript.robot.errors import UsageError
 
+from .args import finite_float
+
 STEPS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)  # mm for the tool and the gripper, deg for pitch and joints
 DEFAULT_STEP = 3  # 5 mm / 5 deg
 WATCH_S = 0.25  # while limp, the pose is read (and shown when it changed) this often
@@ -38,7 +40,7 @@ def _add_port_options(p) -> None:
     p.add_argument("--robot", metavar="PROFILE", help="robot profile (a built-in name or a .toml file); default: "
                    "the program's `robot` line (teach), else openmanipulator-x")
     p.add_argument("--baud", type=int, help="baud rate (default: the profile's, 1,000,000)")
-    p.add_argument("--step", type=float, default=STEPS[DEFAULT_STEP], metavar="MM",
+    p.add_argument("--step", type=finite_float, default=STEPS[DEFAULT_STEP], metavar="MM",
                    help=f"the first step, mm (and deg): one of {', '.join(f'{s:g}' for s in STEPS)} (default 5)")
 
 

@@ -14,12 +14,14 @@ from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, refuse_overwriting
 from armscript.robot.model import base_direction_help, format_intervals_deg
 
+from .args import finite_float
+
 
 def register(sub) -> None:
     fk = sub.add_parser("fk", help="forward kinematics: tool position and pitch from four joints",
                         description="Tool position (mm) and pitch (deg) for joint values: ticks by "
                         "default, radians with --rad.")
-    fk.add_argument("joints", nargs=4, type=float, metavar="J", help="joint 1-4 value (ticks, or rad with --rad)")
+    fk.add_argument("joints", nargs=4, type=finite_float, metavar="J", help="joint 1-4 value (ticks, or rad with --rad)")
     fk.add_argument("--rad", action="store_true", help="the joint values are radians")
     fk.add_argument("--json", action="store_true", help="print JSON with every frame")
     fk.add_argument("--robot", default="openmanipulator-x", help="profile name or .toml path")
@@ -28,8 +30,8 @@ def register(sub) -> None:
     ik = sub.add_parser("ik", help="inverse kinematics: joints and ticks for a tool position",
                         description="Joint angles and ticks for a tool point X Y Z (mm) at a gripper "
                         "pitch; exit 1 with the reason and the reachable pitches when there is none.")
-    ik.add_argument("xyz", nargs="*", type=float, metavar="X Y Z", help="target in mm (robot frame)")
-    ik.add_argument("--pitch", type=float, default=0.0, metavar="DEG",
+    ik.add_argument("xyz", nargs="*", type=finite_float, metavar="X Y Z", help="target in mm (robot frame)")
+    ik.add_argument("--pitch", type=finite_float, default=0.0, metavar="DEG",
                     help="gripper pitch: 0 horizontal, -90 pointing down (default 0)")
     ik.add_argument("--elbow", choices=["up", "down"], default="up")
     ik.add_argument("--json", action="store_true")

@@ -10,6 +10,8 @@ import numpy as np
 from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, check_path, refuse_overwriting
 
+from .args import finite_float
+
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
@@ -30,8 +32,8 @@ def register(sub) -> None:
     an = sub.add_parser("animate", help="an animated GIF of the arm moving through the program")
     an.add_argument("program", metavar="PROG.arm")
     an.add_argument("-o", "--output", required=True, metavar="OUT.gif")
-    an.add_argument("--fps", type=float, default=10.0, help="frames per second the GIF plays (default 10)")
-    an.add_argument("--every", type=float, metavar="S",
+    an.add_argument("--fps", type=finite_float, default=10.0, help="frames per second the GIF plays (default 10)")
+    an.add_argument("--every", type=finite_float, metavar="S",
                     help="a frame every S seconds of program time (default 1 / fps: real time; more is faster and "
                          "smaller; at most 1,200 frames in all)")
     an.add_argument("--quiet", action="store_true", help="no progress on standard error")
@@ -41,8 +43,8 @@ def register(sub) -> None:
                         description="Where the tool can be at height z with the gripper at a pitch: so a user "
                         "can see why a drawing does not fit.")
     rc.add_argument("program", nargs="?", metavar="PROG.arm", help="draw this program's points on it")
-    rc.add_argument("--z", type=float, required=True, metavar="MM")
-    rc.add_argument("--pitch", type=float, default=0.0, metavar="DEG")
+    rc.add_argument("--z", type=finite_float, required=True, metavar="MM")
+    rc.add_argument("--pitch", type=finite_float, default=0.0, metavar="DEG")
     rc.add_argument("--elbow", choices=["up", "down"], default="up")
     rc.add_argument("--robot", default="openmanipulator-x")
     rc.add_argument("-o", "--output", default="reach.png", metavar="OUT.png|svg|pdf")

@@ -10,6 +10,8 @@ from pathlib import Path
 from armscript.robot.errors import ArmError, UsageError
 from armscript.robot.files import check_path, refuse_overwriting
 
+from .args import finite_float
+
 #: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 
@@ -34,7 +36,7 @@ def register(sub) -> None:
     rn.add_argument("--emulator-exact-reads", metavar="FILE.npz",
                     help="the built-in emulator writes the exact positions behind every read (`arm emulator "
                          "--exact-reads`): with --log, what the servos and the tool did between the ticks")
-    rn.add_argument("--emulator-speed", type=float, default=1.0, metavar="N",
+    rn.add_argument("--emulator-speed", type=finite_float, default=1.0, metavar="N",
                     help="run the built-in emulator and the stream N times faster than real time")
     rn.add_argument("--log", metavar="RUN.npz", help="save every goal sent and every position read")
     rn.add_argument("--release", action="store_true", help="turn torque off at the end (default: hold)")

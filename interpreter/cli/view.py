@@ -8,6 +8,8 @@ from pathlib import Path
 from armscript.robot.errors import UsageError
 from armscript.robot.files import check_path, refuse_overwriting, write_text_atomic
 
+from .args import finite_float
+
 SIZE_WARNING_BYTES = 20 * 1024 * 1024
 
 
@@ -22,7 +24,7 @@ def register(sub) -> None:
     vw.add_argument("program", metavar="PROG.arm")
     vw.add_argument("-o", "--output", metavar="PLAN.html", help="where to write it (default: PROG.html beside the program)")
     vw.add_argument("--log", metavar="RUN.npz", help="a run log (`arm run --log`) to show over the plan")
-    vw.add_argument("--every", type=float, metavar="S",
+    vw.add_argument("--every", type=finite_float, metavar="S",
                     help="a frame every S seconds of program time (default 0.05; at most 4,000 frames in all)")
     vw.set_defaults(handler=run_view)
 
