@@ -152,6 +152,10 @@ class DynamixelBus:
         try:
             opened = self.port.openPort()
         except Exception as exc:  # pyserial's SerialException, OSError
+            if "Inappropriate ioctl" in str(exc) or getattr(exc, "errno", None) == errno.ENOTTY:
+                raise BusError(f"{self.port_path} is not a serial port (it takes no baud rate)",
+                               help="give the U2D2's device, such as /dev/ttyUSB0: run `arm ports` to see the ports"
+                               ) from None
             raise BusError(f"could not open {self.port_path}: {exc}",
                            help="is another program using the port? run `arm ports` to see the ports") from None
         if not opened or not self.port.setBaudRate(self.baud):

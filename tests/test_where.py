@@ -56,6 +56,9 @@ def test_where_without_a_port_reads_the_built_in_emulator_and_bad_input_is_an_er
     home = json.loads(proc.stdout)
     assert np.allclose(home["joints_deg"], np.degrees(ROBOT.profile.home_rad), atol=0.1)
     assert arm("where", "--port", "/dev/no-such-port").returncode == 1
+    # a device that is not a serial port is named as such, not "is another program using the port?"
+    not_serial = arm("where", "--port", "/dev/null")
+    assert not_serial.returncode == 1 and "not a serial port" in not_serial.stderr and "arm ports" in not_serial.stderr
     assert arm("where", "--baud", "12").returncode == 2
 
 
