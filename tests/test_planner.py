@@ -383,3 +383,17 @@ def test_a_stroke_out_of_reach_in_a_task_is_reported_at_the_stroke_and_its_call(
     errors = [d for d in dry_run(checked.program).diagnostics if d.severity == "error"]
     assert [(d.code, d.span.line) for d in errors] == [("E0401", 6)]  # the stroke, not `draw on paper {`
     assert any("called at" in n and ":12:" in n for n in errors[0].notes)
+
+
+def test_repeat_zero_is_checked_for_names_and_units_and_changes_nothing():
+    # its cube moves would empty A; its stroke would be drawn; its settings would apply: none is kept
+    text = (HEAD + "spot A at (150, -100)\nspot B at (225, 0)\nplace cube at A\npen holder at (60, -160, 45)\n"
+            "paper at z 15 mm\nrepeat 0 {\n  move cube A -> B\n  move cube A -> B\n  settings { speed 5 mm/s }\n}\n"
+            "move cube A -> B\npick pen\ndraw on paper {\n  repeat 0 { line (180, 0) -> (200, 0) }\n"
+            "  line (180, 10) -> (200, 10)\n}\nreturn pen\n")
+    checked = check(parse(text, "t.arm").program)
+    assert [d.code for d in checked.diagnostics] == ["W0017", "W0017"] and checked.ok
+    draws = [op for op in checked.program.ops if type(op).__name__ == "DrawOp"]
+    assert len(draws) == 1 and len(draws[0].strokes) == 1
+    moves = [op for op in checked.program.ops if type(op).__name__ == "MoveCubeOp"]
+    assert len(moves) == 1  # the cube on A was still there for the move after the repeat

@@ -129,6 +129,8 @@ CODES: dict[str, tuple[str, str]] = {
               "its pitch, elbow, profile and straight drags, at a tool speed. The help says which."),
     "W0016": ("a blend at a joint speed", "A line's `blend R` is timed by a tool speed; a line `at` a joint speed "
               "(deg/s) stops at each corner. Give its speed in mm/s to blend it."),
+    "W0017": ("a repeat that runs nothing", "`repeat 0 { ... }`: its body is checked for mistakes of names and "
+              "units, and never runs."),
 }
 
 

@@ -69,21 +69,33 @@ def probe_uncalled_tasks(ck: Checker) -> None:
     for name, task in ck.tasks.items():
         if ck.task_bindings[name].used or name in ck.cycle_tasks:
             continue
-        saved = (len(ck.ops), {k: list(v) for k, v in ck.stacks.items()}, dict(ck.emptied_at),
-                 ck.pen_held_since, dict(ck.settings), ck.commands_seen, len(ck.diagnostics))
         scopes = ck.scopes
         ck.scopes = [scopes[0], {p.text: Binding("param", Unknown(p.span), p.span, used=True)
                                  for p in task.params}]
         ck.frames.append(Frame(name, task.name.span, probe=True))
         try:
-            ck.block(task.body)
+            check_without_effect(ck, task.body)
         finally:
             ck.frames.pop()
             ck.scopes = scopes
-        n_ops, stacks, emptied, pen, settings, seen, n_diags = saved
+
+
+def check_without_effect(ck: Checker, body) -> None:
+    """Check ``body`` for mistakes of names and units (E01xx, E02xx) only, and keep nothing of
+    what it would do: its commands, the world (stacks, the pen), its settings and its steps. For
+    code that never runs as written: a task nothing calls, a `repeat 0`."""
+    saved = (len(ck.ops), {k: list(v) for k, v in ck.stacks.items()}, dict(ck.emptied_at),
+             ck.pen_held_since, dict(ck.settings), ck.commands_seen, len(ck.diagnostics), ck.steps,
+             None if ck.drawing is None else len(ck.drawing))
+    try:
+        ck.block(body)
+    finally:
+        n_ops, stacks, emptied, pen, settings, seen, n_diags, steps, strokes = saved
         del ck.ops[n_ops:]
+        if strokes is not None and ck.drawing is not None:
+            del ck.drawing[strokes:]
         ck.stacks, ck.emptied_at, ck.pen_held_since = stacks, emptied, pen
-        ck.settings, ck.commands_seen = settings, seen
+        ck.settings, ck.commands_seen, ck.steps = settings, seen, steps
         found = ck.diagnostics[n_diags:]
         del ck.diagnostics[n_diags:]
         ck.diagnostics += [d for d in found if d.code[:3] in ("E01", "E02")]
@@ -92,6 +104,10 @@ def probe_uncalled_tasks(ck: Checker) -> None:
 def repeat(ck: Checker, s):
     n = ck.count(s.count, "a repeat count")
     if n == 0:
+        ck.warn("W0017", "this repeat runs nothing", s.count.span, "0 times",
+                help="its body is checked for mistakes of names and units, and never runs; remove it, or "
+                     "give it a count")
+        check_without_effect(ck, s.body)
         return
     start = ck.steps
     ck.block(s.body)
