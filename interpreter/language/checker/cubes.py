@@ -95,7 +95,12 @@ def _flip_angle(ck: Checker, e, span) -> float:
         ck.err("E0211", "a cube flips in quarter turns", e.span, f"{math.degrees(angle):g}° is not a multiple of 90°",
                help="flip by 90, 180 or 270 deg (negative: away from the robot)")
         raise Abort
-    return round(quarter) * math.pi / 2
+    turns = round(quarter)
+    if turns and turns % 4 == 0:
+        ck.warn("W0010", f"flips by {math.degrees(angle):g}°: the cube ends as it was", e.span,
+                "whole turns", help="a whole turn moves the cube through every side and back: flip by 90, 180 or "
+                                    "270 deg to turn it, or drop the flip")
+    return turns * math.pi / 2
 
 
 def _move_stack_top(ck: Checker, src: str, dst: str, span: Span) -> None:
