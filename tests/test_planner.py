@@ -397,3 +397,12 @@ def test_repeat_zero_is_checked_for_names_and_units_and_changes_nothing():
     assert len(draws) == 1 and len(draws[0].strokes) == 1
     moves = [op for op in checked.program.ops if type(op).__name__ == "MoveCubeOp"]
     assert len(moves) == 1  # the cube on A was still there for the move after the repeat
+
+
+def test_the_arm_into_the_paper_after_drawing_names_the_pens_lift_not_the_clearance():
+    from pathlib import Path
+
+    path = Path(__file__).parent / "programs" / "invalid" / "E0408_pen_lift_too_low.arm"
+    checked = check(parse(path.read_text(), str(path)).program)
+    (hit,) = [d for d in dry_run(checked.program).diagnostics if d.code == "E0408"]
+    assert "the paper" in hit.message and "`pen lift`" in hit.help and "`clearance`" not in hit.help

@@ -25,6 +25,7 @@ import numpy as np
 
 from armscript.robot import collision as col
 
+from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error
 
 if TYPE_CHECKING:  # the planner uses this module's probes, so no import of it at run time
@@ -334,8 +335,12 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                              "it " + describe(hit, margin).removeprefix(f"the {CARRIED} "),
                              help=f"leave it room: {room}, or a higher `clearance`", notes=tuple(notes)))
         elif kind == "object":
+            # over the paper the room between strokes and after the last is the pen's lift, not `clearance`
+            pen_over_paper = hit.words == "the paper" and isinstance(checked.ops[seg.op_index],
+                                                                      (O.DrawOp, O.ReturnPenOp))
+            higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
-                             help="give it more room: a higher `clearance`, the other `elbow`, or a `move to` "
+                             help=f"give it more room: a higher {higher}, the other `elbow`, or a `move to` "
                                   "a point clear of it first", notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
