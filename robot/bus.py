@@ -13,6 +13,7 @@ import errno
 import glob
 import os
 import select
+import stat
 import time
 from dataclasses import dataclass
 
@@ -83,14 +84,11 @@ def is_pseudo_terminal(path: str) -> bool:
     """Whether ``path`` is a pseudo-terminal (Linux's Unix98 ptys, /dev/pts/N: majors 136-143): a
     software peer such as `arm emulator` in another terminal, or a bridge to a remote port, which
     the OS can deschedule like any process. A U2D2 is a USB serial device (ttyUSB, ttyACM)."""
-    import stat
-
     try:
         info = os.stat(path)
     except OSError:
         return False
-    return stat.S_ISCHR(info.st_mode) and (136 <= os.major(info.st_rdev) <= 143
-                                           or os.path.realpath(path).startswith("/dev/pts/"))
+    return stat.S_ISCHR(info.st_mode) and 136 <= os.major(info.st_rdev) <= 143
 
 
 def no_answer_help(silent: list[int], ids: list[int]) -> str:
@@ -447,4 +445,5 @@ def list_ports() -> list[dict]:
 
 
 __all__ = ["EMULATOR_REPLY_MARGIN_MS", "BusError", "DynamixelBus", "PatientPortHandler", "ServoState",
-           "is_pseudo_terminal", "latency_timer_warnings", "list_ports", "auto_port", "no_answer_help", "HW_ERROR_NAMES"]
+           "is_pseudo_terminal", "latency_timer_warnings", "list_ports", "auto_port", "no_answer_help",
+           "HW_ERROR_NAMES"]

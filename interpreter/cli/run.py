@@ -309,6 +309,7 @@ def open_bus(robot, port_arg: str | None, baud: int | None, emulator_note: str, 
 
     chain = None
     port = resolve_port(port_arg)
+    software = port is not None and is_pseudo_terminal(port)
     if port is None:
         emulator.setdefault("ideal", False)
         emulator.setdefault("faults", None)
@@ -316,10 +317,10 @@ def open_bus(robot, port_arg: str | None, baud: int | None, emulator_note: str, 
         chain = _EmulatorProcess(robot, **emulator)
         port = chain.port
         sys.stderr.write(emulator_note.format(port=port) + "\n")
-    elif not is_pseudo_terminal(port):
+        software = True
+    elif not software:
         for w in latency_timer_warnings():
             sys.stderr.write(f"warning: {w}\n")
-    software = chain is not None or is_pseudo_terminal(port)
     bus = DynamixelBus(port, robot.profile, baud=baud, reply_margin_ms=EMULATOR_REPLY_MARGIN_MS if software else 0.0)
     return bus, chain
 

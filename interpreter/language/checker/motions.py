@@ -9,6 +9,7 @@ import numpy as np
 from .. import ops as O
 from .. import units as U
 from .core import Abort, Checker
+from .settings import ZERO_GRIP_FORCE_HELP
 from .values import Scalar, Unknown
 
 
@@ -57,7 +58,7 @@ def grip(ck: Checker, s):
         raise Abort
     if force == 0 and s.force is not None:
         ck.err("E0207", "grip force must be more than 0 %", s.force.span, "this is 0 %",
-               help="the gripper closes by its current: at 0 % it does not move and holds nothing")
+               help=ZERO_GRIP_FORCE_HELP)
         raise Abort
     if ck.pen_held_since is not None and s.mode == "open":
         ck.err("E0311", "opening the gripper drops the pen", s.span, "the pen is held",

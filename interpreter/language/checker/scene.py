@@ -9,7 +9,7 @@ import difflib
 from .. import ast
 from .. import ops as O
 from .core import MAX_CUBES_PER_SPOT, Abort, Checker
-from .settings import SETTINGS, example_value
+from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
 
 
 def cube_decl(ck: Checker, s):
@@ -107,7 +107,7 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
             raise Abort
         if item.key == "grip force" and value == 0:
             ck.err("E0207", "`grip force` must be more than 0 %", item.value.span, "this is 0 %",
-                   help="the gripper closes by its current: at 0 % it does not move and holds nothing")
+                   help=ZERO_GRIP_FORCE_HELP)
             raise Abort
     ck.settings[item.key] = value
     ck.setting_spans[item.key] = item.span

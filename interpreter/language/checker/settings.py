@@ -39,6 +39,9 @@ SETTINGS: dict[str, SettingSpec] = {
                                     "(default: the robot profile's, 5 mm)"),
 }
 
+#: why a grip force of 0 % is refused, in the settings and on a `grip ... force`
+ZERO_GRIP_FORCE_HELP = "the gripper closes by its current: at 0 % it does not move and holds nothing"
+
 KIND_DIMS = {"length": U.LENGTH, "angle": U.ANGLE, "time": U.TIME, "speed": U.SPEED,
               "angular speed": U.ANGULAR_SPEED, "percent": U.PERCENT}
 

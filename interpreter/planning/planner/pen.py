@@ -255,31 +255,27 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
             ramps: tuple[bool, bool] = (False, False), vertex_pitches=None) -> tuple[np.ndarray, float]:
     """Draw one line or arc from where the pen is; returns its end and length."""
     with _at(ctx, stroke):  # diagnostics point at the stroke's own line
-        return _stroke_as_op(ctx, stroke, pitch, motion, ramps, vertex_pitches)
-
-
-def _stroke_as_op(ctx: PlanContext, stroke, pitch: float, motion: O.Motion, ramps, vertex_pitches):
-    start = len(ctx.out.segments)
-    if isinstance(stroke, O.LineOp):
-        pts = stroke.points_mm
-        if stroke.closed:
-            pts = np.vstack([pts, pts[:1]])
-        blend = line_blend_mm(stroke)
-        if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
-            return _blended_strokes(ctx, [stroke], pitch, motion)
-        if blend > 0 and len(pts) > 2 and not motion.speed_mm_s and stroke.motion.blend_mm:
-            ctx.warn("W0016", "this line's corners are not blended", "`at` a joint speed",
-                     help="a blend is timed by a tool speed: give the line's speed in mm/s (`at 20 mm/s`), or "
-                          "drop `blend`; at a joint speed it stops at each corner")
-        total = 0.0
-        for k, p in enumerate(pts[1:]):
-            here, _ = ctx.tool()
-            total += float(np.linalg.norm(p - here))
-            ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line")
-        if stroke.motion.command_s is not None:  # `in T`: the whole line, every leg
-            ctx.fit_segments(start, stroke.motion.command_s, "line")
-        return pts[-1], total
-    return _arc(ctx, stroke, pitch, motion, ramps)
+        start = len(ctx.out.segments)
+        if isinstance(stroke, O.LineOp):
+            pts = stroke.points_mm
+            if stroke.closed:
+                pts = np.vstack([pts, pts[:1]])
+            blend = line_blend_mm(stroke)
+            if blend > 0 and vertex_pitches is None and len(pts) > 2 and motion.speed_mm_s:
+                return _blended_strokes(ctx, [stroke], pitch, motion)
+            if blend > 0 and len(pts) > 2 and not motion.speed_mm_s and stroke.motion.blend_mm:
+                ctx.warn("W0016", "this line's corners are not blended", "`at` a joint speed",
+                         help="a blend is timed by a tool speed: give the line's speed in mm/s (`at 20 mm/s`), or "
+                              "drop `blend`; at a joint speed it stops at each corner")
+            total = 0.0
+            for k, p in enumerate(pts[1:]):
+                here, _ = ctx.tool()
+                total += float(np.linalg.norm(p - here))
+                ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line")
+            if stroke.motion.command_s is not None:  # `in T`: the whole line, every leg
+                ctx.fit_segments(start, stroke.motion.command_s, "line")
+            return pts[-1], total
+        return _arc(ctx, stroke, pitch, motion, ramps)
 
 
 def _chains(stroke) -> bool:
