@@ -33,7 +33,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0023": ("statement not understood", "No statement starts like this; see docs/language.md."),
     # names
     "E0101": ("name is not defined", "A name used before it is defined (or misspelt); the help suggests a close one."),
-    "E0102": ("name is already defined", "Names are defined once: spots, lets, tasks and parameters share one space."),
+    "E0102": ("name is already defined", "Names are defined once: spots, lets, tasks and parameters share one space. "
+              "The robot, `cube size`, the pen holder, the paper and the plate are declared once."),
     "E0103": ("wrong number of arguments", "A call gives a task more or fewer arguments than its parameters."),
     "E0104": ("tasks call each other in a cycle", "Recursion is refused: every call is unrolled before the arm moves."),
     "E0105": ("not a task", "Only tasks can be called with `name(...)`."),
@@ -82,7 +83,7 @@ CODES: dict[str, tuple[str, str]] = {
               "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "
               "own, and every motion needs at least one control period."),
     "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
-              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate. Move it."),
+              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the base. Move it."),
     "E0401": ("out of reach", "A target, or a sample along a motion, that no joint angles reach at the pitch and "
               "elbow asked; the label says by how much, the help which pitches would work there."),
     "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "
@@ -132,6 +133,8 @@ CODES: dict[str, tuple[str, str]] = {
               "(deg/s) stops at each corner. Give its speed in mm/s to blend it."),
     "W0017": ("a repeat that runs nothing", "`repeat 0 { ... }`: its body is checked for mistakes of names and "
               "units, and never runs."),
+    "W0018": ("a drawing that draws nothing", "A `draw on paper { }` with no line or arc (also none from the tasks "
+              "and repeats in it): the arm does nothing for it."),
 }
 
 

@@ -83,7 +83,7 @@ def paper_object(checked) -> SceneObject | None:
     from ..language import ops as O
 
     z = checked.scene.paper_z_mm
-    drawings = [op for op in checked.ops if isinstance(op, O.DrawOp)]
+    drawings = [op for op in checked.ops if isinstance(op, O.DrawOp) and op.strokes]
     if z is None or not drawings:
         return None
     from .planner.pen import drawing_points
@@ -379,7 +379,23 @@ def declaration_diagnostics(checked) -> list[Diagnostic]:
     """Scenes that cannot exist: spots whose cubes overlap, a spot on the robot's base, under the
     plate or the paper; a pen holder on the base, on a spot's cubes or on the plate. Each is an
     error at the (later) declaration."""
-    return _spot_diagnostics(checked) + _holder_diagnostics(checked)
+    return _spot_diagnostics(checked) + _holder_diagnostics(checked) + _plate_diagnostics(checked)
+
+
+def _plate_diagnostics(checked) -> list[Diagnostic]:
+    plate = checked.scene.plate
+    model = checked.robot.profile.collision
+    base = next((link for link in model.links if link.name == "base"), None) if model else None
+    if plate is None or base is None:
+        return []
+    off = float(np.hypot(plate.center_mm[0], plate.center_mm[1]))
+    reach = plate.radius_mm + KNOB_RADIUS_MM  # its knob stands on the edge
+    if off >= base.radius_mm + reach:
+        return []
+    return [error("E0313", "the plate is on the robot's base", plate.span,
+                  f"its edge and knob come within {max(off - reach, 0.0):.0f} mm of the base axis; the base is "
+                  f"{base.radius_mm:g} mm wide around it",
+                  help=f"move its centre at least {base.radius_mm + reach + 5:.0f} mm from (0, 0), or make it smaller")]
 
 
 def _holder_diagnostics(checked) -> list[Diagnostic]:

@@ -73,6 +73,10 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
         return cached
     p = plan(checked)
     s = sample(p, checked.robot)
+    scene = collisions.declaration_diagnostics(checked)
+    if any(d.is_error for d in scene):  # a scene that cannot exist: the arm's sweep through it would only echo it
+        checked._dry_run = DryRun(p, s, list(p.diagnostics) + scene, None)
+        return checked._dry_run
     rounded = None
     if round_ahead:
         pool = ThreadPoolExecutor(1, thread_name_prefix="armscript-rounding")
@@ -94,7 +98,7 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
         plan_diags = again.diagnostics
         current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot))
                    if _op_of(by_span, d) not in skip]
-    diags = list(plan_diags) + collisions.declaration_diagnostics(checked) + final + current
+    diags = list(plan_diags) + scene + final + current
     failed = _failed_ops(by_span, diags)
     diags += _limit_warnings(p, s, checked.robot, failed)
     result = DryRun(p, s, diags, rounded)
@@ -331,7 +335,7 @@ def summary(checked) -> str:
     margin = np.minimum(s.q - lim[:, 0], lim[:, 1] - s.q).min(axis=0)
     closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
     motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
-    return f" — {motions} motions, {s.t_s[-1]:.1f} s, {len(s):,} samples; closest to the joint limits: {closest}"
+    return f" — {motions} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; closest to the joint limits: {closest}"
 
 
 def explain(checked) -> list[str]:

@@ -141,6 +141,7 @@ class Checker:
         self.drawing: list | None = None  # the strokes of the `draw` being checked (its body, its calls)
         self.paper_z = None
         self.plate = None
+        self.scene_decls: dict[str, Span] = {}  # `cube size`, `pen holder`, `paper`, `plate`: where each is declared
         self.commands_seen = False
         self.cycle_tasks: set[str] = set()
         self.initial_counts: dict[str, int] = {}
@@ -155,6 +156,9 @@ class Checker:
 
     def warn(self, code, message, span, label="", help=None, notes=()):
         self.diagnostics.append(warning(code, message, span, label, notes=tuple(notes) + self._notes(), help=help))
+
+    def error_count(self) -> int:
+        return sum(d.is_error for d in self.diagnostics)
 
     @property
     def call_stack(self) -> tuple:
@@ -500,6 +504,17 @@ class Checker:
             self.err("E0109", f"`{keyword_of(s)}` describes the initial scene", s.span, "after the first task",
                      help="declare the scene before the first command")
             raise Abort
+
+    def declare_once(self, s) -> None:
+        """Record a scene declaration a program makes at most once (the second is ``E0102``).
+        Call it before evaluating the declaration, so that one with a bad value still counts."""
+        word = keyword_of(s)
+        first = self.scene_decls.get(word)
+        if first is not None:
+            self.err("E0102", f"`{word}` is declared twice", s.span, "declared again here",
+                     related=((first, "first declared here"),), help=f"keep one `{word}` line")
+            raise Abort
+        self.scene_decls[word] = s.span
 
     def spot(self, name: ast.Name) -> O.Spot:
         b = None

@@ -14,6 +14,9 @@ from .cubes import require_free_gripper
 
 def pick_pen(ck: Checker, s):
     if ck.pen_holder is None:
+        if "pen holder" in ck.scene_decls:  # declared, with an error of its own: the pen is taken as held
+            ck.pen_held_since = s.span
+            raise Abort
         ck.err("E0306", "there is no pen holder", s.span, "nothing to pick",
                help="declare it: `pen holder at (x, y, z)`")
         raise Abort
@@ -37,6 +40,8 @@ def return_pen(ck: Checker, s):
 
 def draw(ck: Checker, s):
     if ck.paper_z is None:
+        if "paper" in ck.scene_decls:  # declared, with an error of its own
+            raise Abort
         ck.err("E0307", "there is no paper", s.span, "drawing on nothing", help="declare it: `paper at z 15 mm`")
         raise Abort
     if ck.pen_held_since is None:
@@ -50,10 +55,16 @@ def draw(ck: Checker, s):
                help="call the task's strokes without their own `draw`, or call the task outside the drawing")
         raise Abort
     ck.drawing = strokes  # its lines and arcs, also those of the tasks and repeats inside it
+    errors_before = ck.error_count()
     try:
         ck.block(s.body)
     finally:
         ck.drawing = None
+    if not strokes:
+        if ck.error_count() == errors_before:  # (not when its strokes had errors of their own)
+            ck.warn("W0018", "the drawing draws nothing", s.span, "no line or arc",
+                    help="add strokes (`line ... -> ...`, `arc ...`), or remove the drawing")
+        return
     pen_motion = O.Motion(ck.settings["pen pitch"], False, ck.settings["elbow"] == "up", None,
                           ck.settings["speed"], None, ck.settings["profile"], ck.settings["ramp"] / 100, True)
     ck.command(O.DrawOp(s.span, ck.call_stack, tuple(strokes), ck.settings["pen lift"],
@@ -74,6 +85,8 @@ arc = line
 
 def rotate_plate(ck: Checker, s):
     if ck.plate is None:
+        if "plate" in ck.scene_decls:  # declared, with an error of its own
+            raise Abort
         ck.err("E0305", "there is no plate", s.span, "nothing to turn",
                help="declare it: `plate center (x, y, z) radius R knob height H`")
         raise Abort

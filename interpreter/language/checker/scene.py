@@ -14,6 +14,7 @@ from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
 
 def cube_decl(ck: Checker, s):
     ck.before_scene_change(s)
+    ck.declare_once(s)
     size = ck.scalar(s.size, "length", positive=True, allow_zero=False)
     g = ck.robot.profile.gripper
     if size > g.opening_mm[1]:
@@ -46,20 +47,32 @@ def place_decl(ck: Checker, s):
 
 def pen_holder_decl(ck: Checker, s):
     ck.before_scene_change(s)
+    ck.declare_once(s)
     ck.pen_holder = ck.point(s.at, size=3)
     ck.pen_holder_span = s.span
 
 
 def paper_decl(ck: Checker, s):
     ck.before_scene_change(s)
-    ck.paper_z = ck.scalar(s.z, "length")
+    ck.declare_once(s)
+    z = ck.scalar(s.z, "length")
+    if z < 0:
+        ck.err("E0207", "the paper is below the table", s.z.span, f"z {z:g} mm",
+               help="the table is z 0: paper on the table is `paper at z 0 mm`, on a board the board's height")
+        raise Abort
+    ck.paper_z = z
 
 
 def plate_decl(ck: Checker, s):
     ck.before_scene_change(s)
+    ck.declare_once(s)
     center = ck.point(s.center, size=3)
     radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
-    knob = ck.scalar(s.knob_height, "length", positive=True)
+    knob = ck.scalar(s.knob_height, "length", positive=True, allow_zero=False)
+    if center[2] <= 0:
+        ck.err("E0207", "the plate's top is not above the table", s.center.span, f"z {center[2]:g} mm",
+               help="the centre's z is the height of the plate's top: e.g. `plate center (220, 0, 30) ...`")
+        raise Abort
     ck.plate = O.Plate(center, radius, knob, s.span)
 
 

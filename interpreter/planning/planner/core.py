@@ -230,7 +230,7 @@ class PlanContext:
             whole[big] -= 1
         for seg, n in zip(moving, whole):
             seg.duration_s = n * self.period
-        self.explain(f"`in {seconds:g} s` is the whole {what}: its {len(moving)} motions fitted to "
+        self.explain(f"`in {seconds:g} s` is the whole {what}: its {len(moving)} motion{'s' if len(moving) != 1 else ''} fitted to "
                      f"{periods * self.period:.2f} s (planned {planned.sum():.2f} s)" +
                      (f", grips and holds {fixed:.2f} s" if fixed else ""))
 
