@@ -121,3 +121,15 @@ def test_a_letter_beyond_ascii_in_a_name_says_how_names_are_spelled():
     # a symbol is still just removed
     (symbol,) = [d for d in parse('robot "openmanipulator-x"\nlet x = 3 @\n', "t.arm").diagnostics if d.code == "E0001"]
     assert "comments start with" in symbol.help
+
+
+def test_a_relative_move_out_of_reach_names_its_own_pitch_and_that_pitch_makes_it_check():
+    # `up` and `move by` keep the tool's pitch: the settings' pitch would change nothing
+    for command in ("up 120 mm", "move by (0, 0, 120)"):
+        src = ('robot "openmanipulator-x"\nsettings { pitch -90 deg }\nmove to (200, 0, 100) pitch -45 deg\n'
+               f"{command}\n")
+        (found,) = [d for d in errors(src) if d.code == "E0401"]
+        word = command.split(" (")[0].split(" 1")[0]
+        assert f"a `pitch` on the `{word}`" in found.help, found.help
+        pitch = re.search(r"to (-?\d+)°", found.help).group(1)
+        assert errors(src.replace(command, f"{command} pitch {pitch} deg")) == [], (command, pitch)

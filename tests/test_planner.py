@@ -318,6 +318,17 @@ def test_up_and_down_keep_the_pitch_the_tool_has():
     assert pitch[ends[3]] == pytest.approx(-60.0, abs=1e-6)  # unless the command says otherwise
 
 
+def test_move_by_keeps_the_pitch_the_tool_has_like_up_and_down():
+    # at the settings' -90° the second target is out of reach; at the tool's own 0° it is not
+    prog, d = planned("settings { pitch -90 deg }\nmove to (250, 0, 150) pitch 0 deg\nmove by (0, 20, 0)\n"
+                      "move by (0, -20, -20) straight\nmove by (0, 0, 10) pitch -30 deg\n")
+    tool, pitch = prog.robot.fk(d.samples.q)
+    ends = [np.flatnonzero(d.samples.segment == i)[-1] for i in range(len(d.plan.segments))]
+    assert np.allclose(pitch[ends[:3]], 0.0, atol=1e-6)
+    assert np.allclose(tool[ends[1]], (250, 20, 150), atol=1e-6)  # where the tool was, plus the delta
+    assert pitch[ends[3]] == pytest.approx(-30.0, abs=1e-6)  # unless the command says otherwise
+
+
 def test_a_flip_short_of_a_quarter_turn_is_let_go_above_its_tilted_edge():
     from armscript.interpreter.planning.planner.cubes import release_lift_mm
 

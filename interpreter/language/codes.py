@@ -135,6 +135,8 @@ CODES: dict[str, tuple[str, str]] = {
               "units, and never runs."),
     "W0018": ("a drawing that draws nothing", "A `draw on paper { }` with no line or arc (also none from the tasks "
               "and repeats in it): the arm does nothing for it."),
+    "W0019": ("a move that goes nowhere", "`move by (0, 0, 0)`, `up 0 mm`, `down 0 mm`: the arm stays where it is; "
+              "`wait T` waits."),
 }
 
 

@@ -50,6 +50,7 @@ class MoveToOp(Op):
 class MoveByOp(Op):
     delta_mm: np.ndarray = None
     motion: Motion = None
+    word: str = "move by"  # the command as written: `move by`, `up` or `down`
 
 
 @dataclass(frozen=True)

@@ -18,10 +18,10 @@ from armscript.robot import kinematics as kin
 from armscript.robot import rounding
 from armscript.robot.model import common_intervals, describe_status, format_intervals_deg, nearest_pitch_deg
 
-from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
 from . import collisions
 from .planner import Plan, plan
+from .planner.core import pitch_setting_for
 from .sampler import Samples, sample
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches
@@ -292,9 +292,8 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     seg_index = int(s.segment[row])
     seg = p.segments[seg_index]
     elbow = "up" if seg.elbow_up else "down"
-    drawing = isinstance(p.ops[seg.op_index], O.DrawOp) if seg.op_index < len(p.ops) else False
-    setting = "`pen pitch` (in `settings`: the pen uses it, not `pitch`)" if drawing else \
-        "`pitch` (on the command or in `settings`)"
+    op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
+    setting = pitch_setting_for(op) or "`pitch` (on the command or in `settings`)"
     rows = np.flatnonzero(s.segment == seg_index)
     rows = rows[np.linspace(0, rows.size - 1, min(rows.size, PITCH_HELP_POINTS)).astype(int)]
     common = common_intervals(robot.pitch_intervals(s.target_mm[rows], elbow))

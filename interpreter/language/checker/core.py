@@ -565,7 +565,7 @@ class Checker:
                 if isinstance(opt.value, ast.Word):
                     pitch, auto = None, True
                 else:
-                    pitch, auto = self.scalar(opt.value, "angle"), False
+                    pitch, auto = self.pitch(opt.value), False
             elif opt.kind == "elbow":
                 elbow_up = opt.value.text == "up"
             elif opt.kind == "in":
@@ -616,6 +616,17 @@ class Checker:
         keep = keep_pitch_default and "pitch" not in seen
         return O.Motion(pitch, auto, elbow_up, duration, speed, joint_speed, profile, st["ramp"] / 100.0, straight,
                         keep, command_s, blend)
+
+    def pitch(self, e) -> float:
+        """A gripper pitch (rad), -180° to 180°: an orientation, so a larger angle is an error that
+        names the same pitch in range (the kinematics would take it modulo a turn, unsaid)."""
+        value = self.scalar(e, "angle")
+        if abs(value) > math.pi + 1e-9:
+            same = math.degrees(math.remainder(value, 2 * math.pi))
+            self.err("E0207", "a pitch is -180° to 180°", e.span, f"this is {math.degrees(value):g}°",
+                     help=f"it is the same pitch as {same:g}°: write `{same:g} deg`")
+            raise Abort
+        return value
 
     def unused_options(self, options, unused: dict, where: str, label: str = "not used") -> None:
         """W0015 for each of ``options`` the command does not use: ``unused`` maps an option's kind

@@ -19,20 +19,39 @@ def move_to(ck: Checker, s):
 
 
 def move_by(ck: Checker, s):
+    """``move by D``: to where the tool is plus D, keeping the pitch it has unless it says `pitch`
+    (as `up` and `down` do: a relative move of the tool, not a new orientation)."""
     delta = ck.point(s.delta, size=3)
-    ck.command(O.MoveByOp(s.span, ck.call_stack, delta, ck.motion(s.options, blends="straight")))
+    motion = ck.motion(s.options, keep_pitch_default=True, blends="straight")
+    _warn_if_still(ck, s, float(np.linalg.norm(delta)))
+    ck.command(O.MoveByOp(s.span, ck.call_stack, delta, motion))
 
 
 def up(ck: Checker, s):
-    d = ck.scalar(s.distance, "length")
-    ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, d]),
-                          ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")))
+    _vertical(ck, s, +1.0)
 
 
 def down(ck: Checker, s):
+    _vertical(ck, s, -1.0)
+
+
+def _vertical(ck: Checker, s, sign: float) -> None:
+    """``up d`` (sign +1) or ``down d`` (-1): straight, keeping the tool's pitch; d is 0 or more."""
+    word, other = ("up", "down") if sign > 0 else ("down", "up")
     d = ck.scalar(s.distance, "length")
-    ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, -d]),
-                          ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")))
+    if d < 0:
+        ck.err("E0207", f"`{word}` takes a distance of 0 or more", s.distance.span, f"this is {d:g} mm",
+               help=f"to go the other way write `{other} {-d:g} mm`")
+        raise Abort
+    motion = ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")
+    _warn_if_still(ck, s, d)
+    ck.command(O.MoveByOp(s.span, ck.call_stack, np.array([0.0, 0.0, sign * d]), motion, word))
+
+
+def _warn_if_still(ck: Checker, s, distance_mm: float) -> None:
+    if distance_mm == 0:
+        ck.warn("W0019", "the move goes nowhere", s.span, "by 0 mm",
+                help="remove it, or write `wait T` to wait")
 
 
 HOME_IS_A_POSE = {  # `home`'s options that its pose sets

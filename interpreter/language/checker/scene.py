@@ -105,6 +105,8 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
                    help=f"for example `{item.key} {spec.choices[0] if spec.kind == 'word' else example_value(spec)}`")
             raise Abort
         value = word
+    elif spec.kind == "angle":  # `pitch`, `pen pitch`
+        value = ck.pitch(item.value)
     else:
         value = ck.scalar(item.value, spec.kind, positive=spec.kind in ("length", "speed", "angular speed", "percent"),
                           allow_zero=item.key not in ("speed", "joint speed", "pen speed"))

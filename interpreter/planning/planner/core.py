@@ -237,11 +237,7 @@ class PlanContext:
     def pitch_setting(self) -> str:
         """The setting that governs the current op's pitch, as help text names it ('' when the
         planner chooses it, as for cube grasps)."""
-        if isinstance(self.op, (O.DrawOp, O.PickPenOp, O.ReturnPenOp)) or getattr(self.op, "on_paper", False):
-            return "`pen pitch` (in `settings`: the pen uses it, not `pitch`)"
-        if isinstance(self.op, (O.MoveToOp, O.MoveByOp, O.LineOp, O.ArcOp, O.HomeOp)):
-            return "`pitch` (on the command or in `settings`)"
-        return ""
+        return pitch_setting_for(self.op)
 
     def reachable(self, points, pitch: float, elbow_up: bool = True) -> bool:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
@@ -402,6 +398,19 @@ class PlanContext:
         if motion.keep_pitch:
             return self.tool()[1]
         return None if motion.pitch_auto else motion.pitch_rad
+
+
+def pitch_setting_for(op) -> str:
+    """What sets ``op``'s pitch, as help text names it: the `pen pitch` setting for the pen, the
+    command's own `pitch` for a relative move that keeps the tool's, else `pitch` on the command or
+    in the settings; '' when the planner chooses it (cube grasps, the plate's knob)."""
+    if isinstance(op, (O.DrawOp, O.PickPenOp, O.ReturnPenOp)) or getattr(op, "on_paper", False):
+        return "`pen pitch` (in `settings`: the pen uses it, not `pitch`)"
+    if isinstance(op, O.MoveByOp) and op.motion.keep_pitch:
+        return f"a `pitch` on the `{op.word}` (it keeps the tool's without one)"
+    if isinstance(op, (O.MoveToOp, O.MoveByOp, O.LineOp, O.ArcOp, O.HomeOp)):
+        return "`pitch` (on the command or in `settings`)"
+    return ""
 
 
 def fmt_point(p) -> str:

@@ -24,7 +24,7 @@ def move_to(ctx: PlanContext, op: O.MoveToOp, settle: bool = True):
 
 def move_by(ctx: PlanContext, op: O.MoveByOp, settle: bool = True):
     here, _ = ctx.tool()
-    _move_to(ctx, here + op.delta_mm, op.motion, "move by", settle)
+    _move_to(ctx, here + op.delta_mm, op.motion, op.word, settle)
 
 
 def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool = True) -> None:
