@@ -113,3 +113,28 @@ def test_a_number_that_is_not_finite_is_bad_usage_at_its_option(capsys, argv, op
     # nan and inf reached the kinematics (a base "at nan°") or drew an empty picture
     code, out, err = run(capsys, *argv)
     assert code == 2 and option in err and "not a finite number" in err and not out
+
+
+@pytest.mark.parametrize("argv", [["ik", "200", "0", "100", "--pitch", "720"],
+                                  ["reach", "--z", "50", "--pitch", "-400"]])
+def test_a_pitch_beyond_half_a_turn_is_bad_usage_that_names_the_same_pitch(capsys, argv):
+    # it was taken modulo a turn, unsaid: `--pitch 720` solved for 0°
+    code, out, err = run(capsys, *argv)
+    same = {"720": "0", "-400": "-40"}[argv[-1]]
+    assert code == 2 and "argument --pitch" in err and f"the same pitch is {same})" in err and not out
+
+
+@pytest.mark.parametrize("row, told", [("200,nan,100,0", "not a finite number"),
+                                       ("200,0,100,-600", "a pitch is -180 to 180"),
+                                       ("200,0,,0", "not a number")])
+def test_a_batch_row_that_is_not_a_finite_target_is_bad_usage_at_its_line(capsys, tmp_path, row, told):
+    batch = tmp_path / "in.csv"
+    batch.write_text(f"x,y,z,pitch_deg\n200,0,100,-60\n{row}\n")
+    code, out, err = run(capsys, "ik", "--batch", str(batch))
+    assert code == 2 and f"in.csv:3: {told}" in err and not out
+
+
+def test_an_argument_too_many_is_told_with_its_commands_usage(capsys):
+    code, out, err = run(capsys, "fk", "0", "0", "0", "0", "0")
+    assert code == 2 and err.startswith("usage: arm fk ") and "unrecognized arguments: 0" in err
+    assert "run 'arm fk --help'" in err and not out

@@ -34,6 +34,17 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"error: {message}\n  help: run '{self.prog} --help' for the options\n")
         raise SystemExit(EXIT_USAGE)
 
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an argument too many is told with the usage of the command it was
+        given to (`arm fk 0 0 0 0 0` shows `arm fk`'s), not the top level's."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            subs = [a for a in self._actions if isinstance(a, argparse._SubParsersAction)]
+            command = getattr(ns, "command", None)
+            target = subs[0].choices.get(command, self) if subs and command else self
+            target.error(f"unrecognized arguments: {' '.join(extras)}")
+        return ns
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="arm", description="armscript: programs for Dynamixel robot arms "

@@ -16,3 +16,12 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return value
+
+
+def pitch_deg(text: str) -> float:
+    """A gripper pitch in degrees, -180 to 180 (an orientation, as in a program: ``E0207``)."""
+    value = finite_float(text)
+    if abs(value) > 180:
+        same = math.degrees(math.remainder(math.radians(value), 2 * math.pi))
+        raise argparse.ArgumentTypeError(f"a pitch is -180 to 180 degrees, not {text} (the same pitch is {same:g})")
+    return value

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -14,7 +15,7 @@ from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, refuse_overwriting
 from armscript.robot.model import base_direction_help, format_intervals_deg
 
-from .args import finite_float
+from .args import finite_float, pitch_deg
 
 
 def register(sub) -> None:
@@ -31,7 +32,7 @@ def register(sub) -> None:
                         description="Joint angles and ticks for a tool point X Y Z (mm) at a gripper "
                         "pitch; exit 1 with the reason and the reachable pitches when there is none.")
     ik.add_argument("xyz", nargs="*", type=finite_float, metavar="X Y Z", help="target in mm (robot frame)")
-    ik.add_argument("--pitch", type=finite_float, default=0.0, metavar="DEG",
+    ik.add_argument("--pitch", type=pitch_deg, default=0.0, metavar="DEG",
                     help="gripper pitch: 0 horizontal, -90 pointing down (default 0)")
     ik.add_argument("--elbow", choices=["up", "down"], default="up")
     ik.add_argument("--json", action="store_true")
@@ -162,11 +163,14 @@ def _run_ik_batch(robot, args) -> int:
     targets, pitches, elbows = [], [], []
     for line, row in enumerate(rows, start=2):
         try:
-            targets.append([float(row["x"]), float(row["y"]), float(row["z"])])
-            pitches.append(float(row.get("pitch_deg") or args.pitch))
-        except (KeyError, TypeError, ValueError):
+            targets.append([finite_float(row["x"] or ""), finite_float(row["y"] or ""), finite_float(row["z"] or "")])
+            pitches.append(pitch_deg(row["pitch_deg"]) if row.get("pitch_deg") else args.pitch)
+        except (KeyError, TypeError):
             raise UsageError(f"{args.batch}:{line}: expected numbers in columns x, y, z (and pitch_deg)",
                              help="the first line is a header: x,y,z[,pitch_deg[,elbow]]") from None
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"{args.batch}:{line}: {exc}",
+                             help="columns x, y, z (mm) and pitch_deg (-180 to 180) take finite numbers") from None
         elbow = (row.get("elbow") or args.elbow).strip()
         if elbow not in ("up", "down"):
             raise UsageError(f"{args.batch}:{line}: elbow must be 'up' or 'down', not {elbow!r}")

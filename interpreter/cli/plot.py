@@ -10,7 +10,7 @@ import numpy as np
 from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, check_path, refuse_overwriting
 
-from .args import finite_float
+from .args import finite_float, pitch_deg
 
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 
@@ -44,7 +44,7 @@ def register(sub) -> None:
                         "can see why a drawing does not fit.")
     rc.add_argument("program", nargs="?", metavar="PROG.arm", help="draw this program's points on it")
     rc.add_argument("--z", type=finite_float, required=True, metavar="MM")
-    rc.add_argument("--pitch", type=finite_float, default=0.0, metavar="DEG")
+    rc.add_argument("--pitch", type=pitch_deg, default=0.0, metavar="DEG")
     rc.add_argument("--elbow", choices=["up", "down"], default="up")
     rc.add_argument("--robot", default="openmanipulator-x")
     rc.add_argument("-o", "--output", default="reach.png", metavar="OUT.png|svg|pdf")
