@@ -26,7 +26,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0016": ("expected a unit or an operator", "After a number: a unit (mm, deg, s, mm/s, %, ...) or an operator."),
     "E0017": ("expected what to grip", "`grip open`, `grip close`, `grip 20 mm` or `grip 60 %`."),
     "E0018": ("point is not closed", "A point has 2 or 3 coordinates separated by `,` and closed by `)`."),
-    "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names."),
+    "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names, and a task cannot take a "
+              "command's word (`home`, `up`, `wait`, ...: its call would read as the command)."),
     "E0020": ("expected an expression", "A number, a point or a name goes here."),
     "E0021": ("expected `=`", "`let NAME = VALUE`."),
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),

@@ -192,7 +192,7 @@ class Checker:
 
     def final_warnings(self) -> None:
         for name, b in self.scopes[0].items():
-            if not b.used and b.kind == "let":
+            if not b.used and b.kind == "let" and not isinstance(b.value, Unknown):  # (not one whose value erred)
                 self.warn("W0001", f"`{name}` is never used", b.span, "defined here",
                           help="remove it, or use it")
             if not b.used and b.kind == "spot":
@@ -496,7 +496,7 @@ class Checker:
             if scope:
                 scope_dict = self.scopes.pop()
                 for name, b in scope_dict.items():
-                    if not b.used and b.kind == "let" and not self.frames:
+                    if not b.used and b.kind == "let" and not self.frames and not isinstance(b.value, Unknown):
                         self.warn("W0001", f"`{name}` is never used", b.span, "defined here", help="remove it, or use it")
 
     def before_scene_change(self, s) -> None:

@@ -6,13 +6,17 @@ from __future__ import annotations
 
 import difflib
 
-from .. import ast
+from .. import ast, hints
 from .core import MAX_STEPS, Abort, Binding, Checker, Frame, calls_in
 from .values import Unknown
 
 
 def declare_task(ck: Checker, t: ast.TaskDef) -> None:
     name = t.name.text
+    if name in hints.statement_words():  # `home()` would be read as the command (`up(5)` as `up 5 mm`)
+        ck.err("E0019", f"`{name}` is a command: a task cannot take its name", t.name.span, "a command's word",
+               help=f"rename the task, e.g. `{name}_task`, and call it by that name")
+        return
     if name in ck.tasks:
         ck.err("E0102", f"task `{name}` is defined twice", t.name.span, "defined again here",
                related=((ck.tasks[name].name.span, "first defined here"),), help="rename one of them")
@@ -148,7 +152,10 @@ def call(ck: Checker, s):
         raise Abort
     # A spot passed by name stays a spot inside the task (`move cube src -> dst`); anything else
     # is a value (a spot used as a value is its position).
+    errors_before = ck.error_count()
     values = [_argument(ck, a) for a in s.args]
+    if ck.error_count() > errors_before:
+        raise Abort  # an argument with an error: its body would only repeat it
     # A task sees the global names and its parameters, not the caller's locals.
     saved = ck.scopes
     ck.scopes = [saved[0], {}]
