@@ -149,6 +149,30 @@ def test_a_blended_line_is_checked_like_any_other():
     assert any(x.code == "E0401" for x in d.diagnostics), d.diagnostics
 
 
+STAR = "line (240, 0, 80) -> (168, 24, 80) -> (212, -38, 80) -> (212, 38, 80) -> (168, -24, 80) -> close blend 3 mm\n"
+
+
+@pytest.mark.parametrize("pitch", ["-60 deg", "auto"])
+def test_a_blended_line_is_timed_within_the_joints_acceleration(pitch):
+    # a star whose first leg folds the arm: the tool's acceleration budget (joint acceleration times
+    # a 120 mm lever) made joint 3 start at 1580°/s² (2640°/s² with `pitch auto`, whose pitch also
+    # turned at full rate from a standstill); the planner now times it for the joints
+    src = f'robot "openmanipulator-x"\nsettings {{ pitch {pitch} }}\nmove to (240, 0, 80)\n{STAR}'
+    checked = check(parse(src, "t.arm").program)
+    d = dry_run(checked.program)
+    assert d.ok, d.diagnostics
+    s = d.samples
+    rows = np.flatnonzero(s.segment == len(d.plan.segments) - 1)
+    q = s.q[rows[0] - 1:rows[-1] + 1]
+    acc = np.diff(q, 2, axis=0) / PERIOD ** 2
+    limit = checked.program.robot.profile.limits.max_acceleration_rad_s2
+    assert np.abs(acc).max() <= limit
+    # the pitch starts with the tool, at rest: its first step is no larger than its later ones
+    _, pitch_deg = checked.program.robot.fk(q)
+    steps = np.abs(np.diff(pitch_deg))
+    assert steps[0] <= steps.max() / 4 + 1e-9
+
+
 @pytest.mark.parametrize("blend", ["", " blend 3 mm"])
 def test_a_line_in_the_air_blends_only_when_asked(blend):
     src = ('robot "openmanipulator-x"\nsettings { pitch -30 deg }\nmove to (180, -30, 120)\n'

@@ -53,6 +53,7 @@ class BlendedPath:
     corners: tuple  # Corner per inner point
     corner_speed_mm_s: tuple  # the lowest speed through each blended corner (0 where not blended)
     parts: tuple = ()  # the path cut at ``cuts`` (blended_path): one Part per piece, in order
+    progress: object = None  # s (n,) -> the share of the length done (n,) in [0, 1], at time shares s
 
 
 def _pieces(points: np.ndarray, blend_mm):
@@ -157,6 +158,10 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
         return _evaluate(pieces, starts, np.interp(s * t_end, t, u))
 
+    def progress(s, t=t, u=u, t_end=t_end, total=total):
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        return np.interp(s * t_end, t, u) / total if total > 0 else s
+
     # the parts: cut at the period nearest each cut corner's middle (its fillet's, or the corner)
     bounds = [0]
     for c in cuts:
@@ -181,7 +186,7 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
 
     corner_speed = tuple(float(v[which == arc_of[c.index]].min()) if c.index in arc_of and
                          (which == arc_of[c.index]).any() else 0.0 for c in corners)
-    return BlendedPath(path, duration, total, corners, corner_speed, tuple(parts))
+    return BlendedPath(path, duration, total, corners, corner_speed, tuple(parts), progress)
 
 
 def _first_piece_after(pieces, corner: int) -> int:

@@ -33,6 +33,9 @@ SQUEEZE_MM = 3.0  # the gripper is asked to close this much past the object's wi
 MIN_MOVE_S = 0.1
 AUTO_PITCH_ROOM_DEG = 2.0  # `pitch auto` keeps this far inside the reachable pitches (where there is room)
 TOOL_LEVER_MM = 120.0  # a tool acceleration budget: joint acceleration times this lever
+BLEND_ACCEL_TRIES = 4  # times a blended path's acceleration budget is lowered to keep the joints within limits
+BLEND_ACCEL_ROOM = 0.98  # a blended path's joints accelerate at most this share of their limit...
+BLEND_ACCEL_AIM = 0.9  # ...and one that does not is timed again for this share (a joint's peak is not all the budget's)
 
 
 @dataclass
@@ -329,8 +332,7 @@ class PlanContext:
         when given, ``self.op_index``; ``notes[k]``, when given, is explained there), with the
         pitch turning from the tool's to ``pitch`` (rad) along the whole path; the op in force
         before is restored after."""
-        pitch0 = self.tool()[1]
-        d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+        pitch_at = self._blend_pitch(blended, pitch)
         timed = dataclasses.replace(motion, profile="linear", duration_s=None)
         total, done = blended.duration_s, 0.0
         saved = (self.op_index, self.op)
@@ -342,15 +344,58 @@ class PlanContext:
 
                 def path(s, geometry=part.path, a=done / total, share=part.duration_s / total):
                     s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-                    return geometry(s), pitch0 + d_pitch * (a + share * s)
+                    return geometry(s), pitch_at(a + share * s)
 
                 done += part.duration_s
-                self.cartesian(path, part.length_mm, part.end_mm, pitch0 + d_pitch * done / total, timed, label,
+                self.cartesian(path, part.length_mm, part.end_mm, float(pitch_at(np.array([done / total]))[0]),
+                               timed, label,
                                settle=settle_last and k == len(blended.parts) - 1, duration_s=part.duration_s)
                 if notes is not None and notes[k]:
                     self.explain(notes[k])
         finally:
             self.op_index, self.op = saved
+
+    def _blend_pitch(self, blended, pitch: float):
+        """Time share -> pitch (rad) along a blended path: from the tool's to ``pitch``, the shorter
+        way round, in step with the length done (so it starts and stops with the tool, as a
+        straight move's does)."""
+        pitch0 = self.tool()[1]
+        d_pitch = math.remainder(pitch - pitch0, 2 * math.pi)
+        return lambda s: pitch0 + d_pitch * blended.progress(s)
+
+    def blended_path(self, points_mm, blend_mm, speed_mm_s: float, pitch: float, elbow_up: bool,
+                     cuts=()):
+        """``blend.blended_path`` from where the tool is, its tool acceleration budget (joint
+        acceleration times ``TOOL_LEVER_MM``, a lever that is short near the base and when the arm
+        folds) lowered until no joint accelerates past its limit along it, the pitch turning to
+        ``pitch`` as ``blended_segments`` turns it. After ``BLEND_ACCEL_TRIES`` the first timing
+        stays, and the dry run reports what is left."""
+        from .blend import blended_path
+
+        accel = self.joint_accel * TOOL_LEVER_MM
+        first = b = blended_path(points_mm, blend_mm, speed_mm_s, accel, self.period, cuts=cuts)
+        limit = self.profile.limits.max_acceleration_rad_s2
+        for _ in range(BLEND_ACCEL_TRIES):
+            peak = self._peak_joint_accel(b, pitch, elbow_up)
+            if peak <= limit * BLEND_ACCEL_ROOM:
+                return b
+            accel *= limit * BLEND_ACCEL_AIM / peak
+            b = blended_path(points_mm, blend_mm, speed_mm_s, accel, self.period, cuts=cuts)
+        return b if self._peak_joint_accel(b, pitch, elbow_up) <= limit * BLEND_ACCEL_ROOM else first
+
+    def _peak_joint_accel(self, blended, pitch: float, elbow_up: bool) -> float:
+        """The largest joint acceleration (rad/s²) along a blended path at the control period, as
+        the dry run measures it (at rest before and after); 0 when a point is out of reach (the
+        dry run reports that)."""
+        n = max(1, round(blended.duration_s / self.period))
+        s = np.arange(n + 1) / n
+        res = self.robot.ik(blended.path(s), pitch_deg=np.degrees(self._blend_pitch(blended, pitch)(s)),
+                            elbow="up" if elbow_up else "down", base_hint_rad=self.q[0])
+        if not res.reachable.all():
+            return 0.0
+        q = np.unwrap(res.joints, axis=0)
+        vel = np.vstack([np.zeros((1, 4)), np.diff(q, axis=0) / self.period, np.zeros((1, 4))])
+        return float(np.abs(np.diff(vel, axis=0)).max() / self.period)
 
     def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
                  settle: bool = False) -> None:

@@ -143,8 +143,7 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
     middle of each corner, the tool settling only at the end. Returns False, having planned
     nothing, when they cannot be (a target out of reach, a move of no length): each is then
     planned on its own, and reports its own errors."""
-    from .blend import blended_path
-    from .core import PlanError, TOOL_LEVER_MM
+    from .core import PlanError
 
     here, pitch0 = ctx.tool()
     motion = ops[i].motion
@@ -157,8 +156,7 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
     if (np.linalg.norm(np.diff(pts, axis=0), axis=1) < 1e-6).any():
         return False
     blends = [op.motion.blend_mm for op in ops[i:j]]
-    b = blended_path(pts, blends, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period,
-                     cuts=range(1, j - i + 1))
+    b = ctx.blended_path(pts, blends, motion.speed_mm_s, pitch, motion.elbow_up, cuts=range(1, j - i + 1))
     if len(b.parts) != j - i + 1:
         return False
     mark = ctx.mark()

@@ -17,8 +17,7 @@ from armscript.robot.model import common_intervals, fmt_deg, format_intervals_de
 
 from ...language import ops as O
 from .avoid import clear_joint_move
-from .blend import blended_path
-from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, TOOL_LEVER_MM, VERTICAL, PlanContext, fmt_point
+from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, VERTICAL, PlanContext, fmt_point
 
 PEN_WIDTH_MM = 10.0  # the pen's barrel, where the fingers hold it
 PEN_CLEARANCE_MM = 40.0  # the pen comes out of (and goes into) its holder along this much of its length
@@ -370,7 +369,7 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
                   for k in range(first, first + len(own))]
     pts = np.vstack(pts)
     blends = np.array(blends[:max(len(pts) - 2, 0)])
-    b = blended_path(pts, blends, motion.speed_mm_s, ctx.joint_accel * TOOL_LEVER_MM, ctx.period, cuts=cuts)
+    b = ctx.blended_path(pts, blends, motion.speed_mm_s, pitch, motion.elbow_up, cuts=cuts)
     ctx.blended_segments(b, lines, pitch, motion, "line")  # each segment (and diagnostic) at its own stroke
     if len(lines) == 1 and lines[0].motion.command_s is not None:  # `in T`: the whole line
         ctx.fit_segments(start, lines[0].motion.command_s, "line")
