@@ -133,3 +133,13 @@ def test_a_relative_move_out_of_reach_names_its_own_pitch_and_that_pitch_makes_i
         assert f"a `pitch` on the `{word}`" in found.help, found.help
         pitch = re.search(r"to (-?\d+)°", found.help).group(1)
         assert errors(src.replace(command, f"{command} pitch {pitch} deg")) == [], (command, pitch)
+
+
+def test_a_blended_line_too_sudden_is_told_a_time_that_works_and_no_profile():
+    # the planner times a blended line itself (its profile is not used): `profile quintic` would do nothing
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (240, 0, 80)\n'
+           "line (240, 0, 80) -> (168, 24, 80) -> (212, -38, 80) blend 3 mm in 0.3 s\n")
+    (sudden,) = [d for d in errors(src) if d.code == "E0406"]
+    assert "profile" not in sudden.help, sudden.help
+    need = re.search(r"`in ([0-9.]+) s`", sudden.help).group(1)
+    assert errors(src.replace("in 0.3 s", f"in {need} s")) == []

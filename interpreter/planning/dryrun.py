@@ -225,12 +225,19 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
                                                               and abs(vel[r + 1, j]) > abs(vel[r, j])))
             row = r + 1 if later else r
             seg = p.segments[s.segment[row]]
+            op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
+            # a blended path is timed by the planner, whatever the profile (its own is `linear`, its
+            # speeds baked in): naming one would do nothing
+            timed_by_blend = getattr(getattr(op, "motion", None), "profile", seg.profile) != seg.profile
             # a smooth profile's peak acceleration scales with 1/T², a linear one's start (a step in
-            # velocity) with 1/T: this much longer brings the peak to the limit
+            # velocity) with 1/T: this much longer brings the peak to the limit. (A blended path's
+            # start takes a period or two: stretched, it goes from the one to the other, so 1/T,
+            # which is sure to be enough.)
             power = 1.0 if seg.profile == "linear" else 0.5
             need = math.ceil(_time_asked(p, seg) * (abs(acc[r, j]) / amax) ** power * 1.05 * 10) / 10  # 5%: sampling
             more_time = f"give it more time: `in {need:g} s` or more"
-            help = more_time if seg.profile == "quintic" else f"{more_time}, or `profile quintic` (smoother starts and stops)"
+            help = more_time if seg.profile == "quintic" or timed_by_blend else \
+                f"{more_time}, or `profile quintic` (smoother starts and stops)"
             report("E0406", row, f"too sudden for joint {j + 1}",
                    f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% (limit "
                    f"{math.degrees(amax):.0f}°/s²)", help, "accel")
