@@ -2,6 +2,8 @@
 within R of each corner, the speed is limited through it, R shrinks on short legs and says so,
 and the dry run checks the blended samples like every other."""
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -171,6 +173,25 @@ def test_a_blended_line_is_timed_within_the_joints_acceleration(pitch):
     _, pitch_deg = checked.program.robot.fk(q)
     steps = np.abs(np.diff(pitch_deg))
     assert steps[0] <= steps.max() / 4 + 1e-9
+
+
+def test_a_blended_stroke_slows_where_the_joints_need_it_and_explain_says_so():
+    # a square on paper whose far corner is near the reach: at 50 mm/s the elbow turned through
+    # the 2 mm fillet at 1,525°/s² (limit 1,500), whatever the start and stop; the tool now slows there
+    src = ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\n'
+           "draw on paper {\n  line (120, -100) -> (280, -100) -> (280, 100) -> (120, 100) -> close\n}\n"
+           "return pen\n")
+    checked = check(parse(src, "t.arm").program)
+    d = dry_run(checked.program)
+    assert d.ok, d.diagnostics
+    text = "\n".join(explain(checked.program))
+    slowed = re.search(r"slowed to (\d+) mm/s where they need it", text)
+    assert slowed and 20 <= int(slowed.group(1)) < 50, text
+    limit = checked.program.robot.profile.limits.max_acceleration_rad_s2
+    stroke = [k for k, seg in enumerate(d.plan.segments) if seg.label == "line"]
+    rows = np.flatnonzero(np.isin(d.samples.segment, stroke))
+    q = d.samples.q[rows[0] - 1:rows[-1] + 2]
+    assert np.abs(np.diff(q, 2, axis=0) / PERIOD ** 2).max() <= limit
 
 
 @pytest.mark.parametrize("blend", ["", " blend 3 mm"])

@@ -455,7 +455,8 @@ def _print_summary(args, timeline, report) -> None:
     if report.settles:
         worst = summary["settle_worst_ticks"]
         corrected = sum(1 for s in report.settles if s.tries)
-        out.write(f"settled {len(report.settles)} points ({corrected} needed the correction), worst {worst} "
+        n = len(report.settles)
+        out.write(f"settled {n} point{'s' if n != 1 else ''} ({corrected} needed the correction), worst {worst} "
                   f"tick{'s' if worst != 1 else ''} ({summary['settle_worst_mm']:.2f} mm at the tool) at "
                   f"{worst_settle.line}\n")
     if report.slip_s >= 0.01:

@@ -54,6 +54,7 @@ class BlendedPath:
     corner_speed_mm_s: tuple  # the lowest speed through each blended corner (0 where not blended)
     parts: tuple = ()  # the path cut at ``cuts`` (blended_path): one Part per piece, in order
     progress: object = None  # s (n,) -> the share of the length done (n,) in [0, 1], at time shares s
+    joints_note: str = ""  # how the planner retimed it for the joints' acceleration ("" when it did not)
 
 
 def _pieces(points: np.ndarray, blend_mm):
@@ -116,12 +117,15 @@ def _evaluate(pieces, starts: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, period_s: float,
-                 cuts=()) -> BlendedPath:
+                 cuts=(), slow=None) -> BlendedPath:
     """The polyline ``points_mm`` (K, 3) with its corners blended by ``blend_mm`` (a distance, or
     one per inner point) (module doc), timed to stop at both ends, in whole periods of
     ``period_s``. ``cuts``: indices of inner points where the path is cut into ``parts`` (one
     segment each, for commands drawn as one path: a cut falls on the period nearest the middle of
-    that corner's fillet, so every part is whole periods and the speed runs on across it)."""
+    that corner's fillet, so every part is whole periods and the speed runs on across it).
+    ``slow``: (distances along the path (m,) mm, shares (m,) in (0, 1]) of the line's speed
+    allowed there, interpolated between (where the joints need the tool slower than the path
+    alone asks)."""
     points = np.asarray(points_mm, dtype=float)
     blends = np.broadcast_to(np.asarray(blend_mm, dtype=float), (max(len(points) - 2, 0),)).copy()
     keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
@@ -137,6 +141,8 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
     n = int(min(MAX_GRID, max(64, math.ceil(total / GRID_MM) + 1)))
     u = np.linspace(0.0, total, n)
     vmax2 = np.full(n, speed_mm_s ** 2)
+    if slow is not None:
+        vmax2 *= np.interp(u, slow[0], slow[1]) ** 2
     which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
     radius = np.array([p[5] if p[0] == "arc" else np.inf for p in pieces])
     vmax2 = np.minimum(vmax2, accel_mm_s2 * radius[which])

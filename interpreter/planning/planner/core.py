@@ -36,6 +36,8 @@ TOOL_LEVER_MM = 120.0  # a tool acceleration budget: joint acceleration times th
 BLEND_ACCEL_TRIES = 4  # times a blended path's acceleration budget is lowered to keep the joints within limits
 BLEND_ACCEL_ROOM = 0.98  # a blended path's joints accelerate at most this share of their limit...
 BLEND_ACCEL_AIM = 0.9  # ...and one that does not is timed again for this share (a joint's peak is not all the budget's)
+BLEND_CRUISE_SHARE = 0.9  # a peak where the tool is slower than this share of its speed is its acceleration's
+BLEND_SLOW_SPREAD = 5  # periods either side of a peak at speed that the tool is slowed for
 
 
 @dataclass
@@ -372,30 +374,53 @@ class PlanContext:
         stays, and the dry run reports what is left."""
         from .blend import blended_path
 
-        accel = self.joint_accel * TOOL_LEVER_MM
+        budget = accel = self.joint_accel * TOOL_LEVER_MM
         first = b = blended_path(points_mm, blend_mm, speed_mm_s, accel, self.period, cuts=cuts)
         limit = self.profile.limits.max_acceleration_rad_s2
-        for _ in range(BLEND_ACCEL_TRIES):
-            peak = self._peak_joint_accel(b, pitch, elbow_up)
-            if peak <= limit * BLEND_ACCEL_ROOM:
-                return b
-            accel *= limit * BLEND_ACCEL_AIM / peak
-            b = blended_path(points_mm, blend_mm, speed_mm_s, accel, self.period, cuts=cuts)
-        return b if self._peak_joint_accel(b, pitch, elbow_up) <= limit * BLEND_ACCEL_ROOM else first
+        slow_u, slow_share = np.array([0.0, b.length_mm]), np.ones(2)
+        for attempt in range(BLEND_ACCEL_TRIES + 1):
+            found = self._joint_accel_along(b, pitch, elbow_up)
+            if found is None or found[0].max() <= limit * BLEND_ACCEL_ROOM:
+                break
+            if attempt == BLEND_ACCEL_TRIES:
+                return first  # what is left, the dry run reports at the first timing
+            ratio, u, v = found[0] / (limit * BLEND_ACCEL_AIM), found[1], found[2]
+            over = ratio > BLEND_ACCEL_ROOM / BLEND_ACCEL_AIM
+            # below its cruising speed (starting, stopping, in a fillet) the tool's speed is the budget's doing
+            ramp = over & (v < BLEND_CRUISE_SHARE * speed_mm_s * np.interp(u, slow_u, slow_share))
+            if ramp.any():
+                accel /= float(ratio[ramp].max())
+            cruise = over & ~ramp  # moving: the speed's (the joints' acceleration grows with its square)
+            if cruise.any():
+                near = np.convolve(cruise, np.ones(2 * BLEND_SLOW_SPREAD + 1), "same") > 0
+                share = np.where(near, 1.0 / np.sqrt(np.maximum(ratio, 1.0)), 1.0)
+                slow_share = np.interp(u, slow_u, slow_share) * share
+                slow_u = u
+            b = blended_path(points_mm, blend_mm, speed_mm_s, accel, self.period, cuts=cuts,
+                             slow=(slow_u, slow_share))
+        if b is first:
+            return b
+        slowest = float(slow_share.min()) * speed_mm_s
+        how = (["starts and stops more gently"] if accel < budget else []) + \
+            ([f"slowed to {slowest:.0f} mm/s where they need it"] if slowest < speed_mm_s - 0.5 else [])
+        return dataclasses.replace(b, joints_note="timed for the joints' acceleration: " + ", ".join(how))
 
-    def _peak_joint_accel(self, blended, pitch: float, elbow_up: bool) -> float:
-        """The largest joint acceleration (rad/s²) along a blended path at the control period, as
-        the dry run measures it (at rest before and after); 0 when a point is out of reach (the
-        dry run reports that)."""
+    def _joint_accel_along(self, blended, pitch: float, elbow_up: bool):
+        """Along a blended path, at every control period as the dry run measures it (at rest
+        before and after): the largest joint acceleration (n,) rad/s², the distance done (n,) mm
+        and the tool's speed (n,) mm/s. None when a point is out of reach (the dry run reports it)."""
         n = max(1, round(blended.duration_s / self.period))
         s = np.arange(n + 1) / n
         res = self.robot.ik(blended.path(s), pitch_deg=np.degrees(self._blend_pitch(blended, pitch)(s)),
                             elbow="up" if elbow_up else "down", base_hint_rad=self.q[0])
         if not res.reachable.all():
-            return 0.0
+            return None
         q = np.unwrap(res.joints, axis=0)
         vel = np.vstack([np.zeros((1, 4)), np.diff(q, axis=0) / self.period, np.zeros((1, 4))])
-        return float(np.abs(np.diff(vel, axis=0)).max() / self.period)
+        acc = np.abs(np.diff(vel, axis=0)).max(axis=1) / self.period
+        u = blended.progress(s) * blended.length_mm
+        speed = np.gradient(u, self.period) if n > 1 else np.zeros_like(u)
+        return acc, u, speed
 
     def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
                  settle: bool = False) -> None:

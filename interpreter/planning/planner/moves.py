@@ -167,6 +167,8 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
         if corner is not None:
             note += (f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[n]:.0f} mm/s"
                      if corner.used_mm > 0 else " (it turns back on itself: a stop)")
+        if n == j - i and b.joints_note:
+            note += "; " + b.joints_note
         notes.append(note)
     try:  # each segment (and diagnostic, and explanation) at its own move
         ctx.blended_segments(b, ops[i:j + 1], pitch, motion, "straight move", op_indices=range(i, j + 1),

@@ -102,7 +102,8 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         i += group[i]
     if down is not None:
         ctx.straight(down + lift, pitch, pen, "pen up")
-    ctx.explain(f"{len(op.strokes)} strokes, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
+    strokes = f"{len(op.strokes)} stroke{'s' if len(op.strokes) != 1 else ''}"
+    ctx.explain(f"{strokes}, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
                 f"pen lift {op.pen_lift_mm:g} mm")
 
 
@@ -387,6 +388,8 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
         note += "; " + ", ".join(f"{where[c.index]} only {c.used_mm:.2g} mm (a short leg)" for c in shrunk)
     if stops:
         note += "; stops at " + ", ".join(f"{where[c.index]} (it turns {c.turn_deg:.0f}°)" for c in stops)
+    if b.joints_note:
+        note += "; " + b.joints_note
     ctx.explain(note)
     return pts[-1], b.length_mm
 
