@@ -143,3 +143,10 @@ def test_a_blended_line_too_sudden_is_told_a_time_that_works_and_no_profile():
     assert "profile" not in sudden.help, sudden.help
     need = re.search(r"`in ([0-9.]+) s`", sudden.help).group(1)
     assert errors(src.replace("in 0.3 s", f"in {need} s")) == []
+
+
+def test_no_grasp_on_a_tall_stack_says_how_high_its_top_cube_is():
+    src = (ROOT / "tests/programs/invalid/E0402_stack_too_tall.arm").read_text()
+    (found,) = errors(src)
+    assert found.code == "E0402" and "at A (30th cube up, z 738 mm): none" in found.notes[-1], found.notes
+    assert "keep the stacks lower" in found.help

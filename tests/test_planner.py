@@ -318,6 +318,15 @@ def test_up_and_down_keep_the_pitch_the_tool_has():
     assert pitch[ends[3]] == pytest.approx(-60.0, abs=1e-6)  # unless the command says otherwise
 
 
+def test_a_flip_in_place_takes_the_options_a_cube_move_takes():
+    head = "cube size 25 mm\nspot A at (150, -100)\nplace cube at A\n"
+    _, plain = planned(head + "flip cube at A by 90 deg\n")
+    _, timed = planned(head + "flip cube at A by 90 deg in 20 s\n")
+    _, slow = planned(head + "flip cube at A by 90 deg at 20 mm/s\n")
+    assert plain.samples.t_s[-1] > 25.0 and timed.samples.t_s[-1] == pytest.approx(20.0, abs=0.011)
+    assert slow.samples.t_s[-1] > plain.samples.t_s[-1] + 1.0
+
+
 def test_move_by_keeps_the_pitch_the_tool_has_like_up_and_down():
     # at the settings' -90° the second target is out of reach; at the tool's own 0° it is not
     prog, d = planned("settings { pitch -90 deg }\nmove to (250, 0, 150) pitch 0 deg\nmove by (0, 20, 0)\n"

@@ -162,6 +162,7 @@ class MoveCube(Node):
 class FlipCube(Node):
     spot: Name
     angle: object
+    options: tuple = ()
 
 
 @dataclass(frozen=True)

@@ -161,8 +161,8 @@ class AstBuilder(Transformer_NonRecursive):
 
     def flip_cube(self, meta, children):
         kids = [k for k in _kids(children) if not (isinstance(k, Token) and k.type == "CUBE")]
-        spot, angle = kids
-        return ast.FlipCube(self._name(spot), angle, span=self._span(meta))
+        spot, angle, *opts = kids
+        return ast.FlipCube(self._name(spot), angle, self._options(opts), span=self._span(meta))
 
     def stack(self, meta, children):
         src, dst = _kids(children)

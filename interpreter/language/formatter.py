@@ -180,7 +180,7 @@ def statement_text(s) -> str:
             flip = f" flip {s.flip.direction}" if s.flip.direction else f" flip by {expr(s.flip.angle)}"
         return f"move cube {s.source.text} -> {s.dest.text}{flip}{options(s.options)}"
     if isinstance(s, ast.FlipCube):
-        return f"flip cube at {s.spot.text} by {expr(s.angle)}"
+        return f"flip cube at {s.spot.text} by {expr(s.angle)}{options(s.options)}"
     if isinstance(s, ast.Stack):
         return f"stack {s.source.text} onto {s.dest.text}"
     if isinstance(s, ast.Up):

@@ -49,7 +49,9 @@ def flip_cube(ck: Checker, s):
         ck.warn("W0010", "flips by 0°", s.angle.span, "does nothing")
         return
     ck.settings_used.add("cubes")
-    ck.command(O.FlipCubeOp(s.span, ck.call_stack, spot.name, flip, level, ck.motion(()),
+    motion = ck.motion(s.options, whole_command=True)
+    ck.unused_options(s.options, CUBE_MOVE_CHOOSES, "on `flip cube`")
+    ck.command(O.FlipCubeOp(s.span, ck.call_stack, spot.name, flip, level, motion,
                             ck.settings["clearance"], ck.settings["grip force"]))
 
 

@@ -36,7 +36,7 @@ HANDLERS = {
 
 #: Commands whose `in T` is fitted here, over all their segments (lines and arcs fit their strokes
 #: themselves, without the travel to their start): what the help calls them.
-WHOLE_COMMAND_OPS = {O.MoveCubeOp: "cube move", O.RotatePlateOp: "turn of the plate"}
+WHOLE_COMMAND_OPS = {O.MoveCubeOp: "cube move", O.FlipCubeOp: "flip", O.RotatePlateOp: "turn of the plate"}
 
 #: The longest motion armscript plans: every control period of it becomes a sample and a timeline
 #: row (about 150 bytes each while checking), so two hours is about 110 MB. Holds (``wait``) cost

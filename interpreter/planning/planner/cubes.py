@@ -66,10 +66,13 @@ def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_
         what = {0: "move", 1: "flip towards the robot", -1: "flip away from the robot", 2: "flip by 180°",
                 -2: "flip by 180°"}[quarter]
         reach = {name: _format_pitch_set(masks[key]) for name, key in ((src, "src"), (dst, "dst"))}
+        # on a stack the grasp is its height up: say so, it may be the height that is out of reach
+        at = {key: f"{name} ({_ordinal(level + 1)} cube up, z {points[key][2]:.0f} mm)" if level else name
+              for key, name, level in (("src", src, level_from), ("dst", dst, level_to))}
         ctx.fail("E0402", f"no sequence of grasps can {what} this cube", "no reachable grasps for it",
                  help="move the spots to where the arm reaches both from above and from the side "
-                       "(200-260 mm out); `arm reach` shows where",
-                  notes=(f"grasp pitches reachable at {src}: {reach[src]}; at {dst}: {reach[dst]}",))
+                       "(200-260 mm out), or keep the stacks lower; `arm reach` shows where",
+                  notes=(f"grasp pitches reachable at {at['src']}: {reach[src]}; at {at['dst']}: {reach[dst]}",))
     width = ctx.scene.cube_size_mm
     names = {"src": src, "dst": dst, "via": "a detour point"}
     beneath = {"src": _beneath(ctx, src, level_from), "dst": _beneath(ctx, dst, level_to), "via": frozenset()}
@@ -328,3 +331,7 @@ def _format_pitch_set(mask: np.ndarray) -> str:
             runs.append((GRASP_PITCHES_DEG[start], GRASP_PITCHES_DEG[i - 1]))
             start = None
     return ", ".join(f"{lo:.0f}°…{hi:.0f}°" if lo != hi else f"{lo:.0f}°" for lo, hi in runs)
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
