@@ -80,12 +80,12 @@ def test_the_pitch_the_help_names_makes_the_line_check():
 
 
 def test_too_sudden_help_gives_a_duration_that_works_and_no_quintic_for_quintic():
-    src = 'robot "openmanipulator-x"\nmove to (150, 150, 60) in 0.6 s\n'
-    (sudden,) = [d for d in errors(src) if d.code == "E0406"]
-    assert "quintic" not in sudden.help
+    src = 'robot "openmanipulator-x"\nmove to (260, 0, 200) pitch 0 deg in 0.2 s\n'  # a short move: too sudden only
+    (sudden,) = errors(src)
+    assert sudden.code == "E0406" and "quintic" not in sudden.help
     need = re.search(r"`in ([\d.]+) s`", sudden.help).group(1)
-    assert errors(src.replace("in 0.6 s", f"in {need} s")) == []
-    linear = [d for d in errors(src.replace("0.6 s", "2 s profile linear")) if d.code == "E0406"]
+    assert errors(src.replace("in 0.2 s", f"in {need} s")) == []
+    linear = [d for d in errors(src.replace("0.2 s", "0.5 s profile linear")) if d.code == "E0406"]
     assert linear and "profile quintic" in linear[0].help
 
 
@@ -150,3 +150,21 @@ def test_no_grasp_on_a_tall_stack_says_how_high_its_top_cube_is():
     (found,) = errors(src)
     assert found.code == "E0402" and "at A (30th cube up, z 738 mm): none" in found.notes[-1], found.notes
     assert "keep the stacks lower" in found.help
+
+
+def test_too_fast_and_too_sudden_is_one_error_whose_time_makes_it_check():
+    src = (ROOT / "tests/programs/invalid/E0405_too_fast.arm").read_text()
+    (found,) = errors(src)
+    assert found.code == "E0405" and any("it is also too sudden for joint" in n for n in found.notes)
+    need = re.search(r"`in ([0-9.]+) s`", found.help).group(1)
+    assert errors(src.replace("in 0.2 s", f"in {need} s")) == []
+
+
+def test_the_time_a_cube_move_is_told_is_the_whole_commands():
+    # `in T` on a cube move is the whole move; the help once gave one motion's time (`in 0.4 s`)
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
+           "place cube at A\nmove cube A -> B at 300 mm/s\n")
+    (found,) = errors(src)
+    need = float(re.search(r"`in ([0-9.]+) s`", found.help).group(1))
+    assert need > 4.0
+    assert errors(src.replace("at 300 mm/s", f"in {need:g} s")) == []

@@ -95,7 +95,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0405": ("too fast for a joint", "A joint would turn faster than the servo's no-load speed; the help gives a "
               "duration that fits."),
     "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
-              "smoother profile."),
+              "smoother profile. A command both too fast and too sudden is one error, the one whose time is longer "
+              "(it cures both), the other in a note; on a cube move, a flip or a plate turn the time is the whole "
+              "command's."),
     "E0408": ("the arm would hit an object", "A part of the arm (a capsule of the profile's `[collision]`), "
               "or the cube it carries, comes closer than the collision margin to a cube stack, the pen holder, "
               "the plate or its knob, or the paper at some sample of a motion. What the gripper means to touch "

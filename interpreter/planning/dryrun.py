@@ -134,13 +134,14 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
     reported: set[tuple] = set()
     prof = robot.profile
 
-    def report(code: str, row: int, message: str, label: str, help: str | None, kind: str):
+    def report(code: str, row: int, message: str, label: str, help: str | None, kind: str, also: str = ""):
         seg = p.segments[s.segment[row]]
         key = (seg.op_index, kind)
         if key in reported:
             return
         reported.add(key)
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s"]
+        notes += [also] if also else []
         notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
         out.append(error(code, message, seg.span, label, notes=notes, help=help))
 
@@ -201,16 +202,27 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
                "keep the path away from the base axis and from the reach limit, or change the elbow", "jump")
     speed = np.abs(dq) / dt
     vmax = prof.limits.max_speed_rad_s
+    # Too fast and too sudden: one error per command, at its first such sample, with the time
+    # that cures every motion of it (the worst one's); a command that is both gets the error whose
+    # time is longer, the other in a note. op index -> (row, message, label, time, help)
+    too_fast: dict[int, tuple] = {}
+    sudden: dict[int, tuple] = {}
+
+    def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
+        first = found.get(op_index)
+        found[op_index] = (row, message, label, need, help) if first is None else first[:3] + (
+            max(first[3], need), first[4] if first[3] >= need else help)
+
     fast = finite & ~jump & (speed > vmax * (1 + 1e-6)).any(axis=1)
     for r in _first_per_segment(rows[fast], s.segment):
         seg_rows = np.flatnonzero(s.segment[1:] == s.segment[r]) if s.segment[r] >= 0 else np.array([r - 1])
         peak = float(np.nanmax(speed[seg_rows])) if seg_rows.size else float(speed[r - 1].max())
         j = int(np.argmax(speed[r - 1]))
         seg = p.segments[s.segment[r]]
-        need = _time_asked(p, seg) * peak / vmax
-        report("E0405", r, f"too fast for joint {j + 1}",
-               f"needs {math.degrees(peak):.0f}°/s at {100 * s.share[r]:.0f}% (the servo manages {math.degrees(vmax):.0f}°/s)",
-               f"slow it down: `in {math.ceil(need * 10) / 10:g} s` or more", "speed")
+        need = _time_needed(p, seg, peak / vmax)
+        keep(too_fast, seg.op_index, r, f"too fast for joint {j + 1}", f"needs {math.degrees(peak):.0f}°/s at "
+             f"{100 * s.share[r]:.0f}% (the servo manages {math.degrees(vmax):.0f}°/s)", need,
+             f"slow it down: `in {need:g} s` or more")
     if len(s) > 1:
         zero = np.zeros((1, 4))
         vel = np.vstack([zero, dq / dt, zero])  # vel[k]: from sample k-1 to k (at rest before and after)
@@ -218,7 +230,9 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
         near_jump = np.concatenate([[False], jump]) | np.concatenate([jump, [False]])
         amax = prof.limits.max_acceleration_rad_s2
         hard = np.all(np.isfinite(acc), axis=1) & ~near_jump & (np.abs(acc) > amax * (1 + 1e-6)).any(axis=1)
-        for r in _first_per_segment(np.flatnonzero(hard), np.maximum(s.segment, np.roll(s.segment, -1))):
+        group = np.maximum(s.segment, np.roll(s.segment, -1))
+        hard_rows = np.flatnonzero(hard)
+        for r in _first_per_segment(hard_rows, group):
             j = int(np.argmax(np.abs(acc[r])))
             # where two motions meet, the one moving faster there starts (or stops) abruptly
             later = r + 1 < len(s) and (s.segment[r] < 0 or (s.segment[r + 1] != s.segment[r]
@@ -234,22 +248,39 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
             # start takes a period or two: stretched, it goes from the one to the other, so 1/T,
             # which is sure to be enough.)
             power = 1.0 if seg.profile == "linear" else 0.5
-            need = math.ceil(_time_asked(p, seg) * (abs(acc[r, j]) / amax) ** power * 1.05 * 10) / 10  # 5%: sampling
+            worst = float(np.abs(acc[hard_rows[group[hard_rows] == group[r]]]).max())  # this motion's worst
+            need = _time_needed(p, seg, (worst / amax) ** power * 1.05)  # 5%: sampling
             more_time = f"give it more time: `in {need:g} s` or more"
             help = more_time if seg.profile == "quintic" or timed_by_blend else \
                 f"{more_time}, or `profile quintic` (smoother starts and stops)"
-            report("E0406", row, f"too sudden for joint {j + 1}",
-                   f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% (limit "
-                   f"{math.degrees(amax):.0f}°/s²)", help, "accel")
+            label = f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% (limit {math.degrees(amax):.0f}°/s²)"
+            keep(sudden, seg.op_index, row, f"too sudden for joint {j + 1}", label, need, help)
+    for op_index in sorted(set(too_fast) | set(sudden)):
+        f, a = too_fast.get(op_index), sudden.get(op_index)
+        both = f is not None and a is not None
+        first, other = (f, a) if a is None or (f is not None and f[3] >= a[3]) else (a, f)
+        row, message, label, need, help = first
+        also = f"it is also {other[1]}: {other[2]}" if both else ""
+        report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
+               also)
     return out
 
 
-def _time_asked(p: Plan, seg) -> float:
-    """The time the user's `in T` is about for ``seg``: the whole command's (``command_s``, the
-    motions of a cube move, a plate turn, a line's legs) or the segment's own."""
+def _time_needed(p: Plan, seg, factor: float) -> float:
+    """The `in T` that makes ``seg`` take ``factor`` times as long: on a command whose `in T` is
+    the whole command's (a cube move, a flip, a plate turn, a line of several legs given one), its
+    motions ``factor`` times as long and its grips and holds as they are (``fit_segments``); else
+    the segment's own. Rounded up to 0.1 s."""
+    from .planner import WHOLE_COMMAND_OPS
+
     op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
-    whole = getattr(getattr(op, "motion", None), "command_s", None)
-    return whole if whole is not None else seg.duration_s
+    given = getattr(getattr(op, "motion", None), "command_s", None)
+    if given is None and type(op) not in WHOLE_COMMAND_OPS:
+        return math.ceil(seg.duration_s * factor * 10 - 1e-9) / 10
+    mine = [g for g in p.segments if g.op_index == seg.op_index]
+    moving = sum(g.duration_s for g in mine if g.space in ("joint", "cartesian"))
+    fixed = sum(g.duration_s for g in mine if g.space not in ("joint", "cartesian"))
+    return math.ceil((fixed + moving * factor) * 10 - 1e-9) / 10
 
 
 LIMIT_WARNING_DEG = 1.0  # a joint this near its limit is warned of (W0013)
