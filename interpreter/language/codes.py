@@ -117,8 +117,8 @@ CODES: dict[str, tuple[str, str]] = {
     "W0006": ("no robot declared", "The program assumes the OpenManipulator-X."),
     "W0008": ("the program ends holding the pen", "Add `return pen`."),
     "W0009": ("places no cube", "`place 0 cubes`."),
-    "W0010": ("a turn by 0°", "A flip of a cube, or a turn of the plate, by 0°: it does nothing; a flip by whole "
-              "turns (360°) moves the cube and leaves it as it was."),
+    "W0010": ("a turn by 0°", "A flip of a cube, or a turn of the plate, by 0°: it does nothing; a flip or a turn "
+              "`by` whole turns (360°) moves the cube or the plate and leaves it as it was."),
     "W0011": ("cubes turn with the plate", "armscript tracks spots, not places on the plate; keep cubes at its centre."),
     "W0012": ("a long wait in bare seconds", "`wait 500` waits 500 s: a bare number is seconds. Write the unit "
               "(`wait 500 ms`, `wait 8 s`); the warning comes from 30 s up."),

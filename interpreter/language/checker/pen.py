@@ -4,6 +4,8 @@ and ``rotate_plate``; strokes on paper are put at the paper's height.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .. import ast
@@ -115,6 +117,11 @@ def rotate_plate(ck: Checker, s):
         angle = ck.scalar(s.value, "angle")
         if s.mode == "by" and angle == 0:
             ck.warn("W0010", "turns the plate by 0°", s.value.span, "does nothing")
+        elif s.mode == "by" and abs(math.remainder(angle, 2 * math.pi)) < 1e-9:
+            ck.warn("W0010", f"turns the plate by {math.degrees(angle):g}°: it ends as it was", s.value.span,
+                    "whole turns", help="a whole turn brings everything on the plate back where it was (the "
+                                        "arm drags the knob all the way round for it); drop it, or turn by the "
+                                        "angle you mean")
         op = O.RotatePlateOp(s.span, ck.call_stack, s.mode, angle, None, motion,
                              ck.settings["clearance"], ck.settings["grip force"])
     ck.command(op)
