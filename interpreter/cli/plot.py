@@ -11,6 +11,7 @@ from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, check_path, refuse_overwriting
 
 from .args import finite_float, pitch_deg
+from .wording import counted
 
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 
@@ -119,7 +120,7 @@ def run_animate(args) -> int:
     with atomic_output(args.output, "animation") as tmp:
         n = plotting.animate_program(checked, dry, tmp, fps=args.fps, title=Path(args.program).name,
                                      every_s=args.every, progress=None if args.quiet else progress)
-    print(f"wrote {args.output} ({n} frames)")
+    print(f"wrote {args.output} ({counted(n, 'frame')})")
     return 0 if dry.ok else 1
 
 

@@ -11,6 +11,7 @@ from ..language.formatter import format_program
 from ..language.parser import parse
 from ..language.source import read_source
 from ..pipeline import check_file
+from .wording import counted
 
 
 def register(sub) -> None:
@@ -125,11 +126,11 @@ def run_compile(args) -> int:
     if ros2.is_ros2_path(args.output):
         refuse_overwriting(ros2.gripper_path(args.output), [args.program], "gripper commands")
         arm_file, grip_file = ros2.save(t, checked.robot, args.output)
-        print(f"{arm_file}: a trajectory_msgs/msg/JointTrajectory of {len(t):,} points, {t.duration_s:.2f} s; "
+        print(f"{arm_file}: a trajectory_msgs/msg/JointTrajectory of {counted(len(t), 'point')}, {t.duration_s:.2f} s; "
               f"{grip_file}: the gripper's commands")
         return 0
     tl.save(t, args.output)
-    print(f"{args.output}: {len(t):,} samples, {t.duration_s:.2f} s, {len(t.segments)} segments, "
+    print(f"{args.output}: {counted(len(t), 'sample')}, {t.duration_s:.2f} s, {counted(len(t.segments), 'segment')}, "
           f"digest {t.digest[:12]}")
     return 0
 
