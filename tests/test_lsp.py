@@ -212,6 +212,17 @@ def test_formatting_uses_the_formatter(client, tmp_path):
     assert client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}}) == []
 
 
+def test_a_document_never_opened_nor_on_disk_is_answered_as_empty_not_with_a_traceback(client, tmp_path):
+    # a request about a file the editor did not open was an internal error carrying the server's traceback
+    uri = (tmp_path / "gone.arm").as_uri()
+    assert client.request("textDocument/hover", {**doc(uri), "position": {"line": 0, "character": 0}}) is None
+    assert client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}}) == []
+    assert client.request("textDocument/documentSymbol", doc(uri)) == []
+    # and the server goes on answering for the documents it has
+    live = client.open(tmp_path / "p.arm", 'robot "openmanipulator-x"\nhome\n')
+    assert client.request("textDocument/hover", {**doc(live), "position": {"line": 0, "character": 1}}) is not None
+
+
 def test_a_syntax_error_is_reported_where_it_is(client, tmp_path):
     text = 'robot "openmanipulator-x"\nmove to (200, 0, 50\nhome\n'
     uri = client.open(tmp_path / "p.arm", text)
@@ -362,3 +373,36 @@ def test_signature_help_inside_a_task_call(client, tmp_path):
     assert first["activeParameter"] == 0
     # a point is not a call
     assert client.request("textDocument/signatureHelp", {**doc(uri), "position": pos(text, "200, 0, 50", 1)}) is None
+
+
+def test_a_feature_that_fails_answers_null_and_says_so_in_the_log_not_with_a_traceback():
+    pytest.importorskip("pygls")
+    from pygls.exceptions import JsonRpcInvalidParams
+
+    from armscript.interpreter.editor.server import _guarded
+
+    class Server:
+        def __init__(self):
+            self.handlers, self.logged = {}, []
+
+        def feature(self, name, options=None):
+            return lambda handler: self.handlers.setdefault(name, handler)
+
+        def window_log_message(self, params):
+            self.logged.append(params.message)
+
+    server = Server()
+    feature = _guarded(server)
+
+    @feature("textDocument/hover")
+    def broken(ls, params):
+        raise KeyError("a bug")
+
+    @feature("textDocument/rename")
+    def refused(ls, params):
+        raise JsonRpcInvalidParams("not a name")
+
+    assert server.handlers["textDocument/hover"](server, None) is None
+    assert len(server.logged) == 1 and "textDocument/hover failed (KeyError" in server.logged[0]
+    with pytest.raises(JsonRpcInvalidParams):  # the protocol's own answers go through
+        server.handlers["textDocument/rename"](server, None)

@@ -10,10 +10,11 @@ the client's position units (UTF-16 unless it asks for another) by pygls's posit
 from __future__ import annotations
 
 import asyncio
+import functools
 from dataclasses import dataclass
 
 from lsprotocol import types as T
-from pygls.exceptions import JsonRpcInvalidParams
+from pygls.exceptions import JsonRpcException, JsonRpcInvalidParams
 from pygls.lsp.server import LanguageServer
 from pygls.uris import to_fs_path
 from pygls.workspace import PositionCodec, ServerTextPosition
@@ -52,15 +53,24 @@ class ArmLanguageServer(LanguageServer):
         self.documents: dict[str, _Open] = {}
 
     # -- analysis ------------------------------------------------------------------------------------
+    def text_of(self, uri: str) -> str:
+        """The document's text: the editor's, or for one it has not opened the file's ("" when there
+        is none, or it is not UTF-8 text: a request about it then finds nothing)."""
+        try:
+            return self.workspace.get_text_document(uri).source
+        except (OSError, UnicodeDecodeError, ValueError):
+            return ""
+
     def analysis_for(self, uri: str, full: bool = True) -> Analysis:
         """The analysis of the document's present text (made now if the text changed since).
         ``full=False`` (completion, as you type): a parse only, when the last check is stale."""
         doc = self.workspace.get_text_document(uri)
         state = self.documents.setdefault(uri, _Open())
-        if state.analysis is not None and state.version == doc.version and state.analysis.text == doc.source:
+        text = self.text_of(uri)
+        if state.analysis is not None and state.version == doc.version and state.analysis.text == text:
             return state.analysis
         if not full:
-            return light_analysis(doc.source, _path(uri), state.analysis)
+            return light_analysis(text, _path(uri), state.analysis)
         return self.check_now(uri)
 
     def check_now(self, uri: str) -> Analysis:
@@ -70,7 +80,7 @@ class ArmLanguageServer(LanguageServer):
         if state.timer is not None:
             state.timer.cancel()
             state.timer = None
-        an = analyze(doc.source, _path(uri))
+        an = analyze(self.text_of(uri), _path(uri))
         state.analysis, state.version = an, doc.version
         codec = self.workspace.position_codec
         lines = an.text.splitlines(True)
@@ -137,9 +147,34 @@ def _file_uri(path: str) -> str:
     return from_fs_path(path) or path
 
 
+def _guarded(server: ArmLanguageServer):
+    """``server.feature``, with a handler that fails answered as "nothing here" (null) and told
+    in one line in the editor's log, not as the server's traceback in the reply."""
+    register_feature = server.feature
+
+    def feature(name, options=None):
+        def register(handler):
+            @functools.wraps(handler)
+            def answer(ls, params):
+                try:
+                    return handler(ls, params)
+                except JsonRpcException:
+                    raise  # an answer of the protocol's own (a rename that is refused)
+                except Exception as exc:  # noqa: BLE001 - the last line of defence of a long-lived server
+                    ls.window_log_message(T.LogMessageParams(
+                        type=T.MessageType.Error,
+                        message=f"armscript: {name} failed ({type(exc).__name__}: {exc}); this is a bug in "
+                                "armscript, please report it"))
+                    return None
+            return register_feature(name, options)(answer) if options is not None else register_feature(name)(answer)
+        return register
+    return feature
+
+
 def build_server() -> ArmLanguageServer:
     """The server with every feature registered (not started)."""
     ls = ArmLanguageServer()
+    ls.feature = _guarded(ls)
 
     @ls.feature(T.TEXT_DOCUMENT_DID_OPEN)
     def did_open(ls: ArmLanguageServer, params: T.DidOpenTextDocumentParams):
