@@ -50,6 +50,9 @@ def test_every_format_round_trips_through_arm_run(compiled, ext):
     proc = arm_run(compiled[ext], "--quiet", "--emulator-speed", "4")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("done:")
+    # the run's time is the wall clock's: against the plan's, say what the emulator's 4x makes of it
+    planned = original.duration_s
+    assert f"{planned:.1f} s planned; {planned / 4:.1f} s at the emulator's 4×)" in proc.stdout, proc.stdout
 
 
 def tampered(compiled, tmp_path, change, name="t.json"):

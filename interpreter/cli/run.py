@@ -359,8 +359,9 @@ def run_run(args) -> int:
                           ideal=args.ideal_emulator, faults=args.emulator_faults, speed=args.emulator_speed,
                           exact_reads=args.emulator_exact_reads)
     port = bus.port_path
+    args.time_scale = args.emulator_speed if chain is not None else 1.0  # (the summary says it)
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
-                         time_scale=args.emulator_speed if chain is not None else 1.0, speed_share=share,
+                         time_scale=args.time_scale, speed_share=share,
                          start_row=start_row, follow=not args.no_follow, lead=not args.no_lead,
                          load_model=not args.no_load_model, feedback=not args.no_feedback)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
@@ -443,6 +444,9 @@ def _print_summary(args, timeline, report) -> None:
                f"{left_s / share:.1f} s planned at {share:.0%} speed, {left_s:.1f} s at 100%")
     if start:
         planned += f" from {timeline.line_of(start + 1)}"
+    fast = getattr(args, "time_scale", 1.0)  # the built-in emulator's clock, --emulator-speed
+    if fast != 1.0:
+        planned += f"; {left_s / share / fast:.1f} s at the emulator's {fast:g}×"
     if not report.cycles:  # stopped before the program's first cycle: no figures of it to give
         moved = "the approach to its first pose moved the arm" if len(report.sent_t) else "the arm did not move"
         out.write(f"ran: none of the program ({planned}); {moved}\n")
