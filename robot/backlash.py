@@ -24,6 +24,7 @@ BACKLASH_COMPENSATION), on a joint. It needs the play to be known. The XM430's d
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -87,3 +88,53 @@ def offsets_ticks(robot, q_rad, t_s=None) -> np.ndarray:
         source = np.maximum.accumulate(np.where(held, 0, np.arange(len(q))))
         out = out[source]
     return out
+
+
+class FromRest(NamedTuple):
+    q_rad: np.ndarray  # (M, 4) the link goals: the held pose first, the goals, the last goal after
+    lead_ticks: np.ndarray  # (M, 4) the motors' lead over them
+    side: np.ndarray  # (4,) the side each motor leads on after
+    lead_after_ticks: np.ndarray  # (4,) its lead after
+    held_before: int  # how many of the goals are the held pose, first
+
+
+def from_rest(robot, q0_rad, side, q_goals_rad) -> FromRest:
+    """A move from rest at the held link pose ``q0_rad`` (4,), its motors leading on ``side`` (4,)
+    (+1, -1, or 0 for a joint with no side yet), through the link goals ``q_goals_rad`` (N, 4), one
+    period apart (a jog step's). Returns (``FromRest``) the goals with the lead, the side after,
+    and the lead after:
+
+    - the link goals (M, 4) rad: the held pose repeated first while a motor that turns back
+      crosses its play (the link stands meanwhile), and the last goal repeated after, until every
+      crossing is done, so that the next move starts from a whole lead;
+    - the motors' lead over them (M, 4) float ticks (``offsets_ticks``'s S-curves), continuous
+      with the lead the motors hold now;
+    - the side (4,) each motor leads on after the move;
+    - its lead (4,) ticks.
+
+    Without play in the profile: the goals as given, no lead."""
+    prof = robot.profile
+    goals = np.asarray(q_goals_rad, dtype=float).reshape(-1, 4)
+    side = np.sign(np.asarray(side, dtype=float))
+    play = play_ticks(prof)
+    if not play.any() or not len(goals):
+        return FromRest(goals, np.zeros(goals.shape), side, 0.5 * play * side, 0)
+    gain, _ = servo_map.tick_gain_and_zero(prof)
+    q0 = np.asarray(q0_rad, dtype=float)
+    step = np.diff(np.vstack([q0, goals]) * gain, axis=0)
+    moved = np.abs(step) > MOVING_TICKS
+    first = np.array([np.sign(step[np.argmax(moved[:, j]), j]) if moved[:, j].any() else 0.0 for j in range(4)])
+    last = np.array([np.sign(step[len(step) - 1 - np.argmax(moved[::-1, j]), j]) if moved[:, j].any() else side[j]
+                     for j in range(4)])
+    half = (take_up_samples(prof) + 1) // 2
+    changes = (play > 0) & (first != 0) & (first != side)
+    before = int(half[changes].max()) + 1 if changes.any() else 0  # the crossing, centred on the first step
+    after = int(half.max()) + 1  # (a turn late in the move finishes its crossing standing)
+    # a history that arrives at q0 on ``side``, so the S-curves start from the lead held now
+    history = q0[None, :] - (np.arange(int(half.max()) + 1, 0, -1)[:, None] * 2 * MOVING_TICKS * side / gain)
+    path = np.vstack([history, np.repeat(q0[None, :], before + 1, axis=0), goals,
+                      np.repeat(goals[-1:], after, axis=0)])
+    lead = offsets_ticks(robot, path)
+    keep = len(history) + 1  # from the first goal after the held pose
+    new_side = np.where(play > 0, last, 0.0)
+    return FromRest(path[keep:], lead[keep:], new_side, 0.5 * play * new_side, before)

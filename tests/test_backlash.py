@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from armscript.robot import backlash, load_robot
+from armscript.robot import backlash, load_robot, servo_map
 from armscript.robot.emulator import Realism
 
 from conftest import run_on_emulator
@@ -209,3 +209,36 @@ def test_the_views_draw_where_the_links_were_not_where_the_motors_led(tmp_path):
     # a tick a joint, 0.4 mm here), no more; the motors lead by half the play, 1.2 mm at 200 mm
     assert np.percentile(off_links, 95) < 0.6 and np.percentile(off_motors, 95) > 1.0
     assert np.percentile(off_links, 95) < np.percentile(off_motors, 95) / 2
+
+
+@settings(max_examples=150, deadline=None)
+@given(side=st.lists(st.sampled_from([-1, 0, 1]), min_size=4, max_size=4),
+       move_deg=st.lists(st.floats(-4.0, 4.0), min_size=4, max_size=4), periods=st.integers(1, 60))
+def test_a_move_from_rest_leads_by_the_play_without_a_jump_and_ends_with_a_whole_lead(play_robot, side, move_deg,
+                                                                                      periods):
+    # arm jog's steps: they start from rest with the motors leading on the side they last moved
+    prof = play_robot.profile
+    q0 = np.array(prof.home_rad, dtype=float)
+    s = np.arange(1, periods + 1) / periods
+    goals = q0 + np.radians(move_deg)[None, :] * (s ** 3 * (10 - 15 * s + 6 * s ** 2))[:, None]
+    q, lead, side_after, lead_after, before = backlash.from_rest(play_robot, q0, side, goals)
+    half = backlash.play_ticks(prof) / 2
+    held = half * np.sign(side)
+    # no jump: from the lead held now, each period's change of lead at most what a take-up makes
+    steps = np.abs(np.diff(np.vstack([held, lead]), axis=0))
+    assert np.all(steps <= 2 * half / ((backlash.take_up_samples(prof) + 1) // 2) + 1e-9)
+    # the link stands while a turning motor crosses its play, then goes through every goal
+    assert np.allclose(q[:before], q0) and np.allclose(q[before:before + periods], goals)
+    assert np.allclose(q[before + periods:], goals[-1])
+    # at the end the motors lead by half the play on the side they moved last
+    moved = np.abs(np.radians(move_deg) * servo_map.tick_gain_and_zero(prof)[0]) > backlash.MOVING_TICKS
+    expect = np.where(moved, np.sign(move_deg), np.sign(side))
+    assert np.array_equal(side_after, expect) and np.allclose(lead[-1], lead_after)
+    assert np.allclose(lead_after, half * expect)
+
+
+def test_without_play_a_move_from_rest_is_its_goals():
+    robot = load_robot()
+    goals = np.tile(robot.profile.home_rad, (5, 1)) + np.linspace(0, 0.1, 5)[:, None]
+    q, lead, side, lead_after, before = backlash.from_rest(robot, robot.profile.home_rad, [1, -1, 0, 1], goals)
+    assert np.array_equal(q, goals) and not lead.any() and not lead_after.any() and before == 0

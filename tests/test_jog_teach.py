@@ -311,3 +311,33 @@ def test_ctrl_c_during_a_step_stops_it_there_and_the_arm_holds():
 
 def torque_all_on(chain):
     return all(chain.servo(sid).torque_on for sid in IDS)
+
+
+def test_with_the_play_in_the_profile_a_jog_leads_the_motors_so_the_links_are_where_it_says(tmp_path):
+    from test_backlash import EMULATED_PLAY_DEG, profile_with_play
+
+    profile = profile_with_play(tmp_path, EMULATED_PLAY_DEG)  # the emulated servos' own play
+    chain, port = _chain_at(HOME_Q)
+    term = Terminal("jog", "--port", port, "--robot", profile)
+    shown, links = [], []
+    try:
+        term.expect("step 5\r\n")
+        term.type("j")
+        term.expect("joint mode")
+        for key in "wws":  # the base +5°, +5°, then back -5°: its motor turns back across the play
+            term.type(key)
+            said = term.expect("step 5\r\n")
+            assert "moved base" in said, said
+            shown.append(float(said.split("joints ")[1].split()[0]))
+            links.append(chain.servo(IDS[0]).exact_position()[1])
+        term.type("q")
+        assert term.wait() == 0
+    finally:
+        chain.stop()
+    per_deg = PROF.servo.ticks_per_rev / 360
+    link_deg = [(t - ROBOT.joints_to_ticks([HOME_Q])[0][0]) / per_deg + np.degrees(HOME_Q[0]) for t in links]
+    # the pose shown is the links', and the links are there: within a tick and a half, where
+    # motors without the lead would leave them half the play (4 ticks, 0.35°) short, each way
+    assert np.allclose(shown, [5.0, 10.0, 5.0], atol=0.1), shown
+    assert np.allclose(link_deg, shown, atol=1.5 / per_deg), (link_deg, shown)
+    assert_no_goal_outside_limits(chain, ROBOT)

@@ -78,3 +78,12 @@ def test_port_auto_takes_the_one_u2d2_and_otherwise_lists_what_it_found():
     # on this machine (no U2D2): bad usage, exit 2, with what was found
     proc = arm("where", "--port", "auto")
     assert proc.returncode == 2 and "--port auto" in proc.stderr
+
+
+def test_where_with_play_in_the_profile_says_the_links_may_be_off_by_half_of_it(tmp_path):
+    from test_backlash import EMULATED_PLAY_DEG, profile_with_play
+
+    with_play = arm("where", "--robot", profile_with_play(tmp_path, EMULATED_PLAY_DEG))
+    assert with_play.returncode == 0 and "each link may be up to half its play off" in with_play.stdout
+    assert f"base {EMULATED_PLAY_DEG[0] / 2:.2f}°" in with_play.stdout
+    assert "play" not in arm("where").stdout  # the shipped profile has none

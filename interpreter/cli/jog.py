@@ -98,6 +98,8 @@ class JogSession:
         self.limp = False
         self.ticks = np.zeros(5, dtype=np.int64)  # the pose held (goals), or the last read while limp
         self.q = np.zeros(4)  # the joints (rad) held, unrounded: steps start here, so rounding never adds up
+        self.side = np.zeros(4)  # the side each motor leads its link on (the profile's play), 0: none known
+        self.lead = np.zeros(4)  # that lead (4,) float ticks: the motors' ticks less it are the links'
         self.opening_mm = 0.0
         self.fd: int | None = None  # the terminal the keys come from (``loop``)
         self.read_line = read_line or (lambda prompt: input(prompt))
@@ -112,10 +114,17 @@ class JogSession:
     def present(self) -> np.ndarray:
         return self.runtime.bus.read_state().position.astype(np.int64)
 
+    def links(self, ticks) -> np.ndarray:
+        """The links' ticks (5,) for the motors' ``ticks``: less the lead the jog gave them (the
+        profile's play; none while limp or before the first step, when no side is known)."""
+        out = np.asarray(ticks, dtype=np.int64).copy()
+        out[:4] -= np.rint(self.lead).astype(np.int64)
+        return out
+
     def show(self, ticks=None) -> dict:
         from .where import pose_report
 
-        report = pose_report(self.robot, self.present() if ticks is None else ticks)
+        report = pose_report(self.robot, self.links(self.present() if ticks is None else ticks))
         x, y, z = report["tool_mm"]
         joints = " ".join(f"{d:.1f}" for d in report["joints_deg"])
         step = STEPS[self.step_index]
@@ -140,14 +149,17 @@ class JogSession:
         for sid in list(ids[:4]) + (list(ids[4:]) if self.limp_gripper else []):
             self.runtime.bus.write(sid, "Torque_Enable", 0)
         self.limp = True
+        self.side, self.lead = np.zeros(4), np.zeros(4)  # moved by hand: no side known for the play
 
     def take_hold(self) -> None:
         self._held(self.runtime.take_hold())
         self.limp = False
 
     def _held(self, ticks) -> None:
-        """The arm now holds ``ticks`` (5,): steps start from there."""
+        """The arm now holds ``ticks`` (5,): steps start from there, with no side known for the
+        play (the links are taken where the motors are)."""
         self.ticks = np.asarray(ticks, dtype=np.int64).copy()
+        self.side, self.lead = np.zeros(4), np.zeros(4)
         self.q = self.robot.ticks_to_joints(self.ticks[None, :4], check=False)[0]
         self.opening_mm = float(self._map.gripper_ticks_to_mm(self.robot.profile.gripper, self.ticks[4]))
 
@@ -204,10 +216,11 @@ class JogSession:
         if not step.ok:
             self.say(f"refused {step.what}: {step.refused}")
             return
-        path = step.goal_ticks(robot)
+        path, side, lead = step.goal_ticks_with_play(robot, self.q, self.side)  # the motors lead by the play
         self.runtime.play(path)
         self.drop_typed()
         self.ticks, self.q, self.opening_mm = path[-1].copy(), step.q[-1].copy(), float(step.gripper_mm[-1])
+        self.side, self.lead = side, lead
         if self.runtime.stop_event.is_set():
             return
         self.say(f"moved {step.what}")
@@ -232,7 +245,7 @@ class JogSession:
         ticks = self.present()
         if self.limp:
             self._held(ticks)
-        return pose_report(self.robot, ticks)
+        return pose_report(self.robot, self.links(ticks))
 
     def record_move(self) -> None:
         report = self._pose_now()

@@ -56,6 +56,12 @@ def _text(report: dict, robot) -> str:
            f"line    {report['line']}"]
     if report["outside_limits"]:
         out.append(f"warning: outside the profile's limits: {', '.join(report['outside_limits'])} (moved by hand?)")
+    play = [(j.name, math.degrees(p) / 2) for j, p in zip(robot.profile.joints[:4], robot.profile.servo.backlash_rad)
+            if p > 0]
+    if play:  # the encoders see the motors; which side of its play a link is, no read says
+        out.append("note    these are the motors' angles: each link may be up to half its play off, on the side "
+                   "it was last driven from (" + ", ".join(f"{n} {d:.2f}°" for n, d in play) + "); `arm jog` "
+                   "knows the side after its first step and shows the links")
     return "\n".join(out)
 
 

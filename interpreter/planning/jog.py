@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from armscript.robot import backlash, servo_map
 from armscript.robot import kinematics as kin
-from armscript.robot import servo_map
 
 from . import collisions
 
@@ -61,6 +61,21 @@ class JogStep:
         path[:, :4] = servo_map.joints_to_ticks_unchecked(robot.profile, self.q)
         path[:, 4] = servo_map.gripper_mm_to_ticks(robot.profile.gripper, self.gripper_mm)
         return path
+
+    def goal_ticks_with_play(self, robot, q0_rad, side) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step from the held link pose ``q0_rad`` as servo goals (M, 5) int64 whose motors
+        lead their links by half the profile's play (``backlash.from_rest``: where a motor turns
+        back it first crosses the play while the link stands), with the ``side`` (4,) they lead
+        on now; returns the goals, the side after and the lead after (4,) float ticks. Without
+        play in the profile, ``goal_ticks``."""
+        q, lead, side_after, lead_after, before = backlash.from_rest(robot, q0_rad, side, self.q)
+        opening = np.concatenate([np.full(before, self.gripper_mm[0]), self.gripper_mm,
+                                  np.full(len(q) - before - len(self.q), self.gripper_mm[-1])])
+        gain, zero = servo_map.tick_gain_and_zero(robot.profile)
+        path = np.empty((len(q), 5), dtype=np.int64)
+        path[:, :4] = np.rint(q * gain + zero + lead)
+        path[:, 4] = servo_map.gripper_mm_to_ticks(robot.profile.gripper, opening)
+        return path, side_after, lead_after
 
 
 @dataclass(frozen=True)
