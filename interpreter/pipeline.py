@@ -16,7 +16,7 @@ def check_file(path: str, robot=None, source=None, trace=None, round_ahead: bool
     the dry run is None when the check did not get that far, and is returned so that no caller
     runs it twice."""
     source = source or read_source(path)
-    parsed = parse(source.text, path)
+    parsed = parse(source.text, source.path)  # (the standard input's is `<stdin>`)
     dry = None
     if parsed.program is None:
         return parsed, None, parsed.diagnostics, dry

@@ -145,3 +145,28 @@ def test_a_run_of_trailing_comments_is_aligned_and_stays_so():
     out = format_program(parse(src, "a.arm").program)
     assert out == "home      # one\nwait 1 s  # two\n\nup 10 mm  # alone\n"
     assert format_program(parse(out, "a.arm").program) == out
+
+
+def _arm(args, text):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "armscript.interpreter", *args], input=text, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_a_dash_formats_and_checks_the_standard_input_as_an_editors_format_on_save_pipes_it():
+    messy = 'robot "openmanipulator-x"\nmove  to (200,0,100)   # c\n'
+    out = _arm(["fmt", "-"], messy)
+    assert out.returncode == 0 and out.stdout == 'robot "openmanipulator-x"\nmove to (200, 0, 100)  # c\n'
+    assert _arm(["fmt", "-"], out.stdout).stdout == out.stdout  # formatted stays as it is
+    would = _arm(["fmt", "--check", "-"], messy)
+    assert would.returncode == 1 and "would reformat <stdin>" in would.stdout
+    # what does not parse comes back as it was, with the error on stderr, named <stdin>
+    broken = 'robot "openmanipulator-x"\nmove to (200, 0\n'
+    kept = _arm(["fmt", "-"], broken)
+    assert kept.returncode == 1 and kept.stdout == broken and "<stdin>:2:" in kept.stderr
+    checked = _arm(["check", "--format", "concise", "-"], broken)
+    assert checked.returncode == 1 and checked.stderr.startswith("<stdin>:2:")
+    twice = _arm(["check", "-", "-"], messy)
+    assert twice.returncode == 2 and "can be read once" in twice.stderr

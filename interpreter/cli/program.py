@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import sys
 
+from armscript.robot.errors import UsageError
 from armscript.robot.files import refuse_overwriting, write_text_atomic
 
 from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, summary_line
 from ..language.formatter import format_program
 from ..language.parser import parse
-from ..language.source import read_source
+from ..language.source import STDIN, STDIN_NAME, read_source
 from ..pipeline import check_file
 from .wording import counted
 
@@ -19,7 +20,7 @@ def register(sub) -> None:
                         description="Parse and check .arm programs: names, units, world state and, for "
                         "every sample of every motion, the kinematics. Exit 0 clean (warnings allowed), "
                         "1 errors, 2 bad usage or an unreadable file.")
-    ck.add_argument("programs", nargs="+", metavar="PROG.arm")
+    ck.add_argument("programs", nargs="+", metavar="PROG.arm", help="programs to check (`-`: the standard input)")
     ck.add_argument("--format", choices=["full", "concise", "json"], default="full")
     ck.add_argument("--explain", action="store_true", help="print the plan chosen for each source line")
     ck.set_defaults(handler=run_check)
@@ -37,18 +38,26 @@ def register(sub) -> None:
     fm = sub.add_parser("fmt", help="rewrite programs in the canonical layout",
                         description="Rewrite each program in one canonical layout (in place), or with "
                         "--check list the ones that would change (exit 1).")
-    fm.add_argument("programs", nargs="+", metavar="PROG.arm")
+    fm.add_argument("programs", nargs="+", metavar="PROG.arm",
+                    help="programs to rewrite in place (`-`: the standard input, formatted to the standard output)")
     fm.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file is not formatted")
     fm.set_defaults(handler=run_fmt)
 
 
+def _read_all(paths) -> dict:
+    """Every program read first (an unreadable one is bad usage, exit 2, whatever the others say),
+    by the name its diagnostics give it (``-``, the standard input, is ``<stdin>``)."""
+    if list(paths).count(STDIN) > 1:
+        raise UsageError("the standard input (`-`) can be read once", help="give `-` once")
+    return {source.path: source for source in (read_source(path) for path in paths)}
+
+
 def run_check(args) -> int:
-    # Read every file first: an unreadable one is bad usage (exit 2), whatever the others say.
-    texts = {path: read_source(path) for path in args.programs}
+    texts = _read_all(args.programs)
     all_diags: list[Diagnostic] = []
     sources = {}
     reports = []
-    for path in args.programs:
+    for path in texts:
         parsed, checked, diags, _ = check_file(path, source=texts[path])
         sources[path] = parsed.source
         all_diags += diags
@@ -136,7 +145,7 @@ def run_compile(args) -> int:
 
 
 def run_fmt(args) -> int:
-    texts = {path: read_source(path) for path in args.programs}  # all readable, or exit 2 first
+    texts = _read_all(args.programs)  # all readable, or exit 2 first
     changed, failed = [], False
     for path, source in texts.items():
         parsed = parse(source.text, path)
@@ -144,8 +153,13 @@ def run_fmt(args) -> int:
             for d in parsed.diagnostics:
                 sys.stderr.write(render_full(d, {path: parsed.source}) + "\n\n")
             failed = True
+            if path == STDIN_NAME and not args.check:
+                sys.stdout.write(source.text)  # a filter gives back what it cannot format, as it was
             continue
         out = format_program(parsed.program)
+        if path == STDIN_NAME and not args.check:
+            sys.stdout.write(out)  # the standard input, formatted, to the standard output
+            continue
         if out != source.text:
             changed.append(path)
             if not args.check:

@@ -3,6 +3,8 @@ columns (columns count characters); every AST node, plan segment and timeline sa
 
 from __future__ import annotations
 
+import sys
+
 import bisect
 from dataclasses import dataclass
 
@@ -66,10 +68,20 @@ class SourceFile:
 MAX_PROGRAM_BYTES = 16 * 1024 * 1024  # a program larger than this is refused unread
 
 
+STDIN = "-"  # a program path that means the standard input...
+STDIN_NAME = "<stdin>"  # ...and the name its diagnostics give it
+
+
 def read_source(path: str) -> SourceFile:
     """Read a program as UTF-8; a missing file, a folder, a pipe or device, a file over
-    ``MAX_PROGRAM_BYTES`` or other bytes than UTF-8 raise ``UsageError`` (exit 2)."""
-    data = read_regular(path, MAX_PROGRAM_BYTES, "program")
+    ``MAX_PROGRAM_BYTES`` or other bytes than UTF-8 raise ``UsageError`` (exit 2). ``-`` is the
+    standard input (an editor's format-on-save pipes the text), named ``<stdin>``."""
+    if path == STDIN:
+        data, path = sys.stdin.buffer.read(MAX_PROGRAM_BYTES + 1), STDIN_NAME
+        if len(data) > MAX_PROGRAM_BYTES:
+            raise UsageError(f"{path}: more than a program can be ({MAX_PROGRAM_BYTES:,} bytes)")
+    else:
+        data = read_regular(path, MAX_PROGRAM_BYTES, "program")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
