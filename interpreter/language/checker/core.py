@@ -252,6 +252,12 @@ class Checker:
             self.err("E0102", f"`{name.text}` is already the name of a task", name.span, "defined again here",
                      related=((self.task_bindings[name.text].span, "the task"),), help="choose another name")
             return
+        if len(self.scopes) == 1:  # a top-level name, after a task whose parameter has it
+            param = next((p for t in self.tasks.values() for p in t.params if p.text == name.text), None)
+            if param is not None:
+                self.err("E0102", f"`{name.text}` is already the name of a parameter", name.span,
+                         "defined again here", related=((param.span, "the parameter"),),
+                         help="choose another name: names share one space")
         self.scopes[-1][name.text] = Binding(kind, value, name.span)
 
     def eval(self, e) -> Scalar | Vector | Unknown:

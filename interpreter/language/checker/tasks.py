@@ -74,8 +74,7 @@ def probe_uncalled_tasks(ck: Checker) -> None:
         if ck.task_bindings[name].used or name in ck.cycle_tasks:
             continue
         scopes = ck.scopes
-        ck.scopes = [scopes[0], {p.text: Binding("param", Unknown(p.span), p.span, used=True)
-                                 for p in task.params}]
+        ck.scopes = [scopes[0], _parameters(task, [("param", Unknown(p.span)) for p in task.params])]
         ck.frames.append(Frame(name, task.name.span, probe=True))
         try:
             check_without_effect(ck, task.body)
@@ -158,15 +157,19 @@ def call(ck: Checker, s):
         raise Abort  # an argument with an error: its body would only repeat it
     # A task sees the global names and its parameters, not the caller's locals.
     saved = ck.scopes
-    ck.scopes = [saved[0], {}]
-    for p, (kind, v) in zip(task.params, values):
-        ck.scopes[-1][p.text] = Binding(kind, v, p.span, used=True)
+    ck.scopes = [saved[0], _parameters(task, values)]
     ck.frames.append(Frame(name, s.span))
     try:
         ck.block(task.body)
     finally:
         ck.frames.pop()
         ck.scopes = saved
+
+
+def _parameters(task: ast.TaskDef, values) -> dict[str, Binding]:
+    """The scope of a task's parameters bound to ``values`` ((kind, value) each). (A top-level
+    name that is also a parameter's is refused where it is defined: ``Checker.define``.)"""
+    return {p.text: Binding(kind, v, p.span, used=True) for p, (kind, v) in zip(task.params, values)}
 
 
 def _argument(ck: Checker, arg) -> tuple[str, object]:
