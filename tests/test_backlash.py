@@ -231,7 +231,9 @@ def test_a_move_from_rest_leads_by_the_play_without_a_jump_and_ends_with_a_whole
     assert np.allclose(q[:before], q0) and np.allclose(q[before:before + periods], goals)
     assert np.allclose(q[before + periods:], goals[-1])
     # at the end the motors lead by half the play on the side they moved last
-    moved = np.abs(np.radians(move_deg) * servo_map.tick_gain_and_zero(prof)[0]) > backlash.MOVING_TICKS
+    # (a joint whose every step is below MOVING_TICKS keeps its side, as in a program's timeline)
+    step_ticks = np.diff(np.vstack([q0, goals]) * servo_map.tick_gain_and_zero(prof)[0], axis=0)
+    moved = (np.abs(step_ticks) > backlash.MOVING_TICKS).any(axis=0)
     expect = np.where(moved, np.sign(move_deg), np.sign(side))
     assert np.array_equal(side_after, expect) and np.allclose(lead[-1], lead_after)
     assert np.allclose(lead_after, half * expect)
