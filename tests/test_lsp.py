@@ -209,14 +209,16 @@ def test_formatting_uses_the_formatter(client, tmp_path):
     # an unparsable document is left alone
     client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2},
                                              "contentChanges": [{"text": "move to (\n"}]})
-    assert client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}}) == []
+    options = {"tabSize": 2, "insertSpaces": True}
+    assert client.request("textDocument/formatting", {**doc(uri), "options": options}) == []
 
 
 def test_a_document_never_opened_nor_on_disk_is_answered_as_empty_not_with_a_traceback(client, tmp_path):
     # a request about a file the editor did not open was an internal error carrying the server's traceback
     uri = (tmp_path / "gone.arm").as_uri()
     assert client.request("textDocument/hover", {**doc(uri), "position": {"line": 0, "character": 0}}) is None
-    assert client.request("textDocument/formatting", {**doc(uri), "options": {"tabSize": 2, "insertSpaces": True}}) == []
+    options = {"tabSize": 2, "insertSpaces": True}
+    assert client.request("textDocument/formatting", {**doc(uri), "options": options}) == []
     assert client.request("textDocument/documentSymbol", doc(uri)) == []
     # and the server goes on answering for the documents it has
     live = client.open(tmp_path / "p.arm", 'robot "openmanipulator-x"\nhome\n')

@@ -68,7 +68,8 @@ def run_view(args) -> int:
     write_text_atomic(output, page, "page")
     size = len(page.encode("utf-8"))
     note = f"; the executed path deviates up to {max(log[2]):.1f} mm" if log is not None else ""
-    print(f"wrote {output} ({size / 1e6:.1f} MB, {counted(len(data['frames']['t']), 'frame')}{note}); open it in a browser")
+    frames = counted(len(data["frames"]["t"]), "frame")
+    print(f"wrote {output} ({size / 1e6:.1f} MB, {frames}{note}); open it in a browser")
     if size > SIZE_WARNING_BYTES:
         sys.stderr.write(f"warning: {output} is {size / 1e6:.0f} MB; `--every 0.2` makes fewer frames\n")
     return 0 if dry.ok else 1

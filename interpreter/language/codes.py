@@ -26,8 +26,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0016": ("expected a unit or an operator", "After a number: a unit (mm, deg, s, mm/s, %, ...) or an operator."),
     "E0017": ("expected what to grip", "`grip open`, `grip close`, `grip 20 mm` or `grip 60 %`."),
     "E0018": ("point is not closed", "A point has 2 or 3 coordinates separated by `,` and closed by `)`."),
-    "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names, and a task cannot take a "
-              "command's word (`home`, `up`, `wait`, ...: its call would read as the command)."),
+    "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names, and a task cannot "
+              "take a command's word (`home`, `up`, `wait`, ...: its call would read as the command)."),
     "E0020": ("expected an expression", "A number, a point or a name goes here."),
     "E0021": ("expected `=`", "`let NAME = VALUE`."),
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
@@ -84,7 +84,8 @@ CODES: dict[str, tuple[str, str]] = {
               "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "
               "own, and every motion needs at least one control period."),
     "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
-              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the base. Move it."),
+              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the "
+              "base. Move it."),
     "E0401": ("out of reach", "A target, or a sample along a motion, that no joint angles reach at the pitch and "
               "elbow asked; the label says by how much, the help which pitches would work there."),
     "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "

@@ -253,7 +253,8 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
             more_time = f"give it more time: `in {need:g} s` or more"
             help = more_time if seg.profile == "quintic" or timed_by_blend else \
                 f"{more_time}, or `profile quintic` (smoother starts and stops)"
-            label = f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% (limit {math.degrees(amax):.0f}°/s²)"
+            label = (f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% "
+                     f"(limit {math.degrees(amax):.0f}°/s²)")
             keep(sudden, seg.op_index, row, f"too sudden for joint {j + 1}", label, need, help)
     for op_index in sorted(set(too_fast) | set(sudden)):
         f, a = too_fast.get(op_index), sudden.get(op_index)
@@ -372,7 +373,8 @@ def summary(checked) -> str:
     margin = np.minimum(s.q - lim[:, 0], lim[:, 1] - s.q).min(axis=0)
     closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
     motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
-    return f" — {motions} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; closest to the joint limits: {closest}"
+    return (f" — {motions} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; "
+            f"closest to the joint limits: {closest}")
 
 
 def explain(checked) -> list[str]:

@@ -235,7 +235,8 @@ class PlanContext:
             whole[big] -= 1
         for seg, n in zip(moving, whole):
             seg.duration_s = n * self.period
-        self.explain(f"`in {seconds:g} s` is the whole {what}: its {len(moving)} motion{'s' if len(moving) != 1 else ''} fitted to "
+        motions = f"{len(moving)} motion{'s' if len(moving) != 1 else ''}"
+        self.explain(f"`in {seconds:g} s` is the whole {what}: its {motions} fitted to "
                      f"{periods * self.period:.2f} s (planned {planned.sum():.2f} s)" +
                      (f", grips and holds {fixed:.2f} s" if fixed else ""))
 
@@ -367,11 +368,13 @@ class PlanContext:
 
     def blended_path(self, points_mm, blend_mm, speed_mm_s: float, pitch: float, elbow_up: bool,
                      cuts=()):
-        """``blend.blended_path`` from where the tool is, its tool acceleration budget (joint
-        acceleration times ``TOOL_LEVER_MM``, a lever that is short near the base and when the arm
-        folds) lowered until no joint accelerates past its limit along it, the pitch turning to
-        ``pitch`` as ``blended_segments`` turns it. After ``BLEND_ACCEL_TRIES`` the first timing
-        stays, and the dry run reports what is left."""
+        """``blend.blended_path`` from where the tool is (the pitch turning to ``pitch`` as
+        ``blended_segments`` turns it), timed again where a joint would accelerate past
+        ``BLEND_ACCEL_ROOM`` of its limit: the tool's acceleration budget (joint acceleration times
+        ``TOOL_LEVER_MM``, a lever that is short where the arm folds or reaches far) lowered for a
+        peak below cruising speed, the speed lowered around a peak at cruising speed (docs/planning.md,
+        "Blended corners"). After ``BLEND_ACCEL_TRIES`` the first timing stays, and the dry run
+        reports what is left. ``joints_note`` says what was done, for ``--explain``."""
         from .blend import blended_path
 
         budget = accel = self.joint_accel * TOOL_LEVER_MM
