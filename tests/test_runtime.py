@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from armscript.robot import load_robot
+from armscript.robot.errors import UsageError
 
 from conftest import assert_no_goal_outside_limits, run_on_emulator
 
@@ -301,4 +302,8 @@ def test_from_a_line_the_arm_approaches_that_pose_and_plays_only_what_follows(tm
     final = np.array([chain.positions()[sid] for sid in ROBOT.profile.servo_ids[:4]])
     assert np.abs(final - t.ticks[-1, :4]).max() <= 3
     proc = arm_run(str(prog), "--from", "99", "--quiet")
+    assert proc.returncode == 2 and "no command of the program at or after that line" in proc.stderr
+    with pytest.raises(UsageError, match=r"other\.arm is not the program \("):
+        first_row_of_line(t, "other.arm:4")  # a line of another file was "no command at or after that line"
+    proc = arm_run(str(prog), "--from", f"{prog.name}:99", "--quiet")  # its own name with a line: as the line
     assert proc.returncode == 2 and "no command of the program at or after that line" in proc.stderr

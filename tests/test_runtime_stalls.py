@@ -5,8 +5,10 @@ The stream's clock is stalled on purpose (its ``sleep_until`` oversleeps) while 
 keep time on their own clock, as real servos do; the judge is the emulator's trace of every Goal
 Position write that reached a servo."""
 
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,8 @@ from armscript.robot import load_robot
 from armscript.robot.runtime import MAX_ADVANCE_ROWS, HostClock
 
 from conftest import assert_no_goal_outside_limits, run_on_emulator
+
+ROOT = Path(__file__).parent.parent
 
 ROBOT = load_robot()
 SPEED = 2.0  # the emulator and the stream at twice real time: a period is 5 ms of wall time
@@ -196,3 +200,32 @@ def test_a_stall_inside_a_read_counts_the_read_where_the_timeline_stood():
     assert report.read_after_stall[[300 - 1, 500 - 1]].all()  # the stalled reads (counted from 1) themselves
     moments = report.read_pos[program]
     assert np.diff(moments).max() <= 2 * MAX_ADVANCE_ROWS + 1e-9
+
+
+def test_a_run_whose_every_read_came_after_a_stall_says_its_deviation_was_not_measured(capsys, tmp_path):
+    # at --emulator-speed 20 the host kept up with no period: "0.00 mm" read as a perfect run
+    import argparse
+    import json
+
+    from armscript.interpreter.cli.run import _print_summary
+    from armscript.interpreter.planning import timeline as tl
+    from armscript.robot.runtime import RunReport
+
+    out = tmp_path / "w.npz"
+    assert subprocess.run([sys.executable, "-m", "armscript.interpreter", "compile", "programs/cubes.arm", "-o",
+                           str(out)], capture_output=True, cwd=ROOT).returncode == 0
+    timeline = tl.load(str(out))
+    reads = 40
+    report = RunReport(completed=True, duration_s=3.0, cycles=reads, read_pos=np.arange(reads, dtype=float),
+                       read_after_stall=np.ones(reads, dtype=bool), deviation_after_stalls_mm=2.8, stalls=reads,
+                       slip_s=1.5, longest_stall_s=0.03, lateness_s=np.full(reads, 0.001))
+    for as_json in (False, True):
+        args = argparse.Namespace(json=as_json, port=None, time_scale=20.0, speed_share=1.0, start_row=0,
+                                  no_follow=False, no_lead=False, no_load_model=False, no_feedback=False)
+        _print_summary(args, timeline, report)
+        said = capsys.readouterr().out
+        if as_json:
+            assert json.loads(said)["deviation_reads"] == 0
+        else:
+            assert "not measured, every read came just after the host stalled (2.8 mm at most)" in said
+            assert "a slower --emulator-speed" in said and "0.00 mm" not in said

@@ -261,6 +261,10 @@ def first_row_of_line(timeline, spec: str) -> int:
             rows = np.flatnonzero(timeline.segment == k)
             if rows.size:
                 return int(max(rows[0] - 1, 0))  # the row before its first: where the command starts from
+    program = {Path(seg["file"]).name for seg in timeline.segments}
+    if file and Path(file).name not in program:
+        raise UsageError(f"--from {spec}: {file} is not the program ({', '.join(sorted(program))})",
+                         help=f"give a line of it, e.g. --from {min(lines, default=1)}")
     raise UsageError(f"--from {spec}: no command of the program at or after that line",
                      help=f"its commands are on lines {min(lines, default=0)} to {max(lines, default=0)}")
 
@@ -405,7 +409,11 @@ def _compensation(args) -> dict[str, bool]:
 
 
 def _print_summary(args, timeline, report) -> None:
+    import numpy as np
+
     worst_settle = max(report.settles, key=lambda s: abs(s.error_ticks).max(), default=None)
+    program = ~np.isnan(np.asarray(report.read_pos, dtype=float))  # the program's reads (not the approach's)
+    clean = program & ~np.asarray(report.read_after_stall, dtype=bool)[:len(program)]
     summary = {
         "completed": report.completed, "stopped_at": report.stopped_at or None, "reason": report.stop_reason or None,
         "planned_s": round(timeline.duration_s, 3), "speed_share": getattr(args, "speed_share", 1.0),
@@ -416,6 +424,7 @@ def _print_summary(args, timeline, report) -> None:
         "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
         "max_deviation_mm": round(report.max_deviation_mm, 3), "max_deviation_at": report.max_deviation_at or None,
         "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
+        "deviation_reads": int(clean.sum()),  # the reads max_deviation_mm is over (0: not measured)
         "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
@@ -470,7 +479,12 @@ def _print_summary(args, timeline, report) -> None:
     at = f" at {report.max_deviation_at}" if report.max_deviation_at else ""
     stalled = (f" ({report.deviation_after_stalls_mm:.1f} mm just after the host stalled)"
                if report.deviation_after_stalls_mm > report.max_deviation_mm else "")
-    out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}\n")
+    if program.any() and not clean.any():  # no figure of its own to give: say why, not "0.00 mm"
+        slower = "; a slower --emulator-speed leaves the host time" if getattr(args, "time_scale", 1.0) > 1 else ""
+        out.write("largest tool deviation from the plan at its moment: not measured, every read came just after "
+                  f"the host stalled ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")
+    else:
+        out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}\n")
     for w in report.warnings:
         sys.stderr.write(f"warning: {w}\n")
 
