@@ -100,7 +100,7 @@ def test_reach_map_with_and_without_a_program(tmp_path, capsys):
             assert img.size[0] >= 500
 
 
-def test_plot_with_a_run_log(tmp_path):
+def test_plot_with_a_run_log(tmp_path, monkeypatch, capsys):
     prog = tmp_path / "short.arm"
     prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nhome\n')
     log = tmp_path / "run.npz"
@@ -110,6 +110,15 @@ def test_plot_with_a_run_log(tmp_path):
     out = tmp_path / "with-log.png"
     assert main(["plot", str(prog), "--log", str(log), "-o", str(out)]) == 0
     assert out.stat().st_size > 10_000
+    # the same program by another path is the same motion; another program's is not drawn over it
+    monkeypatch.chdir(tmp_path)
+    assert main(["plot", "short.arm", "--log", str(log), "-o", str(tmp_path / "again.png")]) == 0
+    other = tmp_path / "other.arm"
+    other.write_text(prog.read_text().replace("(200, 0, 60)", "(210, 0, 60)"))
+    for command, suffix in (("plot", "png"), ("view", "html")):
+        assert main([command, str(other), "--log", str(log), "-o", str(tmp_path / f"o.{suffix}")]) == 2
+        assert not (tmp_path / f"o.{suffix}").exists()
+        assert "the log is of another motion than this program's" in capsys.readouterr().err
 
 
 def test_check_does_not_import_matplotlib():

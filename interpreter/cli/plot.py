@@ -83,7 +83,8 @@ def run_plot(args) -> int:
     log = read = rows = None
     if args.log is not None:  # an empty path is bad usage, not no log
         check_path(args.log, "run log")
-        log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log, dry)
+        log, read, rows, pos = plotting.executed_tool_path(checked.robot, args.log, dry,
+                                                           plotting.motion_digest(checked, dry))
         if not len(rows):
             sys.stderr.write(f"warning: {args.log} has no positions from the program itself (the run stopped "
                              "before the first pose); drawing the plan alone\n")

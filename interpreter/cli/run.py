@@ -389,6 +389,7 @@ def run_run(args) -> int:
     if args.log:
         try:
             report.save_log(args.log, {"program": args.program, "timeline_digest": timeline.digest,
+                                       "motion_digest": timeline.motion_digest(),
                                        "port": port, "emulator": chain is not None})
         except ArmError as exc:
             sys.stderr.write(f"warning: could not write the log: {exc.message}\n")

@@ -79,7 +79,7 @@ def _log(checked, dry, path: str):
     """(executed tool points (K, 3) mm, their rows (K,), deviations (K,) mm) of a run log, or None."""
     from ..views import plotting
 
-    points, read, rows, pos = plotting.executed_tool_path(checked.robot, path, dry)
+    points, read, rows, pos = plotting.executed_tool_path(checked.robot, path, dry, plotting.motion_digest(checked, dry))
     if not len(rows):
         sys.stderr.write(f"warning: {path} has no positions from the program itself (the run stopped before "
                          "the first pose); showing the plan alone\n")

@@ -71,6 +71,15 @@ class Timeline:
         h.update(_canonical({k: v for k, v in self.meta.items() if k != "digest"}).encode())
         return h.hexdigest()
 
+    def motion_digest(self) -> str:
+        """A digest of the motion alone (the rows' times, ticks and gripper currents): the same for
+        the same program whatever path it was compiled by, or the armscript that compiled it; what
+        a run log records to tell which motion it ran (``arm plot --log``, ``arm view --log``)."""
+        h = hashlib.sha256()
+        for arr in (self.t_s, self.ticks, self.goal_current):
+            h.update(np.ascontiguousarray(arr).tobytes())
+        return h.hexdigest()
+
     def line_of(self, row: int) -> str:
         """'file:line' of the source line a row came from ('the start pose' for the start row, 'the
         approach to the first pose' for row -1, which the runtime logs the approach at)."""

@@ -5,6 +5,8 @@ the reach map of a plane; an animation. matplotlib is imported here only (``arm 
 
 from __future__ import annotations
 
+import json
+
 import math
 
 import numpy as np
@@ -154,12 +156,14 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
     return fig, {"arm": ax3, "top": top, "joints": jt}
 
 
-def executed_tool_path(robot, log_path: str, dry=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def executed_tool_path(robot, log_path: str, dry=None,
+                       digest: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """From a run log: the tool positions (K, 3) mm of the positions read back while the program
     ran, those positions (K, 5) ticks, the timeline row each was read at (K,), and when, in
     control periods into the timeline (K,; NaN in a log from before armscript logged it: the
     caller takes the row's own time). The approach to the first pose (logged at row -1) is left
-    out: it has no plan to be drawn over. With the program's ``dry`` run and a profile with
+    out: it has no plan to be drawn over. ``digest``: the program's motion digest; a log of
+    another motion (its ``meta_json`` says which) is bad usage. With the program's ``dry`` run and a profile with
     backlash, the tool is where the links were: the reads (the motors) less the plan's lead over
     the play at their moment (``backlash.offsets_ticks``), as the plan it is drawn over is the
     links'."""
@@ -169,9 +173,17 @@ def executed_tool_path(robot, log_path: str, dry=None) -> tuple[np.ndarray, np.n
         with np.load(log_path) as z:
             read, rows = np.asarray(z["read"]).reshape(-1, 5), np.asarray(z["read_row"]).reshape(-1)
             pos = np.asarray(z["read_pos"], dtype=float).reshape(-1) if "read_pos" in z.files else np.full(len(rows), np.nan)
+            meta = json.loads(bytes(z["meta_json"]).decode()) if "meta_json" in z.files else {}
+    except FileNotFoundError:
+        raise UsageError(f"{log_path}: no such file", help="make one with `arm run ... --log RUN.npz`") from None
     except (OSError, KeyError, ValueError, TypeError, EOFError) as exc:
         raise UsageError(f"{log_path}: not a run log ({type(exc).__name__})",
                          help="make one with `arm run ... --log RUN.npz`") from None
+    ran = meta.get("motion_digest") if isinstance(meta, dict) else None  # (logs before it: not checked)
+    if digest is not None and ran and ran != digest:
+        raise UsageError(f"{log_path}: the log is of another motion than this program's (a run of "
+                         f"{meta.get('program') or 'another program'}, or of this one before it changed)",
+                         help="give the log of a run of this program as it is now, or run it again with --log")
     from armscript.robot.runtime import APPROACH_ROW
 
     if len(pos) != len(rows):
@@ -320,3 +332,13 @@ def reach_map(robot, z_mm: float, pitch_deg: float, elbow: str = "up", points=No
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig, ok
+
+
+def motion_digest(checked, dry) -> str | None:
+    """The motion digest of the timeline the program compiles to (what a run log of it records:
+    ``Timeline.motion_digest``), or None for a program whose dry run failed (it has no timeline)."""
+    if not dry.ok:
+        return None
+    from ..planning import timeline as tl
+
+    return tl.compile_timeline(checked, dry).motion_digest()
