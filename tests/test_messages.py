@@ -160,6 +160,16 @@ def test_too_fast_and_too_sudden_is_one_error_whose_time_makes_it_check():
     assert errors(src.replace("in 0.2 s", f"in {need} s")) == []
 
 
+def test_a_cube_move_too_sudden_in_its_own_time_is_told_a_time_that_works():
+    # where two of its motions meet the change of speed is a step, which a longer time smooths
+    # as 1/T, not 1/T²: the help told 6.1 s, and 6.1 s was still too sudden
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
+           "place cube at A\nmove cube A -> B in 2 s\n")
+    (found,) = errors(src)
+    need = re.search(r"`in ([0-9.]+) s`", found.help).group(1)
+    assert errors(src.replace("in 2 s", f"in {need} s")) == []
+
+
 def test_the_time_a_cube_move_is_told_is_the_whole_commands():
     # `in T` on a cube move is the whole move; the help once gave one motion's time (`in 0.4 s`)
     src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'

@@ -247,9 +247,12 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
             # velocity) with 1/T: this much longer brings the peak to the limit. (A blended path's
             # start takes a period or two: stretched, it goes from the one to the other, so 1/T,
             # which is sure to be enough.)
-            power = 1.0 if seg.profile == "linear" else 0.5
-            worst = float(np.abs(acc[hard_rows[group[hard_rows] == group[r]]]).max())  # this motion's worst
-            need = _time_needed(p, seg, (worst / amax) ** power * 1.05)  # 5%: sampling
+            mine = hard_rows[group[hard_rows] == group[r]]
+            k = int(mine[np.argmax(np.abs(acc[mine]).max(axis=1))])  # this motion's worst sample
+            # where two motions meet, a change of speed between them is a step, as a linear start is
+            junction = k + 1 < len(s) and s.segment[k + 1] != s.segment[k]
+            power = 1.0 if seg.profile == "linear" or junction else 0.5
+            need = _time_needed(p, seg, (float(np.abs(acc[k]).max()) / amax) ** power * 1.05)  # 5%: sampling
             more_time = f"give it more time: `in {need:g} s` or more"
             help = more_time if seg.profile == "quintic" or timed_by_blend else \
                 f"{more_time}, or `profile quintic` (smoother starts and stops)"
