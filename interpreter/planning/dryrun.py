@@ -106,6 +106,8 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
     return result
 
 
+TIME_HELP_MARGIN = 1.15  # a "more time" help's share over the time the peak scales to: sampling, whole periods,
+# and a command's motions peaking differently once stretched
 MAX_RECHECK_PASSES = 8  # failing commands left out one by one; past this many, later errors are reported as found
 
 
@@ -252,7 +254,7 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
             # where two motions meet, a change of speed between them is a step, as a linear start is
             junction = k + 1 < len(s) and s.segment[k + 1] != s.segment[k]
             power = 1.0 if seg.profile == "linear" or junction else 0.5
-            need = _time_needed(p, seg, (float(np.abs(acc[k]).max()) / amax) ** power * 1.05)  # 5%: sampling
+            need = _time_needed(p, seg, (float(np.abs(acc[k]).max()) / amax) ** power * TIME_HELP_MARGIN)
             more_time = f"give it more time: `in {need:g} s` or more"
             help = more_time if seg.profile == "quintic" or timed_by_blend else \
                 f"{more_time}, or `profile quintic` (smoother starts and stops)"
