@@ -378,7 +378,7 @@ def summary(checked) -> str:
     margin = np.minimum(s.q - lim[:, 0], lim[:, 1] - s.q).min(axis=0)
     closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
     motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
-    return (f" — {motions} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; "
+    return (f" — {motions:,} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; "
             f"closest to the joint limits: {closest}")
 
 
