@@ -408,3 +408,24 @@ def test_a_feature_that_fails_answers_null_and_says_so_in_the_log_not_with_a_tra
     assert len(server.logged) == 1 and "textDocument/hover failed (KeyError" in server.logged[0]
     with pytest.raises(JsonRpcInvalidParams):  # the protocol's own answers go through
         server.handlers["textDocument/rename"](server, None)
+
+
+def test_a_request_refused_on_purpose_leaves_no_traceback_in_the_servers_log():
+    pytest.importorskip("pygls")
+    import logging
+    import sys as _sys
+
+    from pygls.exceptions import JsonRpcInvalidParams
+
+    from armscript.interpreter.editor.server import _NotAFailure
+
+    def record(exc):
+        try:
+            raise exc
+        except Exception:
+            return logging.LogRecord("pygls.protocol.json_rpc", logging.ERROR, __file__, 1, "Exception occurred", (),
+                                     _sys.exc_info())
+
+    keep = _NotAFailure()
+    assert not keep.filter(record(JsonRpcInvalidParams("not a name")))  # a rename refused: an answer
+    assert keep.filter(record(KeyError("a bug")))  # a failure stays in the log

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import logging
 from dataclasses import dataclass
 
 from lsprotocol import types as T
@@ -171,8 +172,19 @@ def _guarded(server: ArmLanguageServer):
     return feature
 
 
+class _NotAFailure(logging.Filter):
+    """Leaves out of pygls's log a request answered with a protocol error of our own (a rename
+    refused, with its reason): the client has the answer; a traceback on stderr is noise."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.exc_info and isinstance(record.exc_info[1], JsonRpcException))
+
+
 def build_server() -> ArmLanguageServer:
     """The server with every feature registered (not started)."""
+    rpc_log = logging.getLogger("pygls.protocol.json_rpc")
+    if not any(isinstance(f, _NotAFailure) for f in rpc_log.filters):
+        rpc_log.addFilter(_NotAFailure())
     ls = ArmLanguageServer()
     ls.feature = _guarded(ls)
 
