@@ -159,8 +159,14 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
 def read_profile_bytes(name_or_path: str | Path) -> tuple[bytes, str]:
     """(the bytes of a profile, the name errors give it): a built-in name or a ``.toml`` path."""
     text_name = str(name_or_path)
+    if not text_name.strip():
+        raise ProfileError('""', None, "the robot's name is empty",
+                           help=f"name a built-in profile ({', '.join(builtin_profiles())}) or a .toml file")
     path = Path(text_name)
     if path.suffix == ".toml" or path.exists():
+        if path.is_dir():
+            raise ProfileError(text_name, None, "is a folder, not a profile file",
+                               help=f"give a .toml file, or a built-in profile: {', '.join(builtin_profiles())}")
         if not path.is_file():
             raise ProfileError(text_name, None, "no such profile file",
                                help=f"built-in profiles: {', '.join(builtin_profiles())}")

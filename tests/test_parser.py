@@ -14,6 +14,16 @@ def test_every_syntax_example_gets_its_own_message(example, snippet):
     assert result.diagnostics[0].code == example.code, (snippet, result.diagnostics[0])
 
 
+@pytest.mark.parametrize("snippet, code", [("wait 5 5 s\n", "E0016"), ("wait .5.5 s\n", "E0016"),
+                                           ("up 3 4 mm\n", "E0016"), ("move to (1 2)\n", "E0018"),
+                                           ("move to (1, 2 3)\n", "E0018")])
+def test_a_number_after_a_number_is_a_missing_unit_or_operator_unless_in_a_point(snippet, code):
+    # outside `( )` it said "point is not closed", where there is no point
+    (d,) = parse(snippet, "n.arm").diagnostics
+    assert d.code == code, d
+    assert ("point" in d.message) == (code == "E0018")
+
+
 def test_examples_match_after_other_statements():
     src = 'robot "openmanipulator-x"\nhome\nrepeat 3 home\n'
     (d,) = parse(src, "p.arm").diagnostics

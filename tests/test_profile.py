@@ -68,6 +68,11 @@ def test_unknown_name_and_bad_toml(tmp_path):
     f.write_bytes(b"\xff\xfe")
     with pytest.raises(ProfileError, match="not UTF-8"):
         load_profile(f)
+    # `robot ""` and `robot "."` said "no such profile file" (the name empty, or the folder there)
+    with pytest.raises(ProfileError, match="the robot's name is empty"):
+        load_profile("")
+    with pytest.raises(ProfileError, match="is a folder, not a profile file"):
+        load_profile(tmp_path)
 
 
 def test_calibration_offset_and_direction_move_the_ticks(tmp_path):

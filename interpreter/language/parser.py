@@ -367,6 +367,12 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             end = offset + 1
         span = source.span(offset, min(end, max(offset + 1, len(source.text))))
         found = _describe_token(tok)
+        if example is not None and example.code == "E0018" and not _inside_parentheses(source.text, offset):
+            # the state after a number in a point is the state after any number: outside `( )` a
+            # number that cannot follow is one missing its unit or operator, not a point's
+            return error("E0016", f"expected a unit or an operator, found {found}", span, "not expected here",
+                         help="after a number comes its unit (`5 mm`) or an operator (`5 + 2`), not another "
+                              "value; two statements on one line need a `;`")
         if example is not None:
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
         expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in exc.expected})
@@ -376,6 +382,15 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
     span = source.span(offset, offset + 1)  # UnexpectedEOF
     return error("E0012", "unexpected end of file", span, "the program ends here",
                  help="close every `(` and `{`")
+
+
+def _inside_parentheses(text: str, offset: int) -> bool:
+    """Whether ``offset`` is inside a `(` left open on its line (parentheses never span lines)."""
+    start = text.rfind("\n", 0, offset) + 1
+    depth = 0
+    for i, ch in _code_chars(text[start:offset]):
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+    return depth > 0
 
 
 def _keyword(terminal: str) -> str:
