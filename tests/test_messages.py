@@ -178,3 +178,9 @@ def test_the_time_a_cube_move_is_told_is_the_whole_commands():
     need = float(re.search(r"`in ([0-9.]+) s`", found.help).group(1))
     assert need > 4.0
     assert errors(src.replace("at 300 mm/s", f"in {need:g} s")) == []
+
+
+def test_a_unit_without_its_number_is_named_as_a_unit():
+    for line, unit in (("up mm", "mm"), ("wait s", "s")):
+        (found,) = errors(f'robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n{line}\n')
+        assert found.code == "E0101" and f"`{unit}` is a unit: write the number before it" in found.help
