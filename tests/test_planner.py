@@ -318,6 +318,14 @@ def test_up_and_down_keep_the_pitch_the_tool_has():
     assert pitch[ends[3]] == pytest.approx(-60.0, abs=1e-6)  # unless the command says otherwise
 
 
+def test_settings_in_a_task_stay_in_force_after_its_call():
+    prog, d = planned("task slow() {\n  settings { speed 10 mm/s }\n  line (200, 0, 100) -> (200, 40, 100)\n}\n"
+                      "settings { pitch -60 deg }\nmove to (200, 0, 100)\nslow()\n"
+                      "line (200, 40, 100) -> (200, 0, 100)\n")
+    inside, after = d.plan.segments[-2].duration_s, d.plan.segments[-1].duration_s
+    assert inside == pytest.approx(after) and inside > 40 / 10  # both at 10 mm/s (a quintic's peak is 1.875x)
+
+
 def test_a_flip_in_place_takes_the_options_a_cube_move_takes():
     head = "cube size 25 mm\nspot A at (150, -100)\nplace cube at A\n"
     _, plain = planned(head + "flip cube at A by 90 deg\n")
