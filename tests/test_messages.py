@@ -2,6 +2,8 @@
 are named for what they likely meant; printed pitch intervals only hold pitches that work."""
 
 import re
+
+import pytest
 from pathlib import Path
 
 import numpy as np
@@ -184,3 +186,21 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
     for line, unit in (("up mm", "mm"), ("wait s", "s")):
         (found,) = errors(f'robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n{line}\n')
         assert found.code == "E0101" and f"`{unit}` is a unit: write the number before it" in found.help
+
+
+@pytest.mark.parametrize("command", [
+    "move to (150, 150, 60) in 0.2 s",
+    "move to (260, 0, 200) pitch 0 deg in 0.1 s",
+    "move to (200, 0, 60) straight in 0.1 s",
+    "line (240, 0, 80) -> (168, 24, 80) -> (212, -38, 80) blend 3 mm in 0.3 s",
+    "arc center (220, 0, 80) radius 20 from 0 deg to 180 deg in 0.2 s",
+    "home in 0.1 s",
+])
+def test_the_time_a_too_fast_or_too_sudden_command_is_told_makes_it_check(command):
+    # the help's `in T` is tried on the command before it is given: following it is enough
+    src = f'robot "openmanipulator-x"\nsettings {{ pitch -60 deg }}\nmove to (240, 0, 80)\n{command}\n'
+    found = [d for d in errors(src) if d.code in ("E0405", "E0406")]
+    assert found, errors(src)
+    old = re.search(r"in ([0-9.]+) s$", command).group(1)
+    need = re.search(r"`in ([0-9.]+) s`", found[0].help).group(1)
+    assert errors(src.replace(f"in {old} s", f"in {need} s")) == [], (command, need)

@@ -98,7 +98,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
               "smoother profile. A command both too fast and too sudden is one error, the one whose time is longer "
               "(it cures both), the other in a note; on a cube move, a flip or a plate turn the time is the whole "
-              "command's."),
+              "command's. The help's `in T` is tried on the command (planned with it) before it is given."),
     "E0408": ("the arm would hit an object", "A part of the arm (a capsule of the profile's `[collision]`), "
               "or the cube it carries, comes closer than the collision margin to a cube stack, the pen holder, "
               "the plate or its knob, or the paper at some sample of a motion. What the gripper means to touch "

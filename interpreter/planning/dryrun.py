@@ -18,6 +18,7 @@ from armscript.robot import kinematics as kin
 from armscript.robot import rounding
 from armscript.robot.model import common_intervals, describe_status, format_intervals_deg, nearest_pitch_deg
 
+from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
 from . import collisions
 from .planner import Plan, plan
@@ -106,13 +107,46 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
     return result
 
 
-TIME_HELP_MARGIN = 1.15  # a "more time" help's share over the time the peak scales to: sampling, whole periods,
+TIME_HELP_MARGIN = 1.05  # a "more time" help's share over the time the peak scales to: sampling, whole periods,
 # and a command's motions peaking differently once stretched
 MAX_RECHECK_PASSES = 8  # failing commands left out one by one; past this many, later errors are reported as found
 
 
 def _sample_diagnostics(checked, p: Plan, s: Samples) -> list[Diagnostic]:
-    return _check_samples(p, s, checked.robot) + collisions.check_collisions(checked, p, s)
+    return _check_samples(p, s, checked.robot, checked) + collisions.check_collisions(checked, p, s)
+
+
+TIME_HELP_TRIES = 3  # times a "more time" help's `in T` is tried on the command before it is given
+_WHOLE_TIME_OPS = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.LineOp, O.ArcOp)  # `in T`: all its motions
+_OWN_TIME_OPS = (O.MoveToOp, O.MoveByOp, O.HomeOp)  # `in T`: its one motion
+
+
+def _verified_time(checked, op_index: int, need_s: float) -> float:
+    """The `in T` (s) to tell for command ``op_index`` of ``checked``, too fast or too sudden as it
+    is: ``need_s``, the estimate, tried by planning the program up to that command with it (10 %
+    more each time it still fails, ``TIME_HELP_TRIES`` times at most), so that following the help
+    makes the command check. A command whose `in T` is not its own alone (a stroke in a drawing)
+    keeps the estimate."""
+    import dataclasses
+
+    op = checked.ops[op_index]
+    if not isinstance(op, _WHOLE_TIME_OPS + _OWN_TIME_OPS):
+        return need_s
+    motion = op.motion
+    field = "command_s" if isinstance(op, _WHOLE_TIME_OPS) else "duration_s"
+    for _ in range(TIME_HELP_TRIES):
+        # the time, instead of the command's own speed or time: as `in T` written on it would be
+        timed = dataclasses.replace(motion, **{field: need_s}, speed_mm_s=motion.speed_mm_s if field == "command_s"
+                                    else None, joint_speed_rad_s=motion.joint_speed_rad_s if field == "command_s"
+                                    else None)
+        trial = dataclasses.replace(checked, ops=list(checked.ops[:op_index]) + [dataclasses.replace(op, motion=timed)])
+        p = plan(trial)
+        found = [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
+                 if d.code in ("E0405", "E0406") and _op_of(op_index_by_span(trial.ops), d) == op_index]
+        if not found:
+            return need_s
+        need_s = math.ceil(need_s * 1.1 * 10) / 10
+    return need_s
 
 
 def op_index_by_span(ops) -> dict[tuple, int]:
@@ -131,7 +165,9 @@ def _failed_ops(by_span: dict, diags) -> frozenset:
 
 
 # -- the checks ------------------------------------------------------------------------------------
-def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
+def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]:
+    """The kinematic checks of every sample. With ``checked`` (the program), a "more time" help is
+    tried on the command before it is given (``_verified_time``)."""
     out: list[Diagnostic] = []
     reported: set[tuple] = set()
     prof = robot.profile
@@ -266,6 +302,9 @@ def _check_samples(p: Plan, s: Samples, robot) -> list[Diagnostic]:
         both = f is not None and a is not None
         first, other = (f, a) if a is None or (f is not None and f[3] >= a[3]) else (a, f)
         row, message, label, need, help = first
+        if checked is not None and op_index < len(checked.ops):
+            tried = _verified_time(checked, op_index, need)
+            help = help.replace(f"`in {need:g} s`", f"`in {tried:g} s`")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
                also)
