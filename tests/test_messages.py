@@ -31,6 +31,11 @@ def diagnostics(src):
     return list(checked.diagnostics) + dry_run(checked.program).diagnostics
 
 
+def told_time(diagnostic) -> str:
+    """The `in T` a "more time" help tells, as written."""
+    return re.search(r"`in ([0-9.]+) s`", diagnostic.help).group(1)
+
+
 def errors(src):
     return [d for d in diagnostics(src) if d.is_error]
 
@@ -85,7 +90,7 @@ def test_too_sudden_help_gives_a_duration_that_works_and_no_quintic_for_quintic(
     src = 'robot "openmanipulator-x"\nmove to (260, 0, 200) pitch 0 deg in 0.2 s\n'  # a short move: too sudden only
     (sudden,) = errors(src)
     assert sudden.code == "E0406" and "quintic" not in sudden.help
-    need = re.search(r"`in ([\d.]+) s`", sudden.help).group(1)
+    need = told_time(sudden)
     assert errors(src.replace("in 0.2 s", f"in {need} s")) == []
     linear = [d for d in errors(src.replace("0.2 s", "0.5 s profile linear")) if d.code == "E0406"]
     assert linear and "profile quintic" in linear[0].help
@@ -143,7 +148,7 @@ def test_a_blended_line_too_sudden_is_told_a_time_that_works_and_no_profile():
            "line (240, 0, 80) -> (168, 24, 80) -> (212, -38, 80) blend 3 mm in 0.3 s\n")
     (sudden,) = [d for d in errors(src) if d.code == "E0406"]
     assert "profile" not in sudden.help, sudden.help
-    need = re.search(r"`in ([0-9.]+) s`", sudden.help).group(1)
+    need = told_time(sudden)
     assert errors(src.replace("in 0.3 s", f"in {need} s")) == []
 
 
@@ -158,28 +163,18 @@ def test_too_fast_and_too_sudden_is_one_error_whose_time_makes_it_check():
     src = (ROOT / "tests/programs/invalid/E0405_too_fast.arm").read_text()
     (found,) = errors(src)
     assert found.code == "E0405" and any("it is also too sudden for joint" in n for n in found.notes)
-    need = re.search(r"`in ([0-9.]+) s`", found.help).group(1)
-    assert errors(src.replace("in 0.2 s", f"in {need} s")) == []
+    assert errors(src.replace("in 0.2 s", f"in {told_time(found)} s")) == []
 
 
-def test_a_cube_move_too_sudden_in_its_own_time_is_told_a_time_that_works():
-    # where two of its motions meet the change of speed is a step, which a longer time smooths
-    # as 1/T, not 1/T²: the help told 6.1 s, and 6.1 s was still too sudden
-    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
-           "place cube at A\nmove cube A -> B in 2 s\n")
-    (found,) = errors(src)
-    need = re.search(r"`in ([0-9.]+) s`", found.help).group(1)
-    assert errors(src.replace("in 2 s", f"in {need} s")) == []
+CUBES = 'robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\nplace cube at A\n'
 
 
 def test_the_time_a_cube_move_is_told_is_the_whole_commands():
     # `in T` on a cube move is the whole move; the help once gave one motion's time (`in 0.4 s`)
-    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
-           "place cube at A\nmove cube A -> B at 300 mm/s\n")
+    src = CUBES + "move cube A -> B at 300 mm/s\n"
     (found,) = errors(src)
-    need = float(re.search(r"`in ([0-9.]+) s`", found.help).group(1))
-    assert need > 4.0
-    assert errors(src.replace("at 300 mm/s", f"in {need:g} s")) == []
+    assert float(told_time(found)) > 4.0
+    assert errors(src.replace("at 300 mm/s", f"in {told_time(found)} s")) == []
 
 
 def test_a_unit_without_its_number_is_named_as_a_unit():
@@ -189,6 +184,7 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
 
 
 @pytest.mark.parametrize("command", [
+    "move cube A -> B in 2 s",  # where two of its motions meet, a step (6.1 s was told, and too sudden)
     "move to (150, 150, 60) in 0.2 s",
     "move to (260, 0, 200) pitch 0 deg in 0.1 s",
     "move to (200, 0, 60) straight in 0.1 s",
@@ -198,9 +194,8 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
 ])
 def test_the_time_a_too_fast_or_too_sudden_command_is_told_makes_it_check(command):
     # the help's `in T` is tried on the command before it is given: following it is enough
-    src = f'robot "openmanipulator-x"\nsettings {{ pitch -60 deg }}\nmove to (240, 0, 80)\n{command}\n'
+    src = CUBES + f"settings {{ pitch -60 deg }}\nmove to (240, 0, 80)\n{command}\n"
     found = [d for d in errors(src) if d.code in ("E0405", "E0406")]
     assert found, errors(src)
     old = re.search(r"in ([0-9.]+) s$", command).group(1)
-    need = re.search(r"`in ([0-9.]+) s`", found[0].help).group(1)
-    assert errors(src.replace(f"in {old} s", f"in {need} s")) == [], (command, need)
+    assert errors(src.replace(f"in {old} s", f"in {told_time(found[0])} s")) == [], (command, found[0].help)
