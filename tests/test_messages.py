@@ -183,6 +183,13 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
         assert found.code == "E0101" and f"`{unit}` is a unit: write the number before it" in found.help
 
 
+def test_a_stack_too_sudden_is_one_error_whose_time_is_the_whole_stacks():
+    src = CUBES + "place 2 cubes at A\nstack A onto B in 6 s\n"
+    (found,) = errors(src)  # (it was one per cube move, each with its own time)
+    assert found.code in ("E0405", "E0406")
+    assert errors(src.replace("in 6 s", f"in {told_time(found)} s")) == []
+
+
 @pytest.mark.parametrize("command", [
     "move cube A -> B in 2 s",  # where two of its motions meet, a step (6.1 s was told, and too sudden)
     "move to (150, 150, 60) in 0.2 s",

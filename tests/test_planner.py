@@ -318,6 +318,15 @@ def test_up_and_down_keep_the_pitch_the_tool_has():
     assert pitch[ends[3]] == pytest.approx(-60.0, abs=1e-6)  # unless the command says otherwise
 
 
+def test_a_stacks_in_t_is_the_whole_stack():
+    head = "cube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\nplace 3 cubes at A\n"
+    _, d = planned(head + "stack A onto B in 45 s\n")
+    assert d.samples.t_s[-1] == pytest.approx(45.0, abs=0.011)
+    _, slow = planned(head + "stack A onto B at 20 mm/s\n")
+    _, plain = planned(head + "stack A onto B\n")
+    assert slow.samples.t_s[-1] > plain.samples.t_s[-1] + 1.0
+
+
 def test_settings_in_a_task_stay_in_force_after_its_call():
     prog, d = planned("task slow() {\n  settings { speed 10 mm/s }\n  line (200, 0, 100) -> (200, 40, 100)\n}\n"
                       "settings { pitch -60 deg }\nmove to (200, 0, 100)\nslow()\n"

@@ -169,6 +169,7 @@ class FlipCube(Node):
 class Stack(Node):
     source: Name
     dest: Name
+    options: tuple = ()
 
 
 @dataclass(frozen=True)

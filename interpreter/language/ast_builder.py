@@ -165,8 +165,8 @@ class AstBuilder(Transformer_NonRecursive):
         return ast.FlipCube(self._name(spot), angle, self._options(opts), span=self._span(meta))
 
     def stack(self, meta, children):
-        src, dst = _kids(children)
-        return ast.Stack(self._name(src), self._name(dst), span=self._span(meta))
+        src, dst, *opts = _kids(children)
+        return ast.Stack(self._name(src), self._name(dst), self._options(opts), span=self._span(meta))
 
     def up(self, meta, children):
         _, distance, *opts = _kids(children)

@@ -182,7 +182,7 @@ def statement_text(s) -> str:
     if isinstance(s, ast.FlipCube):
         return f"flip cube at {s.spot.text} by {expr(s.angle)}{options(s.options)}"
     if isinstance(s, ast.Stack):
-        return f"stack {s.source.text} onto {s.dest.text}"
+        return f"stack {s.source.text} onto {s.dest.text}{options(s.options)}"
     if isinstance(s, ast.Up):
         return f"up {expr(s.distance)}{options(s.options)}"
     if isinstance(s, ast.Down):

@@ -242,14 +242,20 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
     vmax = prof.limits.max_speed_rad_s
     # Too fast and too sudden: one error per command, at its first such sample, with the time
     # that cures every motion of it (the worst one's); a command that is both gets the error whose
-    # time is longer, the other in a note. op index -> (row, message, label, time, help)
-    too_fast: dict[int, tuple] = {}
+    # time is longer, the other in a note. A `stack` is several cube moves of one command: one
+    # error for all of them, with the worst one's time.
+    too_fast: dict[int, tuple] = {}  # the command's first op -> row, message, label, time, help, worst op
     sudden: dict[int, tuple] = {}
+    first_of: dict[tuple, int] = {}
+    command_of = {i: first_of.setdefault((op.span, op.call_stack), i) for i, op in enumerate(p.ops)}
 
     def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
-        first = found.get(op_index)
-        found[op_index] = (row, message, label, need, help) if first is None else first[:3] + (
-            max(first[3], need), first[4] if first[3] >= need else help)
+        key = command_of.get(op_index, op_index)
+        first = found.get(key)
+        if first is None:
+            found[key] = (row, message, label, need, help, op_index)
+        elif need > first[3]:  # the first place stays; the time and its help are the worst motion's
+            found[key] = first[:3] + (need, help, op_index)
 
     fast = finite & ~jump & (speed > vmax * (1 + 1e-6)).any(axis=1)
     for r in _first_per_segment(rows[fast], s.segment):
@@ -297,14 +303,16 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
             label = (f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% "
                      f"(limit {math.degrees(amax):.0f}°/s²)")
             keep(sudden, seg.op_index, row, f"too sudden for joint {j + 1}", label, need, help)
-    for op_index in sorted(set(too_fast) | set(sudden)):
-        f, a = too_fast.get(op_index), sudden.get(op_index)
+    for key in sorted(set(too_fast) | set(sudden)):
+        f, a = too_fast.get(key), sudden.get(key)
         both = f is not None and a is not None
         first, other = (f, a) if a is None or (f is not None and f[3] >= a[3]) else (a, f)
-        row, message, label, need, help = first
-        if checked is not None and op_index < len(checked.ops):
-            tried = _verified_time(checked, op_index, need)
-            help = help.replace(f"`in {need:g} s`", f"`in {tried:g} s`")
+        row, message, label, need, help, worst = first
+        if checked is not None and worst < len(checked.ops):
+            tried = _verified_time(checked, worst, need)
+            # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
+            shares = sum(1 for i in command_of if command_of[i] == key)
+            help = help.replace(f"`in {need:g} s`", f"`in {math.ceil(tried * shares * 10 - 1e-9) / 10:g} s`")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
                also)

@@ -4,6 +4,8 @@ and where each stack was last emptied (for the error that points there).
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 from .. import ast
@@ -62,7 +64,10 @@ def stack(ck: Checker, s):
     if src.name == dst.name:
         ck.err("E0310", "a stack cannot go onto itself", s.span, f"`{src.name}` onto itself")
         raise Abort
-    motion = ck.motion(())
+    motion = ck.motion(s.options, whole_command=True)
+    ck.unused_options(s.options, CUBE_MOVE_CHOOSES, "on `stack`")
+    if motion.command_s is not None:  # `in T` is the whole stack: each of its cube moves a share
+        motion = dataclasses.replace(motion, command_s=motion.command_s / len(ck.stacks[src.name]))
     while ck.stacks[src.name]:  # level by level, top cube first
         level = len(ck.stacks[src.name]) - 1
         ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, 0.0, motion, level,
