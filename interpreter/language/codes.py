@@ -77,15 +77,18 @@ CODES: dict[str, tuple[str, str]] = {
     "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
     "E0312": ("cubes wider than the gripper", "`cube size` exceeds the gripper's opening in the robot profile."),
-    "E0315": ("not on the plate", "`rotate_plate to face P` turns the plate until the object at P faces the "
-              "robot: P must lie on the plate, within its radius of its centre."),
-    # dry run
-    "E0314": ("not enough time for the command", "`in T` on a command of several motions (moving a cube, turning "
-              "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "
-              "own, and every motion needs at least one control period."),
     "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
               "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the "
               "base. Move it."),
+    "E0314": ("not enough time for the command", "`in T` on a command of several motions (moving a cube, turning "
+              "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "
+              "own, and every motion needs at least one control period."),
+    "E0315": ("not on the plate", "`rotate_plate to face P` turns the plate until the object at P faces the "
+              "robot: P must lie on the plate, within its radius of its centre."),
+    # dry run
+    "E0316": ("the cubes turned with the plate", "A cube moved from (or onto) a spot on the plate, off its centre, "
+              "after the plate turned: the cubes went round with it and the spot is a place on the table. Turn "
+              "the plate back first, or keep cubes at its centre."),
     "E0401": ("out of reach", "A target, or a sample along a motion, that no joint angles reach at the pitch and "
               "elbow asked; the label says by how much, the help which pitches would work there."),
     "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "
@@ -99,6 +102,9 @@ CODES: dict[str, tuple[str, str]] = {
               "smoother profile. A command both too fast and too sudden is one error, the one whose time is longer "
               "(it cures both), the other in a note; on a cube move, a flip or a plate turn the time is the whole "
               "command's. The help's `in T` is tried on the command (planned with it) before it is given."),
+    "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
+              "the base axis or a branch of the inverse kinematics."),
+    # warnings
     "E0408": ("the arm would hit an object", "A part of the arm (a capsule of the profile's `[collision]`), "
               "or the cube it carries, comes closer than the collision margin to a cube stack, the pen holder, "
               "the plate or its knob, or the paper at some sample of a motion. What the gripper means to touch "
@@ -107,9 +113,6 @@ CODES: dict[str, tuple[str, str]] = {
               "deep and where."),
     "E0409": ("the arm would hit itself", "Two parts of the arm that are not joined (the gripper and the base, "
               "say) come closer than the collision margin."),
-    "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
-              "the base axis or a branch of the inverse kinematics."),
-    # warnings
     "W0001": ("unused name", "A `let` that nothing uses."),
     "W0002": ("unused spot", "A spot no command moves a cube to or from."),
     "W0003": ("unused task", "A task that is never called."),

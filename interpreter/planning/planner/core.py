@@ -106,6 +106,9 @@ class PlanContext:
         self.gripper_mm = g.opening_mm[1]
         self.stacks = dict(self.scene.initial_stacks)
         self.plate_angle = 0.0
+        # spots on the plate, off its centre: the plate's angle (rad) when their cubes were put there
+        # (the cubes turn with it, the spots do not: ``cubes.turned_with_plate``)
+        self.placed_at_angle: dict[str, float] = {name: 0.0 for name, n in self.stacks.items() if n}
         self.out = Plan(ops=checked.ops, start_q=self.q.copy(), start_gripper_mm=self.gripper_mm)
         self._warned: set = set()  # (code, span, message) of the warnings given (``warn``)
         self.op_index = 0

@@ -36,15 +36,47 @@ FLIP_TOLERANCE_DEG = 10.0
 def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
     ctx.current_force = op.force_percent
     ctx.touching = frozenset({("cube", op.source, op.level_from)})  # it is in the gripper from the grasp on
+    for name in dict.fromkeys((op.source, op.dest)):
+        turned_with_plate(ctx, name)
     _move_cube(ctx, op, op.source, op.dest, op.flip_rad, op.level_from, op.level_to)
     ctx.stacks[op.source] -= 1
     ctx.stacks[op.dest] += 1
+    if not ctx.stacks[op.source]:
+        ctx.placed_at_angle.pop(op.source, None)
+    ctx.placed_at_angle.setdefault(op.dest, ctx.plate_angle)
 
 
 def flip_cube(ctx: PlanContext, op: O.FlipCubeOp):
     ctx.current_force = op.force_percent
     ctx.touching = frozenset({("cube", op.spot, op.level)})
+    turned_with_plate(ctx, op.spot)
     _move_cube(ctx, op, op.spot, op.spot, op.flip_rad, op.level, op.level)
+
+
+PLATE_TURN_TOLERANCE_DEG = 0.5  # cubes on the plate this far from where they were put are not there
+
+
+def turned_with_plate(ctx: PlanContext, name: str) -> None:
+    """Fail (``E0316``) if the cubes of spot ``name`` lie on the plate, off its centre, and the
+    plate has turned since they were put there: they went round with it, and the spot, a place on
+    the table, is not where they are."""
+    plate = ctx.scene.plate
+    if plate is None or not ctx.stacks.get(name) or name not in ctx.placed_at_angle:
+        return
+    pos = np.asarray(ctx.scene.spots[name].position_mm, dtype=float)
+    c = np.asarray(plate.center_mm, dtype=float)
+    off = pos[:2] - c[:2]
+    if not 5.0 < float(np.linalg.norm(off)) < plate.radius_mm or pos[2] < c[2] - 1e-6:
+        return  # at the centre (turning does not move them), or not on the plate
+    turn = math.remainder(ctx.plate_angle - ctx.placed_at_angle[name], 2 * math.pi)
+    if abs(math.degrees(turn)) <= PLATE_TURN_TOLERANCE_DEG:
+        return
+    now = c[:2] + np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]]) @ off
+    back = math.degrees(ctx.placed_at_angle[name])
+    ctx.fail("E0316", f"the cubes on `{name}` turned with the plate", f"the plate has turned {math.degrees(turn):.0f}° "
+             f"since they were put there: they are at ({now[0]:.0f}, {now[1]:.0f}), not at the spot",
+             help=f"turn the plate back first (`rotate_plate to {back:g} deg`), or keep cubes at its centre "
+                  "(turning does not move them there)")
 
 
 def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_from: int, level_to: int) -> None:

@@ -98,7 +98,8 @@ def _warn_cubes_on_plate(ctx: PlanContext) -> None:
         off = np.linalg.norm(pos[:2] - plate.center_mm[:2])
         if n and 5.0 < off < plate.radius_mm:
             ctx.warn("W0011", f"cubes on spot `{name}` turn with the plate", "the plate turns under them",
-                     help="armscript tracks spots, not places on the plate: keep cubes at its centre")
+                     help="armscript tracks spots, not places on the plate: keep cubes at its centre; moving "
+                          "them before the plate turns back is an error (E0316)")
 
 
 def face_turn(point_mm, center_mm) -> tuple[float, np.ndarray]:
