@@ -206,3 +206,12 @@ def test_the_time_a_too_fast_or_too_sudden_command_is_told_makes_it_check(comman
     assert found, errors(src)
     old = re.search(r"in ([0-9.]+) s$", command).group(1)
     assert errors(src.replace(f"in {old} s", f"in {told_time(found[0])} s")) == [], (command, found[0].help)
+
+
+def test_a_cube_turned_with_the_plate_is_told_the_turn_that_brings_it_back():
+    src = (ROOT / "tests/programs/invalid/E0316_cube_turned_with_the_plate.arm").read_text()
+    (found,) = errors(src)
+    assert found.code == "E0316" and "they are at (220, 42)" in found.label
+    back = re.search(r"`(rotate_plate to [-0-9.]+ deg)`", found.help).group(1)
+    fixed = src.replace("move cube edge -> home_spot", f"{back}\nmove cube edge -> home_spot")
+    assert errors(fixed) == []
