@@ -287,13 +287,11 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
             # a blended path is timed by the planner, whatever the profile (its own is `linear`, its
             # speeds baked in): naming one would do nothing
             timed_by_blend = getattr(getattr(op, "motion", None), "profile", seg.profile) != seg.profile
-            # a smooth profile's peak acceleration scales with 1/T², a linear one's start (a step in
-            # velocity) with 1/T: this much longer brings the peak to the limit. (A blended path's
-            # start takes a period or two: stretched, it goes from the one to the other, so 1/T,
-            # which is sure to be enough.)
+            # The time, from this motion's worst sample: a smooth profile's peak acceleration scales
+            # with 1/T², a step in velocity (a linear profile's start, a blended path's, a change of
+            # speed where two motions meet) with 1/T. The estimate is then tried (``_verified_time``).
             mine = hard_rows[group[hard_rows] == group[r]]
-            k = int(mine[np.argmax(np.abs(acc[mine]).max(axis=1))])  # this motion's worst sample
-            # where two motions meet, a change of speed between them is a step, as a linear start is
+            k = int(mine[np.argmax(np.abs(acc[mine]).max(axis=1))])
             junction = k + 1 < len(s) and s.segment[k + 1] != s.segment[k]
             power = 1.0 if seg.profile == "linear" or junction else 0.5
             need = _time_needed(p, seg, (float(np.abs(acc[k]).max()) / amax) ** power * TIME_HELP_MARGIN)
