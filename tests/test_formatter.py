@@ -170,3 +170,6 @@ def test_a_dash_formats_and_checks_the_standard_input_as_an_editors_format_on_sa
     assert checked.returncode == 1 and checked.stderr.startswith("<stdin>:2:")
     twice = _arm(["check", "-", "-"], messy)
     assert twice.returncode == 2 and "can be read once" in twice.stderr
+    # a run reads its keys on the standard input: it takes a file, and says how to make one
+    run = _arm(["run", "-"], messy)
+    assert run.returncode == 2 and "not the standard input" in run.stderr and "arm compile - -o" in run.stderr

@@ -76,6 +76,9 @@ def _timeline_for(path: str, robot_name: str | None):
     from ..planning import timeline as tl
     from .program import build
 
+    if path == "-":  # (check and fmt read the standard input; a run reads the keys there)
+        raise UsageError("arm run reads a program or a timeline from a file, not the standard input",
+                         help="save it first, or compile it: `arm compile - -o prog.npz`, then `arm run prog.npz`")
     check_path(path, "program or timeline")
     robot = load_robot(robot_name) if robot_name else None
     if Path(path).suffix.lower() == ".arm":
