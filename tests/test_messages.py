@@ -183,6 +183,17 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
         assert found.code == "E0101" and f"`{unit}` is a unit: write the number before it" in found.help
 
 
+def test_a_statement_too_sudden_in_a_repeat_is_one_error_with_its_own_time_not_the_repeats():
+    # its runs are one statement: one error, and the time of one run (a stack's is the whole stack's)
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nrepeat 3 {\n  move to (150, 150, 60) in 0.2 s\n'
+           "  move to (240, 0, 80) in 0.2 s\n}\n")
+    found = errors(src)
+    assert [d.span.line for d in found] == [4, 5] and {d.code for d in found} <= {"E0405", "E0406"}
+    fixed = "\n".join(line.replace("in 0.2 s", f"in {told_time(found[k - 4])} s") if k in (4, 5) else line
+                      for k, line in enumerate(src.split("\n"), start=1))
+    assert errors(fixed) == []
+
+
 def test_a_stack_too_sudden_is_one_error_whose_time_is_the_whole_stacks():
     src = CUBES + "place 2 cubes at A\nstack A onto B in 6 s\n"
     (found,) = errors(src)  # (it was one per cube move, each with its own time)

@@ -80,6 +80,7 @@ class MoveCubeOp(Op):
     level_to: int = 0  # cubes below where it is placed
     clearance_mm: float = 30.0
     force_percent: float = 40.0
+    stack: int | None = None  # of a `stack`: the index of its first cube move among the ops (one command)
 
 
 @dataclass(frozen=True)

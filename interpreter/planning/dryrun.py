@@ -246,7 +246,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
     # error for all of them, with the worst one's time.
     too_fast: dict[int, tuple] = {}  # the command's first op -> row, message, label, time, help, worst op
     sudden: dict[int, tuple] = {}
-    first_of: dict[tuple, int] = {}
+    first_of: dict[tuple, int] = {}  # one statement (all its runs, in a repeat; all a stack's cube moves)
     command_of = {i: first_of.setdefault((op.span, op.call_stack), i) for i, op in enumerate(p.ops)}
 
     def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
@@ -309,7 +309,8 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         if checked is not None and worst < len(checked.ops):
             tried = _verified_time(checked, worst, need)
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
-            shares = sum(1 for i in command_of if command_of[i] == key)
+            stack = getattr(p.ops[worst], "stack", None)
+            shares = 1 if stack is None else sum(1 for op in p.ops if getattr(op, "stack", None) == stack)
             help = help.replace(f"`in {need:g} s`", f"`in {math.ceil(tried * shares * 10 - 1e-9) / 10:g} s`")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",

@@ -68,11 +68,12 @@ def stack(ck: Checker, s):
     ck.unused_options(s.options, CUBE_MOVE_CHOOSES, "on `stack`")
     if motion.command_s is not None:  # `in T` is the whole stack: each of its cube moves a share
         motion = dataclasses.replace(motion, command_s=motion.command_s / len(ck.stacks[src.name]))
+    first = len(ck.ops)  # the stack's cube moves are one command (its `in T`, its errors)
     while ck.stacks[src.name]:  # level by level, top cube first
         level = len(ck.stacks[src.name]) - 1
         ck.command(O.MoveCubeOp(s.span, ck.call_stack, src.name, dst.name, 0.0, motion, level,
                                 len(ck.stacks[dst.name]), ck.settings["clearance"],
-                                ck.settings["grip force"]))
+                                ck.settings["grip force"], stack=first))
         _move_stack_top(ck, src.name, dst.name, s.span)
 
 
