@@ -45,10 +45,13 @@ def test_the_help_fits_the_pattern_of_silent_servos():
 
 
 def test_a_late_reply_is_a_retry_not_an_unplugged_port():
-    # drop packets so that replies go missing now and then: every miss is retried, none is "gone"
-    report, _, _ = run_on_emulator(SHORT, faults="drop=0.08,seed=9", speed=4)
+    # drop packets so that replies go missing now and then: every miss is retried, none is "gone".
+    # (3 % each: three in a row, the bus's tries, is 3e-5 a read. At 8 %, 5e-4 a read, a loaded
+    # host's late replies shifted the seeded draws onto three in a row at a setup read, once.)
+    report, chain, _ = run_on_emulator(SHORT, faults="drop=0.03,seed=9", speed=4)
     assert report.completed, report.stop_reason
     assert "went away" not in report.stop_reason
+    assert sum(e.kind == "drop" for e in chain.trace) >= 10  # and packets did go missing
 
 
 def test_fault_times_take_seconds_or_milliseconds():
