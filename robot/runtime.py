@@ -79,6 +79,7 @@ class RunReport:
     max_deviation_mm: float = 0.0  # the tool from the plan at the same moment (reads just after a stall apart)
     max_deviation_at: str = ""  # the program line of that read
     deviation_after_stalls_mm: float = 0.0  # the largest in the reads just after a stall of the host
+    deviation_reads: int = 0  # the program's reads max_deviation_mm is over (0 with reads: every one after a stall)
     read_deviation_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per read (NaN: approach)
     read_after_stall: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # per read
     sent_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -738,6 +739,7 @@ class Runtime:
         stalled = after[program]
         if stalled.any():
             report.deviation_after_stalls_mm = float(dev[stalled].max())
+        report.deviation_reads = int((~stalled).sum())
         if (~stalled).any():
             worst = int(np.argmax(np.where(stalled, -1.0, dev)))
             report.max_deviation_mm = float(dev[worst])

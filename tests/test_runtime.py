@@ -294,6 +294,8 @@ def test_from_a_line_the_arm_approaches_that_pose_and_plays_only_what_follows(tm
     assert t.line_of(start + 1).endswith(":4") and not t.line_of(start).endswith(":4")
     report, chain, t = run_on_emulator(three, speed=8, start_row=start)
     assert report.completed, report.stop_reason
+    # the reads the deviation is over: the program's own, not just after a stall
+    assert report.deviation_reads == int((~np.isnan(report.read_pos) & ~report.read_after_stall).sum())
     program = report.sent_row >= 0
     assert report.sent_row[program].min() == start and report.sent_row[program][-1] == len(t) - 1
     # the approach ended at the pose the program has there, not at its first pose

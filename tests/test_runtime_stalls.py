@@ -217,7 +217,8 @@ def test_a_run_whose_every_read_came_after_a_stall_says_its_deviation_was_not_me
     timeline = tl.load(str(out))
     reads = 40
     report = RunReport(completed=True, duration_s=3.0, cycles=reads, read_pos=np.arange(reads, dtype=float),
-                       read_after_stall=np.ones(reads, dtype=bool), deviation_after_stalls_mm=2.8, stalls=reads,
+                       read_after_stall=np.ones(reads, dtype=bool), read_deviation_mm=np.full(reads, 2.8),
+                       deviation_after_stalls_mm=2.8, deviation_reads=0, stalls=reads,
                        slip_s=1.5, longest_stall_s=0.03, lateness_s=np.full(reads, 0.001))
     for as_json in (False, True):
         args = argparse.Namespace(json=as_json, port=None, time_scale=20.0, speed_share=1.0, start_row=0,

@@ -11,7 +11,7 @@ from armscript.robot.errors import UsageError
 from armscript.robot.files import atomic_output, check_path, refuse_overwriting
 
 from .args import finite_float, pitch_deg
-from .wording import counted
+from ..wording import counted
 
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
 

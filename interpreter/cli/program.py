@@ -12,7 +12,7 @@ from ..language.formatter import format_program
 from ..language.parser import parse
 from ..language.source import STDIN, STDIN_NAME, read_source
 from ..pipeline import check_file
-from .wording import counted
+from ..wording import counted
 
 
 def register(sub) -> None:

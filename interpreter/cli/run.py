@@ -10,6 +10,7 @@ from pathlib import Path
 from armscript.robot.errors import ArmError, UsageError
 from armscript.robot.files import check_path, refuse_overwriting
 
+from ..wording import counted
 from .args import finite_float
 
 #: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
@@ -76,7 +77,9 @@ def _timeline_for(path: str, robot_name: str | None):
     from ..planning import timeline as tl
     from .program import build
 
-    if path == "-":  # (check and fmt read the standard input; a run reads the keys there)
+    from ..language.source import STDIN
+
+    if path == STDIN:  # (check and fmt read the standard input; a run reads the keys there)
         raise UsageError("arm run reads a program or a timeline from a file, not the standard input",
                          help="save it first, or compile it: `arm compile - -o prog.npz`, then `arm run prog.npz`")
     check_path(path, "program or timeline")
@@ -413,11 +416,7 @@ def _compensation(args) -> dict[str, bool]:
 
 
 def _print_summary(args, timeline, report) -> None:
-    import numpy as np
-
     worst_settle = max(report.settles, key=lambda s: abs(s.error_ticks).max(), default=None)
-    program = ~np.isnan(np.asarray(report.read_pos, dtype=float))  # the program's reads (not the approach's)
-    clean = program & ~np.asarray(report.read_after_stall, dtype=bool)[:len(program)]
     summary = {
         "completed": report.completed, "stopped_at": report.stopped_at or None, "reason": report.stop_reason or None,
         "planned_s": round(timeline.duration_s, 3), "speed_share": getattr(args, "speed_share", 1.0),
@@ -428,7 +427,7 @@ def _print_summary(args, timeline, report) -> None:
         "settle_worst_mm": round(worst_settle.error_mm, 3) if worst_settle else 0.0,
         "max_deviation_mm": round(report.max_deviation_mm, 3), "max_deviation_at": report.max_deviation_at or None,
         "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
-        "deviation_reads": int(clean.sum()),  # the reads max_deviation_mm is over (0: not measured)
+        "deviation_reads": report.deviation_reads,  # the reads max_deviation_mm is over (0: not measured)
         "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
@@ -472,18 +471,17 @@ def _print_summary(args, timeline, report) -> None:
     if report.settles:
         worst = summary["settle_worst_ticks"]
         corrected = sum(1 for s in report.settles if s.tries)
-        n = len(report.settles)
-        out.write(f"settled {n} point{'s' if n != 1 else ''} ({corrected} needed the correction), worst {worst} "
-                  f"tick{'s' if worst != 1 else ''} ({summary['settle_worst_mm']:.2f} mm at the tool) at "
+        out.write(f"settled {counted(len(report.settles), 'point')} ({corrected} needed the correction), worst "
+                  f"{counted(worst, 'tick')} ({summary['settle_worst_mm']:.2f} mm at the tool) at "
                   f"{worst_settle.line}\n")
     if report.slip_s >= 0.01:
-        out.write(f"the host stalled {report.stalls} time{'s' if report.stalls != 1 else ''} (longest "
+        out.write(f"the host stalled {counted(report.stalls, 'time')} (longest "
                   f"{summary['longest_stall_ms']:.0f} ms at {report.longest_stall_at}); the program ran "
                   f"{report.slip_s:.2f} s later than planned, at its planned speed\n")
     at = f" at {report.max_deviation_at}" if report.max_deviation_at else ""
     stalled = (f" ({report.deviation_after_stalls_mm:.1f} mm just after the host stalled)"
                if report.deviation_after_stalls_mm > report.max_deviation_mm else "")
-    if program.any() and not clean.any():  # no figure of its own to give: say why, not "0.00 mm"
+    if not report.deviation_reads and report.read_deviation_mm.size:  # every read after a stall: not "0.00 mm"
         slower = "; a slower --emulator-speed leaves the host time" if getattr(args, "time_scale", 1.0) > 1 else ""
         out.write("largest tool deviation from the plan at its moment: not measured, every read came just after "
                   f"the host stalled ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")

@@ -11,6 +11,8 @@ from pathlib import Path
 from armscript.robot.errors import UsageError
 from armscript.robot.files import check_path, write_text_atomic
 
+from ..wording import counted
+
 SPOT = re.compile(r"^\s*spot\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTILINE)
 INDENT = "    "
 
@@ -123,7 +125,7 @@ class ProgramRecorder:
 
     def summary(self) -> str:
         n = len(self.recorded)
-        out = f"{self.path}: {n} line{'s' if n != 1 else ''} recorded"
+        out = f"{self.path}: {counted(n, 'line')} recorded"
         if self.backed_up:
             out += f"; the version from before is {self.backup_path}"
         return out + (f"; check it with `arm check {self.path}`" if n else "")

@@ -9,7 +9,7 @@ from armscript.robot.errors import UsageError
 from armscript.robot.files import check_path, refuse_overwriting, write_text_atomic
 
 from .args import finite_float
-from .wording import counted
+from ..wording import counted
 
 SIZE_WARNING_BYTES = 20 * 1024 * 1024
 

@@ -18,6 +18,7 @@ from ..language.checker.values import Scalar, Vector
 from ..language.formatter import expr, format_program, setting, statement_text
 from ..language.hints import code_only
 from ..language.source import Span
+from ..wording import counted
 from .analysis import Analysis, Definition, statements_at
 
 KIND_WORDS = {"spot": "spot", "let": "let", "task": "task", "param": "parameter"}
@@ -191,7 +192,7 @@ def _describe_name(an: Analysis, span: Span, kind: str, offset: int) -> str | No
         text = f"```arm\n{sig}\n```"
         if doc:
             text += "\n\n" + doc
-        return text + f"\n\ncalled {calls} time{'s' if calls != 1 else ''}"
+        return text + f"\n\ncalled {counted(calls, 'time')}"
     if d.kind == "let":
         values = an.trace.values.get((d.statement.value.span.start, d.statement.value.span.end), [])
         head = f"**let** `{d.name}`"

@@ -10,6 +10,7 @@ import json
 from dataclasses import dataclass, field
 from enum import Enum
 
+from ..wording import counted
 from .source import SourceFile, Span
 
 
@@ -117,7 +118,7 @@ def summary_line(diagnostics: list[Diagnostic]) -> str:
     warnings = len(diagnostics) - errors
     parts = []
     if errors:
-        parts.append(f"{errors} error{'s' if errors != 1 else ''}")
+        parts.append(counted(errors, "error"))
     if warnings:
-        parts.append(f"{warnings} warning{'s' if warnings != 1 else ''}")
+        parts.append(counted(warnings, "warning"))
     return ", ".join(parts)

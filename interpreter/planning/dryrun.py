@@ -20,6 +20,7 @@ from armscript.robot.model import common_intervals, describe_status, format_inte
 
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
+from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for
@@ -42,11 +43,13 @@ class DryRun:
 
     def joint_ticks(self, robot) -> np.ndarray:
         """The samples' joint ticks (N, 4) int64, rounded for the tool (``rounding.path_ticks``):
-        the rounding started beside the checks if there was one, else now."""
-        if self.rounded is not None:
-            return self.rounded.result()
-        s = self.samples
-        return rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad, s.t_s)
+        the rounding started beside the checks if there was one, else now, and kept (a picture
+        with a run log asks twice: for the timeline's digest and for the deviations)."""
+        if self.rounded is None:
+            s = self.samples
+            self.rounded = Future()
+            self.rounded.set_result(rounding.path_ticks(robot, s.q, s.target_mm, s.pitch_rad, s.t_s))
+        return self.rounded.result()
 
     def up_to_first_error(self, ops) -> tuple["DryRun", int | None]:
         """The plan and samples up to and including the first command with an error (of ``ops``,
@@ -141,8 +144,9 @@ def _verified_time(checked, op_index: int, need_s: float) -> float:
                                     else None)
         trial = dataclasses.replace(checked, ops=list(checked.ops[:op_index]) + [dataclasses.replace(op, motion=timed)])
         p = plan(trial)
+        by_span = op_index_by_span(trial.ops)
         found = [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                 if d.code in ("E0405", "E0406") and _op_of(op_index_by_span(trial.ops), d) == op_index]
+                 if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
         if not found:
             return need_s
         need_s = math.ceil(need_s * 1.1 * 10) / 10
@@ -424,7 +428,7 @@ def summary(checked) -> str:
     margin = np.minimum(s.q - lim[:, 0], lim[:, 1] - s.q).min(axis=0)
     closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
     motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
-    return (f" — {motions:,} motion{'s' if motions != 1 else ''}, {s.t_s[-1]:.1f} s, {len(s):,} samples; "
+    return (f" — {counted(motions, 'motion')}, {s.t_s[-1]:.1f} s, {counted(len(s), 'sample')}; "
             f"closest to the joint limits: {closest}")
 
 

@@ -234,7 +234,6 @@ class Checker:
         help = f"did you mean `{close[0]}`?" if close else "define it first with `let`, `spot` or as a task parameter"
         if name in U.UNITS and not close:  # `up mm`, `wait s`: the number left out
             help = f"`{name}` is a unit: write the number before it, as in `10 {name}`"
-            close = None
         self.err("E0101", f"`{name}` is not defined", span, "not defined here", help=help,
                  replacement=close[0] if close else None)
         return None

@@ -7,6 +7,7 @@ from __future__ import annotations
 import difflib
 
 from .. import ast, hints
+from ...wording import counted
 from .core import MAX_STEPS, Abort, Binding, Checker, Frame, calls_in
 from .values import Unknown
 
@@ -144,7 +145,7 @@ def call(ck: Checker, s):
     if name in ck.cycle_tasks:
         raise Abort  # reported once as E0104
     if len(s.args) != len(task.params):
-        ck.err("E0103", f"`{name}` takes {len(task.params)} argument{'s' if len(task.params) != 1 else ''}, "
+        ck.err("E0103", f"`{name}` takes {counted(len(task.params), 'argument')}, "
                f"{len(s.args)} given", s.span, "wrong number of arguments",
                related=((task.name.span, "defined here"),),
                help=f"call it as `{name}({', '.join(p.text for p in task.params)})`")

@@ -25,6 +25,7 @@ from armscript.robot.model import (
 
 from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
+from ...wording import counted
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -238,8 +239,7 @@ class PlanContext:
             whole[big] -= 1
         for seg, n in zip(moving, whole):
             seg.duration_s = n * self.period
-        motions = f"{len(moving)} motion{'s' if len(moving) != 1 else ''}"
-        self.explain(f"`in {seconds:g} s` is the whole {what}: its {motions} fitted to "
+        self.explain(f"`in {seconds:g} s` is the whole {what}: its {counted(len(moving), 'motion')} fitted to "
                      f"{periods * self.period:.2f} s (planned {planned.sum():.2f} s)" +
                      (f", grips and holds {fixed:.2f} s" if fixed else ""))
 

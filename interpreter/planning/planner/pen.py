@@ -16,6 +16,7 @@ import numpy as np
 from armscript.robot.model import common_intervals, fmt_deg, format_intervals_deg, inner_intervals, nearest_pitch_deg
 
 from ...language import ops as O
+from ...wording import counted
 from .avoid import clear_joint_move
 from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, VERTICAL, PlanContext, fmt_point
 
@@ -102,8 +103,7 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         i += group[i]
     if down is not None:
         ctx.straight(down + lift, pitch, pen, "pen up")
-    strokes = f"{len(op.strokes)} stroke{'s' if len(op.strokes) != 1 else ''}"
-    ctx.explain(f"{strokes}, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
+    ctx.explain(f"{counted(len(op.strokes), 'stroke')}, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
                 f"pen lift {op.pen_lift_mm:g} mm")
 
 

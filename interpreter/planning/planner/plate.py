@@ -13,6 +13,7 @@ import numpy as np
 from armscript.robot.model import fmt_deg
 
 from ...language import ops as O
+from ...wording import counted
 from .core import SQUEEZE_MM, PlanContext, fmt_point
 from .cubes import GRASP_PITCHES_DEG
 
@@ -63,7 +64,7 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         ctx.grip(g.opening_mm[1], op.force_percent, "release the knob")
         ctx.straight(end + np.array([0.0, 0.0, op.clearance_mm]), pitch, lin, "up from the knob")
         ctx.explain(f"drag the knob {math.degrees(step):.1f}° at pitch {fmt_deg(math.degrees(pitch))}")
-    ctx.explain(f"plate turned {math.degrees(delta):.1f}° in {drags} drag{'s' if drags > 1 else ''}, now at "
+    ctx.explain(f"plate turned {math.degrees(delta):.1f}° in {counted(drags, 'drag')}, now at "
                 f"{math.degrees(ctx.plate_angle):.1f}°")
 
 

@@ -1,4 +1,4 @@
-"""Words for the commands' one-line reports."""
+"""Words for what armscript says: counts with their nouns."""
 
 from __future__ import annotations
 
