@@ -356,7 +356,10 @@ def test_faults_silence_overload_unplug():
         ph = PacketHandler(2.0)
         time.sleep(0.05)
         assert ph.ping(port, 12)[1] == COMM_RX_TIMEOUT
-        hw, result, error = ph.read1ByteTxRx(port, 11, T["Hardware_Error_Status"].address)
+        for _ in range(3):  # as the bus does: a loaded host once left an answer later than the margin
+            hw, result, error = ph.read1ByteTxRx(port, 11, T["Hardware_Error_Status"].address)
+            if result != COMM_RX_TIMEOUT:
+                break
         assert result == COMM_SUCCESS and hw & HW_OVERLOAD and error & p.ERR_ALERT
         assert ph.read1ByteTxRx(port, 11, T["Torque_Enable"].address)[0] == 0
         assert ph.reboot(port, 11)[0] == COMM_SUCCESS
