@@ -304,3 +304,17 @@ def test_blended_moves_run_on_the_emulated_arm():
     report, chain, t = run_on_emulator(MOVES, speed=8)
     assert report.completed, report.stop_reason
     assert report.max_deviation_mm < 5.0
+
+
+def test_explain_names_a_stop_and_a_short_leg_by_the_program_s_points_not_the_chain_s():
+    # a full turn that ends where the next arc sets off back along it (a stop), and a line whose
+    # second leg is 0.5 mm (its corners shrink): --explain names them as the program wrote them
+    strokes = ("  arc center (200, 0) radius 10 from 0 deg to 360 deg\n"
+               "  arc center (200, 0) radius 10 from 0 deg to -90 deg\n"
+               "  line (200, -10) -> (180, -10) -> (180, -10.5) -> (170, -10.5)\n")
+    checked, d = dry(program(strokes))
+    assert d.ok, d.diagnostics
+    note = next(line for line in explain(checked.program) if "joined strokes" in line)
+    assert "stops at the end of the arc on line 9 (it turns 180°)" in note
+    assert "point 3 of the line on line 11 only 0.25 mm (a short leg)" in note
+    assert not re.search(r"point \d{2,}", note)  # no sample or chain index

@@ -365,9 +365,7 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
                 blends.append(meet)
         blends += [own_blend] * (len(own) - 1)
         pts.append(own)
-        kind = "arc" if isinstance(line, O.ArcOp) else "line"
-        names += [f"corner {k + 1}" if len(lines) == 1 else f"{kind} {line.span.line}'s point {k + 1}"
-                  for k in range(first, first + len(own))]
+        names += _stroke_point_names(line, own, first, alone=len(lines) == 1)
     pts = np.vstack(pts)
     blends = np.array(blends[:max(len(pts) - 2, 0)])
     b = ctx.blended_path(pts, blends, motion.speed_mm_s, pitch, motion.elbow_up, cuts=cuts)
@@ -392,6 +390,26 @@ def _blended_strokes(ctx: PlanContext, lines: list, pitch: float, motion: O.Moti
         note += "; " + b.joints_note
     ctx.explain(note)
     return pts[-1], b.length_mm
+
+
+def _stroke_point_names(stroke, own: np.ndarray, first: int, alone: bool) -> list:
+    """What --explain calls each of a stroke's chain points ``own`` (mm), the first of them the
+    stroke's point ``first``: a lone line's corners by number; in joined strokes a line's points by
+    number and an arc's by where they are on it (its start, its end, or its angle in degrees)."""
+    where = f"line {stroke.span.line}"
+    if isinstance(stroke, O.LineOp):
+        return [f"corner {k + 1}" if alone else f"point {k + 1} of the line on {where}"
+                for k in range(first, first + len(own))]
+    names = []
+    for k, p in enumerate(own):
+        if k == len(own) - 1:
+            names.append(f"the end of the arc on {where}")
+        elif k + first == 0:
+            names.append(f"the start of the arc on {where}")
+        else:
+            rel = p[:2] - stroke.center_mm[:2]
+            names.append(f"the arc on {where} at {math.degrees(math.atan2(rel[1], rel[0])):.0f}°")
+    return names
 
 
 def _point_names(names: list, pts: np.ndarray) -> list:
