@@ -92,7 +92,7 @@ class RunReport:
     warnings: list = field(default_factory=list)
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
     slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
-    stalls: int = 0  # cycles that came more than MAX_ADVANCE_ROWS periods after the previous one
+    stalls: int = 0  # program cycles that came more than MAX_ADVANCE_ROWS periods after the previous one (of `cycles`)
     longest_stall_s: float = 0.0  # the longest gap between two cycles, s
     longest_stall_at: str = ""  # the program line it happened at
 
@@ -399,7 +399,7 @@ class Runtime:
             if last_cycle is not None:
                 gap = now - last_cycle
                 capped = min(gap / period, MAX_ADVANCE_ROWS)
-                if gap > MAX_ADVANCE_ROWS * period:
+                if gap > MAX_ADVANCE_ROWS * period and report is not None:  # the program's own cycles
                     self._stall(gap, gap - capped * period, int(rows[i]))
                 pos += capped * share
             last_cycle = now

@@ -114,8 +114,10 @@ def test_the_program_still_ends_at_its_last_pose_and_the_slip_is_reported(stalle
     assert report.longest_stall_s >= stall_s
     # every stall became slip: the program ran later by (nearly) the time the stream was stopped
     assert report.slip_s >= 3 * stall_s * 0.9
-    # it names where: a program line (or the approach, if the machine itself stalled longer there)
-    assert report.longest_stall_at.split(":")[-1].isdigit() or "approach" in report.longest_stall_at
+    # it names where: a program line (the approach is not timed against the plan: its stalls are
+    # not the program's, nor its slip)
+    assert report.longest_stall_at.split(":")[-1].isdigit()
+    assert report.stalls <= report.cycles
 
 
 def test_a_grip_on_nothing_stops_the_run_at_the_grip_line():
