@@ -84,9 +84,26 @@ def same_file(a: str, b: str) -> bool:
         return False
 
 
+def check_output_place(path: str, what: str = "output") -> None:
+    """``UsageError`` unless ``path`` can be written: its folder exists and takes files, and it is
+    not itself a folder. Checked before the work whose result it holds (a run's log, a compiled
+    timeline), so that work is not done only to be lost."""
+    check_path(path, what)
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise UsageError(f"{path}: is a folder, not a {what} file", help=f"give the path of the {what} file to write")
+    if not folder.is_dir():
+        raise UsageError(f"{path}: cannot write the {what}: no folder {folder}",
+                         help="make the folder first, or write the file elsewhere")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"{path}: cannot write the {what}: the folder {folder} is not writable")
+
+
 def refuse_overwriting(output: str, inputs, what: str = "output") -> None:
-    """``UsageError`` if ``output`` is one of ``inputs`` (by inode, so links count)."""
-    check_path(output, what)
+    """``UsageError`` if ``output`` cannot be written (``check_output_place``) or is one of
+    ``inputs`` (by inode, so links count)."""
+    check_output_place(output, what)
     for src in inputs:
         if src and same_file(output, src):
             raise UsageError(f"{output}: the {what} would overwrite its input {src}",

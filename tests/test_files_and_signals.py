@@ -81,6 +81,33 @@ def test_a_log_over_the_timeline_is_refused(tmp_path):
     assert proc.returncode == 2 and t.read_bytes() == before
 
 
+@pytest.mark.parametrize("where", ["no folder", "a folder"])
+@pytest.mark.parametrize("command", ["run --log", "run --emulator-exact-reads", "compile", "compile ros2",
+                                     "calibrate", "teach", "plot"])
+def test_an_output_that_cannot_be_written_is_refused_before_the_work_it_would_hold(tmp_path, command, where):
+    # a run's log, a calibration or taught poses written only at the end would be lost: the place
+    # is checked first, as bad usage, before the arm moves (the emulator's line is not printed) or
+    # the program is checked (this one has an error, which would be exit 1)
+    prog = tmp_path / "s.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\nmove to q\n')
+    good = tmp_path / "good.arm"
+    good.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\n')
+    (tmp_path / "d").mkdir()
+    suffix = {"compile ros2": ".ros2.yaml", "calibrate": ".toml", "teach": ".arm", "plot": ".png"}.get(command, ".npz")
+    out = tmp_path / ("missing/out" + suffix if where == "no folder" else "d")
+    if where == "a folder" and command in ("compile ros2", "calibrate", "teach", "plot"):
+        out = tmp_path / ("d" + suffix)
+        out.mkdir()
+    args = {"run --log": ["run", good, "--log", out, "--quiet"],
+            "run --emulator-exact-reads": ["run", good, "--emulator-exact-reads", out, "--quiet"],
+            "compile": ["compile", prog, "-o", out], "compile ros2": ["compile", prog, "-o", out],
+            "calibrate": ["calibrate", "-o", out], "teach": ["teach", out], "plot": ["plot", prog, "-o", out]}[command]
+    proc = arm(*args, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2, proc.stderr
+    assert ("no folder" in proc.stderr) if where == "no folder" else ("is a folder" in proc.stderr), proc.stderr
+    assert "emulator" not in proc.stderr and "error[" not in proc.stderr, proc.stderr
+
+
 def test_writing_through_a_symlink_replaces_the_link_not_its_target(tmp_path):
     prog = tmp_path / "s.arm"
     prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 60)\n')

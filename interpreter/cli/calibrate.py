@@ -70,7 +70,7 @@ def _yes(prompt: str) -> bool:
 
 def run_calibrate(args) -> int:
     from armscript.robot import calibration as cal
-    from armscript.robot.files import check_path, write_text_atomic
+    from armscript.robot.files import check_output_place, write_text_atomic
     from armscript.robot.model import Robot
     from armscript.robot.profile import parse_profile, read_profile_bytes
     from armscript.robot.runtime import RunOptions, Runtime, ignore_stop_signals
@@ -79,7 +79,7 @@ def run_calibrate(args) -> int:
     from .run import check_baud, open_bus
 
     check_baud(args.baud)
-    check_path(args.output, "profile")
+    check_output_place(args.output, "profile")
     if not args.output.endswith(".toml"):
         raise UsageError(f"-o {args.output}: a profile is a .toml file", help="for example -o my-arm.toml")
     if args.port and args.emulator_offsets:

@@ -124,16 +124,19 @@ def build(path: str, robot=None, diagnostics_format: str = "full", keep_failing:
 def run_compile(args) -> int:
     from ..planning import timeline as tl
 
+    from ..planning import ros2
+
     refuse_overwriting(args.output, [args.program], "timeline")
+    if ros2.is_ros2_path(args.output):
+        refuse_overwriting(ros2.gripper_path(args.output), [args.program], "gripper commands")
+    else:
+        tl.check_format(args.output)
     built = build(args.program, diagnostics_format=args.format, compiling=True)
     if built is None:
         return 1
     checked, dry = built
     t = tl.compile_timeline(checked, dry)
-    from ..planning import ros2
-
     if ros2.is_ros2_path(args.output):
-        refuse_overwriting(ros2.gripper_path(args.output), [args.program], "gripper commands")
         arm_file, grip_file = ros2.save(t, checked.robot, args.output)
         print(f"{arm_file}: a trajectory_msgs/msg/JointTrajectory of {counted(len(t), 'point')}, {t.duration_s:.2f} s; "
               f"{grip_file}: the gripper's commands")

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from armscript.robot.errors import UsageError
-from armscript.robot.files import check_path, write_text_atomic
+from armscript.robot.files import check_output_place, write_text_atomic
 
 from ..wording import counted
 
@@ -24,7 +24,7 @@ class ProgramRecorder:
     def __init__(self, path: str, at_line: int | None = None, robot_name: str | None = None):
         from ..language.source import read_source
 
-        check_path(path, "program")
+        check_output_place(path, "program")
         self.path = path
         self.existed = Path(path).exists()
         if self.existed:

@@ -140,15 +140,25 @@ def compile_timeline(checked, dry) -> Timeline:
 
 
 # -- files -------------------------------------------------------------------------------------------
-def save(timeline: Timeline, path: str) -> None:
-    """Write .npz (native), .csv (ticks only) or .json, chosen by the extension."""
+def _writer(path: str):
     suffix = Path(path).suffix.lower()
     writers = {".npz": _save_npz, ".csv": _save_csv, ".json": _save_json}
     if suffix not in writers:
         raise UsageError(f"{path}: unknown timeline format {suffix or '(none)'}",
                          help="name the output .npz (to run), .csv or .json (or, for arm compile, .ros2.yaml: ROS 2)")
+    return writers[suffix]
+
+
+def check_format(path: str) -> None:
+    """``UsageError`` if ``save`` cannot write this extension (before compiling for it)."""
+    _writer(path)
+
+
+def save(timeline: Timeline, path: str) -> None:
+    """Write .npz (native), .csv (ticks only) or .json, chosen by the extension."""
+    writer = _writer(path)
     with atomic_output(path, "timeline") as tmp:  # the old file stays whole until the new one is
-        writers[suffix](timeline, tmp)
+        writer(timeline, tmp)
 
 
 def _save_npz(t: Timeline, path: str) -> None:
