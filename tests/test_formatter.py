@@ -112,6 +112,25 @@ def test_canonical_layout():
         "move to -(c - (1, 2, 3)) pitch -90 deg\n")
 
 
+def test_a_comment_after_a_one_line_block_stays_with_its_closing_brace():
+    # it was moved onto the block's first statement, as if it said something of that one
+    src = ("settings { speed 40 mm/s; pitch -60 deg }  # slow for the pen\n"
+           "repeat 2 { move to (200, 0, 60); draw on paper { line (150, 0) -> (160, 0) } }  # twice\n"
+           "repeat 2 { up 5 mm  # the lift\n}\n")
+    assert format_program(parse(src).program) == (
+        "settings {\n  speed 40 mm/s\n  pitch -60 deg\n}  # slow for the pen\n"
+        "repeat 2 {\n  move to (200, 0, 60)\n  draw on paper {\n    line (150, 0) -> (160, 0)\n  }\n}  # twice\n"
+        "repeat 2 {\n  up 5 mm  # the lift\n}\n")
+
+
+def test_a_minus_before_a_negative_is_written_apart_from_it():
+    for src, out in (("let y = - - 5\n", "let y = -(-5)\n"), ("let y = -(-a)\n", "let y = -(-a)\n"),
+                     ("let y = -(-(-5 mm))\n", "let y = -(-(-5 mm))\n")):
+        formatted = format_program(parse(src).program)
+        assert formatted == out and "--" not in formatted
+        assert parse(formatted).program == parse(src).program
+
+
 def test_fmt_command_check_mode(tmp_path, capsys):
     from armscript.interpreter.cli import main
 

@@ -54,6 +54,7 @@ class _Formatter:
         self.comments = list(program.comments)
         self.lines: list[str] = []
         self._next = 0  # index of the next comment not yet written
+        self._closes: list[int] = []  # where each enclosing block ends (after its `}`), innermost last
 
     # comments ---------------------------------------------------------------------------------
     def _comments_before(self, offset: int) -> list[ast.Comment]:
@@ -64,6 +65,10 @@ class _Formatter:
         return out
 
     def _trailing(self, line: int, before: int | None = None) -> str:
+        """The comment at the end of ``line``, if it starts before ``before`` and inside the block
+        being written (one after a one-line block's `}` is the `}`'s, not its last statement's)."""
+        if self._closes:
+            before = self._closes[-1] if before is None else min(before, self._closes[-1])
         if self._next < len(self.comments):
             c = self.comments[self._next]
             if c.span.line == line and (before is None or c.span.start < before):
@@ -112,7 +117,9 @@ class _Formatter:
             return
         first = body[0].span.start if body else close_span_end
         self.lines.append(f"{indent}{head} {{" + self._trailing(head_line, before=first))
+        self._closes.append(close_span_end)
         self.block(body, depth + 1, end=close_span_end)
+        self._closes.pop()
         self.lines.append(f"{indent}}}" + self._trailing(self._line_of(close_span_end - 1)))
 
     def _has_comments_before(self, offset: int) -> bool:
@@ -138,12 +145,14 @@ class _Formatter:
                 self.lines.append(f"{indent}settings {{}}")
                 return
             self.lines.append(f"{indent}settings {{" + self._trailing(s.span.line, s.items[0].span.start))
+            self._closes.append(s.span.end)
             for item in s.items:
                 leading = self._comments_before(item.span.start)
                 self._emit_leading(leading, indent + INDENT)
                 self.lines.append(f"{indent}{INDENT}{setting(item)}" + self._trailing(item.span.end_line))
             rest = self._comments_before(s.span.end)
             self._emit_leading(rest, indent + INDENT)
+            self._closes.pop()
             self.lines.append(f"{indent}}}" + self._trailing(s.span.end_line))
             return
         self.lines.append(indent + statement_text(s) + self._trailing(s.span.end_line))
@@ -256,7 +265,7 @@ def _expr(e, parent: int, right: bool = False) -> str:
         return "(" + ", ".join(_expr(i, 0) for i in e.items) + ")"
     if isinstance(e, ast.Neg):
         inner = _expr(e.operand, 3)
-        return f"-{inner}"
+        return f"-({inner})" if inner.startswith("-") else f"-{inner}"  # `- -5` as -(-5), not --5
     if isinstance(e, ast.BinOp):
         prec = _PRECEDENCE[e.op]
         text = f"{_expr(e.left, prec)} {e.op} {_expr(e.right, prec, right=True)}"
