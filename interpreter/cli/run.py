@@ -466,7 +466,7 @@ def _print_summary(args, timeline, report) -> None:
             sys.stderr.write(f"warning: {w}\n")
         return
     out.write(f"{'done' if report.completed else 'ran'}: {report.duration_s:.1f} s ({planned}), "
-              f"{report.cycles:,} cycles; lateness p99 {summary['lateness_p99_ms']:.2f} ms, worst "
+              f"{counted(report.cycles, 'cycle')}; lateness p99 {summary['lateness_p99_ms']:.2f} ms, worst "
               f"{summary['lateness_max_ms']:.2f} ms\n")
     if report.settles:
         worst = summary["settle_worst_ticks"]

@@ -174,8 +174,10 @@ class Checker:
             self.err("E0110", "cannot load the robot profile", self.robot_decl.span, exc.message, help=exc.help)
             self.robot = load_robot(DEFAULT_ROBOT)
         if self.robot_decl is None:
-            self.warn("W0006", "no robot declared", self.program.statements[0].span if self.program.statements else None,
-                      "", help=f'add `robot "{DEFAULT_ROBOT}"` at the top; assuming it')
+            source = getattr(self.program, "source", None)
+            where = (self.program.statements[0].span if self.program.statements
+                     else source.span(0, 0) if source is not None else None)  # an empty file: its start
+            self.warn("W0006", "no robot declared", where, "", help=f'add `robot "{DEFAULT_ROBOT}"` at the top; assuming it')
         self.settings["grip force"] = self.robot.profile.gripper.default_force_percent
 
     def _profile_path(self, name: str) -> str:
