@@ -138,15 +138,20 @@ class IKResult:
         return [self.reason(i) for i in range(len(self.status))]
 
 
+def _mm(v: float) -> str:
+    """A length in mm with one decimal, or three significant digits when it is huge (1e+308)."""
+    return f"{v:.1f}" if abs(v) < 1e6 else f"{v:.3g}"
+
+
 def describe_status(profile: RobotProfile, status: int, excess: float, joint: int, pitch_deg: float) -> str | None:
     """One sentence for an IK status, with the amount and its unit."""
     s = kin.IKStatus(status)
     if s is kin.IKStatus.OK:
         return None
     if s is kin.IKStatus.BEYOND_REACH:
-        return f"{excess:.1f} mm beyond reach at pitch {fmt_deg(pitch_deg, 1).replace('.0°', '°')}"
+        return f"{_mm(excess)} mm beyond reach at pitch {fmt_deg(pitch_deg, 1).replace('.0°', '°')}"
     if s is kin.IKStatus.TOO_CLOSE:
-        return f"{excess:.1f} mm too close to the shoulder at pitch {fmt_deg(pitch_deg, 1).replace('.0°', '°')}"
+        return f"{_mm(excess)} mm too close to the shoulder at pitch {fmt_deg(pitch_deg, 1).replace('.0°', '°')}"
     if s is kin.IKStatus.JOINT_LIMIT:
         name = profile.joints[joint].name
         past = np.degrees(excess)

@@ -89,8 +89,13 @@ def check_joint_limits(profile: RobotProfile, q_rad: np.ndarray) -> None:
         lo, hi = np.degrees(lim[col])
         raise ServoRangeError(
             f"joint {col + 1} ({joint}) angle {np.degrees(q[row, col]):.2f} deg is outside its limits "
-            f"{lo:.2f}..{hi:.2f} deg (row {row})", row, joint,
+            f"{lo:.2f}..{hi:.2f} deg{_which_row(q, row)}", row, joint,
             help="choose a pose inside the joint limits of the robot profile")
+
+
+def _which_row(values: np.ndarray, row: int) -> str:
+    """" (row N)" where ``values`` has several rows (a timeline's samples); "" for one pose."""
+    return f" (row {row})" if np.ndim(values) > 1 and len(values) > 1 else ""
 
 
 def _check_tick_range(profile: RobotProfile, ticks: np.ndarray) -> None:
@@ -100,8 +105,8 @@ def _check_tick_range(profile: RobotProfile, ticks: np.ndarray) -> None:
         row, col = map(int, np.argwhere(bad)[0])
         joint = profile.joints[col].name
         raise ServoRangeError(
-            f"joint {col + 1} ({joint}) tick {ticks[row, col]:.0f} is outside the servo range {lo}..{hi} "
-            f"(row {row})", row, joint,
+            f"joint {col + 1} ({joint}) tick {ticks[row, col]:.0f} is outside the servo range {lo}..{hi}"
+            f"{_which_row(ticks, row)}", row, joint,
             help=f"ticks of this servo go from {lo} to {hi}; if angles map outside, check the servo "
                  "offset_deg and direction in the robot profile")
 

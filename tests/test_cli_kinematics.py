@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import subprocess
 import sys
 
@@ -31,6 +32,24 @@ def test_fk_refuses_out_of_range(capsys):
     assert code == 1 and "joint 3" in err and "0..4095" in err
     code, _, err = run(capsys, "fk", "0", "0", "2", "0", "--rad")
     assert code == 1 and "outside its limits" in err
+
+
+def test_fk_takes_degrees_with_deg_and_says_so_when_degrees_were_read_as_ticks(capsys):
+    code, out, _ = run(capsys, "fk", "--deg", "0", "0", "0", "0", "--json")
+    assert code == 0 and json.loads(out)["ticks"] == [2048] * 4  # the zero pose
+    code, out, _ = run(capsys, "fk", "--deg", "10", "-20", "30", "40", "--json")
+    from_deg = json.loads(out)
+    code, out, _ = run(capsys, "fk", "--rad", *(str(math.radians(v)) for v in (10, -20, 30, 40)), "--json")
+    assert (from_deg["x"], from_deg["z"], from_deg["pitch_deg"]) == pytest.approx(
+        (json.loads(out)["x"], json.loads(out)["z"], json.loads(out)["pitch_deg"]))
+    code, _, err = run(capsys, "fk", "0", "0", "0", "0")  # meant as degrees, read as ticks (-180°)
+    assert code == 1 and "give --deg for degrees" in err
+    assert "(row" not in err  # one pose has no rows
+
+
+def test_an_absurd_target_is_told_in_few_digits(capsys):
+    code, _, err = run(capsys, "ik", "1e308", "0", "0")
+    assert code == 1 and "1e+308 mm beyond reach" in err and max(map(len, err.split())) < 40
 
 
 def test_ik_round_trips_through_fk(capsys):

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 
 from armscript.robot import FRAME_NAMES, load_robot
-from armscript.robot.errors import UsageError
+from armscript.robot.errors import ServoRangeError, UsageError
 from armscript.robot.files import atomic_output, refuse_overwriting
 from armscript.robot.model import base_direction_help, format_intervals_deg
 
@@ -21,9 +21,12 @@ from .args import finite_float, pitch_deg
 def register(sub) -> None:
     fk = sub.add_parser("fk", help="forward kinematics: tool position and pitch from four joints",
                         description="Tool position (mm) and pitch (deg) for joint values: ticks by "
-                        "default, radians with --rad.")
-    fk.add_argument("joints", nargs=4, type=finite_float, metavar="J", help="joint 1-4 value (ticks, or rad with --rad)")
-    fk.add_argument("--rad", action="store_true", help="the joint values are radians")
+                        "default (what `arm where` prints), degrees with --deg, radians with --rad.")
+    fk.add_argument("joints", nargs=4, type=finite_float, metavar="J",
+                    help="joint 1-4 value (ticks, or deg with --deg, rad with --rad)")
+    unit = fk.add_mutually_exclusive_group()
+    unit.add_argument("--deg", action="store_true", help="the joint values are degrees (0 0 0 0: the zero pose)")
+    unit.add_argument("--rad", action="store_true", help="the joint values are radians")
     fk.add_argument("--json", action="store_true", help="print JSON with every frame")
     fk.add_argument("--robot", default="openmanipulator-x", help="profile name or .toml path")
     fk.set_defaults(handler=run_fk)
@@ -45,14 +48,19 @@ def register(sub) -> None:
 def run_fk(args) -> int:
     robot = load_robot(args.robot)
     values = np.array([args.joints])
-    if args.rad:
-        robot.joints_to_ticks(values)  # refuses angles outside the limits
-        q = values
+    if args.rad or args.deg:
+        q = np.radians(values) if args.deg else values
+        robot.joints_to_ticks(q)  # refuses angles outside the limits
     else:
         if not np.all(values == np.rint(values)):
-            raise UsageError("ticks are whole numbers", help="use --rad for joint angles in radians")
+            raise UsageError("ticks are whole numbers", help="use --deg (or --rad) for joint angles")
         q = robot.ticks_to_joints(values)
-        robot.joints_to_ticks(q)
+        try:
+            robot.joints_to_ticks(q)
+        except ServoRangeError as exc:  # `arm fk 0 0 0 0` meant as degrees reads as ticks
+            zero = robot.profile.servo.zero_tick
+            raise ServoRangeError(exc.message, exc.index, exc.joint,
+                                  help=f"the values are ticks ({zero} is 0°): give --deg for degrees") from None
     pos, pitch = robot.fk(q)
     frames = robot.frames(q)[0]
     ticks = robot.joints_to_ticks(q)[0]
