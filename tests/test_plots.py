@@ -89,6 +89,21 @@ def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
     assert seen and seen[-1] == (m, m) and [d for d, _ in seen] == sorted(d for d, _ in seen)
 
 
+def test_reach_map_takes_the_program_s_pitch_at_that_height_unless_told(tmp_path, capsys):
+    prog = tmp_path / "p.arm"  # a drawing at pen pitch -45: the map a user asks for is at -45
+    prog.write_text('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\n'
+                    'settings {\n  pen pitch -45 deg\n}\npick pen\ndraw on paper {\n'
+                    '  line (170, -20) -> (210, -20)\n}\nreturn pen\n')
+    out = tmp_path / "r.png"
+    assert main(["reach", "--z", "15", str(prog), "-o", str(out)]) == 0
+    assert "at pitch -45° (the program's there)" in capsys.readouterr().out
+    assert main(["reach", "--z", "15", "--pitch", "-90", str(prog), "-o", str(out)]) == 0
+    told = capsys.readouterr().out
+    assert "at pitch -90°," in told and "program's" not in told
+    assert main(["reach", "--z", "2000", "-o", str(out)]) == 0
+    assert "nothing is reachable at z 2000 mm" in capsys.readouterr().out
+
+
 def test_reach_map_with_and_without_a_program(tmp_path, capsys):
     a, b = tmp_path / "a.png", tmp_path / "b.png"
     assert main(["reach", "--z", "15", "--pitch", "-60", "-o", str(a)]) == 0

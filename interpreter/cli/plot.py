@@ -44,11 +44,15 @@ def register(sub) -> None:
                         description="Where the tool can be at height z with the gripper at a pitch: so a user "
                         "can see why a drawing does not fit.")
     rc.add_argument("program", nargs="?", metavar="PROG.arm", help="draw this program's points on it")
-    rc.add_argument("--z", type=finite_float, required=True, metavar="MM")
-    rc.add_argument("--pitch", type=pitch_deg, default=0.0, metavar="DEG")
-    rc.add_argument("--elbow", choices=["up", "down"], default="up")
-    rc.add_argument("--robot", default="openmanipulator-x")
-    rc.add_argument("-o", "--output", default="reach.png", metavar="OUT.png|svg|pdf")
+    rc.add_argument("--z", type=finite_float, required=True, metavar="MM", help="the plane's height above the table, mm")
+    rc.add_argument("--pitch", type=pitch_deg, default=None, metavar="DEG",
+                    help="the gripper's pitch, degrees (0 horizontal, -90 down; default: the program's own pitch "
+                    "at that height, else 0)")
+    rc.add_argument("--elbow", choices=["up", "down"], default="up", help="the elbow's side (default up)")
+    rc.add_argument("--robot", default="openmanipulator-x",
+                    help="profile name or .toml path, without a program (a program's own robot line wins)")
+    rc.add_argument("-o", "--output", default="reach.png", metavar="OUT.png|svg|pdf",
+                    help="the picture to write (default reach.png)")
     rc.set_defaults(handler=run_reach)
 
 
@@ -136,16 +140,24 @@ def run_reach(args) -> int:
         checked, dry = built
         ok_program = dry.ok
         robot = checked.robot
-        tool = robot.fk(np.nan_to_num(dry.samples.q))[0]
-        points = tool[np.abs(tool[:, 2] - args.z) < 1.0]
+        tool, pitches = robot.fk(np.nan_to_num(dry.samples.q))
+        here = np.abs(tool[:, 2] - args.z) < 1.0
+        points = tool[here]
     else:
         from armscript.robot import load_robot
 
         robot = load_robot(args.robot)
+    pitch, whose = args.pitch, ""
+    if pitch is None:  # the pitch the program has at that height: what a drawing there is drawn at
+        pitch = round(float(np.median(pitches[here])), 1) if points is not None and len(points) else 0.0
+        whose = " (the program's there)" if points is not None and len(points) else ""
     from ..views import plotting
 
-    fig, ok = plotting.reach_map(robot, args.z, args.pitch, args.elbow, points)
+    fig, ok = plotting.reach_map(robot, args.z, pitch, args.elbow, points)
     _save(fig, args.output)
-    extra = f", {len(points)} program points at that height" if points is not None else ""
-    print(f"wrote {args.output}: {ok.mean() * 100:.0f}% of the 800 x 800 mm square is reachable{extra}")
+    extra = f", {counted(len(points), 'program point')} at that height" if points is not None else ""
+    print(f"wrote {args.output}: {ok.mean() * 100:.0f}% of the 800 x 800 mm square is reachable at pitch "
+          f"{pitch:g}°{whose}, elbow {args.elbow}{extra}")
+    if not ok.any():
+        print(f"  nothing is reachable at z {args.z:g} mm at that pitch: try a lower --z or another --pitch")
     return 0 if ok_program else 1
