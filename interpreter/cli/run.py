@@ -503,7 +503,9 @@ def run_ports(args) -> int:
     for p in ports:
         mark = "  <- likely a U2D2" if p["likely_u2d2"] else ""
         ids = f" [{p['vid']:04x}:{p['pid']:04x}]" if p["vid"] is not None else ""
-        print(f"{p['device']}  {p['description']}{ids}{mark}")
+        about = p["description"] if p["description"] not in (None, "", "n/a") else (
+            "(no description)" if p["vid"] is not None else "(no description: not a USB adapter)")
+        print(f"{p['device']}  {about}{ids}{mark}")
     for w in latency_timer_warnings():
         print(f"warning: {w}")
     return 0
