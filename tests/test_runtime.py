@@ -2,6 +2,7 @@
 tampered timelines, and the emulator's trace proving no goal outside the limits reached a servo."""
 
 import json
+import resource
 import shutil
 import signal
 import subprocess
@@ -213,10 +214,20 @@ def test_run_log_and_summary(tmp_path, short_program):
 
 
 def test_exact_reads_that_cannot_be_written_are_a_warning_and_the_run_still_completes(tmp_path, short_program):
-    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "8",
-                   "--emulator-exact-reads", str(tmp_path / "no-such-folder" / "exact.npz"))
+    # a place that cannot take them is refused before the run (test_files_and_signals); a disk
+    # that fills while the run goes on costs the file, not the run
+    def small_disk():  # writes past 4 KiB fail as on a full disk (EFBIG instead of ENOSPC)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+
+    exact = tmp_path / "exact.npz"
+    proc = subprocess.run([sys.executable, "-m", "armscript.interpreter", "run", str(short_program), "--quiet",
+                           "--emulator-speed", "8", "--emulator-exact-reads", str(exact)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=small_disk)
+    assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == 0, proc.stderr
-    assert "warning: could not write the exact reads" in proc.stderr and "no-such-folder" in proc.stderr
+    assert "warning: could not write the exact reads" in proc.stderr and "exact.npz" in proc.stderr
+    assert not exact.exists() and not list(tmp_path.glob(".exact*"))  # no half file, no temporary one left
 
 
 def test_usage_errors_of_run(short_program):

@@ -116,7 +116,7 @@ def test_the_program_still_ends_at_its_last_pose_and_the_slip_is_reported(stalle
     assert report.slip_s >= 3 * stall_s * 0.9
     # it names where: a program line (the approach is not timed against the plan: its stalls are
     # not the program's, nor its slip)
-    assert report.longest_stall_at.split(":")[-1].isdigit()
+    assert report.longest_stall_at.split(",")[0].split(":")[-1].isdigit()
     assert report.stalls <= report.cycles
 
 

@@ -96,3 +96,14 @@ def test_the_rounding_beside_the_checks_gives_the_ticks_of_the_rounding_alone():
     bad = check(parse('robot "openmanipulator-x"\nmove to (500, 0, 0)\n', "bad.arm").program)
     d = dry_run(bad.program, round_ahead=True)
     assert [x.code for x in d.diagnostics if x.is_error] == ["E0401"]
+
+
+def test_a_row_from_a_task_is_named_with_the_program_line_that_calls_it(tmp_path):
+    # a run's summary ("largest deviation at ...", "stalled at ...", "planned from ...") names rows
+    # this way: a task's own line alone does not say which of its calls it was
+    prog = tmp_path / "t.arm"
+    prog.write_text('robot "openmanipulator-x"\nsettings { pitch -60 deg }\ntask a(p) {\n  move to p\n}\n'
+                    'task b(p) {\n  a(p)\n}\nmove to (180, 0, 80)\nb((200, 0, 60))\nb((200, 40, 60))\n')
+    t = tl.load(str(compile_to(tmp_path, prog, "t.npz")))
+    named = {t.line_of(int(np.flatnonzero(t.segment == k)[-1])) for k in range(len(t.segments))}
+    assert named == {f"{prog}:9", f"{prog}:4, called at {prog}:10", f"{prog}:4, called at {prog}:11"}

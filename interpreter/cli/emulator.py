@@ -94,9 +94,9 @@ def run_emulator(args) -> int:
     if not 0.1 <= args.speed <= 20:
         raise UsageError("--speed takes 0.1 to 20")
     if args.exact_reads is not None:
-        from armscript.robot.files import check_path
+        from armscript.robot.files import check_output_place
 
-        check_path(args.exact_reads, "exact reads")
+        check_output_place(args.exact_reads, "exact reads")  # before serving, not when it stops
     chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults), initial_ticks=initial,
                        clock=ScaledClock(args.speed), mount_offsets_ticks=parse_offsets(args.offsets, ids))
     if args.factory:

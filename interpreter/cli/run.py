@@ -181,8 +181,13 @@ class _EmulatorProcess:
             self.proc.kill()
             return "the emulator did not stop in time" if self.exact_reads else None
         if self.exact_reads and self.proc.returncode != 0:
-            lines = [ln for ln in self.proc.stderr.read().splitlines() if ln.strip()]
-            return lines[-1] if lines else f"the emulator ended with exit code {self.proc.returncode}"
+            lines = [ln.strip() for ln in self.proc.stderr.read().splitlines() if ln.strip()]
+            errors = [k for k, ln in enumerate(lines) if ln.startswith("error: ")]
+            if not errors:
+                return lines[-1] if lines else f"the emulator ended with exit code {self.proc.returncode}"
+            said = lines[errors[-1]].removeprefix("error: ")  # the error, with its help after it
+            helps = [ln.removeprefix("help: ") for ln in lines[errors[-1] + 1:] if ln.startswith("help: ")]
+            return said + (f" ({helps[0]})" if helps else "")
         return None
 
 

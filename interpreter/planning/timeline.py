@@ -81,7 +81,8 @@ class Timeline:
         return h.hexdigest()
 
     def line_of(self, row: int) -> str:
-        """'file:line' of the source line a row came from ('the start pose' for the start row, 'the
+        """'file:line' of the source line a row came from, with ', called at file:line' (the program's
+        own line that calls the task) for a line in a task ('the start pose' for the start row, 'the
         approach to the first pose' for row -1, which the runtime logs the approach at)."""
         if row < 0:
             return "the approach to the first pose"
@@ -89,7 +90,8 @@ class Timeline:
         if seg < 0:
             return "the start pose"
         s = self.segments[seg]
-        return f"{s['file']}:{s['line']}"
+        called = f", called at {s['calls'][0]}" if s.get("calls") else ""  # a task's line: where the program calls it
+        return f"{s['file']}:{s['line']}{called}"
 
 
 def _canonical(obj) -> str:
