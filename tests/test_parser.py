@@ -24,6 +24,23 @@ def test_a_number_after_a_number_is_a_missing_unit_or_operator_unless_in_a_point
     assert ("point" in d.message) == (code == "E0018")
 
 
+@pytest.mark.parametrize("snippet, code, told", [
+    ("move to 200, 0, 60\n", "E0010", "go in parentheses"),  # a point without its parentheses
+    ("let a = 1, 2\n", "E0010", "go in parentheses"),
+    ("move to (200; 0; 60)\n", "E0018", "with `,`"),  # `;` ends a statement, also inside `( )`
+    ("spot A at (1; 2)\n", "E0018", "with `,`"),
+])
+def test_a_point_written_with_the_wrong_separators_says_how_to_write_it(snippet, code, told):
+    d = parse(snippet, "t.arm").diagnostics[0]
+    assert d.code == code and told in d.help, d
+    assert "end of line" not in d.message  # a `;` is a `;`
+
+
+def test_a_single_thing_expected_is_named_alone():
+    d = parse("task t(a,) { home }\n", "t.arm").diagnostics[0]
+    assert d.code == "E0002" and d.help == "expected a name"
+
+
 def test_examples_match_after_other_statements():
     src = 'robot "openmanipulator-x"\nhome\nrepeat 3 home\n'
     (d,) = parse(src, "p.arm").diagnostics

@@ -32,6 +32,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0021": ("expected `=`", "`let NAME = VALUE`."),
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
     "E0023": ("statement not understood", "No statement starts like this; see docs/language.md."),
+    "E0024": ("expected `on paper`", "A drawing is `draw on paper { ... }`."),
+    "E0025": ("expected what comes after `->`", "After `->`: the spot a cube goes to, or a line's next point or "
+              "`close`."),
     # names
     "E0101": ("name is not defined", "A name used before it is defined (or misspelt); the help suggests a close one."),
     "E0102": ("name is already defined", "Names are defined once: spots, lets, tasks and parameters share one space. "

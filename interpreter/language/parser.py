@@ -228,6 +228,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0011", "expected the end of the statement", "expected a newline or `;` here",
              "put each statement on its own line, or separate them with `;`"): [
         "home home\n", "move to (1, 2, 3) (4, 5, 6)\n", "wait 1 s 2 s\n", "grip open open\n",
+        "settings { speed 5 mm/s pitch 3 }\n",
     ],
     _Example("E0012", "block is not closed", "this block has no closing `}`",
              "add `}` after the block's last statement"): [
@@ -261,13 +262,24 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0020", "expected an expression", "expected a number, a point or a name here",
              "for example 25 mm, (150, 0, 20) or a name defined with `let`"): [
         "wait\n", "up\n", "let x =\n", "repeat {\n}\n", "cube size\n", "move to (1, 2, 3) in\n",
-        "move to (1, 2, 3) pitch\n",
+        "move to (1, 2, 3) pitch\n", "arc center (1, 2) radius 3 from 0 to\n",
     ],
     _Example("E0021", "expected `=`", "expected `=` here", "write `let NAME = VALUE`"): [
         "let x 5\n",
     ],
     _Example("E0022", "expected a parameter list", "expected `(` here", "write `task NAME(a, b) { ... }`"): [
         "task t { }\n",
+    ],
+    _Example("E0024", "expected `on paper`", "expected `on paper` here", "a drawing is `draw on paper { ... }`"): [
+        "draw {\n}\n", "draw paper {\n}\n",
+    ],
+    _Example("E0025", "expected what comes after `->`", "expected the spot here",
+             "`move cube A -> B` names the spot the cube goes to"): [
+        "move cube A ->\n",
+    ],
+    _Example("E0025", "expected what comes after `->`", "expected a point here",
+             "`line P -> Q` gives the next point, or `-> close` to return to the first"): [
+        "line (1, 2) ->\n", "line (1, 2) -> (3, 4) ->\n",
     ],
     _Example("E0023", "statement not understood", "no statement starts like this",
              "see docs/language.md for the statements"): [
@@ -330,7 +342,7 @@ def _describe_token(tok: Token) -> str:
     if tok.type == "$END":
         return "end of file"
     if tok.type == "_SEP":
-        return "end of line"
+        return "`;`" if tok.value.strip().startswith(";") else "end of line"
     text = tok.value if len(tok.value) <= 20 else tok.value[:20] + "…"
     return f"`{text}`"
 
@@ -367,7 +379,14 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             end = offset + 1
         span = source.span(offset, min(end, max(offset + 1, len(source.text))))
         found = _describe_token(tok)
-        if example is not None and example.code == "E0018" and not _inside_parentheses(source.text, offset):
+        inside = _inside_parentheses(source.text, offset)
+        if tok.type == "COMMA" and not inside and "COMMA" not in exc.expected:
+            return error("E0010", "expected a point, found `,`", span, "a `,` outside `( )`",
+                         help="a point's coordinates go in parentheses: `move to (200, 0, 60)`")
+        if found == "`;`" and inside:
+            return error("E0018", "point is not closed, found `;`", span, "`;` ends the statement",
+                         help="separate a point's coordinates with `,`: (x, y, z)")
+        if example is not None and example.code == "E0018" and not inside:
             # the state after a number in a point is the state after any number: outside `( )` a
             # number that cannot follow is one missing its unit or operator, not a point's
             return error("E0016", f"expected a unit or an operator, found {found}", span, "not expected here",
@@ -378,7 +397,7 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in exc.expected})
         listed = ", ".join(expected[:8]) + (", …" if len(expected) > 8 else "")
         return error("E0002", f"unexpected {found}", span, "not expected here",
-                     help=f"expected one of: {listed}")
+                     help=f"expected {listed}" if len(expected) == 1 else f"expected one of: {listed}")
     span = source.span(offset, offset + 1)  # UnexpectedEOF
     return error("E0012", "unexpected end of file", span, "the program ends here",
                  help="close every `(` and `{`")
