@@ -35,6 +35,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0024": ("expected `on paper`", "A drawing is `draw on paper { ... }`."),
     "E0025": ("expected what comes after `->`", "After `->`: the spot a cube goes to, or a line's next point or "
               "`close`."),
+    "E0026": ("expected the setting's value", "Settings are `NAME VALUE` (`speed 40 mm/s`), not `NAME = VALUE`."),
     # names
     "E0101": ("name is not defined", "A name used before it is defined (or misspelt); the help suggests a close one."),
     "E0102": ("name is already defined", "Names are defined once: spots, lets, tasks and parameters share one space. "

@@ -254,7 +254,11 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     ],
     _Example("E0018", "point is not closed", "expected `,` or `)` here",
              "a point has 2 or 3 coordinates: (x, y) or (x, y, z)"): [
-        "move to (1, 2\n", "move to (1, 2, 3, 4)\n", "spot A at (1 2)\n",
+        "move to (1, 2\n", "move to (1, 2, 3, 4)\n", "spot A at (1 2)\n", "move to (1\n",
+    ],
+    _Example("E0018", "point is not closed", "expected a coordinate here",
+             "a point has 2 or 3 coordinates: (x, y) or (x, y, z)"): [
+        "move to (1,\n", "spot A at (1, 2,\n",
     ],
     _Example("E0019", "expected a name", "expected a name here", "names start with a letter or `_`"): [
         "spot at (1, 2)\n", "let = 5\n", "task (a) {}\n", "place cube at\n", "move cube -> B\n",
@@ -262,13 +266,17 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0020", "expected an expression", "expected a number, a point or a name here",
              "for example 25 mm, (150, 0, 20) or a name defined with `let`"): [
         "wait\n", "up\n", "let x =\n", "repeat {\n}\n", "cube size\n", "move to (1, 2, 3) in\n",
-        "move to (1, 2, 3) pitch\n", "arc center (1, 2) radius 3 from 0 to\n",
+        "move to (1, 2, 3) pitch\n", "arc center (1, 2) radius 3 from 0 to\n", "move to (\n", "move to (1, -\n",
     ],
     _Example("E0021", "expected `=`", "expected `=` here", "write `let NAME = VALUE`"): [
         "let x 5\n",
     ],
     _Example("E0022", "expected a parameter list", "expected `(` here", "write `task NAME(a, b) { ... }`"): [
         "task t { }\n",
+    ],
+    _Example("E0026", "expected the setting's value", "remove the `=`",
+             "write a setting as its name and value: `speed 40 mm/s`"): [
+        "settings { speed = 5 }\n", "settings {\n  pitch = -90 deg\n}\n",
     ],
     _Example("E0024", "expected `on paper`", "expected `on paper` here", "a drawing is `draw on paper { ... }`"): [
         "draw {\n}\n", "draw paper {\n}\n",
@@ -366,7 +374,8 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
     hint = hints.foreign_comment(source, offset) or hints.misspelled_statement(source, min(offset, len(source.text)))
     if hint is not None:
         return hint
-    if isinstance(exc, (UnexpectedToken, UnexpectedEOF)) and getattr(getattr(exc, "token", None), "type", "$END") == "$END":
+    at_end = getattr(getattr(exc, "token", None), "type", "$END") == "$END"
+    if isinstance(exc, (UnexpectedToken, UnexpectedEOF)) and at_end:
         unclosed = hints.unclosed_brace(source)
         if unclosed is not None:
             return unclosed
@@ -396,8 +405,11 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
         expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in exc.expected})
         listed = ", ".join(expected[:8]) + (", …" if len(expected) > 8 else "")
-        return error("E0002", f"unexpected {found}", span, "not expected here",
-                     help=f"expected {listed}" if len(expected) == 1 else f"expected one of: {listed}")
+        wanted = f"expected {listed}" if len(expected) == 1 else f"expected one of: {listed}"
+        if found in ("end of line", "end of file"):  # a statement cut short, not a stray token
+            return error("E0002", "the statement is not finished", span, f"{found}: something is missing here",
+                         help=wanted)
+        return error("E0002", f"unexpected {found}", span, "not expected here", help=wanted)
     span = source.span(offset, offset + 1)  # UnexpectedEOF
     return error("E0012", "unexpected end of file", span, "the program ends here",
                  help="close every `(` and `{`")
