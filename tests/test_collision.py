@@ -2,6 +2,7 @@
 Collision Library MoveIt uses) on random arm poses and random objects; the check's cost."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -207,6 +208,27 @@ def test_the_paper_is_an_obstacle_except_to_the_pen_while_it_draws():
         seg.touching = seg.touching - {("paper",)}
     hits = [d for d in collisions.check_collisions(checked, dry.plan, dry.samples) if "paper" in d.message]
     assert hits and all("finger" in d.label or "gripper" in d.label for d in hits)
+
+
+def test_pen_up_between_strokes_the_gripper_keeps_its_margin_and_the_help_names_the_lift_that_does():
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def program(lift):
+        return ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\n'
+                f'settings {{ pen lift {lift} mm }}\npick pen\ndraw on paper {{\n'
+                ' line (170, -20) -> (210, -20)\n line (170, 20) -> (210, 20)\n}\n')  # no return: the drawing alone
+
+    checked = check(parse(program(5), "s.arm").program)
+    hits = [d for d in dry_run(checked.program).diagnostics if d.code == "E0408"]
+    # the way from stroke to stroke was exempt with the strokes, so a 5 mm lift passed the drawing
+    assert hits and hits[0].span.line == 7 and "to the next stroke" in hits[0].notes[0]
+    needed = int(re.search(r"`pen lift` \((\d+) mm or more\)", hits[0].help).group(1))
+    for lift, ok in ((needed, True), (needed - 1, False)):
+        checked = check(parse(program(lift), "s.arm").program)
+        assert dry_run(checked.program).ok == ok, lift
+    assert check(parse(program(0), "s.arm").program).diagnostics[0].code == "E0207"  # at the setting
 
 
 from hypothesis import example, given, settings as hsettings, strategies as hst  # noqa: E402

@@ -148,8 +148,6 @@ CODES: dict[str, tuple[str, str]] = {
               "and repeats in it): the arm does nothing for it."),
     "W0019": ("a move that goes nowhere", "`move by (0, 0, 0)`, `up 0 mm`, `down 0 mm`: the arm stays where it is; "
               "`wait T` waits."),
-    "W0020": ("a pen lift this low may drag the pen", "A `pen lift` under 3 mm: the arm follows its path to about a "
-              "millimetre and paper is rarely flat, so the pen may touch it between strokes (0 mm is E0207)."),
 }
 
 

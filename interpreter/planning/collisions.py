@@ -339,6 +339,9 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             pen_over_paper = hit.words == "the paper" and isinstance(checked.ops[seg.op_index],
                                                                       (O.DrawOp, O.ReturnPenOp))
             higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
+            lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
+            if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
+                higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=f"give it more room: a higher {higher}, the other `elbow`, or a `move to` "
                                   "a point clear of it first", notes=tuple(notes)))
@@ -347,6 +350,15 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                              help="choose a pose that folds the arm less: another pitch or `elbow`, or a target "
                                   "further from the base", notes=tuple(notes)))
     return out
+
+
+def _pen_lift_before(ops, index: int) -> float | None:
+    """The `pen lift` (mm) of the drawing at ``ops[index]``, or of the last one before it (a
+    `return pen` leaves from that drawing's lifted pen)."""
+    for op in reversed(ops[:index + 1]):
+        if isinstance(op, O.DrawOp):
+            return op.pen_lift_mm
+    return None
 
 
 def colliding_rows(checked, plan: Plan, s: Samples) -> np.ndarray:

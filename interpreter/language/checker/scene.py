@@ -9,7 +9,7 @@ import difflib
 from .. import ast
 from .. import ops as O
 from .core import MAX_CUBES_PER_SPOT, Abort, Checker
-from .settings import PEN_LIFT_LOW_MM, SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
+from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
 
 
 def cube_decl(ck: Checker, s):
@@ -125,10 +125,6 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
                    help="at 0 the pen drags across the paper from one stroke to the next: give it a few mm "
                         f"(the default is {SETTINGS['pen lift'].default:g} mm)")
             raise Abort
-        if item.key == "pen lift" and value < PEN_LIFT_LOW_MM:
-            ck.warn("W0020", "a pen lift this low may drag the pen", item.value.span, f"this is {value:g} mm",
-                    help=f"the arm follows its path to about a millimetre and paper is rarely flat: give it "
-                         f"{PEN_LIFT_LOW_MM:g} mm or more (the default is {SETTINGS['pen lift'].default:g} mm)")
         if item.key == "grip force" and value == 0:
             ck.err("E0207", "`grip force` must be more than 0 %", item.value.span, "this is 0 %",
                    help=ZERO_GRIP_FORCE_HELP)

@@ -39,9 +39,6 @@ SETTINGS: dict[str, SettingSpec] = {
                                     "(default: the robot profile's, 5 mm)"),
 }
 
-#: a `pen lift` below this (mm) warns W0020: the pen may touch the paper between strokes
-PEN_LIFT_LOW_MM = 3.0
-
 #: why a grip force of 0 % is refused, in the settings and on a `grip ... force`
 ZERO_GRIP_FORCE_HELP = "the gripper closes by its current: at 0 % it does not move and holds nothing"
 

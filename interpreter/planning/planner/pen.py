@@ -87,8 +87,13 @@ def draw(ctx: PlanContext, op: O.DrawOp):
                 ctx.straight(down + lift, pitch, pen, "pen up")
             travel = O.Motion(pitch, False, draw.elbow_up, None, None, None, "quintic", 0.25, False)
             with _at(ctx, stroke):  # the way to a stroke is the stroke's: its errors point at its line
+                # pen up, from stroke to stroke, the gripper keeps its margin from the paper like
+                # the rest of the arm (and as on the way back to the holder): only the pen's own
+                # ups and downs and the strokes touch it
+                ctx.touching = frozenset()
                 ctx.joint_move(ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
                                "to the next stroke")
+                ctx.touching = frozenset({("paper",)})
                 ctx.straight(start, pitch, pen, "pen down", settle=True)
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
             with _at(ctx, stroke):
