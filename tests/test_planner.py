@@ -442,6 +442,6 @@ def test_the_arm_into_the_paper_after_drawing_names_the_pens_lift_not_the_cleara
     path = Path(__file__).parent / "programs" / "invalid" / "E0408_pen_lift_too_low.arm"
     checked = check(parse(path.read_text(), str(path)).program)
     hits = [d for d in dry_run(checked.program).diagnostics if d.code == "E0408"]
-    assert [h.span.line for h in hits] == [9, 12]  # the way to the first stroke, and the way back to the holder
+    assert sorted(h.span.line for h in hits) == [9, 12]  # the way to the first stroke, and the way back to the holder
     for hit in hits:
         assert "the paper" in hit.message and "`pen lift`" in hit.help and "`clearance`" not in hit.help
