@@ -231,6 +231,23 @@ def test_pen_up_between_strokes_the_gripper_keeps_its_margin_and_the_help_names_
     assert check(parse(program(0), "s.arm").program).diagnostics[0].code == "E0207"  # at the setting
 
 
+def test_what_the_gripper_means_to_touch_is_exempt_only_from_where_it_reaches_for_it():
+    # the way to the pen holder, to the knob and from stroke to stroke is checked against them like
+    # the way anywhere else; only the reach into them (and the strokes) may touch
+    from pathlib import Path
+
+    root = Path(__file__).parent.parent / "programs"
+    segments = [s for name in ("draw.arm", "sushi.arm") for s in _dry((root / name).read_text())[1].plan.segments]
+    touching = {}
+    for s in segments:
+        touching.setdefault(s.label, set()).update(s.touching)
+    for approach in ("above the pen", "above the holder", "above the knob", "to the next stroke"):
+        assert touching[approach] == set(), approach
+    assert ("holder",) in touching["down to the pen"] and ("holder",) in touching["pen into the holder"]
+    assert ("knob",) in touching["down to the knob"] and ("knob",) in touching["drag the knob"]
+    assert ("paper",) in touching["pen down"] and ("paper",) in touching["line"]
+
+
 from hypothesis import example, given, settings as hsettings, strategies as hst  # noqa: E402
 
 _coord = hst.floats(-100, 100, allow_nan=False)

@@ -30,7 +30,7 @@ PEN_BLEND_MM = 2.0  # a pen stroke's corners are rounded from this far away unle
 
 
 def pick_pen(ctx: PlanContext, op: O.PickPenOp):
-    ctx.touching = frozenset({("holder",)})
+    ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx, op)
     g = ctx.profile.gripper
@@ -39,6 +39,7 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
+    ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "down to the pen", settle=True)
     ctx.grip(PEN_WIDTH_MM - SQUEEZE_MM, ctx.force(), "grip the pen", expect_object_mm=PEN_WIDTH_MM)
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "lift the pen out")
@@ -46,11 +47,12 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
 
 
 def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
-    ctx.touching = frozenset({("holder",)})
+    ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx, op)
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
+    ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True)
     ctx.grip(ctx.profile.gripper.opening_mm[1], ctx.force(), "release the pen")
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "up from the holder")

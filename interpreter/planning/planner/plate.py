@@ -21,7 +21,6 @@ KNOB_WIDTH_MM = 12.0  # the plate's knob, where the fingers hold it
 
 
 def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
-    ctx.touching = frozenset({("knob",)})
     plate = ctx.scene.plate
     if op.mode == "by":
         delta = op.angle_rad
@@ -54,7 +53,9 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         knob = _knob(ctx, start_angle)
         above = knob + np.array([0.0, 0.0, op.clearance_mm])
         ctx.grip(g.opening_mm[1], op.force_percent, "open for the knob")
+        ctx.touching = frozenset()  # on the way to it the knob is an obstacle like any other
         ctx.joint_move(ctx.solve(above, pitch, True, "above the knob"), carry, "above the knob")
+        ctx.touching = frozenset({("knob",)})  # from here the fingers go round it
         ctx.straight(knob, pitch, lin, "down to the knob", settle=True)
         ctx.grip(KNOB_WIDTH_MM - SQUEEZE_MM, op.force_percent, "grip the knob", expect_object_mm=KNOB_WIDTH_MM)
         ctx.plate_angle += step
