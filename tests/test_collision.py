@@ -246,6 +246,17 @@ def test_what_the_gripper_means_to_touch_is_exempt_only_from_where_it_reaches_fo
     assert ("holder",) in touching["down to the pen"] and ("holder",) in touching["pen into the holder"]
     assert ("knob",) in touching["down to the knob"] and ("knob",) in touching["drag the knob"]
     assert ("paper",) in touching["pen down"] and ("paper",) in touching["line"]
+    # a cube move: the way to the cube is checked against it, from the approach on it is held
+    plan = _dry((root / "cubes.arm").read_text())[1].plan
+    firsts = {}
+    for seg in plan.segments:
+        firsts.setdefault(seg.op_index, []).append(seg)
+    cube_moves = [segs for segs in firsts.values() if any(s.label == "reach in" for s in segs)]
+    assert cube_moves
+    for segs in cube_moves:
+        first_above = next(s for s in segs if s.label.startswith("above "))
+        assert first_above.touching == frozenset(), first_above.label
+        assert all(any(k[0] == "cube" for k in s.touching) for s in segs if s.label in ("reach in", "lift", "carry"))
 
 
 from hypothesis import example, given, settings as hsettings, strategies as hst  # noqa: E402

@@ -35,7 +35,7 @@ FLIP_TOLERANCE_DEG = 10.0
 
 def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
     ctx.current_force = op.force_percent
-    ctx.touching = frozenset({("cube", op.source, op.level_from)})  # it is in the gripper from the grasp on
+    ctx.touching = frozenset()  # the way to the cube is checked against it; from the reach on it is held
     for name in dict.fromkeys((op.source, op.dest)):
         turned_with_plate(ctx, name)
     _move_cube(ctx, op, op.source, op.dest, op.flip_rad, op.level_from, op.level_to)
@@ -48,7 +48,7 @@ def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
 
 def flip_cube(ctx: PlanContext, op: O.FlipCubeOp):
     ctx.current_force = op.force_percent
-    ctx.touching = frozenset({("cube", op.spot, op.level)})
+    ctx.touching = frozenset()  # as in move_cube
     turned_with_plate(ctx, op.spot)
     _move_cube(ctx, op, op.spot, op.spot, op.flip_rad, op.level, op.level)
 
@@ -112,7 +112,7 @@ def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_
     for frm, pa, to, pb in route:
         place = points[to] + np.array([0.0, 0.0, release_lift_mm(width, pa, pb)])
         _transfer(ctx, points[frm], math.radians(pa), place, math.radians(pb), op.motion, width,
-                  f"{names[frm]} -> {names[to]}", (beneath[frm], beneath[to]))
+                  f"{names[frm]} -> {names[to]}", (beneath[frm], beneath[to]), held=("cube", src, level_from))
         lifted = release_lift_mm(width, pa, pb)
         steps.append(f"{names[frm]} at {pa:.0f}° -> {names[to]} at {pb:.0f}°"
                      + (f" (let go {lifted:.1f} mm higher: it turns {abs(pb - pa):.0f}°, not 90°)" if lifted > 0.05 else ""))
@@ -245,10 +245,12 @@ def _clear_reach_now(ctx: PlanContext, points, pitches) -> np.ndarray:
 
 
 def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.Motion, width: float,
-              label: str, beneath: tuple = (frozenset(), frozenset())) -> None:
+              label: str, beneath: tuple = (frozenset(), frozenset()), held: tuple | None = None) -> None:
     """Pick the cube at point a with the gripper at pitch_a, place it at b at pitch_b; from the
     grip to the release it is an obstacle in the gripper, free to touch only what it stands on
-    (``beneath``: at a, at b) while it is lifted off and set down."""
+    (``beneath``: at a, at b) while it is lifted off and set down. The gripper may touch the cube
+    ``held`` (its collision key) from the approach on, for the rest of the command; the way to
+    its first grasp is checked against it."""
     size = ctx.scene.cube_size_mm
     g = ctx.profile.gripper
     open_mm = min(g.opening_mm[1], size + 25.0)
@@ -262,6 +264,8 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     gb = {k: v[0] for k, v in _grasp_geometry(ctx, b, pitch_b).items()}
     pre_a = _highest_above(ctx, ga["pre"], pitch_a)
     clear_joint_move(ctx, ctx.solve(pre_a, pitch_a, True, f"above the cube ({label})"), carry, f"above {label}")
+    if held is not None:
+        ctx.touching = ctx.touching | {held}
     ctx.straight(ga["approach"], pitch_a, lin, "approach")
     ctx.straight(ga["contact"], pitch_a, lin, "reach in", settle=True)
     ctx.current_force = ctx.op.force_percent
