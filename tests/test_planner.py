@@ -445,3 +445,15 @@ def test_the_arm_into_the_paper_after_drawing_names_the_pens_lift_not_the_cleara
     assert sorted(h.span.line for h in hits) == [9, 12]  # the way to the first stroke, and the way back to the holder
     for hit in hits:
         assert "the paper" in hit.message and "`pen lift`" in hit.help and "`clearance`" not in hit.help
+
+
+def test_explain_tells_apart_the_cube_moves_of_a_stack_and_the_calls_of_a_task():
+    # the same source line planned several times: --explain says which time each block is
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
+           'place 2 cubes at A\nsettings { pitch -60 deg }\ntask go(p) {\n  move to p\n}\n'
+           'stack A onto B\ngo((200, 0, 120))\ngo((180, 40, 120))\n')
+    checked = check(parse(src, "t.arm").program)
+    assert checked.ok, checked.diagnostics
+    heads = [line.split("   [")[0] for line in explain(checked.program) if " | " in line]
+    assert heads == ["  10 | stack A onto B (cube 1 of 2)", "  10 | stack A onto B (cube 2 of 2)",
+                     "   8 | move to p (called at line 11)", "   8 | move to p (called at line 12)"]

@@ -449,9 +449,18 @@ def explain(checked) -> list[str]:
     durations: dict[int, float] = {}
     for seg in d.plan.segments:
         durations[seg.op_index] = durations.get(seg.op_index, 0.0) + seg.duration_s
+    stacks: dict[int, list[int]] = {}  # a `stack` command's cube moves, by the index of its first
+    for i, op in enumerate(checked.ops):
+        if getattr(op, "stack", None) is not None:
+            stacks.setdefault(op.stack, []).append(i)
     for i, op in enumerate(checked.ops):
         text = src.line_text(op.span.line).strip() if src else ""
-        lines.append(f"{op.span.line:>4} | {text}   [{durations.get(i, 0.0):.2f} s]")
+        which = ""
+        if getattr(op, "stack", None) is not None and len(stacks[op.stack]) > 1:
+            which += f" (cube {stacks[op.stack].index(i) + 1} of {len(stacks[op.stack])})"
+        if op.call_stack:  # a task's line: which call of it
+            which += f" (called at line {op.call_stack[0].line})"
+        lines.append(f"{op.span.line:>4} | {text}{which}   [{durations.get(i, 0.0):.2f} s]")
         for e in d.plan.explain.get(i, []):
             lines.append(f"     = {e}")
     return lines
