@@ -457,3 +457,15 @@ def test_explain_tells_apart_the_cube_moves_of_a_stack_and_the_calls_of_a_task()
     heads = [line.split("   [")[0] for line in explain(checked.program) if " | " in line]
     assert heads == ["  10 | stack A onto B (cube 1 of 2)", "  10 | stack A onto B (cube 2 of 2)",
                      "   8 | move to p (called at line 11)", "   8 | move to p (called at line 12)"]
+
+
+@pytest.mark.parametrize("pitch, code", [("", "E0401"), (" pitch -30 deg", "E0407")])
+def test_a_straight_path_over_the_base_axis_is_told_so_not_given_a_pitch_that_cannot_help(pitch, code):
+    # from (100, 0) to (-150, 0) straight: at the axis the base must turn half a turn at once; the
+    # E0401 help gave a pitch, which then failed as E0407
+    src = (f'robot "openmanipulator-x"\nsettings {{ pitch auto }}\nmove to (100, 0, 250){pitch}\n'
+           f"move to (-150, 0, 50) straight{pitch}\n")
+    checked = check(parse(src, "t.arm").program)
+    errors = [d for d in dry_run(checked.program).diagnostics if d.is_error]
+    assert errors and errors[0].code == code and errors[0].span.line == 4
+    assert "right over the base's axis" in errors[0].help and "set `pitch`" not in errors[0].help

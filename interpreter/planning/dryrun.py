@@ -224,8 +224,10 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         row = int(same[np.argmax(depth[same])])  # the deepest sample of this motion
         which = ["elbow", "wrist"][int(np.argmin(z[row, 2:4]))] if low_frames[row] else "tool"
         height = z[row, {"elbow": 2, "wrist": 3, "tool": 4}[which]]
+        tool = robot.fk(s.q[row:row + 1])[0][0]
+        where = f"at ({_xyz(tool).rsplit(', ', 1)[0]})" if which == "tool" else f"the tool at ({_xyz(tool)})"
         report("E0404", row, "the arm would hit the table",
-               f"the {which} at z {height:.1f} mm at {100 * s.share[row]:.0f}% (tool at {_xyz(robot.fk(s.q[row:row + 1])[0][0])})",
+               f"the {which} at z {height:.1f} mm, {100 * s.share[row]:.0f}% of the way ({where})",
                f"keep the {which} above {clearance if which != 'tool' else 0:g} mm: raise the target, or use "
                "another pitch or elbow", "table")
 
@@ -241,7 +243,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         j = int(np.argmax(np.abs(dq[r - 1])))
         report("E0407", r, "the arm would jump between solutions",
                f"joint {j + 1} turns {math.degrees(abs(dq[r - 1, j])):.0f}° in one step at {100 * s.share[r]:.0f}%",
-               "keep the path away from the base axis and from the reach limit, or change the elbow", "jump")
+               _jump_help(s, r), "jump")
     speed = np.abs(dq) / dt
     vmax = prof.limits.max_speed_rad_s
     # Too fast and too sudden: one error per command, at its first such sample, with the time
@@ -375,6 +377,15 @@ def _limit_warnings(p: Plan, s: Samples, robot, failed_ops=frozenset()) -> list[
     return out
 
 
+def _jump_help(s: Samples, row: int) -> str:
+    """What to do about a jump between IK solutions in the motion of ``row``."""
+    near = _over_the_base_axis(s.target_mm[s.segment == s.segment[row]])
+    if near is not None:
+        return (f"this path passes {_axis_words(near)}: go round it through a point to one "
+                "side of the axis, or go there with a joint move (without `straight`)")
+    return "keep the path away from the base axis and from the reach limit, or change the elbow"
+
+
 PITCH_HELP_POINTS = 48  # the samples of a motion the whole-motion pitch is searched over
 
 
@@ -389,6 +400,11 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
     setting = pitch_setting_for(op) or "`pitch` (on the command or in `settings`)"
     rows = np.flatnonzero(s.segment == seg_index)
+    over_axis = _over_the_base_axis(s.target_mm[rows])
+    if over_axis is not None:  # no pitch helps: the base would turn half a turn at once there
+        return (f"this path passes {_axis_words(over_axis)}, where the base would "
+                "turn 180° at once: no pitch draws it; go round it through a point to one side of the axis, or go "
+                "there with a joint move (without `straight`)")
     rows = rows[np.linspace(0, rows.size - 1, min(rows.size, PITCH_HELP_POINTS)).astype(int)]
     common = common_intervals(robot.pitch_intervals(s.target_mm[rows], elbow))
     current = math.degrees(float(s.pitch_rad[row]))
@@ -400,6 +416,26 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
         return (f"no single pitch reaches every point of this motion; at that point it must be "
                 f"{format_intervals_deg(here)} ({setting}); or keep the path nearer the robot")
     return "no pitch reaches that point: keep the path nearer the robot"
+
+
+BASE_AXIS_MM = 10.0  # a Cartesian path this near the base's axis, across it, turns the base half a turn
+
+
+def _over_the_base_axis(target_mm: np.ndarray) -> float | None:
+    """How near (mm) a path of tool targets (K, 3) passes the base's axis if it goes across it
+    within ``BASE_AXIS_MM`` (its heading about the axis turns by more than 120° along it); None
+    otherwise."""
+    xy = np.asarray(target_mm, dtype=float)[:, :2]
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if len(xy) < 2:
+        return None
+    near = float(np.hypot(xy[:, 0], xy[:, 1]).min())
+    heading = np.unwrap(np.arctan2(xy[:, 1], xy[:, 0]))
+    return near if near < BASE_AXIS_MM and float(np.ptp(heading)) > np.radians(120) else None
+
+
+def _axis_words(near_mm: float) -> str:
+    return "right over the base's axis" if near_mm < 0.5 else f"within {near_mm:.0f} mm of the base's axis"
 
 
 def _first_per_segment(rows: np.ndarray, segment: np.ndarray) -> list[int]:
