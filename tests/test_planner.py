@@ -469,3 +469,10 @@ def test_a_straight_path_over_the_base_axis_is_told_so_not_given_a_pitch_that_ca
     errors = [d for d in dry_run(checked.program).diagnostics if d.is_error]
     assert errors and errors[0].code == code and errors[0].span.line == 4
     assert "right over the base's axis" in errors[0].help and "set `pitch`" not in errors[0].help
+
+
+def test_a_knob_circle_out_of_reach_on_the_robots_side_says_further_not_nearer():
+    src = 'robot "openmanipulator-x"\nplate center (60, 0, 30) radius 70 knob height 25\nrotate_plate by 90 deg\n'
+    checked = check(parse(src, "t.arm").program)
+    knob = [d for d in dry_run(checked.program).diagnostics if d.code == "E0401"]
+    assert knob and "further from the robot" in knob[0].help

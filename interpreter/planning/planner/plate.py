@@ -86,8 +86,10 @@ def _knob_pitch(ctx: PlanContext, path, clearance_mm: float) -> float:
     if not ok.any():
         per_point = ctx.robot.feasible(pts[:, None, :], pitches[None, :], True).any(axis=1)
         worst = pts[int(np.argmin(per_point))] if not per_point.all() else pts[0]
+        near_side = math.hypot(*worst[:2]) < math.hypot(*ctx.scene.plate.center_mm[:2])  # the robot's side of it
         ctx.fail("E0401", "the knob's circle is out of reach", "no one pitch reaches all of it",
-                 help="put the plate nearer the robot, or turn it in smaller steps",
+                 help=f"put the plate {'further from' if near_side else 'nearer'} the robot, or turn it in smaller "
+                      "steps",
                  notes=(f"for example ({fmt_point(worst)}) mm",))
     candidates = GRASP_PITCHES_DEG[ok]
     return math.radians(float(candidates[np.argmin(np.abs(candidates + 90.0))]))
