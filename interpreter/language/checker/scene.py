@@ -12,15 +12,21 @@ from .core import MAX_CUBES_PER_SPOT, Abort, Checker
 from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
 
 
+CUBE_ROOM_MM = 4.0  # the open gripper is this much wider than the widest cube it can take (2 mm a side)
+
+
 def cube_decl(ck: Checker, s):
     ck.before_scene_change(s)
     ck.declare_once(s)
     size = ck.scalar(s.size, "length", positive=True, allow_zero=False)
     g = ck.robot.profile.gripper
-    if size > g.opening_mm[1]:
-        ck.err("E0312", "cubes are wider than the gripper opens", s.size.span,
-               f"{size:g} mm; the gripper opens {g.opening_mm[1]:g} mm",
-               help="use smaller cubes, or a robot profile with a wider gripper")
+    widest = g.opening_mm[1] - CUBE_ROOM_MM  # the open fingers go round a cube with this much room to spare
+    if size > widest:
+        over = "wider than the gripper opens" if size > g.opening_mm[1] else "too wide for the fingers to go round"
+        ck.err("E0312", f"cubes are {over}", s.size.span,
+               f"{size:g} mm; the gripper opens {g.opening_mm[1]:g} mm, and its fingers need {CUBE_ROOM_MM:g} mm "
+               "of room around a cube",
+               help=f"use cubes of at most {widest:g} mm, or a robot profile with a wider gripper")
         raise Abort
     ck.cube_size = size
 
