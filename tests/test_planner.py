@@ -476,3 +476,23 @@ def test_a_knob_circle_out_of_reach_on_the_robots_side_says_further_not_nearer()
     checked = check(parse(src, "t.arm").program)
     knob = [d for d in dry_run(checked.program).diagnostics if d.code == "E0401"]
     assert knob and "further from the robot" in knob[0].help
+
+
+def test_a_stack_squeezed_into_too_little_time_gets_one_error_and_a_time_that_works_near_the_least():
+    # every cube move of the stack was judged with the others' errors (they share its span), so
+    # each tried time failed and the help said `in 259.8 s`; `in 20 s` does
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (225, 0)\n'
+           'place 3 cubes at A\nstack A onto B in {} s\n')
+
+    def errors(t):
+        checked = check(parse(src.format(t), "t.arm").program)
+        return [d for d in dry_run(checked.program).diagnostics if d.is_error]
+
+    found = errors(3.9)
+    assert len(found) == 1 and found[0].code in ("E0405", "E0406"), found  # one statement, one error
+    told = float(re.search(r"`in ([\d.]+) s` or more", found[0].help).group(1))
+    assert not errors(told) and told < 2 * 20.0
+    found = errors(3)
+    assert len(found) == 1 and found[0].code == "E0314" and "the whole stack" in found[0].label
+    assert "at least 3.9 s" in found[0].help  # the stack's, not one share's 1.3 s
+    assert all(d.code != "E0314" for d in errors(3.9))

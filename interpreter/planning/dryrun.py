@@ -26,7 +26,8 @@ from .planner import Plan, plan
 from .planner.core import pitch_setting_for
 from .sampler import Samples, sample
 
-JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches
+JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
+JUMP_TARGET_MM = 5.0  # ...where the Cartesian target moves less than this in that period
 TOOL_BELOW_TABLE_TOLERANCE_MM = 0.01  # the tool point stays at z >= 0 (to rounding)
 
 
@@ -120,16 +121,19 @@ def _sample_diagnostics(checked, p: Plan, s: Samples) -> list[Diagnostic]:
 
 
 TIME_HELP_TRIES = 3  # times a "more time" help's `in T` is tried on the command before it is given
+TIME_SHRINK_TRIES = 3  # plans that narrow an estimate that passes with room to spare
 _WHOLE_TIME_OPS = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.LineOp, O.ArcOp)  # `in T`: all its motions
 _OWN_TIME_OPS = (O.MoveToOp, O.MoveByOp, O.HomeOp)  # `in T`: its one motion
 
 
-def _verified_time(checked, op_index: int, need_s: float) -> float:
+def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0) -> float:
     """The `in T` (s) to tell for command ``op_index`` of ``checked``, too fast or too sudden as it
-    is: ``need_s``, the estimate, tried by planning the program up to that command with it (10 %
-    more each time it still fails, ``TIME_HELP_TRIES`` times at most), so that following the help
-    makes the command check. A command whose `in T` is not its own alone (a stroke in a drawing)
-    keeps the estimate."""
+    is (taking ``now_s``): ``need_s``, the estimate, tried by planning the program up to that
+    command with it (10 % more each time it still fails, ``TIME_HELP_TRIES`` times at most), so
+    that following the help makes the command check; an estimate that passes with room to spare
+    (a motion squeezed into a few periods overestimates by far) is then narrowed between ``now_s``
+    and it, ``TIME_SHRINK_TRIES`` plans at most. A command whose `in T` is not its own alone (a
+    stroke in a drawing) keeps the estimate."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -137,20 +141,36 @@ def _verified_time(checked, op_index: int, need_s: float) -> float:
         return need_s
     motion = op.motion
     field = "command_s" if isinstance(op, _WHOLE_TIME_OPS) else "duration_s"
-    for _ in range(TIME_HELP_TRIES):
+
+    def passes(t: float) -> bool:
         # the time, instead of the command's own speed or time: as `in T` written on it would be
-        timed = dataclasses.replace(motion, **{field: need_s}, speed_mm_s=motion.speed_mm_s if field == "command_s"
+        timed = dataclasses.replace(motion, **{field: t}, speed_mm_s=motion.speed_mm_s if field == "command_s"
                                     else None, joint_speed_rad_s=motion.joint_speed_rad_s if field == "command_s"
                                     else None)
-        trial = dataclasses.replace(checked, ops=list(checked.ops[:op_index]) + [dataclasses.replace(op, motion=timed)])
+        stack = getattr(op, "stack", None)  # a stack's moves share its `in T` (and its span): time them all
+        before = [dataclasses.replace(o, motion=dataclasses.replace(o.motion, command_s=t))
+                  if stack is not None and getattr(o, "stack", None) == stack else o for o in checked.ops[:op_index]]
+        trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed)])
         p = plan(trial)
         by_span = op_index_by_span(trial.ops)
-        found = [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                 if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
-        if not found:
-            return need_s
+        return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
+                    if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
+
+    for _ in range(TIME_HELP_TRIES):
+        if passes(need_s):
+            break
         need_s = math.ceil(need_s * 1.1 * 10) / 10
-    return need_s
+    else:
+        return need_s
+    lo, hi = now_s, need_s  # fails at lo, passes at hi
+    for _ in range(TIME_SHRINK_TRIES):
+        if hi <= max(1.25 * lo, lo + 0.2):
+            break
+        mid = math.ceil((lo + hi) / 2 * 10) / 10
+        if mid >= hi:
+            break
+        lo, hi = (lo, mid) if passes(mid) else (mid, hi)
+    return hi
 
 
 def op_index_by_span(ops) -> dict[tuple, int]:
@@ -238,7 +258,10 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
     dq = np.diff(s.q, axis=0)
     rows = np.arange(1, len(s))
     finite = np.all(np.isfinite(dq), axis=1)
-    jump = finite & (np.abs(dq) > JUMP_RAD).any(axis=1)
+    # a jump between branches: the joints turn far in a step of a Cartesian path whose target
+    # barely moves (a joint move, or a motion squeezed into a few periods, is only too fast)
+    target_step = np.linalg.norm(np.diff(s.target_mm, axis=0), axis=1)
+    jump = finite & (np.abs(dq) > JUMP_RAD).any(axis=1) & (target_step < JUMP_TARGET_MM)  # False where NaN
     for r in _first_per_segment(rows[jump], s.segment):
         j = int(np.argmax(np.abs(dq[r - 1])))
         report("E0407", r, "the arm would jump between solutions",
@@ -313,7 +336,8 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         first, other = (f, a) if a is None or (f is not None and f[3] >= a[3]) else (a, f)
         row, message, label, need, help, worst = first
         if checked is not None and worst < len(checked.ops):
-            tried = _verified_time(checked, worst, need)
+            now = sum(g.duration_s for g in p.segments if g.op_index == worst)
+            tried = _verified_time(checked, worst, need, now)
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
             stack = getattr(p.ops[worst], "stack", None)
             shares = 1 if stack is None else sum(1 for op in p.ops if getattr(op, "stack", None) == stack)

@@ -82,7 +82,10 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
                 ctx.op_index, ctx.op = i, op
             whole = getattr(getattr(op, "motion", None), "command_s", None)
             if whole is not None and type(op) in WHOLE_COMMAND_OPS:
-                ctx.fit_segments(before, whole, WHOLE_COMMAND_OPS[type(op)])
+                shares = 1
+                if getattr(op, "stack", None) is not None:  # `in T` on a stack: this cube move's share of it
+                    shares = sum(getattr(o, "stack", None) == op.stack for o in checked.ops)
+                ctx.fit_segments(before, whole, WHOLE_COMMAND_OPS[type(op)], shares)
             failed = i in skip
         except PlanError:
             failed = True

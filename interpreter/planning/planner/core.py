@@ -155,7 +155,9 @@ class PlanContext:
 
     def fail(self, code: str, message: str, label: str, help: str | None = None, notes=()) -> None:
         notes = tuple(notes) + tuple(f"in a task called at {s}" for s in reversed(self.op.call_stack))
-        self.out.diagnostics.append(error(code, message, self.op.span, label, notes=notes, help=help))
+        found = error(code, message, self.op.span, label, notes=notes, help=help)
+        if found not in self.out.diagnostics:  # the same failure of one statement planned again (a stack's moves)
+            self.out.diagnostics.append(found)
         raise PlanError
 
     def warn(self, code: str, message: str, label: str, help: str | None = None) -> None:
@@ -211,10 +213,14 @@ class PlanContext:
         label = reason or f"no pitch reaches {where}"
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
 
-    def fit_segments(self, start: int, seconds: float, what: str) -> None:
+    def fit_segments(self, start: int, seconds: float, what: str, shares: int = 1) -> None:
         """Make the segments from ``start`` on take ``seconds`` in all (a command's `in T`): the
         grips and holds keep their time, the motions share the rest in proportion to the time
-        they were planned with (so their speeds keep their ratios), in whole control periods."""
+        they were planned with (so their speeds keep their ratios), in whole control periods.
+        ``shares``: the command's `in T` is split in this many equal shares, ``seconds`` each (a
+        stack's cube moves)."""
+        said = (f"`in {seconds:g} s` is the whole {what}" if shares == 1 else
+                f"`in {seconds * shares:g} s` is the whole stack, {seconds:.2f} s for each of its {shares} cube moves")
         segs = self.out.segments[start:]
         moving = [s for s in segs if s.space in ("joint", "cartesian")]
         fixed = sum(s.duration_s for s in segs if s.space not in ("joint", "cartesian"))
@@ -223,9 +229,10 @@ class PlanContext:
             return
         if periods < len(moving):
             floor_s = fixed + len(moving) * self.period
-            self.fail("E0314", "not enough time for the command", f"`in {seconds:g} s` is the whole {what}",
-                      help=f"give it at least {math.ceil(floor_s * 10) / 10:g} s: its grips and holds alone take "
-                           f"{fixed:.2f} s" if fixed else f"give it at least {floor_s:g} s")
+            each = " each" if shares > 1 else ""
+            self.fail("E0314", "not enough time for the command", said,
+                      help=f"give it at least {math.ceil(shares * floor_s * 10) / 10:g} s: its grips and holds alone "
+                           f"take {fixed:.2f} s{each}" if fixed else f"give it at least {shares * floor_s:g} s")
         planned = np.array([s.duration_s for s in moving])
         share = planned / planned.sum() * periods
         whole = np.maximum(1, np.floor(share)).astype(int)
@@ -239,7 +246,7 @@ class PlanContext:
             whole[big] -= 1
         for seg, n in zip(moving, whole):
             seg.duration_s = n * self.period
-        self.explain(f"`in {seconds:g} s` is the whole {what}: its {counted(len(moving), 'motion')} fitted to "
+        self.explain(f"{said}: its {counted(len(moving), 'motion')} fitted to "
                      f"{periods * self.period:.2f} s (planned {planned.sum():.2f} s)" +
                      (f", grips and holds {fixed:.2f} s" if fixed else ""))
 
