@@ -434,8 +434,8 @@ class Checker:
                      help=f"use at most {most:,}")
             raise Abort
         if value != int(value) or value < 0:
-            self.err("E0209", f"{what} must be a whole number", e.span, f"this is {value:g}",
-                     help="write 0, 1, 2, ...")
+            rule = "must be a whole number" if value != int(value) else "cannot be negative"
+            self.err("E0209", f"{what} {rule}", e.span, f"this is {value:g}", help="write 0, 1, 2, ...")
             raise Abort
         return int(value)
 

@@ -118,7 +118,8 @@ def repeat(ck: Checker, s):
     per_iteration = max(1, ck.steps - start)
     if per_iteration * n > MAX_STEPS - start:
         ck.err("E0308", "repeat expands too far", s.count.span,
-               f"{n:,} times {per_iteration:,} steps is more than the limit of {MAX_STEPS:,}",
+               f"{counted(n, 'repetition')} of {counted(per_iteration, 'step')}: {n * per_iteration:,} steps, more "
+               f"than the limit of {MAX_STEPS:,}",
                help="repeat fewer times; every repetition is planned and checked before the arm moves")
         raise Abort
     for _ in range(n - 1):
