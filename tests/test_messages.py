@@ -226,3 +226,18 @@ def test_a_cube_turned_with_the_plate_is_told_the_turn_that_brings_it_back():
     back = re.search(r"`(rotate_plate to [-0-9.]+ deg)`", found.help).group(1)
     fixed = src.replace("move cube edge -> home_spot", f"{back}\nmove cube edge -> home_spot")
     assert errors(fixed) == []
+
+
+@pytest.mark.parametrize("value, text", [(100000.0, "100,000"), (12345.6, "12,346"), (1e9, "1,000,000,000"),
+                                         (2.5, "2.5"), (0.25, "0.25"), (-40.0, "-40"), (0.0, "0"),
+                                         (1e20, "1e+20"), (1.5e-5, "1.5e-05")])
+def test_numbers_in_messages_are_written_as_people_write_them(value, text):
+    from armscript.interpreter.language.units import number_text
+
+    assert number_text(value) == text
+
+
+def test_an_absurd_value_is_told_without_an_exponent():
+    src = 'robot "openmanipulator-x"\nsettings {\n  joint speed 100000 deg/s\n}\n'
+    (d,) = check(parse(src, "t.arm").program).diagnostics
+    assert d.code == "E0205" and d.label.startswith("100,000 deg/s") and "e+" not in d.label

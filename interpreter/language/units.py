@@ -56,11 +56,22 @@ def combine(a: Dim, b: Dim, sign: int) -> Dim:
     return tuple(x + sign * y for x, y in zip(a, b))
 
 
+def number_text(value: float) -> str:
+    """A number for a message: four significant digits, whole with thousands separators from
+    10,000 up ('100,000', not '1e+05'), an exponent only beyond 10^15 or below 10^-3."""
+    a = abs(value)
+    if a == 0 or 1e-3 <= a < 1e4:
+        return f"{value:.4g}"
+    if 1e4 <= a < 1e15:
+        return f"{round(value):,}"
+    return f"{value:.3g}"
+
+
 def to_display(value: float, dim: Dim) -> str:
     """An internal value in the language's surface unit: '12.5 mm', '90°', '1.5 s'."""
     if dim == ANGLE:
-        return f"{math.degrees(value):.4g}°"
+        return f"{number_text(math.degrees(value))}°"
     if dim == ANGULAR_SPEED:
-        return f"{math.degrees(value):.4g} deg/s"
+        return f"{number_text(math.degrees(value))} deg/s"
     unit = DEFAULT_UNIT.get(dim)
-    return f"{value:.4g} {unit}" if unit else f"{value:.4g}"
+    return f"{number_text(value)} {unit}" if unit else number_text(value)
