@@ -430,12 +430,12 @@ class Checker:
         """A whole number from 0 (to ``most``, if given; E0209 otherwise)."""
         value = self.scalar(e, "count")
         if most is not None and value > most:
-            self.err("E0209", f"{what} is too large", e.span, f"this is {value:g}; at most {most:,}",
+            self.err("E0209", f"{what} is too large", e.span, f"this is {U.number_text(value)}; at most {most:,}",
                      help=f"use at most {most:,}")
             raise Abort
         if value != int(value) or value < 0:
             rule = "must be a whole number" if value != int(value) else "cannot be negative"
-            self.err("E0209", f"{what} {rule}", e.span, f"this is {value:g}", help="write 0, 1, 2, ...")
+            self.err("E0209", f"{what} {rule}", e.span, f"this is {U.number_text(value)}", help="write 0, 1, 2, ...")
             raise Abort
         return int(value)
 

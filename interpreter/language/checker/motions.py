@@ -40,7 +40,7 @@ def _vertical(ck: Checker, s, sign: float) -> None:
     word, other = ("up", "down") if sign > 0 else ("down", "up")
     d = ck.scalar(s.distance, "length")
     if d < 0:
-        ck.err("E0207", f"`{word}` takes a distance of 0 or more", s.distance.span, f"this is {d:g} mm",
+        ck.err("E0207", f"`{word}` takes a distance of 0 or more", s.distance.span, f"this is {U.number_text(d)} mm",
                help=f"to go the other way write `{other} {-d:g} mm`")
         raise Abort
     motion = ck.motion(s.options, straight_default=True, keep_pitch_default=True, blends="straight")
@@ -73,7 +73,7 @@ def grip(ck: Checker, s):
         ck.settings_used.add("grips")
     force = ck.settings["grip force"] if s.force is None else ck.scalar(s.force, "percent", positive=True)
     if force > 100:
-        ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {force:g} %")
+        ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {U.number_text(force)} %")
         raise Abort
     if force == 0 and s.force is not None:
         ck.err("E0207", "grip force must be more than 0 %", s.force.span, "this is 0 %",
@@ -91,7 +91,7 @@ def grip(ck: Checker, s):
         if isinstance(v, Scalar) and not v.bare and v.dim == U.PERCENT:
             pct = v.value
             if not 0 <= pct <= 100:
-                ck.err("E0207", "a grip opening is 0 % to 100 %", s.amount.span, f"this is {pct:g} %")
+                ck.err("E0207", "a grip opening is 0 % to 100 %", s.amount.span, f"this is {U.number_text(pct)} %")
                 raise Abort
             op = O.GripOp(s.span, ck.call_stack, g.opening_mm[0] + pct / 100 * (g.opening_mm[1] - g.opening_mm[0]),
                           "percent", force)

@@ -8,6 +8,7 @@ import difflib
 
 from .. import ast
 from .. import ops as O
+from .. import units as U
 from .core import MAX_CUBES_PER_SPOT, Abort, Checker
 from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
 
@@ -117,12 +118,12 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
         value = ck.scalar(item.value, spec.kind, positive=spec.kind in ("length", "speed", "angular speed", "percent"),
                           allow_zero=item.key not in ("speed", "joint speed", "pen speed"))
         if spec.kind == "percent" and value > 100:
-            ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {value:g} %")
+            ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {U.number_text(value)} %")
             raise Abort
         if item.key == "ramp" and not 0 < value <= 50:
             # a share of the time at each end: none would be an infinite acceleration, and two ends
             # of more than half each would overlap
-            ck.err("E0207", "`ramp` is more than 0 % and at most 50 %", item.value.span, f"this is {value:g} %",
+            ck.err("E0207", "`ramp` is more than 0 % and at most 50 %", item.value.span, f"this is {U.number_text(value)} %",
                    help="the share of a trapezoid's time spent accelerating at each end: 50 % accelerates "
                         "half the time and slows down the other half")
             raise Abort
