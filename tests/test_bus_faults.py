@@ -65,6 +65,20 @@ def test_fault_times_take_seconds_or_milliseconds():
         parse_faults("silence=13@1.5h")
 
 
+@pytest.mark.parametrize("spec, told", [("drop=0.1,drop=0.2", "drop is given twice"),
+                                         ("unplug@1s,unplug@2s", "unplug is given twice"),
+                                         ("seed=1,seed=2", "seed is given twice"),
+                                         ("silence=99@1s", "no servo 99 in the chain")])
+def test_a_fault_that_would_be_ignored_is_bad_usage(spec, told):
+    # the last drop won silently, and a servo not in the chain was never silenced
+    from armscript.robot.emulator import parse_faults
+    from armscript.robot.errors import UsageError
+
+    with pytest.raises(UsageError, match=told):
+        parse_faults(spec, [11, 12, 13, 14, 15])
+    assert parse_faults("silence=12@1s,silence=12@2s", [11, 12]).silence == ((12, 1.0), (12, 2.0))  # many are many
+
+
 def test_a_pseudo_terminal_port_gets_the_room_a_process_needs_and_a_device_does_not(tmp_path):
     import os
 

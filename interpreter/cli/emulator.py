@@ -97,7 +97,7 @@ def run_emulator(args) -> int:
         from armscript.robot.files import check_output_place
 
         check_output_place(args.exact_reads, "exact reads")  # before serving, not when it stops
-    chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults), initial_ticks=initial,
+    chain = ServoChain(ids, ideal=args.ideal, faults=parse_faults(args.faults, ids), initial_ticks=initial,
                        clock=ScaledClock(args.speed), mount_offsets_ticks=parse_offsets(args.offsets, ids))
     if args.factory:
         chain.factory_settings()

@@ -355,15 +355,17 @@ def run_run(args) -> int:
     if not 0.1 <= args.emulator_speed <= 20:
         raise UsageError("--emulator-speed takes 0.1 to 20")
     share = args.speed_share = speed_override(args.speed)
-    if args.emulator_faults:
-        from armscript.robot.emulator import parse_faults
+    from armscript.robot.emulator import parse_faults
 
+    if args.emulator_faults:
         parse_faults(args.emulator_faults)  # a bad spec is bad usage, before anything runs
     if args.log is not None:  # an empty path is bad usage, not no log
         refuse_overwriting(args.log, [args.program], "log")
     if args.emulator_exact_reads is not None:
         refuse_overwriting(args.emulator_exact_reads, [args.program, args.log], "exact reads")
     timeline, robot = _timeline_for(args.program, args.robot)
+    if args.emulator_faults:  # now that the chain's servos are known
+        parse_faults(args.emulator_faults, list(robot.profile.servo_ids))
     if timeline is None:
         return 1
     tl.validate(timeline, robot, args.program)

@@ -49,14 +49,19 @@ def _seconds(number: str, unit: str | None) -> float:
     return float(number) / (1000.0 if unit == "ms" else 1.0)
 
 
-def parse_faults(text: str | None) -> FaultSpec:
-    """Parse a fault spec; a bad one raises ``UsageError`` naming the part and the form expected."""
+def parse_faults(text: str | None, ids=None) -> FaultSpec:
+    """Parse a fault spec; a bad one raises ``UsageError`` naming the part and the form expected.
+    With ``ids`` (the chain's servo IDs), a fault of a servo not in it is bad usage too."""
     if not text:
         return FaultSpec()
     values: dict = {"silence": [], "overload": [], "overheat": []}
     for part in (s.strip() for s in text.split(",")):
         if not part:
             continue
+        key = "unplug_at" if part.startswith("unplug@") else part.partition("=")[0]
+        if key in values and key not in ("silence", "overload", "overheat"):
+            raise UsageError(f"bad fault {part!r}: {key.removesuffix('_at')} is given twice",
+                             help="give each of drop, corrupt, unplug and seed once")
         if part.startswith("unplug@"):
             m = _AT.match(part[len("unplug@"):])
             if not m:
@@ -74,6 +79,9 @@ def parse_faults(text: str | None) -> FaultSpec:
             m = _ID_AT.match(value)
             if not m or int(m.group(1)) > 252:
                 raise UsageError(f"bad fault {part!r}: write {key}=ID@TIME, e.g. {key}=12@1.5s", help=_HELP)
+            if ids is not None and int(m.group(1)) not in ids:
+                raise UsageError(f"bad fault {part!r}: there is no servo {m.group(1)} in the chain",
+                                 help="its servos are " + ", ".join(str(i) for i in ids))
             values[key].append((int(m.group(1)), _seconds(m.group(2), m.group(3))))
         elif key == "seed":
             if not value.isdigit():
