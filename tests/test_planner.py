@@ -496,3 +496,14 @@ def test_a_stack_squeezed_into_too_little_time_gets_one_error_and_a_time_that_wo
     assert len(found) == 1 and found[0].code == "E0314" and "the whole stack" in found[0].label
     assert "at least 3.9 s" in found[0].help  # the stack's, not one share's 1.3 s
     assert all(d.code != "E0314" for d in errors(3.9))
+
+
+def test_a_cube_spot_right_behind_the_robot_is_told_so_not_sent_200_mm_out():
+    # (-200, 0) is 200 mm out, where the usual help sends it: the base's range is what it misses
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (200, -100)\nspot B at (-200, {})\n'
+           'place cube at A\nmove cube A -> B\n')
+    checked = check(parse(src.format(0), "t.arm").program)
+    (d,) = [d for d in dry_run(checked.program).diagnostics if d.is_error]
+    assert d.code == "E0402" and "`B` is behind the robot" in d.help and "200-260 mm" not in d.help
+    checked = check(parse(src.format(8), "t.arm").program)
+    assert dry_run(checked.program).ok  # a little to one side

@@ -79,6 +79,16 @@ def turned_with_plate(ctx: PlanContext, name: str) -> None:
                   "(turning does not move them there)")
 
 
+def _past_the_base_range(ctx: PlanContext, point_mm) -> bool:
+    """Whether the base cannot face ``point_mm`` with ``GRASP_LIMIT_ROOM_DEG`` to spare."""
+    if math.hypot(point_mm[0], point_mm[1]) < 1e-9:
+        return False
+    lo, hi = ctx.robot.joint_limits_rad[0]
+    room = math.radians(GRASP_LIMIT_ROOM_DEG)
+    angle = math.atan2(point_mm[1], point_mm[0])
+    return not any(lo + room <= a <= hi - room for a in (angle, angle - 2 * math.pi, angle + 2 * math.pi))
+
+
 def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_from: int, level_to: int) -> None:
     spots = ctx.scene.spots
     a = _grasp_point(ctx, spots[src].position_mm, level_from)
@@ -101,9 +111,19 @@ def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_
         # on a stack the grasp is its height up: say so, it may be the height that is out of reach
         at = {key: f"{name} ({_ordinal(level + 1)} cube up, z {points[key][2]:.0f} mm)" if level else name
               for key, name, level in (("src", src, level_from), ("dst", dst, level_to))}
+        behind = [name for name, key in ((src, "src"), (dst, "dst")) if not masks[key].any()
+                  and _past_the_base_range(ctx, points[key])]
+        help = ("move the spots to where the arm reaches both from above and from the side "
+                "(200-260 mm out), or keep the stacks lower; `arm reach` shows where")
+        if behind:
+            lo, hi = np.degrees(ctx.robot.joint_limits_rad[0])
+            names = list(dict.fromkeys(behind))
+            it, are = ("it", "is") if len(names) == 1 else ("them", "are")
+            help = (f"{' and '.join(f'`{n}`' for n in names)} {are} behind the robot, where the base (which turns "
+                    f"{lo:.0f}° to {hi:.0f}°) cannot face {it} with {GRASP_LIMIT_ROOM_DEG:g}° to spare: move {it} a "
+                    "little to one side")
         ctx.fail("E0402", f"no sequence of grasps can {what} this cube", "no reachable grasps for it",
-                 help="move the spots to where the arm reaches both from above and from the side "
-                       "(200-260 mm out), or keep the stacks lower; `arm reach` shows where",
+                 help=help,
                   notes=(f"grasp pitches reachable at {at['src']}: {reach[src]}; at {at['dst']}: {reach[dst]}",))
     width = ctx.scene.cube_size_mm
     names = {"src": src, "dst": dst, "via": "a detour point"}
