@@ -318,3 +318,17 @@ def test_explain_names_a_stop_and_a_short_leg_by_the_program_s_points_not_the_ch
     assert "stops at the end of the arc on line 9 (it turns 180°)" in note
     assert "point 3 of the line on line 11 only 0.25 mm (a short leg)" in note
     assert not re.search(r"point \d{2,}", note)  # no sample or chain index
+
+
+def test_a_point_on_a_straight_stretch_is_no_corner_and_no_stop():
+    # a corner that does not turn was made a stop: the tool halted mid-line, and --explain called
+    # it "turns back on itself"
+    pts = np.array([[150.0, -40, 80], [150.0, 0, 80], [150.0, 40, 80], [190.0, 40, 80]])
+    b = blended_path(pts, 2.0, 40.0, 2000.0, 0.01)
+    assert b.corners[0].turn_deg < 1e-3 and b.corner_speed_mm_s[0] == pytest.approx(40.0, rel=0.01)
+    s = np.linspace(0, 1, 2001)
+    p = b.path(s)
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1) / (np.diff(s) * b.duration_s)
+    middle = np.argmin(np.linalg.norm(p - pts[1], axis=1))
+    assert v[middle - 5:middle + 5].min() > 35.0
+    assert b.corner_speed_mm_s[1] > 0  # the real corner is blended, not stopped at

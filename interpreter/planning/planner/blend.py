@@ -51,7 +51,7 @@ class BlendedPath:
     duration_s: float  # whole control periods
     length_mm: float
     corners: tuple  # Corner per inner point
-    corner_speed_mm_s: tuple  # the lowest speed through each blended corner (0 where not blended)
+    corner_speed_mm_s: tuple  # the lowest speed through each corner (0 where it stops; straight on: the speed there)
     parts: tuple = ()  # the path cut at ``cuts`` (blended_path): one Part per piece, in order
     progress: object = None  # s (n,) -> the share of the length done (n,) in [0, 1], at time shares s
     joints_note: str = ""  # how the planner retimed it for the joints' acceleration ("" when it did not)
@@ -146,9 +146,14 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
     which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
     radius = np.array([p[5] if p[0] == "arc" else np.inf for p in pieces])
     vmax2 = np.minimum(vmax2, accel_mm_s2 * radius[which])
-    for k, p in enumerate(pieces):  # an unblended corner (a line meeting a line) is a stop
+    straight_on = {}  # the grid index of each inner point the path goes straight through (no corner)
+    for k, p in enumerate(pieces):  # an unblended corner (a line meeting a line) is a stop...
         if p[0] == "line" and k > 0 and pieces[k - 1][0] == "line":
-            vmax2[np.argmin(np.abs(u - starts[k]))] = 0.0
+            at = int(np.argmin(np.abs(u - starts[k])))
+            if _collinear(pieces[k - 1], p):  # ...unless it is no corner at all
+                straight_on[k] = at
+                continue
+            vmax2[at] = 0.0
     vmax2[0] = vmax2[-1] = 0.0
     two_a = 2.0 * accel_mm_s2
     forward = np.minimum.accumulate(vmax2 - two_a * u) + two_a * u
@@ -190,9 +195,23 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
         u0, u1 = np.interp(np.array([s0, s1]) * t_end, t, u)
         parts.append(Part(part, (b - a) * period_s, ends[1], float(u1 - u0)))
 
-    corner_speed = tuple(float(v[which == arc_of[c.index]].min()) if c.index in arc_of and
-                         (which == arc_of[c.index]).any() else 0.0 for c in corners)
+    def through(c) -> float:  # the lowest speed through a blended corner, the speed straight on, or 0: a stop
+        if c.index in arc_of:
+            return float(v[which == arc_of[c.index]].min()) if (which == arc_of[c.index]).any() else 0.0
+        k = _first_piece_after(pieces, c.index)
+        return float(v[straight_on[k]]) if k in straight_on else 0.0
+
+    corner_speed = tuple(through(c) for c in corners)
     return BlendedPath(path, duration, total, corners, corner_speed, tuple(parts), progress)
+
+
+def _collinear(a, b) -> bool:
+    """Whether line pieces ``a`` then ``b`` go on in the same direction (a point on a straight line)."""
+    d1, d2 = a[2] - a[1], b[2] - b[1]
+    n1, n2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
+    if n1 < 1e-12 or n2 < 1e-12:
+        return False
+    return float(d1 @ d2) / (n1 * n2) > math.cos(1e-6)
 
 
 def _first_piece_after(pieces, corner: int) -> int:

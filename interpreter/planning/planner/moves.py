@@ -165,8 +165,12 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
         note = f"straight line to ({fmt_point(targets[n])})"
         corner = b.corners[n] if n < j - i else None
         if corner is not None:
-            note += (f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[n]:.0f} mm/s"
-                     if corner.used_mm > 0 else " (it turns back on itself: a stop)")
+            if corner.used_mm > 0:
+                note += f", blended {corner.used_mm:.2g} mm into the next at {b.corner_speed_mm_s[n]:.0f} mm/s"
+            elif corner.turn_deg < 1e-3:  # the next goes straight on: nothing to round, no stop
+                note += f", straight on into the next at {b.corner_speed_mm_s[n]:.0f} mm/s"
+            else:
+                note += f" (it turns back {corner.turn_deg:.0f}°: a stop)"
         if n == j - i and b.joints_note:
             note += "; " + b.joints_note
         notes.append(note)
