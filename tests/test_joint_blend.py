@@ -129,3 +129,17 @@ def test_home_blends_into_the_next_move_as_any_joint_move_does():
     assert v[cut - 1] > 20 and v[cut] > 20  # mm/s through the home pose's corner
     _, plain = planned(src.replace(" blend 30 mm", ""))
     assert d.samples.t_s[-1] < plain.samples.t_s[-1]
+
+
+def test_a_chain_that_cannot_be_blended_plans_each_move_at_its_own_line():
+    # the blend's next move goes nowhere, so the chain falls back to one move at a time; the first
+    # move's motion (and its time, its explanation, any error of it) went to the second's line
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 80) blend 10 mm\n'
+           'move to (200, 0, 80)\nmove to (200, 60, 80) blend 10 mm\nmove to (200, 60, 80)\n')
+    checked = check(parse(src, "t.arm").program)
+    dry = dry_run(checked.program)
+    assert dry.ok, dry.diagnostics
+    moving = [(checked.program.ops[s.op_index].span.line, s.label) for s in dry.plan.segments if s.duration_s > 0]
+    assert moving == [(3, "joint move"), (5, "joint move")]
+    times = {line.split(" | ")[0].strip(): line for line in explain(checked.program) if " | " in line}
+    assert "[0.00 s]" not in times["3"] and "[0.00 s]" in times["4"]

@@ -72,6 +72,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
                 ctx.op_index, ctx.op = i, op
             else:
                 end = i
+                ctx.op_index, ctx.op = i, op  # a chain that could not be blended may have left another
                 HANDLERS[type(op)](ctx, op)
             why = moves.unused_blend(checked.ops, end)
             if why is not None:  # given once at its move (``PlanContext.warn``), in a loop too

@@ -40,6 +40,8 @@ def blended_joint_moves(ctx: PlanContext, ops, i: int, j: int, plan_move) -> boo
             added = ctx.out.segments[before:]
             if len(added) != 1 or added[0].space != "joint":
                 raise _Unblendable
+            if np.abs(added[0].q_end - added[0].q_start).max() < 1e-9:  # a move to where it is: no corner
+                raise _Unblendable
     except (PlanError, _Unblendable):
         ctx.undo(mark, range(i, j + 1))
         return False
