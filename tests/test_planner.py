@@ -507,3 +507,14 @@ def test_a_cube_spot_right_behind_the_robot_is_told_so_not_sent_200_mm_out():
     assert d.code == "E0402" and "`B` is behind the robot" in d.help and "200-260 mm" not in d.help
     checked = check(parse(src.format(8), "t.arm").program)
     assert dry_run(checked.program).ok  # a little to one side
+
+
+def test_a_command_failing_in_a_repeat_is_one_error_that_names_the_repetition():
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 80)\nrepeat 10 {\n'
+           '  move by (20, 0, 0)\n}\n')
+    checked = check(parse(src, "t.arm").program)
+    errors = [d for d in dry_run(checked.program).diagnostics if d.is_error]
+    assert len(errors) == 1 and errors[0].code == "E0401"  # not one per later repetition
+    assert "in repetition 5 of 10 of the repeat at line 4" in errors[0].notes  # (200 + 5 × 20) mm is too far
+    heads = [line.split("   [")[0] for line in explain(checked.program) if " | " in line]
+    assert "   5 | move by (20, 0, 0) (repetition 4 of 10)" in heads

@@ -38,6 +38,8 @@ class Motion:
 class Op:
     span: Span = field(compare=False)
     call_stack: tuple = field(default=(), compare=False)
+    #: the repeats it runs in, outermost first: (the repeat's Span, this repetition from 1, how many)
+    repeats: tuple = field(default=(), compare=False, kw_only=True)
 
 
 @dataclass(frozen=True)

@@ -520,6 +520,8 @@ def explain(checked) -> list[str]:
             which += f" (cube {stacks[op.stack].index(i) + 1} of {len(stacks[op.stack])})"
         if op.call_stack:  # a task's line: which call of it
             which += f" (called at line {op.call_stack[0].line})"
+        if op.repeats:  # a repeat's line: which run of it
+            which += " (" + ", ".join(f"repetition {k} of {n}" for _, k, n in op.repeats) + ")"
         lines.append(f"{op.span.line:>4} | {text}{which}   [{durations.get(i, 0.0):.2f} s]")
         for e in d.plan.explain.get(i, []):
             lines.append(f"     = {e}")

@@ -14,6 +14,7 @@ of state that every statement family reads and writes; the families themselves l
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 from dataclasses import dataclass, field
@@ -131,6 +132,7 @@ class Checker:
         self.frames: list[Frame] = []
         self.ops: list = []
         self.steps = 0
+        self.repeats: list = []  # the repeats being unrolled: (span, repetition from 1, count), outermost first
         self.cube_size = DEFAULT_CUBE_SIZE_MM
         self.spots: dict[str, O.Spot] = {}
         self.stacks: dict[str, list[Span]] = {}
@@ -647,6 +649,8 @@ class Checker:
 
     def command(self, op) -> None:
         self.commands_seen = True
+        if self.repeats:  # which repetition of which repeat it is (for the planner's messages)
+            op = dataclasses.replace(op, repeats=tuple(self.repeats))
         self.ops.append(op)
 
     def scene(self) -> O.Scene:

@@ -114,7 +114,11 @@ def repeat(ck: Checker, s):
         check_without_effect(ck, s.body)
         return
     start = ck.steps
-    ck.block(s.body)
+    ck.repeats.append((s.span, 1, n))
+    try:
+        ck.block(s.body)
+    finally:
+        ck.repeats.pop()
     per_iteration = max(1, ck.steps - start)
     if per_iteration * n > MAX_STEPS - start:
         ck.err("E0308", "repeat expands too far", s.count.span,
@@ -122,8 +126,12 @@ def repeat(ck: Checker, s):
                f"than the limit of {MAX_STEPS:,}",
                help="repeat fewer times; every repetition is planned and checked before the arm moves")
         raise Abort
-    for _ in range(n - 1):
-        ck.block(s.body)
+    for k in range(2, n + 1):
+        ck.repeats.append((s.span, k, n))
+        try:
+            ck.block(s.body)
+        finally:
+            ck.repeats.pop()
 
 
 def call(ck: Checker, s):

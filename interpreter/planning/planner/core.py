@@ -114,6 +114,7 @@ class PlanContext:
         self._warned: set = set()  # (code, span, message) of the warnings given (``warn``)
         self.op_index = 0
         self.op = None
+        self._failed: set = set()  # (code, span, message, label, notes) of each failure told
         self.current_force = g.default_force_percent
         # what the gripper means to touch during the current op: ("cube", spot, level), ("holder",),
         # ("knob",); the collision check exempts these (the domain modules set it, plan() clears it)
@@ -155,8 +156,14 @@ class PlanContext:
 
     def fail(self, code: str, message: str, label: str, help: str | None = None, notes=()) -> None:
         notes = tuple(notes) + tuple(f"in a task called at {s}" for s in reversed(self.op.call_stack))
-        found = error(code, message, self.op.span, label, notes=notes, help=help)
-        if found not in self.out.diagnostics:  # the same failure of one statement planned again (a stack's moves)
+        which = tuple(f"in repetition {k} of {n} of the repeat at line {span.line}"
+                      for span, k, n in reversed(self.op.repeats))
+        found = error(code, message, self.op.span, label, notes=notes + which, help=help)
+        # the same failure of one statement planned again (a stack's moves, a repeat's later runs) is
+        # told once, with the first repetition it happens in
+        key = (code, self.op.span, message, label, notes)
+        if key not in self._failed:
+            self._failed.add(key)
             self.out.diagnostics.append(found)
         raise PlanError
 
