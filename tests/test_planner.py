@@ -518,3 +518,12 @@ def test_a_command_failing_in_a_repeat_is_one_error_that_names_the_repetition():
     assert "in repetition 5 of 10 of the repeat at line 4" in errors[0].notes  # (200 + 5 × 20) mm is too far
     heads = [line.split("   [")[0] for line in explain(checked.program) if " | " in line]
     assert "   5 | move by (20, 0, 0) (repetition 4 of 10)" in heads
+
+
+def test_the_dry_runs_own_errors_in_a_repeat_name_the_repetition_too():
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nrepeat 5 {\n'
+           '  move to (200, -80, 80) in 0.1 s\n  move to (200, 80, 80) in 0.1 s\n}\n')
+    checked = check(parse(src, "t.arm").program)
+    errors = [d for d in dry_run(checked.program).diagnostics if d.is_error]
+    assert [d.span.line for d in errors] == [4, 5]  # one per statement, not per run
+    assert all("in repetition 1 of 5 of the repeat at line 3" in d.notes for d in errors)

@@ -42,6 +42,12 @@ class Op:
     repeats: tuple = field(default=(), compare=False, kw_only=True)
 
 
+def repeat_notes(op) -> tuple:
+    """The notes that say which run of which repeat ``op`` is (none outside a repeat), innermost first."""
+    return tuple(f"in repetition {k} of {n} of the repeat at line {span.line}"
+                 for span, k, n in reversed(getattr(op, "repeats", ())))
+
+
 @dataclass(frozen=True)
 class MoveToOp(Op):
     target_mm: np.ndarray = None

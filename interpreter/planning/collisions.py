@@ -328,6 +328,7 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s, the tool "
                  f"at ({tool[0]:.0f}, {tool[1]:.0f}, {tool[2]:.0f}) mm"]
         notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
+        notes += list(O.repeat_notes(checked.ops[seg.op_index])) if seg.op_index < len(checked.ops) else []
         if kind == "object" and hit.part == CARRIED:
             room = (f"spots at least {checked.scene.cube_size_mm + margin:g} mm apart (the cube's width and the "
                     "margin)" if hit.words.startswith("the stack") else f"a spot further from {hit.words}")

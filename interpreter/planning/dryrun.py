@@ -205,6 +205,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s"]
         notes += [also] if also else []
         notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
+        notes += O.repeat_notes(p.ops[seg.op_index]) if seg.op_index < len(p.ops) else ()
         out.append(error(code, message, seg.span, label, notes=notes, help=help))
 
     # 1. reachability of Cartesian samples

@@ -156,8 +156,7 @@ class PlanContext:
 
     def fail(self, code: str, message: str, label: str, help: str | None = None, notes=()) -> None:
         notes = tuple(notes) + tuple(f"in a task called at {s}" for s in reversed(self.op.call_stack))
-        which = tuple(f"in repetition {k} of {n} of the repeat at line {span.line}"
-                      for span, k, n in reversed(self.op.repeats))
+        which = O.repeat_notes(self.op)
         found = error(code, message, self.op.span, label, notes=notes + which, help=help)
         # the same failure of one statement planned again (a stack's moves, a repeat's later runs) is
         # told once, with the first repetition it happens in

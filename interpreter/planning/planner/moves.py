@@ -27,18 +27,23 @@ def move_by(ctx: PlanContext, op: O.MoveByOp, settle: bool = True):
     _move_to(ctx, here + op.delta_mm, op.motion, op.word, settle)
 
 
+def _target_words(what: str) -> str:
+    """How an error names a move's target: 'the move target', 'the `move by` target'."""
+    return "the move target" if what == "move" else f"the `{what}` target"
+
+
 def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool = True) -> None:
     pitch = ctx.target_pitch(motion)
     preferred = motion.pitch_rad if motion.pitch_rad is not None else VERTICAL
     if motion.straight:
         if pitch is None:
             _, pitch0 = ctx.tool()
-            q = ctx.solve(target, None, motion.elbow_up, f"the {what} target", preferred=pitch0)
+            q = ctx.solve(target, None, motion.elbow_up, _target_words(what), preferred=pitch0)
             pitch = float(kin.forward(ctx.robot.geometry, q[None, :])[1][0])
         ctx.straight(target, pitch, motion, f"straight {what}", settle=True)
         ctx.explain(f"straight line to ({fmt_point(target)}) at pitch {fmt_deg(math.degrees(pitch))}")
     else:
-        q = ctx.solve(target, pitch, motion.elbow_up, f"the {what} target", preferred=preferred)
+        q = ctx.solve(target, pitch, motion.elbow_up, _target_words(what), preferred=preferred)
         ctx.joint_move(q, motion, f"joint {what}", settle=settle)
         reached_pitch = float(kin.forward(ctx.robot.geometry, q[None, :])[1][0])
         ctx.explain(f"joint move to ({fmt_point(target)}) at pitch {fmt_deg(math.degrees(reached_pitch))}, "
