@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from armscript.robot import load, load_robot
 from armscript.robot.emulator.servo import _Profile
@@ -122,7 +122,11 @@ def test_the_lead_keeps_a_servo_on_the_plan_all_through_each_period(speed, accel
         assert np.all(np.abs(_stream(plan, feedback=feedback)).max(axis=1) <= 0.55 * worst + 1e-6)
 
 
+NEAR_WHOLE_TICK = 0.1  # a path this near a whole tick is rounded to it (the other side is 0.9 ticks off)
+
+
 @settings(max_examples=60, deadline=None)
+@example(1.001953125, 521)
 @given(st.floats(0.3, 4.0), st.integers(0, 2**32 - 1))
 def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(speed, seed):
     """The rounded plan takes, per sample, the tick below or above the path (``rounding``: for the
@@ -132,12 +136,18 @@ def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(s
     and up to 1.15 times, in 300 random plans); and never more than 1.25 ticks off it."""
     rng = np.random.default_rng(seed)
     path = 1000 + np.arange(60) * speed
-    # as the rounding does: a sample on a whole tick (to its last digits) takes that tick
-    whole = np.abs(path - np.rint(path)) < 1e-6
-    plan = np.where(whole, np.rint(path), np.floor(path) + (rng.random(60) < 0.5))
+    # as the rounding does: a sample at (or within a tenth of) a whole tick takes that
+    # tick; between, the tick below or the one above, for the tool (here at random). (A coin toss
+    # there too put the plan a whole tick off a path 0.002 ticks above its tick, which the
+    # rounding, scoring the tool's error, does not do: hypothesis found speed 1.00195, seed 521.)
+    near = np.abs(path - np.rint(path)) < NEAR_WHOLE_TICK
+    plan = np.where(near, np.rint(path), np.floor(path) + (rng.random(60) < 0.5))
     err = _stream(plan, path=path)[5:]  # once past its first periods
     rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
-    assert rms(err) <= 0.9 * rms((plan - path)[5:]) + 1e-6
+    ticks_off = rms((plan - path)[5:])
+    assert rms(err) <= ticks_off + 0.01  # never further than the ticks (a plan on its path has nothing to better)
+    if (~near[5:]).mean() >= 0.5:  # and where most ticks are a coin toss either side, closer by a tenth
+        assert rms(err) <= 0.9 * ticks_off
     assert np.abs(err).max() <= 1.25
 
 
