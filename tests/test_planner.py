@@ -527,3 +527,16 @@ def test_the_dry_runs_own_errors_in_a_repeat_name_the_repetition_too():
     errors = [d for d in dry_run(checked.program).diagnostics if d.is_error]
     assert [d.span.line for d in errors] == [4, 5]  # one per statement, not per run
     assert all("in repetition 1 of 5 of the repeat at line 3" in d.notes for d in errors)
+
+
+def test_a_flip_s_detour_keeps_away_from_the_pen_holder():
+    # with the spots near the robot's x axis taken, the detour point fell beside the pen holder
+    # and the fingers backing out of the flipped cube went into it (E0408)
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot b at (225, 0)\n'
+           'spot c at (150, 100)\nplace 2 cubes at a\npen holder at (60, -160, 45)\nflip cube at a by 180 deg\n'
+           'move cube a -> b\nmove cube a -> c\n')
+    checked = check(parse(src, "t.arm").program)
+    dry = dry_run(checked.program)
+    assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
+    via = re.search(r"detour via \((-?\d+), (-?\d+), \d+\)", " ".join(dry.plan.explain[0]))
+    assert via and math.dist((float(via[1]), float(via[2])), (60, -160)) > 2.5 * 25 + 30

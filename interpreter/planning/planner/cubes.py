@@ -356,8 +356,12 @@ def _choose_pitches(masks, transfer, pairs):
     return frm, pick, to, pick + k * GRASP_STEP_DEG
 
 
+HOLDER_ROOM_MM = 40.0  # a detour point keeps this much more than a spot's room from the pen holder
+
+
 def _detour_point(ctx: PlanContext, avoid: list, needs_flip: bool) -> np.ndarray | None:
-    """A free table point, away from every spot and the plate, where a cube can be flipped."""
+    """A free table point, away from every spot, the plate and the pen holder, where a cube can be
+    flipped."""
     size = ctx.scene.cube_size_mm
     shift = int(round((90 - FLIP_TOLERANCE_DEG) / GRASP_STEP_DEG))
     for r in np.arange(180.0, 330.0, 10.0):
@@ -368,6 +372,9 @@ def _detour_point(ctx: PlanContext, avoid: list, needs_flip: bool) -> np.ndarray
                 continue
             plate = ctx.scene.plate
             if plate is not None and np.linalg.norm(p[:2] - plate.center_mm[:2]) < plate.radius_mm + size:
+                continue
+            holder = ctx.scene.pen_holder_mm  # a flip there swings the open fingers round it
+            if holder is not None and np.linalg.norm(p[:2] - np.asarray(holder)[:2]) < 2.5 * size + HOLDER_ROOM_MM:
                 continue
             m = _grasp_mask(ctx, _grasp_point(ctx, p, 0))
             if not needs_flip and m.any() or (m[:-shift] & m[shift:]).any():
