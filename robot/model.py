@@ -166,16 +166,25 @@ def fmt_deg(value_deg: float, decimals: int = 0) -> str:
     return f"{(v if v != 0 else 0.0):.{decimals}f}°"
 
 
+def base_can_face(robot, point_mm, room_rad: float = 0.0) -> bool:
+    """Whether the base can turn to face ``point_mm`` with ``room_rad`` to spare inside its range
+    (either way round); a point on the base axis faces every way."""
+    x, y = float(point_mm[0]), float(point_mm[1])
+    if math.hypot(x, y) < 1e-9:
+        return True
+    lo, hi = robot.joint_limits_rad[0]
+    angle = math.atan2(y, x)
+    return any(lo + room_rad - 1e-9 <= a <= hi - room_rad + 1e-9
+               for a in (angle, angle - 2 * math.pi, angle + 2 * math.pi))
+
+
 def base_direction_help(robot, point_mm) -> str | None:
     """When the base cannot turn to face ``point_mm`` at all (its direction is outside the base
     joint's range, both ways round), the help that says so and names the angles; else None."""
-    x, y = float(point_mm[0]), float(point_mm[1])
-    if math.hypot(x, y) < 1e-9:
+    if base_can_face(robot, point_mm):
         return None
     lo, hi = robot.joint_limits_rad[0]
-    angle = math.atan2(y, x)
-    if any(lo - 1e-9 <= a <= hi + 1e-9 for a in (angle, angle - 2 * math.pi, angle + 2 * math.pi)):
-        return None
+    angle = math.atan2(float(point_mm[1]), float(point_mm[0]))
     return (f"the base turns from {math.degrees(lo):.2f}° to {math.degrees(hi):.2f}°, and this target is at "
             f"{math.degrees(angle):.3f}° (behind the robot, past the base's range): move it a little to the side")
 

@@ -42,6 +42,16 @@ class Op:
     repeats: tuple = field(default=(), compare=False, kw_only=True)
 
 
+def stack_moves(ops) -> dict[int, list[int]]:
+    """The cube moves of each `stack` command among ``ops``: the index of its first -> the indices
+    of all of them, in order."""
+    out: dict[int, list[int]] = {}
+    for i, op in enumerate(ops):
+        if getattr(op, "stack", None) is not None:
+            out.setdefault(op.stack, []).append(i)
+    return out
+
+
 def repeat_notes(op) -> tuple:
     """The notes that say which run of which repeat ``op`` is (none outside a repeat), innermost first."""
     return tuple(f"in repetition {k} of {n} of the repeat at line {span.line}"

@@ -278,6 +278,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
     sudden: dict[int, tuple] = {}
     first_of: dict[tuple, int] = {}  # one statement (all its runs, in a repeat; all a stack's cube moves)
     command_of = {i: first_of.setdefault((op.span, op.call_stack), i) for i, op in enumerate(p.ops)}
+    stacks = O.stack_moves(p.ops)
 
     def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
         key = command_of.get(op_index, op_index)
@@ -341,7 +342,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
             tried = _verified_time(checked, worst, need, now)
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
             stack = getattr(p.ops[worst], "stack", None)
-            shares = 1 if stack is None else sum(1 for op in p.ops if getattr(op, "stack", None) == stack)
+            shares = 1 if stack is None else len(stacks[stack])
             help = help.replace(f"`in {need:g} s`", f"`in {math.ceil(tried * shares * 10 - 1e-9) / 10:g} s`")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
@@ -510,10 +511,7 @@ def explain(checked) -> list[str]:
     durations: dict[int, float] = {}
     for seg in d.plan.segments:
         durations[seg.op_index] = durations.get(seg.op_index, 0.0) + seg.duration_s
-    stacks: dict[int, list[int]] = {}  # a `stack` command's cube moves, by the index of its first
-    for i, op in enumerate(checked.ops):
-        if getattr(op, "stack", None) is not None:
-            stacks.setdefault(op.stack, []).append(i)
+    stacks = O.stack_moves(checked.ops)
     for i, op in enumerate(checked.ops):
         text = src.line_text(op.span.line).strip() if src else ""
         which = ""

@@ -57,6 +57,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
     ctx = PlanContext(checked)
     total = moving = 0.0
     consumed = -1  # the last op planned with an earlier one (moves blended into each other)
+    stacks = O.stack_moves(checked.ops)
     for i, op in enumerate(checked.ops):
         if i <= consumed:
             continue
@@ -83,9 +84,8 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
                 ctx.op_index, ctx.op = i, op
             whole = getattr(getattr(op, "motion", None), "command_s", None)
             if whole is not None and type(op) in WHOLE_COMMAND_OPS:
-                shares = 1
-                if getattr(op, "stack", None) is not None:  # `in T` on a stack: this cube move's share of it
-                    shares = sum(getattr(o, "stack", None) == op.stack for o in checked.ops)
+                stack = getattr(op, "stack", None)  # `in T` on a stack: this cube move's share of it
+                shares = 1 if stack is None else len(stacks[stack])
                 ctx.fit_segments(before, whole, WHOLE_COMMAND_OPS[type(op)], shares)
             failed = i in skip
         except PlanError:

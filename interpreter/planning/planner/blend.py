@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_TURN_DEG = 170.0  # a corner turning more than this (nearly back on itself) is not blended
+NO_TURN_DEG = math.degrees(1e-6)  # a "corner" turning less than this is a point on a straight stretch
 GRID_MM = 0.05  # the speed profile's resolution along the path
 MAX_GRID = 400_000
 
@@ -69,7 +70,7 @@ def _pieces(points: np.ndarray, blend_mm):
         turn = math.acos(max(-1.0, min(1.0, float(d1 @ d2))))
         asked = float(blend_mm[k - 1])
         e = min(asked, lengths[k - 1] / 2, lengths[k] / 2)
-        if turn < 1e-6 or math.degrees(turn) > MAX_TURN_DEG or e <= 1e-6:
+        if math.degrees(turn) < NO_TURN_DEG or math.degrees(turn) > MAX_TURN_DEG or e <= 1e-6:
             corners.append(Corner(k, asked, 0.0, 0.0, math.degrees(turn)))
             continue
         rho = e / math.tan(turn / 2)
@@ -146,13 +147,15 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
     which = np.clip(np.searchsorted(starts, u, side="right") - 1, 0, len(pieces) - 1)
     radius = np.array([p[5] if p[0] == "arc" else np.inf for p in pieces])
     vmax2 = np.minimum(vmax2, accel_mm_s2 * radius[which])
-    straight_on = {}  # the grid index of each inner point the path goes straight through (no corner)
-    for k, p in enumerate(pieces):  # an unblended corner (a line meeting a line) is a stop...
-        if p[0] == "line" and k > 0 and pieces[k - 1][0] == "line":
-            at = int(np.argmin(np.abs(u - starts[k])))
-            if _collinear(pieces[k - 1], p):  # ...unless it is no corner at all
-                straight_on[k] = at
-                continue
+    leg = [i for i, p in enumerate(pieces) if p[0] == "line"]  # the piece of each leg: leg k starts at point k
+    straight_on = {}  # inner point -> the grid index where the path goes straight through it
+    for c in corners:  # an unblended corner (a line meeting a line) is a stop...
+        if c.index in arc_of:
+            continue
+        at = int(np.argmin(np.abs(u - starts[leg[c.index]])))
+        if c.turn_deg < NO_TURN_DEG:  # ...unless it does not turn at all
+            straight_on[c.index] = at
+        else:
             vmax2[at] = 0.0
     vmax2[0] = vmax2[-1] = 0.0
     two_a = 2.0 * accel_mm_s2
@@ -180,7 +183,7 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
             k = arc_of[c]
             u_mid = starts[k] + _piece_length(pieces[k]) / 2
         else:
-            u_mid = float(np.sum([_piece_length(p) for p in pieces[:_first_piece_after(pieces, c)]]))
+            u_mid = float(starts[leg[c]])  # the unblended corner: where its next leg starts
         at = int(round(np.interp(u_mid, u, t) / t_end * periods))
         bounds.append(min(max(at, bounds[-1] + 1), periods - (len(cuts) - len(bounds) + 1)))
     bounds.append(periods)
@@ -198,23 +201,7 @@ def blended_path(points_mm, blend_mm, speed_mm_s: float, accel_mm_s2: float, per
     def through(c) -> float:  # the lowest speed through a blended corner, the speed straight on, or 0: a stop
         if c.index in arc_of:
             return float(v[which == arc_of[c.index]].min()) if (which == arc_of[c.index]).any() else 0.0
-        k = _first_piece_after(pieces, c.index)
-        return float(v[straight_on[k]]) if k in straight_on else 0.0
+        return float(v[straight_on[c.index]]) if c.index in straight_on else 0.0
 
     corner_speed = tuple(through(c) for c in corners)
     return BlendedPath(path, duration, total, corners, corner_speed, tuple(parts), progress)
-
-
-def _collinear(a, b) -> bool:
-    """Whether line pieces ``a`` then ``b`` go on in the same direction (a point on a straight line)."""
-    d1, d2 = a[2] - a[1], b[2] - b[1]
-    n1, n2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
-    if n1 < 1e-12 or n2 < 1e-12:
-        return False
-    return float(d1 @ d2) / (n1 * n2) > math.cos(1e-6)
-
-
-def _first_piece_after(pieces, corner: int) -> int:
-    """The index of the piece that starts at inner point ``corner`` (an unblended corner)."""
-    lines = [i for i, p in enumerate(pieces) if p[0] == "line"]
-    return lines[corner]  # the k-th leg starts at point k

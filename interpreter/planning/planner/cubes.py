@@ -18,6 +18,7 @@ import numpy as np
 
 from armscript.robot import collision
 from armscript.robot import kinematics as kin
+from armscript.robot.model import base_can_face
 
 from ...language import ops as O
 from .avoid import clear_joint_move
@@ -81,12 +82,7 @@ def turned_with_plate(ctx: PlanContext, name: str) -> None:
 
 def _past_the_base_range(ctx: PlanContext, point_mm) -> bool:
     """Whether the base cannot face ``point_mm`` with ``GRASP_LIMIT_ROOM_DEG`` to spare."""
-    if math.hypot(point_mm[0], point_mm[1]) < 1e-9:
-        return False
-    lo, hi = ctx.robot.joint_limits_rad[0]
-    room = math.radians(GRASP_LIMIT_ROOM_DEG)
-    angle = math.atan2(point_mm[1], point_mm[0])
-    return not any(lo + room <= a <= hi - room for a in (angle, angle - 2 * math.pi, angle + 2 * math.pi))
+    return not base_can_face(ctx.robot, point_mm, math.radians(GRASP_LIMIT_ROOM_DEG))
 
 
 def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_from: int, level_to: int) -> None:
