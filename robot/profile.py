@@ -87,6 +87,18 @@ class CollisionModel:
         """The margin in force: a program's ``collision margin`` setting, else the profile's."""
         return float(setting_mm) if setting_mm is not None else self.margin_mm
 
+    @property
+    def finger_tip_mm(self) -> float:
+        """How far the fingers reach round the tool point, mm: the most any finger capsule with an
+        end in the tool frame reaches from the tool point (0 with no such finger). A cube thinner
+        than twice this cannot be held at its middle without the fingers reaching below it."""
+        from .collision import FRAME_INDEX
+
+        tool = FRAME_INDEX["tool"]
+        return max([link.radius_mm + float(np.linalg.norm(end)) for link in self.links if link.finger
+                    for frame, end in ((link.a_frame, link.a_mm), (link.b_frame, link.b_mm)) if frame == tool],
+                   default=0.0)
+
 
 @dataclass(frozen=True)
 class LoadLink:

@@ -314,3 +314,62 @@ def test_the_decimated_sweep_finds_exactly_what_checking_every_sample_finds(prog
         assert full.keys() == fast.keys() and (extra == 0 or full)
         for key in full:
             assert fast[key].distance_mm == pytest.approx(full[key].distance_mm, abs=1e-9)
+
+
+def test_fingers_setting_a_cube_down_come_near_what_it_stands_on_but_not_into_it():
+    # a 12 mm cube held at its middle has the fingers' tips 2 mm above the cube it is set on: nearer
+    # than the 5 mm margin, which the check allows there, and only there, and never into it
+    from armscript.interpreter.planning import collisions
+
+    src = ('robot "openmanipulator-x"\ncube size 12 mm\nspot A at (150, -100)\nspot B at (200, 60)\n'
+           'place 2 cubes at A\nplace cube at B\nstack A onto B\n')
+    checked, dry = _dry(src)
+    assert dry.ok
+    segs = dry.plan.segments
+    place = next(i for i, s in enumerate(segs) if s.label == "place" and s.resting_on)
+    worlds = [segs[place]]
+    row = np.flatnonzero(dry.samples.segment == place)[-1]  # the cube set down
+    q, grip = dry.samples.q[row:row + 1], dry.samples.gripper_mm[row:row + 1]
+    below = next(o for o in collisions.program_objects(checked, dry.plan) if o.key in segs[place].resting_on)
+    tool = ROBOT.fk(q)[0][0]
+
+    def hits(raise_mm, resting):
+        box = below.shape
+        moved = col.Box(box.name, tuple(np.add(box.center_mm, (0.0, 0.0, raise_mm))), box.half_mm, box.yaw_rad)
+        world = type(worlds[0])(**{**worlds[0].__dict__, "resting_on": resting, "carried_mm": 0.0})
+        obj = collisions.SceneObject(below.key, moved, below.words)
+        return collisions.find_hits(ROBOT, [obj], [world], np.zeros(1, dtype=int), q, grip, 5.0)
+
+    top = below.shape.center_mm[2] + below.shape.half_mm[2]
+    tip = tool[2] - MODEL.finger_tip_mm
+    assert tip - top == pytest.approx(2.0, abs=0.05)
+    assert hits(0.0, segs[place].resting_on) == {}  # 2 mm above it: near, allowed
+    assert hits(0.0, frozenset())  # the same anywhere else: within the margin
+    into = hits(3.0, segs[place].resting_on)  # raised 3 mm, the tips would be 1 mm into it
+    assert into and next(iter(into.values())).distance_mm == pytest.approx(-1.0, abs=0.05)
+
+
+def test_a_collision_help_names_what_the_command_lets_the_program_change(monkeypatch):
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def hit(z):
+        src = ('robot "openmanipulator-x"\nplate center (214, -54, 29) radius 77 knob height 34\n'
+               f'move to (173, -104, {z:g})\n')
+        found = [d for d in dry_run(check(parse(src, "p.arm").program).program).diagnostics if d.is_error]
+        return found[0] if found else None
+
+    # a move's own target over the plate: `clearance` has nothing to do with it; the target does
+    d = hit(33)
+    assert d.code == "E0408" and "touches the plate" in d.label  # 0.02 mm in is not "0.0 mm into"
+    assert "clearance" not in d.help and "its target is too near the plate" in d.help
+    further = float(re.search(r"target ([\d.]+) mm or more further", d.help).group(1))
+    assert hit(33 + further) is None and hit(33 + further - 0.5) is not None
+    # a cube move chooses its own elbow: its help does not offer one (with no detour round the stack)
+    from armscript.interpreter.planning.planner import avoid
+
+    monkeypatch.setattr(avoid, "_via_pose", lambda ctx, q0, q1: None)
+    _, dry = _dry(STACK_IN_THE_WAY)
+    helps = [d.help for d in dry.diagnostics if d.code == "E0408"]
+    assert helps and all("`clearance`" in h and "elbow" not in h for h in helps)

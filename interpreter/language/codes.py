@@ -80,8 +80,10 @@ CODES: dict[str, tuple[str, str]] = {
               "limit. Split it, or wait less."),
     "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
-    "E0312": ("cubes wider than the gripper", "`cube size` leaves the open gripper less than 4 mm of room around a cube "
-              "(its opening is in the robot profile)."),
+    "E0312": ("cubes the gripper cannot hold", "`cube size` leaves the open gripper less than 4 mm of room around "
+              "a cube (its opening is in the robot profile), or is thinner than the fingers' tips (twice the finger "
+              "capsules' reach round the tool point in the profile's `[collision]`: 8 mm on the OpenManipulator-X), "
+              "which would reach below a cube held at its middle."),
     "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
               "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the "
               "base. Move it."),

@@ -5,7 +5,9 @@ program and the world state of each segment: every cube of every stack (a box tu
 robot, ``cube size`` on a side), the pen holder (a cylinder below the pen), the plate (a disc from
 the table up to its top) and its knob. What the gripper means to touch is exempt where it does:
 the cube being moved, from the grasp on (``Segment.touching``); the holder while the pen is taken
-or returned; the knob while the plate is turned. Everything else keeps the margin (the program's
+or returned; the knob while the plate is turned. While a cube is taken or set down, what it stands
+on (``Segment.resting_on``) may touch the carried cube, and the fingers, at the cube's own level,
+may come near it but not into it. Everything else keeps the margin (the program's
 ``collision margin`` setting, else the profile's) from every part, and the parts the profile pairs
 (``self_pairs``) keep it from each other.
 
@@ -177,8 +179,10 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
 
     self_margin = margin_mm if self_margin_mm is None else self_margin_mm
 
-    def record(kind: str, dist: np.ndarray, part_idx: np.ndarray, sample_idx: np.ndarray, words) -> None:
-        limit = margin_mm if kind == "object" else self_margin
+    def record(kind: str, dist: np.ndarray, part_idx: np.ndarray, sample_idx: np.ndarray, words,
+               limit=None) -> None:
+        if limit is None:
+            limit = margin_mm if kind == "object" else self_margin
         if touched is not None:
             touched[sample_idx[dist < limit]] = True
         for k in np.flatnonzero(dist < limit):
@@ -188,6 +192,7 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
                                 words(k) if callable(words) else words, kind)
 
     tool_cols = [j for j, link in enumerate(model.links) if link.name in TOOL_PARTS]
+    finger_cols = np.array([bool(link.finger) for link in model.links] + [False] * (a.shape[1] - len(model.links)))
     # broad phase, in two levels: a box around each part over runs of BROAD_GROUP samples, then
     # each sample's part against the object's bounding sphere, then the exact distance
     m = len(q)
@@ -231,7 +236,10 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
             if not si.size:
                 continue
         d, _ = col.capsule_object_distance(a[si, li][:, None], b[si, li][:, None], radius[li][:, None], obj.shape)
-        record("object", d[:, 0], li, si, obj.words)
+        # the fingers at the level of a cube they take or set down come near what it stands on: not into it
+        resting = np.array([obj.key in w.resting_on for w in worlds])[world_of]
+        limit = np.where(finger_cols[li] & resting[si], 0.0, margin_mm)
+        record("object", d[:, 0], li, si, obj.words, limit)
     for i, j in model.self_pairs:
         # bounding spheres first: only the poses where the two parts may be within the margin
         ci, cj = (a[:, i] + b[:, i]) / 2, (a[:, j] + b[:, j]) / 2
@@ -304,8 +312,12 @@ def sweep_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.nda
 
 def describe(hit: Hit, margin_mm: float) -> str:
     """'the forearm passes 3.0 mm into the stack at B' / '... comes within 2.1 mm of ...'."""
-    how = (f"passes {-hit.distance_mm:.1f} mm into {hit.words}" if hit.distance_mm < 0 else
-           f"comes within {hit.distance_mm:.1f} mm of {hit.words} (the margin is {margin_mm:g} mm)")
+    if -0.05 < hit.distance_mm < 0.0:  # into it by less than a rounding's "0.0 mm"
+        how = f"touches {hit.words}"
+    elif hit.distance_mm < 0:
+        how = f"passes {-hit.distance_mm:.1f} mm into {hit.words}"
+    else:
+        how = f"comes within {hit.distance_mm:.1f} mm of {hit.words} (the margin is {margin_mm:g} mm)"
     return f"the {hit.part} {how}"
 
 
@@ -344,13 +356,34 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
                 higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
-                             help=f"give it more room: a higher {higher}, the other `elbow`, or a `move to` "
-                                  "a point clear of it first", notes=tuple(notes)))
+                             help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row]),
+                             notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
                              help="choose a pose that folds the arm less: another pitch or `elbow`, or a target "
                                   "further from the base", notes=tuple(notes)))
     return out
+
+
+#: the commands whose travel height is the `clearance` setting, and whose grasps choose their own elbow
+_TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
+
+
+def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float) -> str:
+    """What to change when the arm comes too near an object during ``op``: what that command
+    lets the program choose (a task's `clearance`, the pen's lift, a motion's own target, pitch
+    and elbow)."""
+    first = "or a `move to` a point clear of it first"
+    if isinstance(op, _TASKS_WITH_CLEARANCE):
+        return f"give it more room: a higher `clearance`, {first}"
+    if isinstance(op, (O.DrawOp, O.ReturnPenOp, O.PickPenOp)):
+        return (f"give it more room: a higher {higher}, {first}" if higher.startswith("`pen lift`")
+                else f"give it more room: another `pen pitch` or `elbow`, {first}")
+    short = margin_mm - hit.distance_mm
+    if share > 1.0 - 1e-9:  # where the motion ends: its own target is too near
+        return (f"its target is too near {hit.words}: move the target {math.ceil(short * 10) / 10:g} mm or more "
+                f"further from it, or use another `pitch` or `elbow`")
+    return f"keep the path clear of it: another target, `pitch` or `elbow`, {first}"
 
 
 def _pen_lift_before(ops, index: int) -> float | None:

@@ -29,6 +29,14 @@ def cube_decl(ck: Checker, s):
                "of room around a cube",
                help=f"use cubes of at most {widest:g} mm, or a robot profile with a wider gripper")
         raise Abort
+    model = ck.robot.profile.collision
+    thinnest = 2 * model.finger_tip_mm if model is not None else 0.0
+    if size < thinnest:
+        ck.err("E0312", "cubes are thinner than the fingers' tips", s.size.span,
+               f"{size:g} mm; the fingers' tips are {thinnest:g} mm high, and holding a cube at its middle they "
+               "would reach below it, into what it stands on",
+               help=f"use cubes of at least {thinnest:g} mm")
+        raise Abort
     ck.cube_size = size
 
 

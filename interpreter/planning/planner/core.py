@@ -67,7 +67,9 @@ class Segment:
     touching: frozenset = frozenset()  # objects the gripper means to touch here (collision exemptions)
     plate_angle_rad: float = 0.0  # the plate's turn while this segment runs
     carried_mm: float = 0.0  # the side of the cube in the gripper (0: none), an obstacle like any other
-    resting_on: frozenset = frozenset()  # objects the carried cube may touch here (the stack it leaves or lands on)
+    # what the cube in hand stands on (the stack it leaves or lands on, the plate), where the gripper works at it:
+    # the carried cube may touch it, and the fingers come near it (not into it: collisions.find_hits)
+    resting_on: frozenset = frozenset()
 
     @property
     def still(self) -> bool:
@@ -122,7 +124,7 @@ class PlanContext:
         self.pitch_scope_mm = None  # points one pitch setting must reach (a drawing's, a line's), for the help
         self.pitch_scope_words = "the drawing"
         self.carried_mm = 0.0  # the cube in the gripper, from its grip to its release
-        self.resting_on: frozenset = frozenset()  # what the carried cube may touch (while lifted or placed)
+        self.resting_on: frozenset = frozenset()  # what the cube in hand stands on, while it is taken or set down
 
     def pose(self) -> tuple:
         """The arm's state (joints, gripper, what it carries and with which force), to restore."""

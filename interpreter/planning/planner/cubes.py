@@ -282,20 +282,24 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     clear_joint_move(ctx, ctx.solve(pre_a, pitch_a, True, f"above the cube ({label})"), carry, f"above {label}")
     if held is not None:
         ctx.touching = ctx.touching | {held}
+    # from the approach to the lift, and from the place to the back-out, the fingers work at the cube's
+    # own level: they come near what it stands on, not into it (the margin does not apply there)
+    ctx.resting_on = beneath[0]
     ctx.straight(ga["approach"], pitch_a, lin, "approach")
     ctx.straight(ga["contact"], pitch_a, lin, "reach in", settle=True)
     ctx.current_force = ctx.op.force_percent
     ctx.grip(width - SQUEEZE_MM, ctx.op.force_percent, "grip the cube", expect_object_mm=width)
-    ctx.carried_mm, ctx.resting_on = width, beneath[0]
+    ctx.carried_mm = width
     ctx.straight(_highest_above(ctx, ga["lift"], pitch_a), pitch_a, lin, "lift")
     ctx.resting_on = frozenset()
     lift_b = _highest_above(ctx, gb["lift"], pitch_b)
     clear_joint_move(ctx, ctx.solve(lift_b, pitch_b, True, f"above the place ({label})"), carry, "carry")
     ctx.resting_on = beneath[1]
     ctx.straight(gb["contact"], pitch_b, lin, "place", settle=True)
-    ctx.carried_mm, ctx.resting_on = 0.0, frozenset()
+    ctx.carried_mm = 0.0
     ctx.grip(open_mm, ctx.op.force_percent, "release")
     ctx.straight(gb["approach"], pitch_b, lin, "back out")
+    ctx.resting_on = frozenset()
     ctx.straight(_highest_above(ctx, gb["pre"], pitch_b), pitch_b, lin, "retreat")
 
 
