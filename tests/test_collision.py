@@ -373,3 +373,26 @@ def test_a_collision_help_names_what_the_command_lets_the_program_change(monkeyp
     _, dry = _dry(STACK_IN_THE_WAY)
     helps = [d.help for d in dry.diagnostics if d.code == "E0408"]
     assert helps and all("`clearance`" in h and "elbow" not in h for h in helps)
+
+
+@pytest.mark.parametrize("obj, decl", [("plate", "plate center (230, 45, 30) radius 40 knob height 20"),
+                                       ("pen holder", "pen holder at (215, 25, 45)")])
+def test_paper_under_the_plate_or_the_holder_is_refused_and_the_help_says_how_far_to_draw(obj, decl):
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning import collisions
+
+    def scene_errors(shift_mm):
+        line = " -> ".join(f"({x}, {y - shift_mm:g})" for x, y in ((160, -40), (200, -40), (200, 0)))
+        holder = "" if obj == "pen holder" else "pen holder at (60, -160, 45)\n"
+        src = (f'robot "openmanipulator-x"\n{holder}{decl}\npaper at z 5 mm\npick pen\n'
+               f"draw on paper {{\n  line {line}\n}}\nreturn pen\n")
+        checked = check(parse(src, "p.arm").program)
+        assert checked.ok, checked.diagnostics
+        return collisions.declaration_diagnostics(checked.program)
+
+    found = scene_errors(0)
+    assert [d.message for d in found] == [f"the paper lies under the {obj}"]
+    assert found[0].span.line == (3 if obj == "pen holder" else 4)  # at the paper, the object related
+    far = int(re.search(r"draw at least (\d+) mm further", found[0].help).group(1))
+    assert scene_errors(far) == [] and scene_errors(far - 2)

@@ -189,3 +189,4 @@ class Scene:
     clearance_mm: float = 30.0
     collision_margin_mm: float | None = None  # None: the robot profile's
     pen_holder_span: Span | None = None  # where the holder is declared (for its diagnostics)
+    paper_span: Span | None = None  # where the paper is declared

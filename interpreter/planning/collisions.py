@@ -423,9 +423,38 @@ def _sweep_program(checked, plan: "Plan", s: "Samples", touched: np.ndarray | No
 
 def declaration_diagnostics(checked) -> list[Diagnostic]:
     """Scenes that cannot exist: spots whose cubes overlap, a spot on the robot's base, under the
-    plate or the paper; a pen holder on the base, on a spot's cubes or on the plate. Each is an
-    error at the (later) declaration."""
-    return _spot_diagnostics(checked) + _holder_diagnostics(checked) + _plate_diagnostics(checked)
+    plate or the paper; a pen holder on the base, on a spot's cubes or on the plate; the paper under
+    the plate or the holder. Each is an error at the (later) declaration (the paper's, for the paper)."""
+    return (_spot_diagnostics(checked) + _holder_diagnostics(checked) + _plate_diagnostics(checked)
+            + _paper_diagnostics(checked))
+
+
+def _paper_diagnostics(checked) -> list[Diagnostic]:
+    """The paper (where the program draws, ``paper_object``) under the plate or the pen holder:
+    both stand on the table, so no drawing can be made there."""
+    scene = checked.scene
+    paper = paper_object(checked)
+    if paper is None:
+        return []
+    center, half = np.asarray(paper.shape.center_mm[:2]), np.asarray(paper.shape.half_mm[:2])
+    span = scene.paper_span or checked.ops[0].span
+    out = []
+    others = [o for o in scene_objects(scene, {}, []) if o.key in (("holder",), ("plate",))]
+    for obj in others:
+        xy, radius = np.asarray(obj.shape.center_xy_mm), obj.shape.radius_mm
+        off = np.abs(xy - center) - half  # the disc's centre from the sheet's edges (signed: - inside)
+        gap = float(np.linalg.norm(np.maximum(off, 0.0))) if (off > 0).any() else float(off.max())
+        if gap >= radius:
+            continue
+        declared = scene.plate.span if obj.key == ("plate",) else scene.pen_holder_span
+        what = obj.words.removeprefix("the ")
+        out.append(error("E0313", f"the paper lies under {obj.words}", span,
+                         f"{obj.words} reaches {radius - gap:.0f} mm into the paper, which lies "
+                         f"{PAPER_BEYOND_DRAWING_MM:g} mm beyond what is drawn on it",
+                         help=f"draw at least {math.ceil(radius - gap + 1):.0f} mm further from the {what}, or "
+                              f"move the {what}",
+                         related=((declared, f"{obj.words} is here"),) if declared is not None else ()))
+    return out
 
 
 def _plate_diagnostics(checked) -> list[Diagnostic]:

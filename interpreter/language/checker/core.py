@@ -142,6 +142,7 @@ class Checker:
         self.pen_held_since: Span | None = None
         self.drawing: list | None = None  # the strokes of the `draw` being checked (its body, its calls)
         self.paper_z = None
+        self.paper_span = None
         self.plate = None
         self.scene_decls: dict[str, Span] = {}  # `cube size`, `pen holder`, `paper`, `plate`: where each is declared
         self.commands_seen = False
@@ -657,7 +658,8 @@ class Checker:
         return O.Scene(self.robot.name, self.cube_size, dict(self.spots),
                        {name: self.initial_counts.get(name, 0) for name in self.spots},
                        self.pen_holder, self.paper_z, self.plate,
-                       collision_margin_mm=self.settings["collision margin"], pen_holder_span=self.pen_holder_span)
+                       collision_margin_mm=self.settings["collision margin"], pen_holder_span=self.pen_holder_span,
+                       paper_span=self.paper_span)
 
 
 class Expansion(Exception):

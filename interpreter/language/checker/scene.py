@@ -76,6 +76,7 @@ def paper_decl(ck: Checker, s):
                help="the table is z 0: paper on the table is `paper at z 0 mm`, on a board the board's height")
         raise Abort
     ck.paper_z = z
+    ck.paper_span = s.span
 
 
 def plate_decl(ck: Checker, s):
