@@ -16,7 +16,7 @@ import numpy as np
 
 from armscript.robot import kinematics as kin
 from armscript.robot import rounding
-from armscript.robot.model import common_intervals, describe_status, format_intervals_deg, nearest_pitch_deg
+from armscript.robot.model import describe_status
 
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
@@ -24,6 +24,7 @@ from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for
+from .reach_help import motion_pitch_help
 from .sampler import Samples, sample
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
@@ -432,16 +433,8 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
                 "turn 180° at once: no pitch draws it; go round it through a point to one side of the axis, or go "
                 "there with a joint move (without `straight`)")
     rows = rows[np.linspace(0, rows.size - 1, min(rows.size, PITCH_HELP_POINTS)).astype(int)]
-    common = common_intervals(robot.pitch_intervals(s.target_mm[rows], elbow))
-    current = math.degrees(float(s.pitch_rad[row]))
-    best = nearest_pitch_deg(common, current)
-    if best is not None:
-        return f"set {setting} to {best:g}°: it reaches every point of this motion ({format_intervals_deg(common)} do)"
-    here = robot.pitch_intervals(s.target_mm[row][None, :], elbow)[0]
-    if here:
-        return (f"no single pitch reaches every point of this motion; at that point it must be "
-                f"{format_intervals_deg(here)} ({setting}); or keep the path nearer the robot")
-    return "no pitch reaches that point: keep the path nearer the robot"
+    return motion_pitch_help(robot, s.target_mm[rows], s.target_mm[row], elbow, math.degrees(float(s.pitch_rad[row])),
+                             setting, "this motion")
 
 
 BASE_AXIS_MM = 10.0  # a Cartesian path this near the base's axis, across it, turns the base half a turn

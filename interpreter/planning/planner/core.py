@@ -20,12 +20,13 @@ import numpy as np
 
 from armscript.robot import kinematics as kin
 from armscript.robot.model import (
-    base_direction_help, common_intervals, format_intervals_deg, inner_intervals, nearest_pitch_deg,
+    base_direction_help, format_intervals_deg, inner_intervals, nearest_pitch_deg,
 )
 
 from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
 from ...wording import counted
+from ..reach_help import motion_pitch_help, move_into_reach_words
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -199,25 +200,31 @@ class PlanContext:
     def _unreachable(self, point, pitch, elbow, what, intervals, reason=None) -> None:
         x, y, z = point
         where = f"({x:.0f}, {y:.0f}, {z:.0f}) mm"
-        if intervals:
-            setting = self.pitch_setting()
-            preferred = math.degrees(pitch) if pitch is not None else -90.0
-            best = nearest_pitch_deg(intervals, preferred)
-            scope, common = "there", intervals
-            if self.pitch_scope_mm is not None and len(self.pitch_scope_mm):
-                whole = common_intervals([intervals] + self.robot.pitch_intervals(self.pitch_scope_mm, elbow))
-                whole_best = nearest_pitch_deg(whole, preferred)
-                if whole_best is not None:
-                    scope, common, best = f"every point of {self.pitch_scope_words}", whole, whole_best
-            help = (f"set {setting} to {best:g}°: it reaches {scope} ({format_intervals_deg(common)} do)"
-                    if setting and best is not None else f"reachable there with pitch {format_intervals_deg(intervals)}")
-        elif base_direction_help(self.robot, point):
+        setting = self.pitch_setting()
+        preferred = math.degrees(pitch) if pitch is not None else -90.0
+        scope = self.pitch_scope_mm is not None and len(self.pitch_scope_mm) and setting
+        if base_direction_help(self.robot, point):
             help = base_direction_help(self.robot, point)
+        elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
+            help = motion_pitch_help(self.robot, self.pitch_scope_mm, point, elbow, preferred, setting,
+                                     self.pitch_scope_words)
+        elif intervals:
+            best = nearest_pitch_deg(intervals, preferred)
+            other = "down" if elbow == "up" else "up"
+            alt = self.robot.pitch_intervals(point[None, :], other)[0] if best is None and setting else []
+            alt_best = nearest_pitch_deg(alt, preferred)
+            if setting and best is not None:
+                help = f"set {setting} to {best:g}°: it reaches there ({format_intervals_deg(intervals)} do)"
+            elif alt_best is not None:  # this elbow reaches it at no whole degree: the other does
+                help = (f"use `elbow {other}` and set {setting} to {alt_best:g}°: it reaches there "
+                        f"({format_intervals_deg(alt)} do)")
+            else:
+                help = f"reachable there with pitch {format_intervals_deg(intervals)}"
         else:
             other = "down" if elbow == "up" else "up"
             alt = self.robot.pitch_intervals(point[None, :], other)[0]
             help = (f"reachable with elbow {other} and pitch {format_intervals_deg(alt)}" if alt
-                    else "no pitch and no elbow reaches it: move it closer to the robot")
+                    else f"no pitch and no elbow reaches it: {move_into_reach_words(self.robot, point)}")
         label = reason or f"no pitch reaches {where}"
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
 

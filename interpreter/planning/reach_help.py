@@ -1,0 +1,68 @@
+"""What to change when a motion is out of reach (E0401's help), tried before it is said: one
+pitch that reaches every point of the motion with the elbow asked, else with the other elbow;
+else what the failing point needs; and, where no pitch and no elbow reach the point, how far to
+move it, nearer to or further from the robot.
+
+Points are mm; pitches are degrees, as the language writes them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from armscript.robot.model import common_intervals, format_intervals_deg, nearest_pitch_deg
+
+#: radial steps (mm) a point out of every pitch's and elbow's reach is moved by to find where it is reached
+MOVE_STEP_MM = 5.0
+MOVE_MOST_MM = 300.0
+
+
+def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: float, setting: str,
+                      words: str) -> str:
+    """The help for a motion along ``points_mm`` (K, 3) held at one pitch, that fails at
+    ``failing_mm`` (3,) with ``elbow`` ("up"/"down"): the pitch nearest ``preferred_deg`` named
+    by ``setting`` (how the help names what sets the pitch), then the other elbow's, then the
+    failing point's own pitches or how far to move it. ``words`` names the motion ("the line")."""
+    points = np.atleast_2d(np.asarray(points_mm, dtype=float))
+    failing = np.asarray(failing_mm, dtype=float)
+    other = "down" if elbow == "up" else "up"
+    for which in (elbow, other):
+        common = common_intervals(robot.pitch_intervals(np.vstack([points, failing]), which))
+        best = nearest_pitch_deg(common, preferred_deg)
+        if best is not None:
+            change = f"set {setting} to {best:g}°" if which == elbow else \
+                f"use `elbow {which}` and set {setting} to {best:g}°"
+            return f"{change}: it reaches every point of {words} ({format_intervals_deg(common)} do)"
+    where = "({:.0f}, {:.0f}, {:.0f}) mm".format(*failing)
+    for which in (elbow, other):
+        here = robot.pitch_intervals(failing[None, :], which)[0]
+        if here:
+            elbow_words = "" if which == elbow else f" with `elbow {which}`"
+            return (f"no single pitch reaches every point of {words}: at {where} it must be "
+                    f"{format_intervals_deg(here)}{elbow_words}; split it there, or keep it nearer the middle of "
+                    "the arm's reach (`arm reach` shows where each pitch reaches)")
+    return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
+
+
+def move_into_reach_words(robot, point_mm) -> str:
+    """How far to move ``point_mm`` (3,) along its line from the base axis until some pitch with
+    either elbow reaches it: 'move it 35 mm nearer the robot' / '... further from ...'; the nearer
+    way when both are as far."""
+    p = np.asarray(point_mm, dtype=float)
+    r = math.hypot(p[0], p[1])
+    if r < 1e-9:
+        return "move it away from the base axis"
+    steps = np.arange(MOVE_STEP_MM, MOVE_MOST_MM + MOVE_STEP_MM / 2, MOVE_STEP_MM)
+    signed = np.stack([-steps, steps], axis=1).ravel()  # nearer 5, further 5, nearer 10, ...
+    signed = signed[r + signed > 0]
+    scale = (r + signed) / r
+    candidates = np.column_stack([p[0] * scale, p[1] * scale, np.full(signed.size, p[2])])
+    reached = np.zeros(signed.size, dtype=bool)
+    for elbow in ("up", "down"):
+        reached |= np.array([bool(iv) for iv in robot.pitch_intervals(candidates, elbow)])
+    if not reached.any():
+        return "change its height: no point along its line from the robot is in reach"
+    step = float(signed[int(np.argmax(reached))])
+    return f"move it {abs(step):g} mm {'nearer' if step < 0 else 'further from'} the robot, or change its height"

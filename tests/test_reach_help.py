@@ -1,0 +1,67 @@
+"""E0401's help is tried before it is said: the pitch and elbow it names reach every point of
+the motion, and the distance it names brings a point out of every pitch's reach into it."""
+
+import re
+
+import numpy as np
+import pytest
+
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning.dryrun import dry_run
+from armscript.interpreter.planning.reach_help import move_into_reach_words
+from armscript.robot import load_robot
+
+ROBOT = load_robot()
+HEAD = 'robot "openmanipulator-x"\n'
+
+
+def errors(body):
+    checked = check(parse(HEAD + body, "r.arm").program)
+    assert checked.ok, checked.diagnostics
+    return [d for d in dry_run(checked.program).diagnostics if d.is_error]
+
+
+@pytest.mark.parametrize("command", [
+    "line (173, 149, 155) -> (187, -157, 130) elbow down",  # only elbow up has one pitch for all of it
+    "arc center (236, -154, 89) radius 48 from 0 deg to -333 deg elbow down",
+    "line (275, -193, 109) -> (298, -44, 242) elbow down",
+])
+def test_a_line_or_arc_out_of_reach_is_told_the_elbow_and_pitch_that_reach_all_of_it(command):
+    found = errors(command + "\n")
+    assert found and found[0].code == "E0401"
+    m = re.search(r"use `elbow (up|down)` and set `pitch` \(on the command or in `settings`\) to (-?\d+)°: it "
+                  r"reaches every point of the (line|arc)", found[0].help)
+    assert m, found[0].help  # before: the start's own pitches, which then failed along the line
+    fixed = command.replace("elbow down", f"elbow {m.group(1)} pitch {m.group(2)} deg")
+    assert [d.code for d in errors(fixed + "\n")] == []
+
+
+def test_with_no_one_pitch_for_a_line_the_help_says_so_and_where():
+    found = errors("line (157, -138, 67) -> (260, -159, 288) pitch 17 deg\n")
+    assert found and found[0].code == "E0401"
+    assert found[0].help.startswith("no single pitch reaches every point of the line: at (")
+    assert "split it there" in found[0].help
+
+
+@pytest.mark.parametrize("point, way", [((400.0, 0.0, 100.0), "nearer"), ((300.0, 250.0, 60.0), "nearer"),
+                                        ((0.0, -420.0, 250.0), "nearer")])
+def test_a_point_no_pitch_reaches_is_told_how_far_to_move_and_that_far_reaches_it(point, way):
+    words = move_into_reach_words(ROBOT, point)
+    m = re.match(r"move it (\d+) mm (nearer|further from) the robot", words)
+    assert m and m.group(2) == way, words
+    step = float(m.group(1)) * (-1 if way == "nearer" else 1)
+    p = np.asarray(point)
+    r = np.hypot(p[0], p[1])
+
+    def reached(d):
+        q = np.array([p[0] * (r + d) / r, p[1] * (r + d) / r, p[2]])
+        return any(ROBOT.pitch_intervals(q[None, :], e)[0] for e in ("up", "down"))
+
+    assert not reached(0.0) and reached(step) and not reached(step - np.sign(step) * 5.0)
+
+
+def test_a_move_target_no_pitch_reaches_names_the_distance():
+    found = errors("move to (400, 0, 100)\n")
+    assert found[0].code == "E0401"
+    assert "no pitch and no elbow reaches it: move it 25 mm nearer the robot" in found[0].help
