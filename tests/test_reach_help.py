@@ -65,3 +65,23 @@ def test_a_move_target_no_pitch_reaches_names_the_distance():
     found = errors("move to (400, 0, 100)\n")
     assert found[0].code == "E0401"
     assert "no pitch and no elbow reaches it: move it 25 mm nearer the robot" in found[0].help
+
+
+def test_a_named_pitch_keeps_room_inside_what_reaches():
+    # on an interval's edge a joint meets its limit: the target is reached, and the path to it by a
+    # hair not (found applying the help: "set `pitch` to 0°" of -105°…0° failed half way there)
+    rng = np.random.default_rng(7)
+    told = 0
+    for x, y, z in rng.uniform((60, -300, 0), (320, 300, 320), size=(80, 3)).round():
+        found = errors(f"move to ({x:g}, {y:g}, {z:g}) pitch -90 deg\n")
+        m = found and re.search(r"to (-?\d+)°: it reaches there \((.*) do\)", found[0].help or "")
+        if not m:
+            continue
+        pitch = float(m.group(1))
+        for part in m.group(2).split(", "):
+            lo, _, hi = part.replace("°", "").partition("…")
+            lo, hi = float(lo), float(hi or lo)
+            if lo <= pitch <= hi and hi - lo > 4:
+                assert lo + 2 <= pitch <= hi - 2, (x, y, z, found[0].help)
+                told += 1
+    assert told >= 5

@@ -12,8 +12,11 @@ import math
 
 import numpy as np
 
-from armscript.robot.model import common_intervals, format_intervals_deg, nearest_pitch_deg
+from armscript.robot.model import common_intervals, format_intervals_deg, inner_intervals, nearest_pitch_deg
 
+#: the pitch a help names keeps this far inside the reachable interval's edge where it can (an edge is
+#: where a joint meets its limit: a pitch on it reaches the point, and nothing a hair beyond it)
+HELP_PITCH_ROOM_DEG = 2.0
 #: radial steps (mm) a point out of every pitch's and elbow's reach is moved by to find where it is reached
 MOVE_STEP_MM = 5.0
 MOVE_MOST_MM = 300.0
@@ -24,13 +27,14 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
     """The help for a motion along ``points_mm`` (K, 3) held at one pitch, that fails at
     ``failing_mm`` (3,) with ``elbow`` ("up"/"down"): the pitch nearest ``preferred_deg`` named
     by ``setting`` (how the help names what sets the pitch), then the other elbow's, then the
-    failing point's own pitches or how far to move it. ``words`` names the motion ("the line")."""
+    failing point's own pitches or how far to move it. ``words`` names the motion ("the line").
+    The pitch named keeps HELP_PITCH_ROOM_DEG inside the edge of what reaches, where it can."""
     points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     failing = np.asarray(failing_mm, dtype=float)
     other = "down" if elbow == "up" else "up"
     for which in (elbow, other):
         common = common_intervals(robot.pitch_intervals(np.vstack([points, failing]), which))
-        best = nearest_pitch_deg(common, preferred_deg)
+        best = nearest_pitch_deg(inner_intervals(common, HELP_PITCH_ROOM_DEG), preferred_deg)
         if best is not None:
             change = f"set {setting} to {best:g}°" if which == elbow else \
                 f"use `elbow {which}` and set {setting} to {best:g}°"

@@ -26,7 +26,7 @@ from armscript.robot.model import (
 from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
 from ...wording import counted
-from ..reach_help import motion_pitch_help, move_into_reach_words
+from ..reach_help import HELP_PITCH_ROOM_DEG, motion_pitch_help, move_into_reach_words
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -209,10 +209,10 @@ class PlanContext:
             help = motion_pitch_help(self.robot, self.pitch_scope_mm, point, elbow, preferred, setting,
                                      self.pitch_scope_words)
         elif intervals:
-            best = nearest_pitch_deg(intervals, preferred)
+            best = nearest_pitch_deg(inner_intervals(intervals, HELP_PITCH_ROOM_DEG), preferred)
             other = "down" if elbow == "up" else "up"
             alt = self.robot.pitch_intervals(point[None, :], other)[0] if best is None and setting else []
-            alt_best = nearest_pitch_deg(alt, preferred)
+            alt_best = nearest_pitch_deg(inner_intervals(alt, HELP_PITCH_ROOM_DEG), preferred)
             if setting and best is not None:
                 help = f"set {setting} to {best:g}°: it reaches there ({format_intervals_deg(intervals)} do)"
             elif alt_best is not None:  # this elbow reaches it at no whole degree: the other does
