@@ -21,7 +21,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0011": ("expected the end of the statement", "Two statements on one line need a `;` between them."),
     "E0012": ("block is not closed", "A `{` without its `}`, or the file ends inside a block."),
     "E0013": ("expected a block", "`repeat`, `draw`, `settings` and `task` take their statements in `{ }`."),
-    "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile`, `straight` and, on a line, `blend`."),
+    "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile`, `straight` and, on a "
+              "line, `blend`; `grip`, `wait`, `pick pen` and `return pen` take none (a grip takes only `force`)."),
     "E0015": ("expected `->`", "`move cube A -> B` and `line P -> Q` join their ends with `->`."),
     "E0016": ("expected a unit or an operator", "After a number: a unit (mm, deg, s, mm/s, %, ...) or an operator."),
     "E0017": ("expected what to grip", "`grip open`, `grip close`, `grip 20 mm` or `grip 60 %`."),

@@ -122,6 +122,34 @@ def misspelled_statement(source: SourceFile, offset: int) -> Diagnostic | None:
                  "no statement starts with this word", help=f"did you mean `{close}`?", replacement=close)
 
 
+#: the motion options' first words (grammar/arm.lark, _motion_option)
+MOTION_OPTION_WORDS = ("pitch", "elbow", "in", "at", "profile", "straight", "blend")
+#: the commands that take no motion option, and why (what sets their time and way instead)
+_NO_OPTIONS = {
+    "grip": "a grip takes the gripper's own time (`move_time_s` in the robot profile); it takes only "
+            "`force`, as in `grip close force 30 %`",
+    "wait": "`wait T` is its own time, and the arm stands still",
+    "pick": "the pen is taken at the `pen pitch` setting, at the planner's own speed for the pen",
+    "return": "the pen is returned at the `pen pitch` setting, at the planner's own speed for the pen",
+}
+
+
+def option_without_a_motion(source: SourceFile, offset: int, word: str) -> Diagnostic | None:
+    """A motion option (``word``, at ``offset``) on a command that takes none: `grip open in 1 s`,
+    `pick pen straight`."""
+    if word not in MOTION_OPTION_WORDS:
+        return None
+    text = code_only(source.text)
+    line_start = text.rfind("\n", 0, offset) + 1
+    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    m = _FIRST_WORD.match(text, start)
+    if not m or m.group(1) not in _NO_OPTIONS:
+        return None
+    command = {"pick": "pick pen", "return": "return pen"}.get(m.group(1), m.group(1))
+    return error("E0014", f"`{command}` takes no motion option", source.span(offset, offset + len(word)),
+                 f"`{word}` is an option of a motion", help=f"remove it: {_NO_OPTIONS[m.group(1)]}")
+
+
 def foreign_comment(source: SourceFile, offset: int) -> Diagnostic | None:
     """`//` or `/*` where the error is: comments start with `#`."""
     text = source.text
