@@ -241,3 +241,15 @@ def test_an_absurd_value_is_told_without_an_exponent():
     src = 'robot "openmanipulator-x"\nsettings {\n  joint speed 100000 deg/s\n}\n'
     (d,) = check(parse(src, "t.arm").program).diagnostics
     assert d.code == "E0205" and d.label.startswith("100,000 deg/s") and "e+" not in d.label
+
+
+def test_a_more_time_help_after_a_failing_command_is_tried_from_where_the_dry_run_starts_it():
+    # the failing cube move is left out of the dry run (the arm stays at home), so the straight move
+    # starts from home; its time was tried from after the cube move, where 0.4 s works, and failed
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot c at (150, 100)\n'
+           'place 3 cubes at a\nhome in 0.5 s\nmove cube a -> c flip away in 4 s\n'
+           'move to (213, 76, 32) straight in 0.2 s\n')
+    found = {d.span.line: d for d in errors(src)}
+    assert found[7].code == "E0406" and found[8].code == "E0406"
+    fixed = src.replace("straight in 0.2 s", f"straight in {told_time(found[8])} s")
+    assert 8 not in {d.span.line for d in errors(fixed)}

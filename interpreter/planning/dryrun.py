@@ -102,7 +102,7 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
         skip |= {new[0]}
         again = plan(checked, skip)
         plan_diags = again.diagnostics
-        current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot))
+        current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot), skip)
                    if _op_of(by_span, d) not in skip]
     diags = list(plan_diags) + scene + final + current
     failed = _failed_ops(by_span, diags)
@@ -117,8 +117,9 @@ TIME_HELP_MARGIN = 1.05  # a "more time" help's share over the time the peak sca
 MAX_RECHECK_PASSES = 8  # failing commands left out one by one; past this many, later errors are reported as found
 
 
-def _sample_diagnostics(checked, p: Plan, s: Samples) -> list[Diagnostic]:
-    return _check_samples(p, s, checked.robot, checked) + collisions.check_collisions(checked, p, s)
+def _sample_diagnostics(checked, p: Plan, s: Samples, skip: frozenset = frozenset()) -> list[Diagnostic]:
+    """The samples' errors of plan ``p`` (planned with the ops ``skip`` left out)."""
+    return _check_samples(p, s, checked.robot, checked, skip) + collisions.check_collisions(checked, p, s)
 
 
 TIME_HELP_TRIES = 3  # times a "more time" help's `in T` is tried on the command before it is given
@@ -127,14 +128,15 @@ _WHOLE_TIME_OPS = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.LineOp, O.ArcO
 _OWN_TIME_OPS = (O.MoveToOp, O.MoveByOp, O.HomeOp)  # `in T`: its one motion
 
 
-def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0) -> float:
+def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, skip: frozenset = frozenset()) -> float:
     """The `in T` (s) to tell for command ``op_index`` of ``checked``, too fast or too sudden as it
     is (taking ``now_s``): ``need_s``, the estimate, tried by planning the program up to that
     command with it (10 % more each time it still fails, ``TIME_HELP_TRIES`` times at most), so
     that following the help makes the command check; an estimate that passes with room to spare
     (a motion squeezed into a few periods overestimates by far) is then narrowed between ``now_s``
-    and it, ``TIME_SHRINK_TRIES`` plans at most. A command whose `in T` is not its own alone (a
-    stroke in a drawing) keeps the estimate."""
+    and it, ``TIME_SHRINK_TRIES`` plans at most. The commands before it in ``skip`` (failing ones the
+    dry run leaves out) are left out of the trial too: the arm starts it from where the dry run
+    does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -152,7 +154,7 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0) ->
         before = [dataclasses.replace(o, motion=dataclasses.replace(o.motion, command_s=t))
                   if stack is not None and getattr(o, "stack", None) == stack else o for o in checked.ops[:op_index]]
         trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed)])
-        p = plan(trial)
+        p = plan(trial, frozenset(k for k in skip if k < op_index))
         by_span = op_index_by_span(trial.ops)
         return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
                     if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
@@ -190,7 +192,7 @@ def _failed_ops(by_span: dict, diags) -> frozenset:
 
 
 # -- the checks ------------------------------------------------------------------------------------
-def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]:
+def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = frozenset()) -> list[Diagnostic]:
     """The kinematic checks of every sample. With ``checked`` (the program), a "more time" help is
     tried on the command before it is given (``_verified_time``)."""
     out: list[Diagnostic] = []
@@ -340,7 +342,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None) -> list[Diagnostic]
         row, message, label, need, help, worst = first
         if checked is not None and worst < len(checked.ops):
             now = sum(g.duration_s for g in p.segments if g.op_index == worst)
-            tried = _verified_time(checked, worst, need, now)
+            tried = _verified_time(checked, worst, need, now, skip)
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
             stack = getattr(p.ops[worst], "stack", None)
             shares = 1 if stack is None else len(stacks[stack])
