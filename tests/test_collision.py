@@ -396,3 +396,14 @@ def test_paper_under_the_plate_or_the_holder_is_refused_and_the_help_says_how_fa
     assert found[0].span.line == (3 if obj == "pen holder" else 4)  # at the paper, the object related
     far = int(re.search(r"draw at least (\d+) mm further", found[0].help).group(1))
     assert scene_errors(far) == [] and scene_errors(far - 2)
+
+
+def test_the_way_to_a_stroke_goes_round_a_stack_in_its_way():
+    # from the pen holder to the first stroke the pen passes a stack three cubes high: the travel
+    # detours over it like the planner's other travel (it went into the stack, E0408 at the line)
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+           'pen holder at (60, -160, 45)\npaper at z 10 mm\npick pen\ndraw on paper {\n'
+           '  line (160, -30) -> (220, -30) -> (220, 30)\n}\nreturn pen\n')
+    _, dry = _dry(src)
+    assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
+    assert "to the next stroke (detour)" in [s.label for s in dry.plan.segments]

@@ -93,8 +93,8 @@ def draw(ctx: PlanContext, op: O.DrawOp):
                 # the rest of the arm (and as on the way back to the holder): only the pen's own
                 # ups and downs and the strokes touch it
                 ctx.touching = frozenset()
-                ctx.joint_move(ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
-                               "to the next stroke")
+                clear_joint_move(ctx, ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
+                                 "to the next stroke")  # round a stack in the way, as other task travel
                 ctx.touching = frozenset({("paper",)})
                 ctx.straight(start, pitch, pen, "pen down", settle=True)
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
