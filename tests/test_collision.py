@@ -407,3 +407,16 @@ def test_the_way_to_a_stroke_goes_round_a_stack_in_its_way():
     _, dry = _dry(src)
     assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
     assert "to the next stroke (detour)" in [s.label for s in dry.plan.segments]
+
+
+def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_the_clearance():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot b at (140, 160)\n'
+           'spot c at (150, 100)\nplace 2 cubes at a\nplace cube at c\nmove cube a -> b flip toward\n')
+    _, dry = _dry(src)
+    (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
+    assert "back out" in hit.notes[0]  # the fingers leave the flipped cube sideways, past the stack at c
+    assert "clearance" in hit.help and "does not lift them" in hit.help and "spot `c` further" in hit.help
+    assert "without a flip" in hit.help
+    assert _dry(src.replace(" flip toward", ""))[1].ok  # as the help says
+    assert _dry(src.replace("spot c at (150, 100)", "spot c at (170, 80)"))[1].ok
+

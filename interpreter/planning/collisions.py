@@ -356,7 +356,8 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
                 higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
-                             help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row]),
+                             help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row],
+                                             seg.label),
                              notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
@@ -369,11 +370,20 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
 _TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
 
 
-def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float) -> str:
-    """What to change when the arm comes too near an object during ``op``: what that command
-    lets the program choose (a task's `clearance`, the pen's lift, a motion's own target, pitch
-    and elbow)."""
+#: a cube move's segments at the cube's own level, which `clearance` does not lift
+_AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "back out")
+
+
+def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "") -> str:
+    """What to change when the arm comes too near an object during ``op`` (in its segment
+    ``label``): what that command lets the program choose (a task's `clearance`, the pen's lift,
+    a motion's own target, pitch and elbow, the spots of a cube's neighbours)."""
     first = "or a `move to` a point clear of it first"
+    if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE and hit.words.startswith("the stack"):
+        flip = ", or move it without a flip (a flip grips the cube from the side)" if op.flip_rad else ""
+        where = "where the cube is set down" if label in ("place", "release", "back out") else "where it is taken"
+        return (f"the fingers are at the cube's own level here, where `clearance` does not lift them: put spot "
+                f"`{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
     if isinstance(op, _TASKS_WITH_CLEARANCE):
         return f"give it more room: a higher `clearance`, {first}"
     if isinstance(op, (O.DrawOp, O.ReturnPenOp, O.PickPenOp)):
