@@ -420,3 +420,44 @@ def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_t
     assert _dry(src.replace(" flip toward", ""))[1].ok  # as the help says
     assert _dry(src.replace("spot c at (150, 100)", "spot c at (170, 80)"))[1].ok
 
+
+
+PLATE_WITH_A_CUBE = '''robot "openmanipulator-x"
+cube size 20 mm
+plate center (240, -12, 43) radius 82 knob height 10
+spot off at (247, -52, 43)
+place cube at off
+rotate_plate by -270 deg
+rotate_plate by -90 deg
+'''
+
+
+def test_cubes_on_the_plate_are_checked_where_its_turns_took_them():
+    # after a quarter turn the cube on `off` is a quarter turn round the centre: the fingers opening
+    # at the knob went "into" it at its spot, where it no longer stands (and would miss it where it is)
+    checked, dry = _dry(PLATE_WITH_A_CUBE)
+    assert dry.ok, [(d.message, d.label) for d in dry.diagnostics if d.is_error]
+    turns = {round(math.degrees(t)) for s in dry.plan.segments for t in s.spot_turns.values()}
+    assert {abs(t) if abs(t) == 180 else t for t in turns} == {-90, 180, 90}  # three drags of -90°: -270° is +90°; -90° more brings it back
+    assert dry.plan.segments[-1].spot_turns == {}
+    cube_boxes = [o for o in collisions_program_objects(checked, dry.plan) if o.key == ("cube", "off", 0)]
+    centres = {tuple(np.round(o.shape.center_mm[:2])) for o in cube_boxes}
+    assert {(247.0, -52.0), (280.0, -5.0)} <= centres  # at the spot, and a quarter turn on: (240+40, -12+7)
+    # the fingers at the knob, 10 mm high, are 1 mm above the plate: near it, as at a cube's level
+    assert any(s.resting_on == frozenset({("plate",)}) for s in dry.plan.segments if s.label == "grip the knob")
+
+
+def collisions_program_objects(checked, plan):
+    from armscript.interpreter.planning import collisions
+
+    return collisions.program_objects(checked, plan)
+
+
+def test_a_cube_near_the_knob_is_told_to_stand_nearer_the_plates_centre():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nplate center (228, -77, 23) radius 59 knob height 25\n'
+           'spot off at (200, -53, 23)\nplace cube at off\nrotate_plate by 45 deg\nrotate_plate by -90 deg\n')
+    _, dry = _dry(src)
+    hits = [d for d in dry.diagnostics if d.code == "E0408"]
+    assert hits and all("knob" in d.notes[0] for d in hits)
+    assert all("nearer its centre" in d.help and "`clearance` does not lift them" in d.help for d in hits)
+    assert _dry(src.replace("spot off at (200, -53, 23)", "spot off at (228, -77, 23)"))[1].ok  # at the centre

@@ -223,3 +223,15 @@ def test_the_views_deviation_is_the_runs_own_measure(tmp_path):
     t = tl.compile_timeline(checked.program, dry)
     sent = tool_deviation_mm(robot, read[own], pos[own], t.ticks, np.rint(t.t_s / robot.profile.control_period_s))
     assert np.allclose(dev, sent, atol=1e-9)
+
+
+def test_a_cube_on_the_plate_is_shown_where_the_turn_took_it(tmp_path):
+    prog = tmp_path / "turn.arm"
+    prog.write_text('robot "openmanipulator-x"\ncube size 20 mm\nplate center (240, -12, 43) radius 82 knob height 10\n'
+                    'spot off at (247, -52, 43)\nplace cube at off\nrotate_plate by 90 deg\n')
+    checked, dry = build(str(prog))
+    data = web.page_data(checked, dry, "turn.arm")
+    frames = data["frames"]
+    shown = [data["worlds"][w]["box"] for w in (frames["world"][0], frames["world"][-1])]
+    assert [[round(v) for v in box[:2]] for box in shown[0]] == [[247, -52]]
+    assert [[round(v) for v in box[:2]] for box in shown[-1]] == [[280, -5]]  # a quarter turn round the centre

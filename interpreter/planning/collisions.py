@@ -46,19 +46,24 @@ class SceneObject:
     key: tuple  # ("cube", spot, level) | ("holder",) | ("plate",) | ("knob", angle)
     shape: object  # collision.Box | collision.Cylinder
     words: str  # how a diagnostic names it
+    turn_rad: float = 0.0  # a cube on the plate: where the plate's turn since it was put there took it
 
 
-def scene_objects(scene, stacks: dict, plate_angles) -> list[SceneObject]:
+def scene_objects(scene, stacks: dict, plate_angles, spot_turns: dict | None = None) -> list[SceneObject]:
     """The scene's obstacles: ``stacks[name]`` cubes at each spot (the most it ever holds), the
-    pen holder, the plate and its knob at each of ``plate_angles`` (rad)."""
+    pen holder, the plate and its knob at each of ``plate_angles`` (rad). The cubes of a spot on
+    the plate, off its centre, stand where the plate took them as well: one set for each of the
+    turns ``spot_turns[name]`` (rad) since they were put there."""
     size = scene.cube_size_mm
     out = []
+    spot_turns = spot_turns or {}
     for name, spot in scene.spots.items():
-        x, y, z = spot.position_mm
-        yaw = math.atan2(y, x)
-        for level in range(stacks.get(name, 0)):
-            box = col.Box(f"cube {name}{level}", (x, y, z + level * size + size / 2), (size / 2,) * 3, yaw)
-            out.append(SceneObject(("cube", name, level), box, f"the stack at {name}"))
+        for turn in sorted({0.0} | set(spot_turns.get(name, ()))):
+            x, y, z = _turned(scene, spot.position_mm, turn)
+            yaw = math.atan2(y, x)
+            for level in range(stacks.get(name, 0)):
+                box = col.Box(f"cube {name}{level}", (x, y, z + level * size + size / 2), (size / 2,) * 3, yaw)
+                out.append(SceneObject(("cube", name, level), box, f"the stack at {name}", turn))
     if scene.pen_holder_mm is not None:
         hx, hy, hz = scene.pen_holder_mm
         top = max(1.0, hz - HOLDER_BELOW_GRIP_MM)
@@ -73,6 +78,16 @@ def scene_objects(scene, stacks: dict, plate_angles) -> list[SceneObject]:
                                 (c[2], c[2] + k))
             out.append(SceneObject(("knob", angle), knob, "the plate's knob"))
     return out
+
+
+def _turned(scene, point_mm, turn_rad: float) -> tuple:
+    """``point_mm`` turned by ``turn_rad`` about the plate's centre (as it is without a turn)."""
+    if not turn_rad:
+        return tuple(point_mm)
+    c = scene.plate.center_mm
+    dx, dy = point_mm[0] - c[0], point_mm[1] - c[1]
+    cos, sin = math.cos(turn_rad), math.sin(turn_rad)
+    return (c[0] + cos * dx - sin * dy, c[1] + sin * dx + cos * dy, point_mm[2])
 
 
 PAPER_BEYOND_DRAWING_MM = 20.0  # the paper reaches at least this far beyond what is drawn on it
@@ -102,8 +117,13 @@ def program_objects(checked, plan: "Plan") -> list[SceneObject]:
     scene = checked.scene
     most = {name: max([s.stacks.get(name, 0) for s in plan.segments] + [scene.initial_stacks.get(name, 0)])
             for name in scene.spots}
+    turns: dict[str, set] = {}
+    for s in plan.segments:
+        for name, turn in s.spot_turns.items():
+            turns.setdefault(name, set()).add(turn)
     paper = paper_object(checked)
-    return scene_objects(scene, most, {s.plate_angle_rad for s in plan.segments}) + ([paper] if paper else [])
+    return (scene_objects(scene, most, {s.plate_angle_rad for s in plan.segments}, turns)
+            + ([paper] if paper else []))
 
 
 def _active(obj: SceneObject, seg) -> bool:
@@ -111,7 +131,8 @@ def _active(obj: SceneObject, seg) -> bool:
     kind = obj.key[0]
     if kind == "cube":
         _, name, level = obj.key
-        return seg.stacks.get(name, 0) > level and obj.key not in seg.touching
+        return (seg.stacks.get(name, 0) > level and obj.key not in seg.touching
+                and obj.turn_rad == seg.spot_turns.get(name, 0.0))
     if kind == "knob":
         return obj.key[1] == seg.plate_angle_rad and ("knob",) not in seg.touching
     return obj.key not in seg.touching
@@ -384,6 +405,10 @@ def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label:
         where = "where the cube is set down" if label in ("place", "release", "back out") else "where it is taken"
         return (f"the fingers are at the cube's own level here, where `clearance` does not lift them: put spot "
                 f"`{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
+    at_the_knob = "knob" in label and "above" not in label
+    if isinstance(op, O.RotatePlateOp) and at_the_knob and hit.words.startswith("the stack"):
+        return ("the fingers open round the knob at the plate's edge, where `clearance` does not lift them: keep "
+                "the cubes on the plate nearer its centre, or further from the knob")
     if isinstance(op, _TASKS_WITH_CLEARANCE):
         return f"give it more room: a higher `clearance`, {first}"
     if isinstance(op, (O.DrawOp, O.ReturnPenOp, O.PickPenOp)):

@@ -39,6 +39,7 @@ class JogWorld:
     plate_angle_rad: float = 0.0
     carried_mm: float = 0.0
     resting_on: tuple = ()
+    spot_turns: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

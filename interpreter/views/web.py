@@ -131,11 +131,13 @@ def page_data(checked, dry, title: str, every_s: float | None = None, log=None, 
         seg = segs[si] if si >= 0 else None
         stacks = seg.stacks if seg is not None else scene.initial_stacks
         angle = seg.plate_angle_rad if seg is not None else 0.0
+        turns = seg.spot_turns if seg is not None else {}  # the cubes the plate took round with it
         gone, put = moved[si] if si >= 0 else (frozenset(), None)
-        key = (tuple(sorted(stacks.items())), angle, gone, put)
+        key = (tuple(sorted(stacks.items())), angle, tuple(sorted(turns.items())), gone, put)
         if key not in world_index:
-            objs = [o for o in C.scene_objects(scene, dict(stacks), [angle])
-                    if (o.key[0] == "cube" and o.key not in gone) or (o.key[0] == "knob" and o.key[1] == angle)]
+            objs = [o for o in C.scene_objects(scene, dict(stacks), [angle], {n: {t} for n, t in turns.items()})
+                    if (o.key[0] == "cube" and o.key not in gone and o.turn_rad == turns.get(o.key[1], 0.0))
+                    or (o.key[0] == "knob" and o.key[1] == angle)]
             world = _objects(objs)
             if put is not None:
                 world["box"].append(list(put))

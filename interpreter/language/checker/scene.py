@@ -89,6 +89,13 @@ def plate_decl(ck: Checker, s):
         ck.err("E0207", "the plate's top is not above the table", s.center.span, f"z {center[2]:g} mm",
                help="the centre's z is the height of the plate's top: e.g. `plate center (220, 0, 30) ...`")
         raise Abort
+    model = ck.robot.profile.collision
+    shortest = 2 * model.finger_tip_mm if model is not None else 0.0
+    if knob < shortest:
+        ck.err("E0207", "the knob is lower than the fingers' tips", s.knob_height.span,
+               f"{knob:g} mm; the fingers' tips are {shortest:g} mm high, and holding the knob at its middle they "
+               "would reach into the plate", help=f"give the knob a height of at least {shortest:g} mm")
+        raise Abort
     ck.plate = O.Plate(center, radius, knob, s.span)
 
 

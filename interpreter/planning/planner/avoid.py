@@ -52,7 +52,8 @@ def _hits(ctx: PlanContext, paths: list[np.ndarray]):
     if model is None:
         return out
     margin = model.margin_for(ctx.scene.collision_margin_mm)
-    objects = collisions.scene_objects(ctx.scene, ctx.stacks, [ctx.plate_angle])
+    objects = collisions.scene_objects(ctx.scene, ctx.stacks, [ctx.plate_angle],
+                                       {name: {turn} for name, turn in ctx.spot_turns().items()})
     worlds = [SimpleNamespace(**ctx.world()) for _ in paths]
     found = collisions.find_hits(ctx.robot, objects, worlds, owner, q, np.full(len(q), ctx.gripper_mm), margin)
     for (i, _kind), hit in found.items():

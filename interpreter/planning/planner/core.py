@@ -71,6 +71,9 @@ class Segment:
     # what the cube in hand stands on (the stack it leaves or lands on, the plate), where the gripper works at it:
     # the carried cube may touch it, and the fingers come near it (not into it: collisions.find_hits)
     resting_on: frozenset = frozenset()
+    # how far the plate has turned the cubes of each spot on it, off its centre, since they were put
+    # there (rad; only the turned ones): the collision check finds them where they went
+    spot_turns: dict = field(default_factory=dict)
 
     @property
     def still(self) -> bool:
@@ -152,7 +155,17 @@ class PlanContext:
     def world(self) -> dict:
         """The world a new segment runs in (the Segment fields the collision check reads)."""
         return {"stacks": dict(self.stacks), "touching": self.touching, "plate_angle_rad": self.plate_angle,
-                "carried_mm": self.carried_mm, "resting_on": self.resting_on}
+                "carried_mm": self.carried_mm, "resting_on": self.resting_on, "spot_turns": self.spot_turns()}
+
+    def spot_turns(self) -> dict[str, float]:
+        """Per spot whose cubes lie on the plate off its centre, how far (rad, -pi..pi) the plate has
+        turned them since they were put there; the spots not turned are left out."""
+        out = {}
+        for name, angle in self.placed_at_angle.items():
+            turn = math.remainder(self.plate_angle - angle, 2 * math.pi)
+            if abs(turn) > 1e-9 and self.stacks.get(name) and on_plate_off_centre(self.scene, name):
+                out[name] = turn
+        return out
 
     def explain(self, text: str) -> None:
         self.out.explain.setdefault(self.op_index, []).append(text)
@@ -496,6 +509,19 @@ class PlanContext:
         if motion.keep_pitch:
             return self.tool()[1]
         return None if motion.pitch_auto else motion.pitch_rad
+
+
+PLATE_CENTRE_MM = 5.0  # cubes this near the plate's centre stay where they are when it turns
+
+
+def on_plate_off_centre(scene, name: str) -> bool:
+    """Whether the cubes of spot ``name`` stand on the plate, off its centre (they turn with it)."""
+    plate = scene.plate
+    if plate is None:
+        return False
+    pos = np.asarray(scene.spots[name].position_mm, dtype=float)
+    c = np.asarray(plate.center_mm, dtype=float)
+    return PLATE_CENTRE_MM < float(np.linalg.norm(pos[:2] - c[:2])) < plate.radius_mm and pos[2] >= c[2] - 1e-6
 
 
 def pitch_setting_for(op) -> str:

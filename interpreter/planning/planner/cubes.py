@@ -22,7 +22,7 @@ from armscript.robot.model import base_can_face
 
 from ...language import ops as O
 from .avoid import clear_joint_move
-from .core import SQUEEZE_MM, PlanContext, fmt_point
+from .core import SQUEEZE_MM, PlanContext, fmt_point, on_plate_off_centre
 
 GRASP_STEP_DEG = 5.0
 GRASP_PITCHES_DEG = np.arange(-120.0, 30.0 + 1e-9, GRASP_STEP_DEG)  # from above-behind to slightly up
@@ -64,11 +64,11 @@ def turned_with_plate(ctx: PlanContext, name: str) -> None:
     plate = ctx.scene.plate
     if plate is None or not ctx.stacks.get(name) or name not in ctx.placed_at_angle:
         return
+    if not on_plate_off_centre(ctx.scene, name):
+        return  # at the centre (turning does not move them), or not on the plate
     pos = np.asarray(ctx.scene.spots[name].position_mm, dtype=float)
     c = np.asarray(plate.center_mm, dtype=float)
     off = pos[:2] - c[:2]
-    if not 5.0 < float(np.linalg.norm(off)) < plate.radius_mm or pos[2] < c[2] - 1e-6:
-        return  # at the centre (turning does not move them), or not on the plate
     turn = math.remainder(ctx.plate_angle - ctx.placed_at_angle[name], 2 * math.pi)
     if abs(math.degrees(turn)) <= PLATE_TURN_TOLERANCE_DEG:
         return

@@ -14,7 +14,7 @@ from armscript.robot.model import fmt_deg
 
 from ...language import ops as O
 from ...wording import counted
-from .core import SQUEEZE_MM, PlanContext, fmt_point
+from .core import SQUEEZE_MM, PlanContext, fmt_point, on_plate_off_centre
 from .cubes import GRASP_PITCHES_DEG
 
 KNOB_WIDTH_MM = 12.0  # the plate's knob, where the fingers hold it
@@ -56,14 +56,23 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         ctx.touching = frozenset()  # on the way to it the knob is an obstacle like any other
         ctx.joint_move(ctx.solve(above, pitch, True, "above the knob"), carry, "above the knob")
         ctx.touching = frozenset({("knob",)})  # from here the fingers go round it
+        # at the knob's level the fingers come near the plate it stands on, not into it (as at a cube's)
+        ctx.resting_on = frozenset({("plate",)})
         ctx.straight(knob, pitch, lin, "down to the knob", settle=True)
         ctx.grip(KNOB_WIDTH_MM - SQUEEZE_MM, op.force_percent, "grip the knob", expect_object_mm=KNOB_WIDTH_MM)
+        # the cubes on the plate, off its centre, turn with the knob the fingers hold: where they are
+        # beside the fingers does not change in the drag (checked before and after it)
+        turning = [name for name in ctx.scene.spots if on_plate_off_centre(ctx.scene, name)]
+        riding = frozenset(("cube", name, level) for name in turning for level in range(ctx.stacks.get(name, 0)))
+        ctx.touching = ctx.touching | riding
         ctx.plate_angle += step
         end = _knob(ctx, ctx.plate_angle)
         ctx.cartesian(lambda s, path=path, pitch=pitch: (path(s), np.full(np.shape(s), pitch)),
                       abs(step) * r, end, pitch, lin, "drag the knob", settle=True)
+        ctx.touching = frozenset({("knob",)})
         ctx.grip(g.opening_mm[1], op.force_percent, "release the knob")
         ctx.straight(end + np.array([0.0, 0.0, op.clearance_mm]), pitch, lin, "up from the knob")
+        ctx.resting_on = frozenset()
         ctx.explain(f"drag the knob {math.degrees(step):.1f}° at pitch {fmt_deg(math.degrees(pitch))}")
     ctx.explain(f"plate turned {math.degrees(delta):.1f}° in {counted(drags, 'drag')}, now at "
                 f"{math.degrees(ctx.plate_angle):.1f}°")
