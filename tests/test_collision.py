@@ -461,3 +461,13 @@ def test_a_cube_near_the_knob_is_told_to_stand_nearer_the_plates_centre():
     assert hits and all("knob" in d.notes[0] for d in hits)
     assert all("nearer its centre" in d.help and "`clearance` does not lift them" in d.help for d in hits)
     assert _dry(src.replace("spot off at (200, -53, 23)", "spot off at (228, -77, 23)"))[1].ok  # at the centre
+
+
+def test_the_way_to_the_knob_goes_round_what_is_in_its_way():
+    # with a 10 mm clearance the straight joint line to above the knob passed through the knob itself
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (160, -60)\nplace 4 cubes at a\n'
+           'plate center (240, 60, 30) radius 50 knob height 20\nsettings {\n  clearance 10 mm\n}\n'
+           'move to (150, -150, 40)\nrotate_plate by 90 deg\n')
+    _, dry = _dry(src)
+    assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
+    assert "above the knob (detour)" in [s.label for s in dry.plan.segments]

@@ -1,6 +1,6 @@
 """Joint moves that go around what is in their way: the planner's side of the collision check.
 
-A task's own travel (above a cube, the carry, above the pen holder, the pen's way to a stroke) is a
+A task's own travel (above a cube, the carry, above the pen holder or the knob, the pen's way to a stroke) is a
 straight line in joint space. Before it is planned, ``clear_joint_move`` probes that line against the scene as it is now
 (the stacks, the holder, the plate and its knob, the carried cube; ``collisions.find_hits``) and
 the table. If it would come within the margin of something, it tries one via pose instead:

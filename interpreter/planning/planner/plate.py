@@ -14,6 +14,7 @@ from armscript.robot.model import fmt_deg
 
 from ...language import ops as O
 from ...wording import counted
+from .avoid import clear_joint_move
 from .core import SQUEEZE_MM, PlanContext, fmt_point, on_plate_off_centre
 from .cubes import GRASP_PITCHES_DEG
 
@@ -54,7 +55,7 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         above = knob + np.array([0.0, 0.0, op.clearance_mm])
         ctx.grip(g.opening_mm[1], op.force_percent, "open for the knob")
         ctx.touching = frozenset()  # on the way to it the knob is an obstacle like any other
-        ctx.joint_move(ctx.solve(above, pitch, True, "above the knob"), carry, "above the knob")
+        clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the knob"), carry, "above the knob")
         ctx.touching = frozenset({("knob",)})  # from here the fingers go round it
         # at the knob's level the fingers come near the plate it stands on, not into it (as at a cube's)
         ctx.resting_on = frozenset({("plate",)})
