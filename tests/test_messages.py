@@ -253,3 +253,14 @@ def test_a_more_time_help_after_a_failing_command_is_tried_from_where_the_dry_ru
     assert found[7].code == "E0406" and found[8].code == "E0406"
     fixed = src.replace("straight in 0.2 s", f"straight in {told_time(found[8])} s")
     assert 8 not in {d.span.line for d in errors(fixed)}
+
+
+def test_a_motion_out_of_reach_is_told_its_reach_not_its_speed_as_well():
+    # at the edge of the reach the joints turn fast: a time told for that was no cure (after it the
+    # motion still left the reach, and was as sudden); the pitch the reach help names is
+    src = ('robot "openmanipulator-x"\n'
+           'arc center (261, -107, 71) radius 14 from 0 deg to -169 deg pitch -60 deg\n')
+    (only,) = errors(src)
+    assert only.code == "E0401"
+    pitch = re.search(r"to (-?\d+)°", only.help).group(1)
+    assert errors(src.replace("pitch -60 deg", f"pitch {pitch} deg")) == []

@@ -222,6 +222,9 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         help = _pitch_help(p, s, robot, row)
         report("E0401", row, "motion leaves the reachable space", f"at {100 * s.share[row]:.0f}% ({where}): {reason}",
                help, "reach")
+    # a command that leaves the reachable space must change its way first (its pitch, its points):
+    # its speeds and accelerations, near the edge of the reach or past it, are not told as well
+    unreachable_ops = {p.segments[s.segment[row]].op_index for row in first_per_segment}
     valid = np.all(np.isfinite(s.q), axis=1)
 
     # 2. joint limits (joint-space moves between in-limit poses stay inside; checked all the same)
@@ -297,6 +300,8 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         peak = float(np.nanmax(speed[seg_rows])) if seg_rows.size else float(speed[r - 1].max())
         j = int(np.argmax(speed[r - 1]))
         seg = p.segments[s.segment[r]]
+        if seg.op_index in unreachable_ops:
+            continue
         need = _time_needed(p, seg, peak / vmax)
         keep(too_fast, seg.op_index, r, f"too fast for joint {j + 1}", f"needs {math.degrees(peak):.0f}°/s at "
              f"{100 * s.share[r]:.0f}% (the servo manages {math.degrees(vmax):.0f}°/s)", need,
@@ -317,6 +322,8 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
                                                               and abs(vel[r + 1, j]) > abs(vel[r, j])))
             row = r + 1 if later else r
             seg = p.segments[s.segment[row]]
+            if seg.op_index in unreachable_ops:
+                continue
             op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
             # a blended path is timed by the planner, whatever the profile (its own is `linear`, its
             # speeds baked in): naming one would do nothing
