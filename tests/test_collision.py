@@ -398,17 +398,6 @@ def test_paper_under_the_plate_or_the_holder_is_refused_and_the_help_says_how_fa
     assert scene_errors(far) == [] and scene_errors(far - 2)
 
 
-def test_the_way_to_a_stroke_goes_round_a_stack_in_its_way():
-    # from the pen holder to the first stroke the pen passes a stack three cubes high: the travel
-    # detours over it like the planner's other travel (it went into the stack, E0408 at the line)
-    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
-           'pen holder at (60, -160, 45)\npaper at z 10 mm\npick pen\ndraw on paper {\n'
-           '  line (160, -30) -> (220, -30) -> (220, 30)\n}\nreturn pen\n')
-    _, dry = _dry(src)
-    assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
-    assert "to the next stroke (detour)" in [s.label for s in dry.plan.segments]
-
-
 def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_the_clearance():
     src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot b at (140, 160)\n'
            'spot c at (150, 100)\nplace 2 cubes at a\nplace cube at c\nmove cube a -> b flip toward\n')
@@ -438,7 +427,8 @@ def test_cubes_on_the_plate_are_checked_where_its_turns_took_them():
     checked, dry = _dry(PLATE_WITH_A_CUBE)
     assert dry.ok, [(d.message, d.label) for d in dry.diagnostics if d.is_error]
     turns = {round(math.degrees(t)) for s in dry.plan.segments for t in s.spot_turns.values()}
-    assert {abs(t) if abs(t) == 180 else t for t in turns} == {-90, 180, 90}  # three drags of -90°: -270° is +90°; -90° more brings it back
+    # three drags of -90°: -270° is +90°; -90° more brings it back
+    assert {abs(t) if abs(t) == 180 else t for t in turns} == {-90, 180, 90}
     assert dry.plan.segments[-1].spot_turns == {}
     cube_boxes = [o for o in collisions_program_objects(checked, dry.plan) if o.key == ("cube", "off", 0)]
     centres = {tuple(np.round(o.shape.center_mm[:2])) for o in cube_boxes}
@@ -463,11 +453,21 @@ def test_a_cube_near_the_knob_is_told_to_stand_nearer_the_plates_centre():
     assert _dry(src.replace("spot off at (200, -53, 23)", "spot off at (228, -77, 23)"))[1].ok  # at the centre
 
 
-def test_the_way_to_the_knob_goes_round_what_is_in_its_way():
-    # with a 10 mm clearance the straight joint line to above the knob passed through the knob itself
-    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (160, -60)\nplace 4 cubes at a\n'
-           'plate center (240, 60, 30) radius 50 knob height 20\nsettings {\n  clearance 10 mm\n}\n'
-           'move to (150, -150, 40)\nrotate_plate by 90 deg\n')
+# from the pen holder to the first stroke the pen passes a stack three cubes high (it went into the
+# stack, E0408 at the line); with a 10 mm clearance the straight joint line to above the knob
+# passed through the knob itself: both detour over what is in the way like the planner's other travel
+TRAVEL_IN_THE_WAY = [
+    ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+     'pen holder at (60, -160, 45)\npaper at z 10 mm\npick pen\ndraw on paper {\n'
+     '  line (160, -30) -> (220, -30) -> (220, 30)\n}\nreturn pen\n', "to the next stroke (detour)"),
+    ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (160, -60)\nplace 4 cubes at a\n'
+     'plate center (240, 60, 30) radius 50 knob height 20\nsettings {\n  clearance 10 mm\n}\n'
+     'move to (150, -150, 40)\nrotate_plate by 90 deg\n', "above the knob (detour)"),
+]
+
+
+@pytest.mark.parametrize("src, detour", TRAVEL_IN_THE_WAY, ids=["to a stroke", "to the knob"])
+def test_the_way_to_a_stroke_or_the_knob_goes_round_what_is_in_its_way(src, detour):
     _, dry = _dry(src)
     assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
-    assert "above the knob (detour)" in [s.label for s in dry.plan.segments]
+    assert detour in [s.label for s in dry.plan.segments]
