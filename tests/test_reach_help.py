@@ -85,3 +85,11 @@ def test_a_named_pitch_keeps_room_inside_what_reaches():
                 assert lo + 2 <= pitch <= hi - 2, (x, y, z, found[0].help)
                 told += 1
     assert told >= 5
+
+
+@pytest.mark.parametrize("command, words", [("move to (400, 0, 100) straight", "the move target"),
+                                            ("move by (300, 0, 0) straight", "the `move by` target"),
+                                            ("up 300 mm", "the `up` target")])
+def test_a_straight_move_out_of_reach_names_its_target_as_a_joint_move_does(command, words):
+    (found,) = errors(command + "\n")
+    assert found.message == f"{words} is out of reach"  # was "straight move by is out of reach"

@@ -331,7 +331,8 @@ class PlanContext:
         self.q = q_end.copy()
 
     def cartesian(self, path, length_mm: float, end_point, end_pitch: float, motion: O.Motion, label: str,
-                  speed: float | None = None, settle: bool = False, duration_s: float | None = None) -> None:
+                  speed: float | None = None, settle: bool = False, duration_s: float | None = None,
+                  what: str | None = None) -> None:
         """A Cartesian segment; ``path(s)`` gives points and pitch for s in [0, 1]. ``duration_s``
         (whole periods): a path that carries its own timing (a blended line), else the time the
         motion's speed and profile take over ``length_mm``."""
@@ -344,7 +345,7 @@ class PlanContext:
                                        motion, motion.profile, motion.ramp_share, self.joint_accel)
         duration = duration_s if duration_s is not None else self.duration(
             length_mm, speed, motion, motion.profile, motion.ramp_share, self.joint_accel * TOOL_LEVER_MM)
-        q_end = self.solve(end_point, end_pitch, motion.elbow_up, label)
+        q_end = self.solve(end_point, end_pitch, motion.elbow_up, what or label)
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, elbow_up=motion.elbow_up,
@@ -464,8 +465,9 @@ class PlanContext:
         return acc, u, speed
 
     def straight(self, target, pitch: float | None, motion: O.Motion, label: str, speed: float | None = None,
-                 settle: bool = False) -> None:
-        """A straight line of the tool from where it is to ``target``, pitch blending to ``pitch``."""
+                 settle: bool = False, what: str | None = None) -> None:
+        """A straight line of the tool from where it is to ``target``, pitch blending to ``pitch``;
+        ``what`` names the target in an error (else the segment's ``label``)."""
         p0, pitch0 = self.tool()
         p1 = np.asarray(target, dtype=float)
         if pitch is None:
@@ -478,7 +480,7 @@ class PlanContext:
             return p0 + (p1 - p0) * s, pitch0 + d_pitch * s[:, 0]
 
         length = float(np.linalg.norm(p1 - p0)) + abs(d_pitch) * self.profile.tool_mm[0]
-        self.cartesian(path, length, p1, pitch0 + d_pitch, motion, label, speed, settle)
+        self.cartesian(path, length, p1, pitch0 + d_pitch, motion, label, speed, settle, what=what)
 
     def grip(self, opening_mm: float, force: float, label: str, expect_object_mm: float | None = None) -> None:
         g = self.profile.gripper

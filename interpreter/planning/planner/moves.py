@@ -40,7 +40,7 @@ def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool
             _, pitch0 = ctx.tool()
             q = ctx.solve(target, None, motion.elbow_up, _target_words(what), preferred=pitch0)
             pitch = float(kin.forward(ctx.robot.geometry, q[None, :])[1][0])
-        ctx.straight(target, pitch, motion, f"straight {what}", settle=True)
+        ctx.straight(target, pitch, motion, f"straight {what}", settle=True, what=_target_words(what))
         ctx.explain(f"straight line to ({fmt_point(target)}) at pitch {fmt_deg(math.degrees(pitch))}")
     else:
         q = ctx.solve(target, pitch, motion.elbow_up, _target_words(what), preferred=preferred)
