@@ -136,7 +136,9 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     (a motion squeezed into a few periods overestimates by far) is then narrowed between ``now_s``
     and it, ``TIME_SHRINK_TRIES`` plans at most. The commands before it in ``skip`` (failing ones the
     dry run leaves out) are left out of the trial too: the arm starts it from where the dry run
-    does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate."""
+    does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
+    When every try fails, the longest time tried is returned negated: the help then says "more
+    than" it, not a time that was never tried."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -162,9 +164,9 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     for _ in range(TIME_HELP_TRIES):
         if passes(need_s):
             break
-        need_s = math.ceil(need_s * 1.1 * 10) / 10
+        failed_s, need_s = need_s, math.ceil(need_s * 1.1 * 10) / 10
     else:
-        return need_s
+        return -failed_s if TIME_HELP_TRIES else need_s  # tried, and too short still
     lo, hi = now_s, need_s  # fails at lo, passes at hi
     for _ in range(TIME_SHRINK_TRIES):
         if hi <= max(1.25 * lo, lo + 0.2):
@@ -353,7 +355,9 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
             stack = getattr(p.ops[worst], "stack", None)
             shares = 1 if stack is None else len(stacks[stack])
-            help = help.replace(f"`in {need:g} s`", f"`in {math.ceil(tried * shares * 10 - 1e-9) / 10:g} s`")
+            told = f"`in {math.ceil(abs(tried) * shares * 10 - 1e-9) / 10:g} s`"
+            # a time that works, or (every try failed) more than the longest one tried
+            help = help.replace(f"`in {need:g} s` or more", f"{told} or more" if tried > 0 else f"more than {told}")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
                also)
