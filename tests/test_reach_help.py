@@ -93,3 +93,14 @@ def test_a_named_pitch_keeps_room_inside_what_reaches():
 def test_a_straight_move_out_of_reach_names_its_target_as_a_joint_move_does(command, words):
     (found,) = errors(command + "\n")
     assert found.message == f"{words} is out of reach"  # was "straight move by is out of reach"
+
+
+def test_a_straight_move_is_told_its_own_pitch_from_the_pitch_it_starts_at():
+    # a straight move turns the tool from the pitch the arm has (here home's) to its own: the help's
+    # pitch is tried that way, not as one pitch held all the way (which the start does not have)
+    src = "move to (260, 75, 283) straight elbow down pitch -1 deg\n"
+    (found,) = errors(src)
+    m = re.search(r"use `elbow (up|down)` and set `pitch` \(on the command or in `settings`\) to (-?\d+)°: from the "
+                  r"(-?\d+)° the tool has at its start", found.help)
+    assert m, found.help
+    assert errors(src.replace("elbow down pitch -1 deg", f"elbow {m.group(1)} pitch {m.group(2)} deg")) == []

@@ -24,7 +24,7 @@ from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for
-from .reach_help import motion_pitch_help
+from .reach_help import blended_pitch_help, motion_pitch_help
 from .sampler import Samples, sample
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
@@ -446,6 +446,13 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
                 "turn 180° at once: no pitch draws it; go round it through a point to one side of the axis, or go "
                 "there with a joint move (without `straight`)")
     rows = rows[np.linspace(0, rows.size - 1, min(rows.size, PITCH_HELP_POINTS)).astype(int)]
+    pitches = s.pitch_rad[rows]
+    turn = float(pitches[-1] - pitches[0])
+    if isinstance(op, (O.MoveToOp, O.MoveByOp)) and abs(turn) > math.radians(0.5):
+        # a straight move turns the tool from the pitch it starts at to its own: the pitch to name
+        # is its own, with the start's as it is
+        return blended_pitch_help(robot, s.target_mm[rows], (pitches - pitches[0]) / turn,
+                                  math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
     return motion_pitch_help(robot, s.target_mm[rows], s.target_mm[row], elbow, math.degrees(float(s.pitch_rad[row])),
                              setting, "this motion")
 

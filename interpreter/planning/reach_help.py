@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from armscript.robot.model import common_intervals, format_intervals_deg, inner_intervals, nearest_pitch_deg
+from armscript.robot.model import common_intervals, fmt_deg, format_intervals_deg, inner_intervals, nearest_pitch_deg
 
 #: the pitch a help names keeps this far inside the reachable interval's edge where it can (an edge is
 #: where a joint meets its limit: a pitch on it reaches the point, and nothing a hair beyond it)
@@ -48,6 +48,32 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
                     f"{format_intervals_deg(here)}{elbow_words}; split it there, or keep it nearer the middle of "
                     "the arm's reach (`arm reach` shows where each pitch reaches)")
     return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
+
+
+def blended_pitch_help(robot, points_mm, shares, start_deg: float, elbow: str, preferred_deg: float,
+                       setting: str) -> str:
+    """The help for a straight move along ``points_mm`` (K, 3) whose pitch turns from
+    ``start_deg`` (where the move before it left the tool) to its own, ``shares`` (K,) of the way
+    at each point: the own pitch nearest ``preferred_deg``, on a 1° grid, that reaches every point
+    with the start's as it is; else to give the move before it the pitch too."""
+    points = np.atleast_2d(np.asarray(points_mm, dtype=float))
+    shares = np.asarray(shares, dtype=float)
+    grid = np.arange(-180.0, 181.0)
+    grid = grid[np.argsort(np.abs(grid - preferred_deg), kind="stable")]
+    for which in (elbow, "down" if elbow == "up" else "up"):
+        pitch = np.radians(start_deg + (grid[:, None] - start_deg) * shares[None, :])  # (P, K)
+        ok = robot.feasible(np.broadcast_to(points, pitch.shape + (3,)), pitch, which == "up").all(axis=1)
+        # keep room: the pitches either side reach every point too
+        room = ok & np.isin(grid + 1, grid[ok]) & np.isin(grid - 1, grid[ok])
+        if room.any():
+            best = float(grid[int(np.argmax(room))])
+            change = f"set {setting} to {best:g}°" if which == elbow else \
+                f"use `elbow {which}` and set {setting} to {best:g}°"
+            return (f"{change}: from the {fmt_deg(start_deg)} the tool has at its start, it reaches every "
+                    "point of this straight move")
+    return ("no pitch of its own reaches every point of this straight move from the "
+            f"{fmt_deg(start_deg)} the tool has at its start: give the move before it a pitch nearer its own, or "
+            "go there with a joint move (without `straight`)")
 
 
 def move_into_reach_words(robot, point_mm) -> str:
