@@ -281,3 +281,14 @@ def test_a_more_time_help_whose_tries_all_fail_says_more_than_the_longest_tried(
     monkeypatch.undo()
     failed = errors(src.replace("in 0.2 s", f"in {told_time(short)} s"))
     assert failed and failed[0].code in ("E0405", "E0406")  # as it says: that time is too short
+
+
+@pytest.mark.parametrize("command", ["move cube a -> c in 1 s", "move cube a -> c flip toward in 2 s",
+                                     "flip cube at a by 90 deg in 1 s"])
+def test_a_command_given_too_little_time_is_told_the_time_it_takes_at_its_speeds(command):
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot c at (150, 100)\n'
+           f'place cube at a\n{command}\n')
+    (found,) = errors(src)
+    assert found.code == "E0314" and "give it at least" in found.help  # the floor: grips, holds, a period each
+    own = re.search(r"without `in` it takes ([0-9.]+) s at the set speeds", found.help).group(1)
+    assert errors(src.replace(re.search(r" in [0-9.]+ s", command).group(0), f" in {own} s")) == []

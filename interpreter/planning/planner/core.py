@@ -255,13 +255,16 @@ class PlanContext:
         periods = int(round((seconds - fixed) / self.period))
         if not moving:
             return
+        planned = np.array([s.duration_s for s in moving])
         if periods < len(moving):
             floor_s = fixed + len(moving) * self.period
             each = " each" if shares > 1 else ""
+            # what it takes without `in T`, at the set speeds: a time the speeds were chosen for
+            own = "" if shares > 1 else \
+                f"; without `in` it takes {math.ceil((fixed + planned.sum()) * 10 - 1e-9) / 10:g} s at the set speeds"
             self.fail("E0314", "not enough time for the command", said,
-                      help=f"give it at least {math.ceil(shares * floor_s * 10) / 10:g} s: its grips and holds alone "
-                           f"take {fixed:.2f} s{each}" if fixed else f"give it at least {shares * floor_s:g} s")
-        planned = np.array([s.duration_s for s in moving])
+                      help=(f"give it at least {math.ceil(shares * floor_s * 10) / 10:g} s: its grips and holds alone "
+                            f"take {fixed:.2f} s{each}" if fixed else f"give it at least {shares * floor_s:g} s") + own)
         share = planned / planned.sum() * periods
         whole = np.maximum(1, np.floor(share)).astype(int)
         order = np.argsort(-(share - np.floor(share)))
