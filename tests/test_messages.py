@@ -266,9 +266,9 @@ def test_a_motion_out_of_reach_is_told_its_reach_not_its_speed_as_well():
     assert errors(src.replace("pitch -60 deg", f"pitch {pitch} deg")) == []
 
 
-def test_a_more_time_help_whose_tries_all_fail_says_more_than_the_longest_tried(monkeypatch):
+def test_a_more_time_help_whose_tries_all_fail_tells_the_time_without_in(monkeypatch):
     # a time that was never tried is not told as one that works: with the estimate made too short
-    # and one try, the help says "more than" the time that failed
+    # and one try, the help tells the time the move takes without `in` (tried: it checks)
     from armscript.interpreter.planning import dryrun
 
     src = 'robot "openmanipulator-x"\nmove to (150, 0, 100)\nmove to (150, 120, 60) in 0.2 s\n'
@@ -277,10 +277,9 @@ def test_a_more_time_help_whose_tries_all_fail_says_more_than_the_longest_tried(
     monkeypatch.setattr(dryrun, "TIME_HELP_MARGIN", 0.4)
     monkeypatch.setattr(dryrun, "TIME_HELP_TRIES", 1)
     (short,) = errors(src)
-    assert re.search(r"more than `in [0-9.]+ s`", short.help) and "or more" not in short.help, short.help
+    assert re.search(r"`in [0-9.]+ s` or more", short.help), short.help  # not "more than" a failed time
     monkeypatch.undo()
-    failed = errors(src.replace("in 0.2 s", f"in {told_time(short)} s"))
-    assert failed and failed[0].code in ("E0405", "E0406")  # as it says: that time is too short
+    assert errors(src.replace("in 0.2 s", f"in {told_time(short)} s")) == []
 
 
 @pytest.mark.parametrize("command", ["move cube a -> c in 1 s", "move cube a -> c flip toward in 2 s",

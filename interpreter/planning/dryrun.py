@@ -137,8 +137,9 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     and it, ``TIME_SHRINK_TRIES`` plans at most. The commands before it in ``skip`` (failing ones the
     dry run leaves out) are left out of the trial too: the arm starts it from where the dry run
     does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
-    When every try fails, the longest time tried is returned negated: the help then says "more
-    than" it, not a time that was never tried."""
+    When every try fails, the time the command takes without `in` at the set speeds is tried; if it
+    fails too, the longest time tried is returned negated: the help then says "more than" it, not a
+    time that was never tried."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -147,16 +148,20 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     motion = op.motion
     field = "command_s" if isinstance(op, _WHOLE_TIME_OPS) else "duration_s"
 
-    def passes(t: float) -> bool:
+    def trial_plan(t: float | None):
         # the time, instead of the command's own speed or time: as `in T` written on it would be
-        timed = dataclasses.replace(motion, **{field: t}, speed_mm_s=motion.speed_mm_s if field == "command_s"
-                                    else None, joint_speed_rad_s=motion.joint_speed_rad_s if field == "command_s"
-                                    else None)
+        # (None: without `in`, at the set speeds)
+        keep_speeds = field == "command_s" or t is None
+        timed = dataclasses.replace(motion, **{field: t}, speed_mm_s=motion.speed_mm_s if keep_speeds else None,
+                                    joint_speed_rad_s=motion.joint_speed_rad_s if keep_speeds else None)
         stack = getattr(op, "stack", None)  # a stack's moves share its `in T` (and its span): time them all
         before = [dataclasses.replace(o, motion=dataclasses.replace(o.motion, command_s=t))
                   if stack is not None and getattr(o, "stack", None) == stack else o for o in checked.ops[:op_index]]
         trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed)])
-        p = plan(trial, frozenset(k for k in skip if k < op_index))
+        return trial, plan(trial, frozenset(k for k in skip if k < op_index))
+
+    def passes(t: float) -> bool:
+        trial, p = trial_plan(t)
         by_span = op_index_by_span(trial.ops)
         return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
                     if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
@@ -166,7 +171,14 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
             break
         failed_s, need_s = need_s, math.ceil(need_s * 1.1 * 10) / 10
     else:
-        return -failed_s if TIME_HELP_TRIES else need_s  # tried, and too short still
+        if not TIME_HELP_TRIES:
+            return need_s
+        # the time the command takes without `in`, at the set speeds, if that one checks
+        own_s = math.ceil(sum(g.duration_s for g in trial_plan(None)[1].segments if g.op_index == op_index) * 10
+                          - 1e-9) / 10
+        if getattr(op, "stack", None) is None and own_s > failed_s and passes(own_s):
+            return own_s
+        return -failed_s  # tried, and too short still
     lo, hi = now_s, need_s  # fails at lo, passes at hi
     for _ in range(TIME_SHRINK_TRIES):
         if hi <= max(1.25 * lo, lo + 0.2):

@@ -1,0 +1,70 @@
+"""A help that names a change is followed, and the error goes: tests/programs/helps holds programs
+from a generator of random programs, one for each kind of help that names the pitch, the elbow,
+the pen pitch or the time to write. Each error's help is applied to its line (as a user would
+write it) and the program checked again: that error is gone from that line. (The generator found
+22 of 302 helps that did not cure: a line's start told its own pitch, a time tried from the wrong
+start, a pitch on the edge of what reaches.)"""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from armscript.interpreter.language.checker import check
+from armscript.interpreter.language.parser import parse
+from armscript.interpreter.planning.dryrun import dry_run
+
+HERE = Path(__file__).parent / "programs" / "helps"
+PROGRAMS = sorted(HERE.glob("*.arm"))
+
+_PITCH = re.compile(r"\spitch (-?\d+(\.\d+)?|auto)( deg)?")
+_ELBOW = re.compile(r"\selbow (up|down)")
+_TIME = re.compile(r"\s(in [\d.]+ s|at [\d.]+ (mm|deg)/s)")
+
+
+def errors(text: str, name: str):
+    checked = check(parse(text, name).program)
+    assert checked.ok, checked.diagnostics
+    return [d for d in dry_run(checked.program).diagnostics if d.is_error]
+
+
+def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | None:
+    """The program's lines with ``help`` done to line ``line`` (1-based), and how far that line
+    moved; None for a help that names no change to write (or one that says what does not work)."""
+    out, at = list(lines), line - 1
+    text = out[at]
+    if m := re.search(r"set `pitch` \(on the command or in `settings`\) to (-?\d+)°", help):
+        text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"
+        if e := re.search(r"use `elbow (up|down)`", help):
+            text = _ELBOW.sub("", text) + f" elbow {e.group(1)}"
+    elif m := re.search(r"reachable with elbow (up|down) and pitch (-?\d+)°…(-?\d+)°", help):
+        middle = (int(m.group(2)) + int(m.group(3))) // 2
+        text = _ELBOW.sub("", _PITCH.sub("", text)) + f" elbow {m.group(1)} pitch {middle} deg"
+    elif m := re.search(r"set `pen pitch` .* to (-?\d+)°", help):
+        pick = max(k for k in range(at) if out[k].startswith("pick pen"))
+        out.insert(pick, f"settings {{ pen pitch {m.group(1)} deg }}")
+        return out, 1
+    elif (m := re.search(r"`in ([\d.]+) s` or more", help)) or (m := re.search(r"without `in` it takes ([\d.]+) s",
+                                                                              help)):
+        text = _TIME.sub("", text) + f" in {m.group(1)} s"
+    else:
+        return None
+    out[at] = text
+    return out, 0
+
+
+@pytest.mark.parametrize("path", PROGRAMS, ids=[p.stem for p in PROGRAMS])
+def test_every_help_that_names_a_change_cures_its_error(path):
+    text = path.read_text()
+    lines = text.split("\n")
+    followed = 0
+    for d in errors(text, path.name):
+        done = follow(lines, d.span.line, d.help or "")
+        if done is None:
+            continue
+        new, moved = done
+        after = [e for e in errors("\n".join(new), path.name)
+                 if e.code == d.code and e.span.line == d.span.line + moved]
+        assert not after, (d.span.line, d.help, after[0].message, after[0].label, after[0].help)
+        followed += 1
+    assert followed, "no help here names a change to write: the program no longer tests one"
