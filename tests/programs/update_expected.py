@@ -37,7 +37,8 @@ def timeline_digests() -> dict:
 if __name__ == "__main__":
     import json
 
-    for prog in sorted(HERE.glob("valid/*.arm")) + sorted(HERE.glob("invalid/*.arm")):  # helps/: tests/test_helps_cure.py
+    # valid/ and invalid/ (helps/ is tests/test_helps_cure.py's, with no expected diagnostics)
+    for prog in sorted(HERE.glob("valid/*.arm")) + sorted(HERE.glob("invalid/*.arm")):
         prog.with_suffix(".expected").write_text(concise(prog))
         print("wrote", prog.with_suffix(".expected").relative_to(HERE))
     (HERE / "timeline_digests.json").write_text(json.dumps(timeline_digests(), indent=2, sort_keys=True) + "\n")
