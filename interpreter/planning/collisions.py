@@ -59,7 +59,7 @@ def scene_objects(scene, stacks: dict, plate_angles, spot_turns: dict | None = N
     spot_turns = spot_turns or {}
     for name, spot in scene.spots.items():
         for turn in sorted({0.0} | set(spot_turns.get(name, ()))):
-            x, y, z = _turned(scene, spot.position_mm, turn)
+            x, y, z = turned_point(scene, spot.position_mm, turn)
             yaw = math.atan2(y, x)
             for level in range(stacks.get(name, 0)):
                 box = col.Box(f"cube {name}{level}", (x, y, z + level * size + size / 2), (size / 2,) * 3, yaw)
@@ -80,7 +80,7 @@ def scene_objects(scene, stacks: dict, plate_angles, spot_turns: dict | None = N
     return out
 
 
-def _turned(scene, point_mm, turn_rad: float) -> tuple:
+def turned_point(scene, point_mm, turn_rad: float) -> tuple:
     """``point_mm`` turned by ``turn_rad`` about the plate's centre (as it is without a turn)."""
     if not turn_rad:
         return tuple(point_mm)

@@ -21,8 +21,9 @@ from armscript.robot import kinematics as kin
 from armscript.robot.model import base_can_face
 
 from ...language import ops as O
+from .. import collisions
 from .avoid import clear_joint_move
-from .core import SQUEEZE_MM, PlanContext, fmt_point, on_plate_off_centre
+from .core import SQUEEZE_MM, PlanContext, fmt_point
 
 GRASP_STEP_DEG = 5.0
 GRASP_PITCHES_DEG = np.arange(-120.0, 30.0 + 1e-9, GRASP_STEP_DEG)  # from above-behind to slightly up
@@ -61,18 +62,10 @@ def turned_with_plate(ctx: PlanContext, name: str) -> None:
     """Fail (``E0316``) if the cubes of spot ``name`` lie on the plate, off its centre, and the
     plate has turned since they were put there: they went round with it, and the spot, a place on
     the table, is not where they are."""
-    plate = ctx.scene.plate
-    if plate is None or not ctx.stacks.get(name) or name not in ctx.placed_at_angle:
-        return
-    if not on_plate_off_centre(ctx.scene, name):
-        return  # at the centre (turning does not move them), or not on the plate
-    pos = np.asarray(ctx.scene.spots[name].position_mm, dtype=float)
-    c = np.asarray(plate.center_mm, dtype=float)
-    off = pos[:2] - c[:2]
-    turn = math.remainder(ctx.plate_angle - ctx.placed_at_angle[name], 2 * math.pi)
+    turn = ctx.spot_turns().get(name, 0.0)  # none at the centre, off the plate, or for an empty spot
     if abs(math.degrees(turn)) <= PLATE_TURN_TOLERANCE_DEG:
         return
-    now = c[:2] + np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]]) @ off
+    now = collisions.turned_point(ctx.scene, ctx.scene.spots[name].position_mm, turn)
     back = math.degrees(ctx.placed_at_angle[name])
     ctx.fail("E0316", f"the cubes on `{name}` turned with the plate", f"the plate has turned {math.degrees(turn):.0f}° "
              f"since they were put there: they are at ({now[0]:.0f}, {now[1]:.0f}), not at the spot",
