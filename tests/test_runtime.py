@@ -85,9 +85,9 @@ def short_program(tmp_path):
 ])
 def test_faults_stop_safely_naming_the_servo_and_line(short_program, fault, words):
     proc = arm_run(str(short_program), "--emulator-faults", fault, "--quiet")
-    assert proc.returncode == 1
-    assert words in proc.stderr
-    assert "the run stopped at" in proc.stderr and "short.arm:" in proc.stderr
+    assert proc.returncode == 1, proc.stderr
+    assert words in proc.stderr, proc.stderr
+    assert "the run stopped at" in proc.stderr and "short.arm:" in proc.stderr, proc.stderr
 
 
 def test_fault_runs_send_no_goal_outside_limits():
