@@ -1,4 +1,4 @@
-"""Timelines: deterministic, the three formats, reload and validation, expected digests."""
+"""Timelines: deterministic, the three formats, reload and validation, the reference timelines."""
 
 import csv
 import json
@@ -13,7 +13,7 @@ from armscript.interpreter.cli import main
 from armscript.robot import load_robot
 
 ROOT = Path(__file__).parent.parent
-DIGESTS = Path(__file__).parent / "programs" / "timeline_digests.json"
+REFERENCE = Path(__file__).parent / "programs" / "timelines.npz"
 
 
 def compile_to(tmp_path, program, name):
@@ -66,15 +66,32 @@ def test_a_program_with_errors_compiles_to_nothing(tmp_path):
     assert not (tmp_path / "bad.npz").exists()
 
 
-def test_expected_digests_of_the_example_programs(tmp_path, monkeypatch):
-    """Any change to planning shows up here; update with tests/programs/update_expected.py."""
+def test_the_example_programs_compile_to_their_reference_timelines(tmp_path, monkeypatch):
+    """Any change to planning shows up here; update with tests/programs/update_expected.py.
+
+    The same samples and segments, and every goal within one tick of the reference: not the same
+    digest, because numpy's trigonometry can differ in the last bit between CPUs (its SIMD code
+    paths), and a joint angle that close to half a tick rounds the other way. cubes.arm compiled to
+    another digest on another machine of this workplace; with every sin, cos, arctan2, arccos and
+    hypot nudged by up to one ulp at random, the shipped programs move 0-2.2% of their goals, each
+    by one tick, and no sample or segment changes.
+    """
     monkeypatch.chdir(ROOT)
-    expected = json.loads(DIGESTS.read_text())
-    got = {}
-    for program in sorted((ROOT / "programs").glob("*.arm")):
-        rel = program.relative_to(ROOT)
-        got[str(rel)] = tl.load(str(compile_to(tmp_path, rel, program.stem + ".npz"))).digest
-    assert got == expected
+    with np.load(REFERENCE) as ref:
+        stored = {key: ref[key] for key in ref.files}
+    programs = sorted((ROOT / "programs").glob("*.arm"))
+    assert sorted(f"{p.stem}.dticks" for p in programs) == sorted(k for k in stored if k.endswith(".dticks"))
+    for program in programs:
+        t = tl.load(str(compile_to(tmp_path, program.relative_to(ROOT), program.stem + ".npz")))
+        name = program.stem
+        ticks = np.cumsum(stored[f"{name}.dticks"].astype(np.int64), axis=0)
+        assert t.ticks.shape == ticks.shape, name
+        assert np.array_equal(t.segment, stored[f"{name}.segment"]), name
+        assert np.array_equal(t.goal_current, stored[f"{name}.goal_current"]), name
+        assert json.loads(str(stored[f"{name}.segments"])) == t.segments, name
+        off = np.abs(t.ticks - ticks)
+        assert off.max() <= 1, f"{name}: {int((off > 0).sum())} goals moved, by up to {off.max()} ticks"
+        assert (off > 0).mean() < 0.05, f"{name}: {int((off > 0).sum())} goals moved by a tick"
 
 
 def test_the_rounding_beside_the_checks_gives_the_ticks_of_the_rounding_alone():
