@@ -95,6 +95,16 @@ def test_a_straight_move_out_of_reach_names_its_target_as_a_joint_move_does(comm
     assert found.message == f"{words} is out of reach"  # was "straight move by is out of reach"
 
 
+@pytest.mark.parametrize("command, words", [
+    ("line (200, 0, 100) -> (250, 0, 100) -> (400, 0, 100)", "the line's point 3"),
+    ("line (200, 0, 100) -> (400, 0, 100) -> (250, 0, 100)", "the line's point 2"),
+    ("line (200, 0, 100) -> (250, 0, 100) -> (400, 0, 100) blend 5 mm", "the end of the line"),
+])
+def test_a_line_out_of_reach_names_the_point_it_cannot_reach(command, words):
+    (found, *_) = errors("settings { pitch -60 deg }\nmove to (200, 0, 100)\n" + command + "\n")
+    assert found.code == "E0401" and found.message == f"{words} is out of reach"  # was "line is out of reach"
+
+
 def test_a_straight_move_is_told_its_own_pitch_from_the_pitch_it_starts_at():
     # a straight move turns the tool from the pitch the arm has (here home's) to its own: the help's
     # pitch is tried that way, not as one pitch held all the way (which the start does not have)

@@ -348,7 +348,7 @@ class PlanContext:
                                        motion, motion.profile, motion.ramp_share, self.joint_accel)
         duration = duration_s if duration_s is not None else self.duration(
             length_mm, speed, motion, motion.profile, motion.ramp_share, self.joint_accel * TOOL_LEVER_MM)
-        q_end = self.solve(end_point, end_pitch, motion.elbow_up, what or label)
+        q_end = self.solve(end_point, end_pitch, motion.elbow_up, what or f"the end of the {label}")
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, elbow_up=motion.elbow_up,

@@ -40,7 +40,8 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
     ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
-    ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "down to the pen", settle=True)
+    ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "down to the pen", settle=True,
+                 what="the pen in its holder")
     ctx.grip(PEN_WIDTH_MM - SQUEEZE_MM, ctx.force(), "grip the pen", expect_object_mm=PEN_WIDTH_MM)
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "lift the pen out")
     ctx.explain(f"pen taken from ({fmt_point(holder)}) at pitch {fmt_deg(math.degrees(pitch))}")
@@ -53,7 +54,8 @@ def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
-    ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True)
+    ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True,
+                 what="the pen holder")
     ctx.grip(ctx.profile.gripper.opening_mm[1], ctx.force(), "release the pen")
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "up from the holder")
     ctx.explain(f"pen returned to ({fmt_point(holder)})")
@@ -86,7 +88,7 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         start = _arc_path(ctx, stroke, pitch, ramps)[1] if isinstance(stroke, O.ArcOp) else ends[i][0]
         if not joined[i] or down is None:
             if down is not None:
-                ctx.straight(down + lift, pitch, pen, "pen up")
+                ctx.straight(down + lift, pitch, pen, "pen up", what="the point above the stroke's end")
             travel = O.Motion(pitch, False, draw.elbow_up, None, None, None, "quintic", 0.25, False)
             with _at(ctx, stroke):  # the way to a stroke is the stroke's: its errors point at its line
                 # pen up, from stroke to stroke, the gripper keeps its margin from the paper like
@@ -96,10 +98,10 @@ def draw(ctx: PlanContext, op: O.DrawOp):
                 clear_joint_move(ctx, ctx.solve(start + lift, pitch, draw.elbow_up, "the stroke's start"), travel,
                                  "to the next stroke")  # round a stack in the way, as other task travel
                 ctx.touching = frozenset({("paper",)})
-                ctx.straight(start, pitch, pen, "pen down", settle=True)
+                ctx.straight(start, pitch, pen, "pen down", settle=True, what="the stroke's start")
         elif float(np.linalg.norm(ctx.tool()[0] - start)) > 1e-3:  # near enough to join: close the gap slowly
             with _at(ctx, stroke):
-                ctx.straight(start, pitch, pen, "join")
+                ctx.straight(start, pitch, pen, "join", what="the stroke's start")
         if group[i] > 1:
             chain = list(op.strokes[i:i + group[i]])
             chain_ramps = [(joined[k], k + 1 < len(joined) and joined[k + 1]) for k in range(i, i + group[i])]
@@ -109,7 +111,7 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         total += length
         i += group[i]
     if down is not None:
-        ctx.straight(down + lift, pitch, pen, "pen up")
+        ctx.straight(down + lift, pitch, pen, "pen up", what="the point above the stroke's end")
     ctx.explain(f"{counted(len(op.strokes), 'stroke')}, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
                 f"pen lift {op.pen_lift_mm:g} mm")
 
@@ -278,7 +280,9 @@ def _stroke(ctx: PlanContext, stroke, pitch: float, motion: O.Motion,
             for k, p in enumerate(pts[1:]):
                 here, _ = ctx.tool()
                 total += float(np.linalg.norm(p - here))
-                ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line")
+                number = 1 if stroke.closed and k == len(pts) - 2 else k + 2  # a closed line ends at its first point
+                ctx.straight(p, pitch if vertex_pitches is None else vertex_pitches[k + 1], motion, "line",
+                             what=f"the line's point {number}")
             if stroke.motion.command_s is not None:  # `in T`: the whole line, every leg
                 ctx.fit_segments(start, stroke.motion.command_s, "line")
             return pts[-1], total
@@ -472,7 +476,7 @@ def _arc(ctx: PlanContext, arc: O.ArcOp, pitch: float, motion: O.Motion,
     # curve: a trapezoid whose ramps cover the first and last ARC_RAMP_MM.
     ramp = min(0.25, max(0.01, ARC_RAMP_MM / max(length, 1e-9)))
     steady = dataclasses.replace(motion, profile="trapezoid", ramp_share=ramp)
-    ctx.cartesian(path, length, end[0], pitch, steady, "arc")
+    ctx.cartesian(path, length, end[0], pitch, steady, "arc", what="the arc's end")
     if arc.motion.command_s is not None:
         ctx.fit_segments(len(ctx.out.segments) - 1, arc.motion.command_s, "arc")
     seg = ctx.out.segments[-1]

@@ -59,7 +59,7 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         ctx.touching = frozenset({("knob",)})  # from here the fingers go round it
         # at the knob's level the fingers come near the plate it stands on, not into it (as at a cube's)
         ctx.resting_on = frozenset({("plate",)})
-        ctx.straight(knob, pitch, lin, "down to the knob", settle=True)
+        ctx.straight(knob, pitch, lin, "down to the knob", settle=True, what="the knob")
         ctx.grip(KNOB_WIDTH_MM - SQUEEZE_MM, op.force_percent, "grip the knob", expect_object_mm=KNOB_WIDTH_MM)
         # the cubes on the plate, off its centre, turn with the knob the fingers hold: where they are
         # beside the fingers does not change in the drag (checked before and after it)
@@ -69,7 +69,8 @@ def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
         ctx.plate_angle += step
         end = _knob(ctx, ctx.plate_angle)
         ctx.cartesian(lambda s, path=path, pitch=pitch: (path(s), np.full(np.shape(s), pitch)),
-                      abs(step) * r, end, pitch, lin, "drag the knob", settle=True)
+                      abs(step) * r, end, pitch, lin, "drag the knob", settle=True,
+                      what="the knob where the turn ends")
         ctx.touching = frozenset({("knob",)})
         ctx.grip(g.opening_mm[1], op.force_percent, "release the knob")
         ctx.straight(end + np.array([0.0, 0.0, op.clearance_mm]), pitch, lin, "up from the knob")
