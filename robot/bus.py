@@ -210,10 +210,13 @@ class DynamixelBus:
     def _raise_if_gone(self, exc: Exception, what: str, ids, register: str) -> None:
         """A port whose device node vanished (or that says it has no device) is unplugged; any
         other failure of one transfer (a late or damaged packet) costs a retry, not the run."""
-        gone = not os.path.exists(self.port_path) or getattr(exc, "errno", None) in (errno.ENODEV, errno.ENXIO)
-        if gone:
+        if self._port_gone(exc):
             raise BusError(f"the port {self.port_path} went away while {what} ({type(exc).__name__})",
                            help="is the USB cable plugged in?", servo_ids=ids, register=register) from None
+
+    def _port_gone(self, exc: Exception) -> bool:
+        """Whether ``exc``, raised by one transfer, says the port's device is gone (unplugged)."""
+        return not os.path.exists(self.port_path) or getattr(exc, "errno", None) in (errno.ENODEV, errno.ENXIO)
 
     def _clear_busy(self) -> None:
         if self.port is not None:
@@ -381,8 +384,10 @@ class DynamixelBus:
             for _ in range(self.retries):
                 try:
                     _, comm, _ = self.ph.ping(self.port, sid)
-                except Exception:  # noqa: BLE001 - the port itself failed: every servo is silent
-                    return list(self.ids)
+                except Exception as exc:  # noqa: BLE001 - as in _call: a port that is gone says so
+                    if self._port_gone(exc):
+                        return list(self.ids)
+                    comm = None  # one damaged or late reply (the SDK can raise on one): a try, not the servo
                 if comm == COMM_SUCCESS:
                     break
                 self._clear_busy()

@@ -35,6 +35,27 @@ def test_one_silent_servo_is_named_exactly(sid):
     assert_no_goal_outside_limits(chain, ROBOT)
 
 
+@pytest.mark.parametrize("faults, sid", [("silence=13@2s,corrupt=0.1,seed=1", 13),
+                                         ("silence=12@3s,late=0.05,seed=2", 12)])
+def test_damaged_or_late_replies_while_the_silent_servo_is_sought_do_not_blame_another(faults, sid):
+    # after a read fails each servo is pinged, and a ping whose reply is damaged, or that finds a
+    # reply the bus gave up on before its own, is tried again: the servo named is the silent one
+    report, chain, _ = run_on_emulator(SHORT, faults=faults, speed=4)
+    assert not report.completed
+    assert f"no answer from servo {sid} " in report.stop_reason, report.stop_reason
+    assert f"servo {sid} does not answer while the others do" in report.stop_reason, report.stop_reason
+
+
+def test_replies_that_come_after_the_bus_gave_up_cost_a_retry_not_the_run():
+    # a reply held back until the next instruction (a stalled servo process, an adapter that held
+    # the bytes) is found before the answer to that one: the SDK skips another servo's, and a
+    # retry takes the held answer to the same question
+    report, chain, _ = run_on_emulator(SHORT, faults="late=0.02,seed=3", speed=4)
+    assert report.completed, report.stop_reason
+    assert sum(e.kind == "late" for e in chain.trace) >= 3  # and replies did come late
+    assert_no_goal_outside_limits(chain, ROBOT)
+
+
 def test_the_help_fits_the_pattern_of_silent_servos():
     assert no_answer_help(IDS, IDS) == CHECK_HELP  # all silent: power, the U2D2, the baud rate
     assert "servo 11 does not answer while the others do" in no_answer_help([11], IDS)

@@ -322,10 +322,10 @@ def test_gripper_stalls_on_an_object_with_the_goal_current():
 
 
 def test_fault_spec_parsing():
-    f = parse_faults("drop=0.05,corrupt=0.01,silence=12@1.5,overload=11@2,unplug@3,seed=7")
-    assert (f.drop, f.corrupt, f.silence, f.overload, f.unplug_at, f.seed) == (0.05, 0.01, ((12, 1.5),),
-                                                                               ((11, 2.0),), 3.0, 7)
-    for bad in ["drop=2", "silence=12", "fly=1", "unplug@soon", "overload=999@1"]:
+    f = parse_faults("drop=0.05,corrupt=0.01,late=0.02,silence=12@1.5,overload=11@2,unplug@3,seed=7")
+    assert (f.drop, f.corrupt, f.late, f.silence, f.overload, f.unplug_at, f.seed) == (
+        0.05, 0.01, 0.02, ((12, 1.5),), ((11, 2.0),), 3.0, 7)
+    for bad in ["drop=2", "late=1.5", "late=0.1,late=0.2", "silence=12", "fly=1", "unplug@soon", "overload=999@1"]:
         with pytest.raises(UsageError):
             parse_faults(bad)
 

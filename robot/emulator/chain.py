@@ -40,7 +40,7 @@ MAX_TRACE = 2_000_000
 class TraceEvent:
     """One thing the chain saw or did. ``kind``: "rx" (an instruction), "drop" (one ignored by the
     drop fault), "goal" (a Goal Position write reaching a servo, ``accepted`` or refused), "fault"
-    (an injected fault firing)."""
+    (an injected fault firing), "late" (a reply the late fault held back)."""
 
     t_s: float
     kind: str
@@ -108,6 +108,7 @@ class ServoChain:
         self.port = ""
         self.unplugged = False
         self.dropped_replies = 0  # replies the host never read, dropped when the pty was full
+        self._held: list[bytes] = []  # replies the ``late`` fault holds back
         self._pending_faults = sorted(
             [(t, "silence", sid) for sid, t in self.faults.silence]
             + [(t, "overload", sid) for sid, t in self.faults.overload]
@@ -256,6 +257,7 @@ class ServoChain:
             with self._cond:
                 self._received_bytes += len(data)
                 for inst in self._reader.feed(data):
+                    self._release_held()
                     try:
                         self._handle(inst)
                     except Exception as exc:  # noqa: BLE001 - a bug must not kill the chain silently
@@ -291,6 +293,20 @@ class ServoChain:
         if self.faults.corrupt and self.rng.random() < self.faults.corrupt:
             i = int(self.rng.integers(0, len(packet)))
             packet = packet[:i] + bytes([packet[i] ^ (1 << int(self.rng.integers(0, 8)))]) + packet[i + 1:]
+        if self.faults.late and self.rng.random() < self.faults.late:
+            self._held.append(packet)  # sent when the next instruction comes (_release_held)
+            self.trace.append(TraceEvent(self.clock.now(), "late", packet[4] if len(packet) > 4 else -1))
+            return
+        self._put(packet)
+
+    def _release_held(self) -> None:
+        """The replies ``late`` held back go out now, after the host's next instruction: it finds
+        them before the answer to that one."""
+        held, self._held = self._held, []
+        for packet in held:
+            self._put(packet)
+
+    def _put(self, packet: bytes) -> None:
         try:
             os.write(self._master, packet)  # the master is non-blocking: see start()
         except BlockingIOError:

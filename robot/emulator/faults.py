@@ -4,6 +4,9 @@ Comma-separated, seeded so a failing test repeats:
 
 - ``drop=P``        ignore a fraction P (0..1) of instruction packets
 - ``corrupt=P``     flip one bit in a fraction P of replies
+- ``late=P``        hold back a fraction P of replies until the next instruction packet comes:
+                    a reply the host gave up waiting for, which it then finds before the answer
+                    to what it asks next (a stalled servo process, a bus adapter that held it)
 - ``silence=ID@T``  servo ID stops answering T after start
 - ``overload=ID@T`` servo ID reports an overload and drops torque at T
 - ``overheat=ID@T`` the same with the overheating bit
@@ -26,6 +29,7 @@ from ..errors import UsageError
 class FaultSpec:
     drop: float = 0.0
     corrupt: float = 0.0
+    late: float = 0.0
     silence: tuple[tuple[int, float], ...] = ()
     overload: tuple[tuple[int, float], ...] = ()
     overheat: tuple[tuple[int, float], ...] = ()
@@ -35,7 +39,7 @@ class FaultSpec:
 
     @property
     def any(self) -> bool:
-        return bool(self.drop or self.corrupt or self.silence or self.overload or self.overheat
+        return bool(self.drop or self.corrupt or self.late or self.silence or self.overload or self.overheat
                     or self.unplug_at is not None)
 
 
@@ -61,7 +65,7 @@ def parse_faults(text: str | None, ids=None) -> FaultSpec:
         key = "unplug_at" if part.startswith("unplug@") else part.partition("=")[0]
         if key in values and key not in ("silence", "overload", "overheat"):
             raise UsageError(f"bad fault {part!r}: {key.removesuffix('_at')} is given twice",
-                             help="give each of drop, corrupt, unplug and seed once")
+                             help="give each of drop, corrupt, late, unplug and seed once")
         if part.startswith("unplug@"):
             m = _AT.match(part[len("unplug@"):])
             if not m:
@@ -71,7 +75,7 @@ def parse_faults(text: str | None, ids=None) -> FaultSpec:
         key, sep, value = part.partition("=")
         if not sep:
             raise UsageError(f"bad fault {part!r}", help=_HELP)
-        if key in ("drop", "corrupt"):
+        if key in ("drop", "corrupt", "late"):
             if not _NUMBER.match(value) or not 0 <= float(value) <= 1:
                 raise UsageError(f"bad fault {part!r}: {key} takes a fraction from 0 to 1", help=_HELP)
             values[key] = float(value)
@@ -94,5 +98,5 @@ def parse_faults(text: str | None, ids=None) -> FaultSpec:
     return FaultSpec(text=text, **values)
 
 
-_HELP = ("faults: drop=P, corrupt=P, silence=ID@T, overload=ID@T, overheat=ID@T, unplug@T, seed=N "
+_HELP = ("faults: drop=P, corrupt=P, late=P, silence=ID@T, overload=ID@T, overheat=ID@T, unplug@T, seed=N "
          "(T in s or ms, e.g. 1.5s or 300ms)")
