@@ -291,3 +291,17 @@ def test_a_command_given_too_little_time_is_told_the_time_it_takes_at_its_speeds
     assert found.code == "E0314" and "give it at least" in found.help  # the floor: grips, holds, a period each
     own = re.search(r"without `in` it takes ([0-9.]+) s at the set speeds", found.help).group(1)
     assert errors(src.replace(re.search(r" in [0-9.]+ s", command).group(0), f" in {own} s")) == []
+
+
+@pytest.mark.parametrize("given", ["3", "8"])
+def test_the_time_told_for_a_squeezed_cube_move_is_near_what_it_needs(given):
+    # its estimate, from the worst sample of a move squeezed into 3 s, was 113 s; narrowing it by
+    # halving in seconds, three plans, told 30.5 s, where 19.7 s checks: halved in proportion, the
+    # time told checks, and a fifth less than it does not
+    src = (CUBES.replace("place cube at A\n", "spot C at (150, 100)\nplace 2 cubes at A\nplace cube at C\n")
+           + f"settings {{\n  clearance 30 mm\n  speed 80 mm/s\n  profile quintic\n}}\n"
+           f"move cube A -> C flip toward in {given} s\n")
+    found = [d for d in errors(src) if d.code in ("E0405", "E0406")]
+    told = float(told_time(found[0]))
+    assert errors(src.replace(f"in {given} s", f"in {told:g} s")) == []
+    assert [d for d in errors(src.replace(f"in {given} s", f"in {0.8 * told:.1f} s")) if d.code in ("E0405", "E0406")]

@@ -123,7 +123,7 @@ def _sample_diagnostics(checked, p: Plan, s: Samples, skip: frozenset = frozense
 
 
 TIME_HELP_TRIES = 3  # times a "more time" help's `in T` is tried on the command before it is given
-TIME_SHRINK_TRIES = 3  # plans that narrow an estimate that passes with room to spare
+TIME_SHRINK_TRIES = 5  # plans that narrow an estimate that passes with room to spare
 _WHOLE_TIME_OPS = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.LineOp, O.ArcOp)  # `in T`: all its motions
 _OWN_TIME_OPS = (O.MoveToOp, O.MoveByOp, O.HomeOp)  # `in T`: its one motion
 
@@ -183,7 +183,9 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     for _ in range(TIME_SHRINK_TRIES):
         if hi <= max(1.25 * lo, lo + 0.2):
             break
-        mid = math.ceil((lo + hi) / 2 * 10) / 10
+        # halved in proportion, not in seconds: an estimate from a motion squeezed into a few
+        # periods can be 30 times what it needs (113 s for a cube move that checks in 19.7 s)
+        mid = math.ceil((math.sqrt(lo * hi) if lo > 0 else (lo + hi) / 2) * 10) / 10
         if mid >= hi:
             break
         lo, hi = (lo, mid) if passes(mid) else (mid, hi)
