@@ -36,6 +36,34 @@ def test_a_point_written_with_the_wrong_separators_says_how_to_write_it(snippet,
     assert "end of line" not in d.message  # a `;` is a `;`
 
 
+@pytest.mark.parametrize("snippet, message, column", [
+    # lark reads a statement that could have ended, or a key word taken as a name: it said
+    # "expected the end of the statement", "expected what to grip" or "expected a name"
+    ("arc center (1, 2) radius 3 from 0 deg 90 deg\n", "expected `to`, found `90`", 39),
+    ("arc center (1, 2) 3 from 0 deg to 90 deg\n", "expected `radius`, found `3`", 19),
+    ("arc center (1, 2) radius 3 0 deg to 90 deg\n", "expected `from`, found `0`", 28),
+    ("arc center (1, 2) radius from 0 deg to 90 deg\n", "expected the value of `radius`, found `from`", 26),
+    ("plate center (220, 0, 30) radius 70 height 25\n", "expected `knob`, found `height`", 37),
+    ("plate center (220, 0, 30) radius 70 knob 25\n", "expected `height`, found `25`", 42),
+    ("plate center radius 70 knob height 25\n", "expected the value of `center`, found `radius`", 14),
+    ("spot A (150, 0)\n", "expected `at`, found `(`", 8),
+    ("spot A = (150, 0)\n", "expected `at`, found `=`", 8),
+    ("spot A\n", "expected `at`, found end of line", 7),
+    ("spot A", "expected `at`, found end of line", 7),
+])
+def test_a_key_word_left_out_is_named(snippet, message, column):
+    d = parse(snippet, "k.arm").diagnostics[0]
+    assert d.message == message and d.span.column == column, d
+    assert d.help.startswith("write `"), d.help
+
+
+@pytest.mark.parametrize("snippet, code", [("arc center (1 2) radius 3 from 0 deg to 90 deg\n", "E0018"),
+                                           ("spot at (1, 2)\n", "E0019"),
+                                           ("arc center (1, 2) radius 3 from 0 deg to 90 deg quickly\n", "E0014")])
+def test_what_is_not_a_missing_key_word_keeps_its_own_message(snippet, code):
+    assert parse(snippet, "k.arm").diagnostics[0].code == code
+
+
 def test_a_single_thing_expected_is_named_alone():
     d = parse("task t(a,) { home }\n", "t.arm").diagnostics[0]
     assert d.code == "E0002" and d.help == "expected a name"

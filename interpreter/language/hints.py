@@ -150,6 +150,65 @@ def option_without_a_motion(source: SourceFile, offset: int, word: str) -> Diagn
                  f"`{word}` is an option of a motion", help=f"remove it: {_NO_OPTIONS[m.group(1)]}")
 
 
+# Statements whose values are separated by key words, in this order (grammar/arm.lark), and how
+# they are written: a word left out is said by its name, not as the end of the statement.
+_KEYWORD_FORMS = {
+    "arc": (("center", "radius", "from", "to"), "`arc center (x, y) radius R from A deg to B deg`"),
+    "plate": (("center", "radius", "knob", "height"), "`plate center (x, y, z) radius R knob height H`"),
+}
+
+
+def missing_keyword(source: SourceFile, offset: int, word: str) -> Diagnostic | None:
+    """A key word, or the value after one, left out of a statement that separates its values with
+    key words (``_KEYWORD_FORMS``): `arc center (1, 2) radius 3 from 0 deg 90 deg` lacks `to`, and
+    `... radius from 0 deg ...` the radius, where lark sees a statement that could have ended or a
+    name. ``word`` is the token found at ``offset``."""
+    text = code_only(source.text)
+    line_start = text.rfind("\n", 0, offset) + 1
+    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    m = _FIRST_WORD.match(text, start)
+    if not m or m.group(1) not in _KEYWORD_FORMS:
+        return None
+    order, form = _KEYWORD_FORMS[m.group(1)]
+    done, last_end = 0, m.end()
+    for w in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", text[:offset + len(word)]):
+        if w.start() < m.end() or done == len(order) or w.group() != order[done]:
+            continue
+        if done and order[done - 1] != "knob" and not text[last_end:w.start()].strip():
+            return error("E0020", f"expected the value of `{order[done - 1]}`, found `{w.group()}`",
+                         source.span(w.start(), w.end()), f"a value after `{order[done - 1]}` goes here",
+                         help=f"write {form}")
+        done, last_end = done + 1, w.end()
+    if done == 0 or done == len(order) or word == order[done] or last_end > offset:
+        return None
+    if order[done - 1] != "knob" and not text[last_end:offset].strip():
+        return None  # the value of the last word is missing: lark says what it expected
+    expected = order[done]
+    return error("E0002", f"expected `{expected}`, found `{word}`", source.span(offset, offset + max(1, len(word))),
+                 f"`{expected}` goes here", help=f"write {form}")
+
+
+_SPOT = re.compile(r"[ \t]*spot[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*")
+
+
+def spot_without_at(source: SourceFile, offset: int, word: str) -> Diagnostic | None:
+    """`spot A (150, 0)` or `spot A = (150, 0)`: the `at` after the spot's name left out (lark,
+    which reads `at` as a name there, would say a name was expected)."""
+    text = code_only(source.text)
+    line_start = text.rfind("\n", 0, offset) + 1
+    start = max(line_start, text.rfind(";", line_start, offset) + 1)
+    m = _SPOT.match(text, start)
+    if not m or m.group(1) in keywords():
+        return None
+    if not text[m.end():].strip():  # the file ends after the name
+        offset, word = m.end(), ""
+    elif m.end() != offset:
+        return None
+    found = f"`{word}`" if word.strip() else "end of line"
+    return error("E0002", f"expected `at`, found {found}", source.span(offset, offset + max(1, len(word.strip()))),
+                 "expected `at` here", help=f"write `spot {m.group(1)} at (x, y)`")
+
+
 def foreign_comment(source: SourceFile, offset: int) -> Diagnostic | None:
     """`//` or `/*` where the error is: comments start with `#`."""
     text = source.text

@@ -392,7 +392,9 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         if tok.type == "COMMA" and not inside and "COMMA" not in exc.expected:
             return error("E0010", "expected a point, found `,`", span, "a `,` outside `( )`",
                          help="a point's coordinates go in parentheses: `move to (200, 0, 60)`")
-        option = hints.option_without_a_motion(source, offset, tok.value)
+        option = hints.option_without_a_motion(source, offset, tok.value) or (
+            hints.missing_keyword(source, offset, tok.value) if tok.type not in ("$END", "_SEP") and not inside
+            else None) or hints.spot_without_at(source, offset, tok.value)
         if option is not None:
             return option
         if found == "`;`" and inside:
