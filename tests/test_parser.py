@@ -64,6 +64,28 @@ def test_what_is_not_a_missing_key_word_keeps_its_own_message(snippet, code):
     assert parse(snippet, "k.arm").diagnostics[0].code == code
 
 
+@pytest.mark.parametrize("snippet, instead", [
+    ("left 50 mm\n", "move by (0, 50 mm, 0)"),  # was "did you mean `let`?"
+    ("right 5\n", "move by (0, -5 mm, 0)"),
+    ("forward 2 cm\n", "move by (2 cm, 0, 0)"),  # was "statement not understood, found `2`"
+    ("back 50 mm in 2 s\n", "move by (-50 mm, 0, 0)"),
+    ("raise 5 mm\n", "up 5 mm"),
+    ("lower 5 mm\n", "down 5 mm"),
+])
+def test_a_move_by_a_direction_word_is_told_the_move_that_does_it(snippet, instead):
+    d = parse(snippet, "d.arm").diagnostics[0]
+    assert d.code == "E0023" and d.help.startswith(f"write `{instead}`"), d
+    assert d.replacement == instead
+    fixed = snippet[:d.span.start] + d.replacement + snippet[d.span.end:]
+    assert parse('robot "openmanipulator-x"\n' + fixed, "d.arm").program is not None, fixed
+
+
+def test_a_task_named_like_a_direction_is_not_told_to_move():
+    src = "task left(d) {\n  move by (0, d, 0)\n}\nleft(5 5)\n"
+    d = parse(src, "t.arm").diagnostics[0]
+    assert "move by" not in (d.help or ""), d
+
+
 def test_a_single_thing_expected_is_named_alone():
     d = parse("task t(a,) { home }\n", "t.arm").diagnostics[0]
     assert d.code == "E0002" and d.help == "expected a name"

@@ -122,6 +122,39 @@ def misspelled_statement(source: SourceFile, offset: int) -> Diagnostic | None:
                  "no statement starts with this word", help=f"did you mean `{close}`?", replacement=close)
 
 
+#: words for a relative move that other robot languages (and LOGO) have and this one writes as
+#: `move by` in the robot frame (x forward, y to the left, z up) or as `up`/`down`: the vector's sign
+_DIRECTIONS = {"forward": (1, 0, 0), "forwards": (1, 0, 0), "back": (-1, 0, 0), "backward": (-1, 0, 0),
+               "backwards": (-1, 0, 0), "left": (0, 1, 0), "right": (0, -1, 0), "raise": (0, 0, 1),
+               "lower": (0, 0, -1)}
+_DIRECTION = re.compile(r"[ \t]*([A-Za-z]+)(?:[ \t]+(\d+(?:\.\d*)?|\.\d+)[ \t]*(mm|cm|m)?\b)?")
+
+
+def direction_word(source: SourceFile, offset: int) -> Diagnostic | None:
+    """`left 50 mm`, `forward 20 mm`, `raise 5 mm`: a relative move by a word this language does
+    not have; said as the `move by` (or `up`/`down`) that does it, for a syntax error at
+    ``offset`` on that line."""
+    text = code_only(source.text)
+    line_start = text.rfind("\n", 0, offset) + 1
+    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    m = _DIRECTION.match(text, start)
+    if not m or m.group(1) not in _DIRECTIONS or text[m.end(1):].lstrip(" \t")[:1] in ("(", "="):
+        return None  # not one of those words, or a task call or a let-like line
+    word, amount, unit = m.group(1), m.group(2), m.group(3) or "mm"
+    sign = _DIRECTIONS[word]
+    if word in ("raise", "lower"):
+        instead = f"{'up' if sign[2] > 0 else 'down'} {amount or 'N'} {unit}"
+    else:
+        d = f"{amount} {unit}" if amount else "d"
+        instead = "move by (" + ", ".join("0" if c == 0 else (d if c > 0 else f"-{d}") for c in sign) + ")"
+    end = m.end() if amount else m.end(1)
+    frame = "" if word in ("raise", "lower") else ", in the robot's frame (x forward, y to the left, z up)"
+    return error("E0023", f"unknown statement `{word}`", source.span(m.start(1), end),
+                 "no statement starts with this word",
+                 help=f"write `{instead}`: a move relative to where the tool is{frame}",
+                 replacement=instead if amount else None)
+
+
 #: the motion options' first words (grammar/arm.lark, _motion_option)
 MOTION_OPTION_WORDS = ("pitch", "elbow", "in", "at", "profile", "straight", "blend")
 #: the commands that take no motion option, and why (what sets their time and way instead)
