@@ -1,9 +1,11 @@
 """A help that names a change is followed, and the error goes: tests/programs/helps holds programs
 from a generator of random programs, one for each kind of help that names the pitch, the elbow,
-the pen pitch or the time to write. Each error's help is applied to its line (as a user would
-write it) and the program checked again: that error is gone from that line. (The generator found
-22 of 302 helps that did not cure: a line's start told its own pitch, a time tried from the wrong
-start, a pitch on the edge of what reaches.)"""
+the pen pitch, the settings' profile or the time to write. Each error's help is applied to its
+line (as a user would write it) and the program checked again: that error is gone from that line.
+(The generator found 22 of 302 helps that did not cure: a line's start told its own pitch, a time
+tried from the wrong start, a pitch on the edge of what reaches. A later one found 5 of 127 that
+did not, a time tried with the command's own `at` kept, and `pick pen` and `return pen` told an
+`in` they cannot take.)"""
 
 import re
 from pathlib import Path
@@ -44,6 +46,10 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
         pick = max(k for k in range(at) if out[k].startswith("pick pen"))
         out.insert(pick, f"settings {{ pen pitch {m.group(1)} deg }}")
         return out, 1
+    elif "set `profile quintic` in `settings`" in help:  # `pick pen`, `return pen`: no `in` of their own
+        setting = next(k for k, text in enumerate(out) if re.fullmatch(r"\s*profile \w+", text))
+        out[setting] = re.sub(r"profile \w+", "profile quintic", out[setting])
+        return out, 0
     elif (m := re.search(r"`in ([\d.]+) s` or more", help)) or (m := re.search(r"without `in` it takes ([\d.]+) s",
                                                                               help)):
         text = _TIME.sub("", text) + f" in {m.group(1)} s"

@@ -305,3 +305,30 @@ def test_the_time_told_for_a_squeezed_cube_move_is_near_what_it_needs(given):
     told = float(told_time(found[0]))
     assert errors(src.replace(f"in {given} s", f"in {told:g} s")) == []
     assert [d for d in errors(src.replace(f"in {given} s", f"in {0.8 * told:.1f} s")) if d.code in ("E0405", "E0406")]
+
+
+@pytest.mark.parametrize("command", ["move cube A -> C flip by 90 deg at 215 mm/s",
+                                     "flip cube at A by 270 deg at 272 mm/s",
+                                     "stack A onto C at 198 mm/s"])
+def test_a_command_with_its_own_speed_is_told_a_time_that_works_in_place_of_it(command):
+    # `in T` cannot go with `at`, so following the help replaces the speed: the time was tried
+    # with the command's `at` kept (a plan nobody can write), and told 48.9 s where 59.2 s works
+    src = (CUBES.replace("place cube at A\n", "spot C at (222, 150)\nplace 2 cubes at A\nplace cube at C\n")
+           + "settings {\n  speed 95 mm/s\n  profile trapezoid\n}\n" + command + "\n")
+    found = [d for d in errors(src) if d.code in ("E0405", "E0406")]
+    assert found, errors(src)
+    speed = re.search(r" at [0-9.]+ mm/s", command).group(0)
+    fixed = src.replace(speed, f" in {told_time(found[0])} s")
+    assert not [d for d in errors(fixed) if d.span.line == found[0].span.line], errors(fixed)
+
+
+@pytest.mark.parametrize("command", ["pick pen", "return pen"])
+def test_a_pen_command_too_sudden_is_told_the_setting_not_a_time_it_cannot_take(command):
+    # `pick pen in 4.6 s` is E0014: the way to the holder moves as the settings say
+    src = ('robot "openmanipulator-x"\npen holder at (97, -202, 45)\npaper at z 0 mm\n'
+           "settings {\n  profile linear\n}\npick pen\ndraw on paper {\n  line (200, 0) -> (220, 0)\n}\nreturn pen\n")
+    line = src.split("\n").index(command) + 1
+    (found,) = [d for d in errors(src) if d.span.line == line]
+    assert found.code == "E0406" and "`in" not in found.help.replace("take no `in`", ""), found.help
+    assert "set `profile quintic` in `settings`" in found.help
+    assert not [d for d in errors(src.replace("profile linear", "profile quintic")) if d.span.line == line]

@@ -32,6 +32,9 @@ class Motion:
     keep_pitch: bool = False  # `up`/`down` without `pitch`: the pitch the tool has when it starts
     command_s: float | None = None  # `in T` for a whole command of several motions (the planner fits it)
     blend_mm: float | None = None  # `blend R` of a line's corners (None: the default, PEN_BLEND_MM on paper)
+    #: with its own `at`: the (speed_mm_s, joint_speed_rad_s) the settings give it without one (what
+    #: `in T` written instead of the `at` plans with); None without `at`
+    unset_speeds: tuple | None = None
 
 
 @dataclass(frozen=True)

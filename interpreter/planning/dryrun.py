@@ -148,16 +148,20 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     motion = op.motion
     field = "command_s" if isinstance(op, _WHOLE_TIME_OPS) else "duration_s"
 
-    def trial_plan(t: float | None):
-        # the time, instead of the command's own speed or time: as `in T` written on it would be
-        # (None: without `in`, at the set speeds)
+    def timed(m: O.Motion, t: float | None) -> O.Motion:
+        # the motion as `in T` written on the command would make it (None: without `in`, at the
+        # set speeds); a command's own `at` gives way to it, since the two cannot go together: its
+        # parts then move at the set speeds, as the checker gives them without `at`
         keep_speeds = field == "command_s" or t is None
-        timed = dataclasses.replace(motion, **{field: t}, speed_mm_s=motion.speed_mm_s if keep_speeds else None,
-                                    joint_speed_rad_s=motion.joint_speed_rad_s if keep_speeds else None)
+        speeds = m.unset_speeds or (m.speed_mm_s, m.joint_speed_rad_s)
+        return dataclasses.replace(m, **{field: t}, speed_mm_s=speeds[0] if keep_speeds else None,
+                                   joint_speed_rad_s=speeds[1] if keep_speeds else None, unset_speeds=None)
+
+    def trial_plan(t: float | None):
         stack = getattr(op, "stack", None)  # a stack's moves share its `in T` (and its span): time them all
-        before = [dataclasses.replace(o, motion=dataclasses.replace(o.motion, command_s=t))
+        before = [dataclasses.replace(o, motion=timed(o.motion, t))
                   if stack is not None and getattr(o, "stack", None) == stack else o for o in checked.ops[:op_index]]
-        trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed)])
+        trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed(motion, t))])
         return trial, plan(trial, frozenset(k for k in skip if k < op_index))
 
     def passes(t: float) -> bool:
@@ -363,7 +367,10 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         both = f is not None and a is not None
         first, other = (f, a) if a is None or (f is not None and f[3] >= a[3]) else (a, f)
         row, message, label, need, help, worst = first
-        if checked is not None and worst < len(checked.ops):
+        pen = p.ops[worst] if worst < len(p.ops) and isinstance(p.ops[worst], (O.PickPenOp, O.ReturnPenOp)) else None
+        if pen is not None:  # it takes no `in T`: its way to the holder moves as the settings say
+            help = _pen_way_help(pen.motion)
+        elif checked is not None and worst < len(checked.ops):
             now = sum(g.duration_s for g in p.segments if g.op_index == worst)
             tried = _verified_time(checked, worst, need, now, skip)
             # a `stack`'s `in T` is the whole of its cube moves: each has a share of it
@@ -376,6 +383,16 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
                also)
     return out
+
+
+def _pen_way_help(motion: O.Motion) -> str:
+    """What makes the way to the pen holder (`pick pen`, `return pen`) slower or smoother: it
+    takes no motion option, and moves at the settings' `profile` and `joint speed`."""
+    if motion.profile != "quintic":
+        return (f"`pick pen` and `return pen` take no `in`: their way to the holder moves at the settings' "
+                f"`profile` ({motion.profile} here): set `profile quintic` in `settings` (smoother starts and stops)")
+    return ("`pick pen` and `return pen` take no `in`: their way to the holder moves at the settings' "
+            "`joint speed`: set a lower one in `settings`")
 
 
 def _time_needed(p: Plan, seg, factor: float) -> float:

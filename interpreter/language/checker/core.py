@@ -621,14 +621,12 @@ class Checker:
         command_s = None
         if whole_command and duration is not None:
             command_s, duration = duration, None
+        unset = (st["speed"], None) if straight or kind == "cartesian" else (None, st["joint speed"])
         if speed is None and duration is None and joint_speed is None:
-            if straight or kind == "cartesian":
-                speed = st["speed"]
-            else:
-                joint_speed = st["joint speed"]
+            speed, joint_speed = unset
         keep = keep_pitch_default and "pitch" not in seen
         return O.Motion(pitch, auto, elbow_up, duration, speed, joint_speed, profile, st["ramp"] / 100.0, straight,
-                        keep, command_s, blend)
+                        keep, command_s, blend, unset_speeds=unset if "at" in seen else None)
 
     def pitch(self, e) -> float:
         """A gripper pitch (rad), -180° to 180°: an orientation, so a larger angle is an error that
