@@ -332,3 +332,15 @@ def test_a_pen_command_too_sudden_is_told_the_setting_not_a_time_it_cannot_take(
     assert found.code == "E0406" and "`in" not in found.help.replace("take no `in`", ""), found.help
     assert "set `profile quintic` in `settings`" in found.help
     assert not [d for d in errors(src.replace("profile linear", "profile quintic")) if d.span.line == line]
+
+
+@pytest.mark.parametrize("calls", ["t(-69)\nt(20 mm)\n", "repeat 2 {\n  t(-69)\n  t(20 mm)\n}\n"])
+def test_a_task_line_too_sudden_is_told_a_time_that_works_for_every_call(calls):
+    # the time was tried on one call: written on the task's line, it is every call's, and the
+    # second call (from where the first ends) was still too sudden at it (3.3 s told, 4 s needed)
+    src = ('robot "openmanipulator-x"\nsettings {\n  pitch auto\n  speed 32 mm/s\n  profile linear\n}\n'
+           "move to (200, 0, 100)\ntask t(d) {\n  move by (0, d, 0) in 0.1 s\n}\n" + calls)
+    found = [d for d in errors(src) if d.span.line == 9]
+    assert found and found[0].code in ("E0405", "E0406"), errors(src)
+    fixed = src.replace("in 0.1 s", f"in {told_time(found[0])} s")
+    assert not [d for d in errors(fixed) if d.span.line == 9], errors(fixed)

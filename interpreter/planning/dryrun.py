@@ -134,9 +134,10 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     command with it (10 % more each time it still fails, ``TIME_HELP_TRIES`` times at most), so
     that following the help makes the command check; an estimate that passes with room to spare
     (a motion squeezed into a few periods overestimates by far) is then narrowed between ``now_s``
-    and it, ``TIME_SHRINK_TRIES`` plans at most. The commands before it in ``skip`` (failing ones the
-    dry run leaves out) are left out of the trial too: the arm starts it from where the dry run
-    does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
+    and it, ``TIME_SHRINK_TRIES`` plans at most. Every op of the statement takes the time (a stack's
+    cube moves, a repeat's runs, a task's calls), and the program is planned to the last of them.
+    The other commands in ``skip`` (failing ones the dry run leaves out) are left out of the trial
+    too: the arm starts it from where the dry run does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
     When every try fails, the time the command takes without `in` at the set speeds is tried; if it
     fails too, the longest time tried is returned negated: the help then says "more than" it, not a
     time that was never tried."""
@@ -157,18 +158,23 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
         return dataclasses.replace(m, **{field: t}, speed_mm_s=speeds[0] if keep_speeds else None,
                                    joint_speed_rad_s=speeds[1] if keep_speeds else None, unset_speeds=None)
 
+    # the statement's every op takes the `in T` written on it: a stack's cube moves, a repeat's
+    # runs, a task's calls (they share its span); the trial plans up to the last of them
+    where = (op.span.file, op.span.line, op.span.column)
+    same = frozenset(k for k, o in enumerate(checked.ops) if (o.span.file, o.span.line, o.span.column) == where)
+    last = max(same | {op_index})
+
     def trial_plan(t: float | None):
-        stack = getattr(op, "stack", None)  # a stack's moves share its `in T` (and its span): time them all
-        before = [dataclasses.replace(o, motion=timed(o.motion, t))
-                  if stack is not None and getattr(o, "stack", None) == stack else o for o in checked.ops[:op_index]]
-        trial = dataclasses.replace(checked, ops=before + [dataclasses.replace(op, motion=timed(motion, t))])
-        return trial, plan(trial, frozenset(k for k in skip if k < op_index))
+        ops = [dataclasses.replace(o, motion=timed(o.motion, t)) if k in same else o
+               for k, o in enumerate(checked.ops[:last + 1])]
+        trial = dataclasses.replace(checked, ops=ops)
+        return trial, plan(trial, frozenset(k for k in skip if k <= last and k not in same))
 
     def passes(t: float) -> bool:
-        trial, p = trial_plan(t)
-        by_span = op_index_by_span(trial.ops)
+        _, p = trial_plan(t)
         return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                    if d.code in ("E0405", "E0406") and _op_of(by_span, d) == op_index]
+                    if d.code in ("E0405", "E0406") and d.span is not None
+                    and (d.span.file, d.span.line, d.span.column) == where]
 
     for _ in range(TIME_HELP_TRIES):
         if passes(need_s):
