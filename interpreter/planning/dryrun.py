@@ -146,7 +146,6 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     op = checked.ops[op_index]
     if not isinstance(op, _WHOLE_TIME_OPS + _OWN_TIME_OPS):
         return need_s
-    motion = op.motion
     field = "command_s" if isinstance(op, _WHOLE_TIME_OPS) else "duration_s"
 
     def timed(m: O.Motion, t: float | None) -> O.Motion:
