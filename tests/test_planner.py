@@ -540,3 +540,15 @@ def test_a_flip_s_detour_keeps_away_from_the_pen_holder():
     assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
     via = re.search(r"detour via \((-?\d+), (-?\d+), \d+\)", " ".join(dry.plan.explain[0]))
     assert via and math.dist((float(via[1]), float(via[2])), (60, -160)) > 2.5 * 25 + 30
+
+
+def test_a_line_corner_reached_in_a_sliver_of_pitch_is_planned_or_refused_not_a_crash():
+    # elbow down reaches (241, 19, 163) only at -54.9°…-54.4°, no whole degree: the corner's pitch
+    # was None and planning the line raised a TypeError; now it takes -54.4° and the line is
+    # judged like any other
+    src = ('robot "openmanipulator-x"\nsettings { pitch auto }\n'
+           "line (241, 19, 163) -> (258, -146, 27) elbow down\n")
+    checked = check(parse(src, "t.arm").program)
+    d = dry_run(checked.program)
+    assert [x.code for x in d.diagnostics if x.is_error] == ["E0401"], d.diagnostics
+    assert any(x.message == "the line is out of reach" for x in d.diagnostics), d.diagnostics

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from armscript.robot.kinematics import nearest_in_intervals
 from armscript.robot.model import common_intervals, fmt_deg, format_intervals_deg, inner_intervals, nearest_pitch_deg
 
 from ...language import ops as O
@@ -177,9 +178,12 @@ def _corner_pitches(ctx: PlanContext, op: O.LineOp, preferred_rad: float) -> lis
         pts = np.vstack([pts, pts[:1]])
     pitches = []
     for k, p in enumerate(pts):
-        best, _ = auto_pitch(ctx, p[None, :], preferred_rad, op.motion.elbow_up)
-        if best is None:
-            ctx.solve(p, None, op.motion.elbow_up, f"the line's point {k + 1}")  # fails with its reasons
+        best, common = auto_pitch(ctx, p[None, :], preferred_rad, op.motion.elbow_up)
+        if best is None:  # reached in a sliver with no whole degree in it (as `solve` takes): its nearest pitch
+            nearest = nearest_in_intervals(common, math.degrees(preferred_rad))
+            if nearest is None:
+                ctx.solve(p, None, op.motion.elbow_up, f"the line's point {k + 1}")  # fails with its reasons
+            best = preferred_rad if nearest is None else math.radians(nearest)
         pitches.append(best)
     s = np.linspace(0.0, 1.0, 24)
     for k in range(len(pts) - 1):
