@@ -344,3 +344,18 @@ def test_a_task_line_too_sudden_is_told_a_time_that_works_for_every_call(calls):
     assert found and found[0].code in ("E0405", "E0406"), errors(src)
     fixed = src.replace("in 0.1 s", f"in {told_time(found[0])} s")
     assert not [d for d in errors(fixed) if d.span.line == 9], errors(fixed)
+
+
+def test_a_linear_move_that_stops_dead_at_the_end_is_too_sudden_though_its_start_is_blamed_on_another():
+    # where the faster first move meets the second, the step is the first's; the second's own stop
+    # at the end was then not told at all (its samples were grouped with the junction's), so a
+    # time tried on it passed where the dry run, with more after it, found it too sudden
+    from armscript.interpreter.planning import dryrun
+
+    src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nmove to (200, 0, 100)\n'
+           "move by (0, 80, 0) in 0.5 s profile linear\nmove by (0, 40, 0) in 0.5 s profile linear\n")
+    checked = check(parse(src, "m.arm").program).program
+    p = dryrun.plan(checked)
+    found = {d.span.line: d for d in dryrun._check_samples(p, dryrun.sample(p, checked.robot), checked.robot)}
+    assert set(found) == {4, 5} and {d.code for d in found.values()} == {"E0406"}, found
+    assert "100%" in found[5].label, found[5].label  # the second move's stop

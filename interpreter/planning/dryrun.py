@@ -338,14 +338,22 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         near_jump = np.concatenate([[False], jump]) | np.concatenate([jump, [False]])
         amax = prof.limits.max_acceleration_rad_s2
         hard = np.all(np.isfinite(acc), axis=1) & ~near_jump & (np.abs(acc) > amax * (1 + 1e-6)).any(axis=1)
-        group = np.maximum(s.segment, np.roll(s.segment, -1))
         hard_rows = np.flatnonzero(hard)
-        for r in _first_per_segment(hard_rows, group):
-            j = int(np.argmax(np.abs(acc[r])))
-            # where two motions meet, the one moving faster there starts (or stops) abruptly
-            later = r + 1 < len(s) and (s.segment[r] < 0 or (s.segment[r + 1] != s.segment[r]
-                                                              and abs(vel[r + 1, j]) > abs(vel[r, j])))
-            row = r + 1 if later else r
+        # where two motions meet, the one moving faster there starts (or stops) abruptly: each
+        # sudden sample is that motion's, and each motion is told once, at its first (grouped by
+        # the rows' own segments, a motion's stop at its end was lost where its start had been
+        # given to the motion before)
+        j_of = np.argmax(np.abs(acc[hard_rows]), axis=1)
+        nxt = np.minimum(hard_rows + 1, len(s) - 1)
+        here_seg, next_seg = s.segment[hard_rows], s.segment[nxt]
+        later = (hard_rows + 1 < len(s)) & ((here_seg < 0) | ((next_seg != here_seg) & (
+            np.abs(vel[nxt, j_of]) > np.abs(vel[hard_rows, j_of]))))
+        owner_row = np.where(later, hard_rows + 1, hard_rows)
+        owner = s.segment[owner_row]
+        first = np.ones(hard_rows.size, dtype=bool)
+        first[1:] = owner[1:] != owner[:-1]
+        for i in np.flatnonzero(first & (owner >= 0)):
+            r, j, row = int(hard_rows[i]), int(j_of[i]), int(owner_row[i])
             seg = p.segments[s.segment[row]]
             if seg.op_index in unreachable_ops:
                 continue
@@ -356,7 +364,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             # The time, from this motion's worst sample: a smooth profile's peak acceleration scales
             # with 1/T², a step in velocity (a linear profile's start, a blended path's, a change of
             # speed where two motions meet) with 1/T. The estimate is then tried (``_verified_time``).
-            mine = hard_rows[group[hard_rows] == group[r]]
+            mine = hard_rows[owner == owner[i]]
             k = int(mine[np.argmax(np.abs(acc[mine]).max(axis=1))])
             junction = k + 1 < len(s) and s.segment[k + 1] != s.segment[k]
             power = 1.0 if seg.profile == "linear" or junction else 0.5
