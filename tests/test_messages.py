@@ -341,7 +341,7 @@ def test_a_task_line_too_sudden_is_told_a_time_that_works_for_every_call(calls):
     src = ('robot "openmanipulator-x"\nsettings {\n  pitch auto\n  speed 32 mm/s\n  profile linear\n}\n'
            "move to (200, 0, 100)\ntask t(d) {\n  move by (0, d, 0) in 0.1 s\n}\n" + calls)
     found = [d for d in errors(src) if d.span.line == 9]
-    assert found and found[0].code in ("E0405", "E0406"), errors(src)
+    assert len(found) == 1 and found[0].code in ("E0405", "E0406"), errors(src)  # one error for the line
     fixed = src.replace("in 0.1 s", f"in {told_time(found[0])} s")
     assert not [d for d in errors(fixed) if d.span.line == 9], errors(fixed)
 

@@ -307,8 +307,11 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
     # error for all of them, with the worst one's time.
     too_fast: dict[int, tuple] = {}  # the command's first op -> row, message, label, time, help, worst op
     sudden: dict[int, tuple] = {}
-    first_of: dict[tuple, int] = {}  # one statement (all its runs, in a repeat; all a stack's cube moves)
-    command_of = {i: first_of.setdefault((op.span, op.call_stack), i) for i, op in enumerate(p.ops)}
+    # one statement: all its runs in a repeat, all a stack's cube moves, all the calls of a task it
+    # is in (`in T` written on it is every call's: the time told is tried on them all)
+    first_of: dict[tuple, int] = {}
+    command_of = {i: first_of.setdefault((op.span.file, op.span.line, op.span.column), i)
+                  for i, op in enumerate(p.ops)}
     stacks = O.stack_moves(p.ops)
 
     def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
