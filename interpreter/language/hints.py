@@ -78,6 +78,13 @@ def code_only(text: str) -> str:
     return "".join(out)
 
 
+def _statement_start(text: str, offset: int) -> int:
+    """Where the statement holding ``offset`` starts in ``text`` (code only): after the last `;`,
+    `{` or line start before it."""
+    line_start = text.rfind("\n", 0, offset) + 1
+    return max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+
+
 def unknown_units(source: SourceFile) -> list[Diagnostic]:
     """A word after a number that is neither a unit nor a word of the language: `3 inch`,
     `5 kg`, `repeat 3 times {`. (lark alone would read `3 inch` as `3 in ch`.)"""
@@ -105,10 +112,7 @@ def misspelled_statement(source: SourceFile, offset: int) -> Diagnostic | None:
     """A statement whose first word is close to a statement's (`mvoe to ...`), for a syntax error
     at ``offset`` on that line."""
     text = code_only(source.text)
-    line_start = text.rfind("\n", 0, offset) + 1
-    # the statement the error is in: from the last `;`, `{` or line start before it
-    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
-    m = _FIRST_WORD.match(text, start)
+    m = _FIRST_WORD.match(text, _statement_start(text, offset))
     if not m or m.group(1) in keywords():
         return None
     word = m.group(1)
@@ -135,8 +139,7 @@ def direction_word(source: SourceFile, offset: int) -> Diagnostic | None:
     not have; said as the `move by` (or `up`/`down`) that does it, for a syntax error at
     ``offset`` on that line."""
     text = code_only(source.text)
-    line_start = text.rfind("\n", 0, offset) + 1
-    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    start = _statement_start(text, offset)
     m = _DIRECTION.match(text, start)
     if not m or m.group(1) not in _DIRECTIONS or text[m.end(1):].lstrip(" \t")[:1] in ("(", "="):
         return None  # not one of those words, or a task call or a let-like line
@@ -173,8 +176,7 @@ def option_without_a_motion(source: SourceFile, offset: int, word: str) -> Diagn
     if word not in MOTION_OPTION_WORDS:
         return None
     text = code_only(source.text)
-    line_start = text.rfind("\n", 0, offset) + 1
-    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    start = _statement_start(text, offset)
     m = _FIRST_WORD.match(text, start)
     if not m or m.group(1) not in _NO_OPTIONS:
         return None
@@ -197,8 +199,7 @@ def missing_keyword(source: SourceFile, offset: int, word: str) -> Diagnostic | 
     `... radius from 0 deg ...` the radius, where lark sees a statement that could have ended or a
     name. ``word`` is the token found at ``offset``."""
     text = code_only(source.text)
-    line_start = text.rfind("\n", 0, offset) + 1
-    start = max(line_start, text.rfind(";", line_start, offset) + 1, text.rfind("{", line_start, offset) + 1)
+    start = _statement_start(text, offset)
     m = _FIRST_WORD.match(text, start)
     if not m or m.group(1) not in _KEYWORD_FORMS:
         return None
@@ -228,8 +229,7 @@ def spot_without_at(source: SourceFile, offset: int, word: str) -> Diagnostic | 
     """`spot A (150, 0)` or `spot A = (150, 0)`: the `at` after the spot's name left out (lark,
     which reads `at` as a name there, would say a name was expected)."""
     text = code_only(source.text)
-    line_start = text.rfind("\n", 0, offset) + 1
-    start = max(line_start, text.rfind(";", line_start, offset) + 1)
+    start = _statement_start(text, offset)
     m = _SPOT.match(text, start)
     if not m or m.group(1) in keywords():
         return None
