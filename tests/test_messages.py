@@ -359,3 +359,14 @@ def test_a_linear_move_that_stops_dead_at_the_end_is_too_sudden_though_its_start
     found = {d.span.line: d for d in dryrun._check_samples(p, dryrun.sample(p, checked.robot), checked.robot)}
     assert set(found) == {4, 5} and {d.code for d in found.values()} == {"E0406"}, found
     assert "100%" in found[5].label, found[5].label  # the second move's stop
+
+
+def test_an_estimate_far_short_is_widened_to_a_time_that_works_not_told_as_more_than():
+    # three tries 10 % apart from 0.6 s all failed, and the help said "more than `in 0.6 s`"
+    # where 1 s checks: twice and four times the last try are tried before giving up
+    src = (ROOT / "tests/programs/helps/linear_stop_after_a_task_call.arm").read_text()
+    line = src.split("\n").index("  move by (0, d, 0) blend 8 mm") + 1
+    (found,) = [d for d in errors(src) if d.span.line == line]
+    assert re.search(r"`in [0-9.]+ s` or more", found.help), found.help
+    fixed = src.replace("  move by (0, d, 0) blend 8 mm", f"  move by (0, d, 0) in {told_time(found)} s")
+    assert not [d for d in errors(fixed) if d.span.line == line]

@@ -123,6 +123,7 @@ def _sample_diagnostics(checked, p: Plan, s: Samples, skip: frozenset = frozense
 
 
 TIME_HELP_TRIES = 3  # times a "more time" help's `in T` is tried on the command before it is given
+TIME_HELP_WIDEN = (2.0, 4.0)  # then, when every try fails, the last one tried times these
 TIME_SHRINK_TRIES = 5  # plans that narrow an estimate that passes with room to spare
 _WHOLE_TIME_OPS = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.LineOp, O.ArcOp)  # `in T`: all its motions
 _OWN_TIME_OPS = (O.MoveToOp, O.MoveByOp, O.HomeOp)  # `in T`: its one motion
@@ -138,9 +139,9 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     cube moves, a repeat's runs, a task's calls), and the program is planned to the last of them.
     The other commands in ``skip`` (failing ones the dry run leaves out) are left out of the trial
     too: the arm starts it from where the dry run does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
-    When every try fails, the time the command takes without `in` at the set speeds is tried; if it
-    fails too, the longest time tried is returned negated: the help then says "more than" it, not a
-    time that was never tried."""
+    When every try fails, twice and four times the last (``TIME_HELP_WIDEN``), then the time the
+    command takes without `in` at the set speeds; if that fails too, the longest time tried is
+    returned negated: the help then says "more than" it, not a time that was never tried."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -175,20 +176,29 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
                     if d.code in ("E0405", "E0406") and d.span is not None
                     and (d.span.file, d.span.line, d.span.column) == where]
 
+    lo = now_s  # the longest time known to fail
     for _ in range(TIME_HELP_TRIES):
         if passes(need_s):
             break
-        failed_s, need_s = need_s, math.ceil(need_s * 1.1 * 10) / 10
+        lo, need_s = need_s, math.ceil(need_s * 1.1 * 10) / 10
     else:
         if not TIME_HELP_TRIES:
             return need_s
-        # the time the command takes without `in`, at the set speeds, if that one checks
-        own_s = math.ceil(sum(g.duration_s for g in trial_plan(None)[1].segments if g.op_index == op_index) * 10
-                          - 1e-9) / 10
-        if getattr(op, "stack", None) is None and own_s > failed_s and passes(own_s):
-            return own_s
-        return -failed_s  # tried, and too short still
-    lo, hi = now_s, need_s  # fails at lo, passes at hi
+        # an estimate far short (a step in speed whose size is not all the time's): wider steps
+        for factor in TIME_HELP_WIDEN:
+            wider = math.ceil(lo * factor * 10) / 10
+            if passes(wider):
+                need_s = wider
+                break
+            lo = wider
+        else:
+            # the time the command takes without `in`, at the set speeds, if that one checks
+            own_s = math.ceil(sum(g.duration_s for g in trial_plan(None)[1].segments if g.op_index == op_index)
+                              * 10 - 1e-9) / 10
+            if getattr(op, "stack", None) is None and own_s > lo and passes(own_s):
+                return own_s
+            return -lo  # tried, and too short still
+    hi = need_s  # fails at lo, passes at hi
     for _ in range(TIME_SHRINK_TRIES):
         if hi <= max(1.25 * lo, lo + 0.2):
             break
