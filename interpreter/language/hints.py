@@ -191,6 +191,7 @@ _KEYWORD_FORMS = {
     "arc": (("center", "radius", "from", "to"), "`arc center (x, y) radius R from A deg to B deg`"),
     "plate": (("center", "radius", "knob", "height"), "`plate center (x, y, z) radius R knob height H`"),
 }
+_NO_VALUE = frozenset({"knob"})  # a key word of those followed by another, not by a value
 
 
 def missing_keyword(source: SourceFile, offset: int, word: str) -> Diagnostic | None:
@@ -208,14 +209,14 @@ def missing_keyword(source: SourceFile, offset: int, word: str) -> Diagnostic | 
     for w in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", text[:offset + len(word)]):
         if w.start() < m.end() or done == len(order) or w.group() != order[done]:
             continue
-        if done and order[done - 1] != "knob" and not text[last_end:w.start()].strip():
+        if done and order[done - 1] not in _NO_VALUE and not text[last_end:w.start()].strip():
             return error("E0020", f"expected the value of `{order[done - 1]}`, found `{w.group()}`",
                          source.span(w.start(), w.end()), f"a value after `{order[done - 1]}` goes here",
                          help=f"write {form}")
         done, last_end = done + 1, w.end()
     if done == 0 or done == len(order) or word == order[done] or last_end > offset:
         return None
-    if order[done - 1] != "knob" and not text[last_end:offset].strip():
+    if order[done - 1] not in _NO_VALUE and not text[last_end:offset].strip():
         return None  # the value of the last word is missing: lark says what it expected
     expected = order[done]
     return error("E0002", f"expected `{expected}`, found `{word}`", source.span(offset, offset + max(1, len(word))),

@@ -138,7 +138,8 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     and it, ``TIME_SHRINK_TRIES`` plans at most. Every op of the statement takes the time (a stack's
     cube moves, a repeat's runs, a task's calls), and the program is planned to the last of them.
     The other commands in ``skip`` (failing ones the dry run leaves out) are left out of the trial
-    too: the arm starts it from where the dry run does. A command whose `in T` is not its own alone (a stroke in a drawing) keeps the estimate.
+    too: the arm starts it from where the dry run does. A command whose `in T` is not its own alone
+    (a stroke in a drawing) keeps the estimate.
     When every try fails, twice and four times the last (``TIME_HELP_WIDEN``), then the time the
     command takes without `in` at the set speeds; if that fails too, the longest time tried is
     returned negated: the help then says "more than" it, not a time that was never tried."""
@@ -160,8 +161,8 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
 
     # the statement's every op takes the `in T` written on it: a stack's cube moves, a repeat's
     # runs, a task's calls (they share its span); the trial plans up to the last of them
-    where = (op.span.file, op.span.line, op.span.column)
-    same = frozenset(k for k, o in enumerate(checked.ops) if (o.span.file, o.span.line, o.span.column) == where)
+    where = span_key(op.span)
+    same = frozenset(k for k, o in enumerate(checked.ops) if span_key(o.span) == where)
     last = max(same | {op_index})
 
     def trial_plan(t: float | None):
@@ -173,8 +174,7 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     def passes(t: float) -> bool:
         _, p = trial_plan(t)
         return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                    if d.code in ("E0405", "E0406") and d.span is not None
-                    and (d.span.file, d.span.line, d.span.column) == where]
+                    if d.code in ("E0405", "E0406") and span_key(d.span) == where]
 
     lo = now_s  # the longest time known to fail
     for _ in range(TIME_HELP_TRIES):
@@ -211,14 +211,19 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     return hi
 
 
+def span_key(span) -> tuple | None:
+    """(file, line, column) of a span (None for none): one statement, whatever run or call of it."""
+    return None if span is None else (span.file, span.line, span.column)
+
+
 def op_index_by_span(ops) -> dict[tuple, int]:
-    """(file, line, column) of each op's span -> its index: how a diagnostic finds its command."""
-    return {(op.span.file, op.span.line, op.span.column): i for i, op in enumerate(ops)}
+    """``span_key`` of each op's span -> its index: how a diagnostic finds its command."""
+    return {span_key(op.span): i for i, op in enumerate(ops)}
 
 
 def _op_of(by_span: dict, d: Diagnostic) -> int | None:
     """The index of the op a diagnostic is at (by its span), or None."""
-    return None if d.span is None else by_span.get((d.span.file, d.span.line, d.span.column))
+    return None if d.span is None else by_span.get(span_key(d.span))
 
 
 def _failed_ops(by_span: dict, diags) -> frozenset:
@@ -320,8 +325,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
     # one statement: all its runs in a repeat, all a stack's cube moves, all the calls of a task it
     # is in (`in T` written on it is every call's: the time told is tried on them all)
     first_of: dict[tuple, int] = {}
-    command_of = {i: first_of.setdefault((op.span.file, op.span.line, op.span.column), i)
-                  for i, op in enumerate(p.ops)}
+    command_of = {i: first_of.setdefault(span_key(op.span), i) for i, op in enumerate(p.ops)}
     stacks = O.stack_moves(p.ops)
 
     def keep(found: dict, op_index: int, row: int, message: str, label: str, need: float, help: str):
@@ -363,9 +367,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             np.abs(vel[nxt, j_of]) > np.abs(vel[hard_rows, j_of]))))
         owner_row = np.where(later, hard_rows + 1, hard_rows)
         owner = s.segment[owner_row]
-        first = np.ones(hard_rows.size, dtype=bool)
-        first[1:] = owner[1:] != owner[:-1]
-        for i in np.flatnonzero(first & (owner >= 0)):
+        for i in _first_per_segment(np.arange(hard_rows.size), owner):
             r, j, row = int(hard_rows[i]), int(j_of[i]), int(owner_row[i])
             seg = p.segments[s.segment[row]]
             if seg.op_index in unreachable_ops:

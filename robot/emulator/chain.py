@@ -257,7 +257,8 @@ class ServoChain:
             with self._cond:
                 self._received_bytes += len(data)
                 for inst in self._reader.feed(data):
-                    self._release_held()
+                    if self._held:
+                        self._release_held()
                     try:
                         self._handle(inst)
                     except Exception as exc:  # noqa: BLE001 - a bug must not kill the chain silently
