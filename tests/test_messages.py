@@ -183,6 +183,15 @@ def test_a_unit_without_its_number_is_named_as_a_unit():
         assert found.code == "E0101" and f"`{unit}` is a unit: write the number before it" in found.help
 
 
+def test_a_key_word_where_a_value_goes_is_named_as_a_key_word():
+    # `up grip` parses (a key word is a name where a value goes) and said "define it first with `let`"
+    for line, word, what in (("up grip", "grip", "starts a statement"), ("move by home", "home", "starts a statement"),
+                             ("wait center", "center", "is a key word")):
+        (found,) = errors(f'robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n{line}\n')
+        assert found.code == "E0101" and found.help.startswith(f"`{word}` {what}, not a value"), found.help
+        assert "`let`" in found.help
+
+
 def test_a_statement_too_sudden_in_a_repeat_is_one_error_with_its_own_time_not_the_repeats():
     # its runs are one statement: one error, and the time of one run (a stack's is the whole stack's)
     src = ('robot "openmanipulator-x"\nsettings { pitch -60 deg }\nrepeat 3 {\n  move to (150, 150, 60) in 0.2 s\n'

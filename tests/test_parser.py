@@ -136,3 +136,46 @@ def test_comments_are_collected_for_the_formatter():
 def test_keywords_can_be_names_where_unambiguous():
     prog = parse("let z = 5 mm\nup z\n").program
     assert prog is not None and prog.statements[0].name.text == "z"
+
+
+@pytest.mark.parametrize("snippet, code, message, column", [
+    # after a name read as a value lark's state is every place a name can stand: all of these said
+    # "expected what to grip"
+    ("move to center(200, 0, 100)\n", "E0020", "expected a value, found the key word `center`", 9),
+    ("stack A onto B in spot s\n", "E0020", "expected a value, found the key word `spot`", 19),
+    ("up grip 60 %\n", "E0020", "expected a value, found the key word `grip`", 4),
+    ("move cube A -> B flip by home 2\n", "E0020", "expected a value, found the key word `home`", 26),
+    ("grip paper 20 mm\n", "E0017", "expected what to grip, found `paper`", 6),
+    ("grip force 30 %\n", "E0017", "expected what to grip, found `force`", 6),
+    ("let x = a b\n", "E0011", "expected the end of the statement, found `b`", 11),
+    ("wait t 5\n", "E0011", "expected the end of the statement, found `5`", 8),
+    ("stack A onto B in t s\n", "E0011", "expected the end of the statement, found `s`", 21),
+    ("move to p(1, 2)\n", "E0011", "expected the end of the statement, found `(`", 10),
+    ("move to (a b)\n", "E0018", "point is not closed, found `b`", 12),
+    ("repeat n home\n", "E0013", "expected a block, found `home`", 10),
+    ("line a -> b c\n", "E0015", "expected `->`, found `c`", 13),
+    ("move to p quickly\n", "E0014", "unknown motion option `quickly`", 11),
+])
+def test_an_error_after_a_name_is_said_by_what_the_name_is(snippet, code, message, column):
+    d = parse(snippet, "n.arm").diagnostics[0]
+    assert (d.code, d.message, d.span.column) == (code, message, column), d
+    assert "grip" not in d.help or "grip" in snippet, d.help
+
+
+@pytest.mark.parametrize("snippet, told", [
+    ("up grip 60 %\n", "`up` takes a distance: `up 20 mm`; `grip …` goes on a line of its own"),
+    ("move to center(1, 2, 3)\n", "`to` takes a point: `move to (200, 0, 60)`"),
+    ("rotate_plate to knob 5\n", "`to` takes an angle: `rotate_plate to 90 deg`"),
+    ("move cube A -> B flip by home 2\n", "`by` takes an angle"),
+    ("move to (1, 2, 3) in spot 2\n", "`in` takes a time: `in 2 s`"),
+])
+def test_a_key_word_taken_for_a_value_is_told_what_value_goes_there(snippet, told):
+    d = parse(snippet, "k.arm").diagnostics[0]
+    assert d.help.startswith(told), d.help
+
+
+def test_a_name_the_program_defines_is_not_called_a_key_word():
+    src = "let center = (200, 0, 50)\nmove to center 5\ntask t(knob) {\n  wait knob 5\n}\n"
+    ds = parse(src, "u.arm").diagnostics
+    assert [(d.code, d.span.line) for d in ds] == [("E0011", 2), ("E0011", 4)], ds
+    assert all("key word" not in d.message for d in ds)

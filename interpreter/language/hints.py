@@ -276,3 +276,105 @@ def unclosed_brace(source: SourceFile) -> Diagnostic | None:
     return error("E0012", "block is not closed", source.span(at, at + 1), f"this `{{` of {what} is never closed",
                  help="add `}` after the block's last statement",
                  related=((source.span(end, end + 1), "the file ends here, inside the block"),))
+
+
+def _defined_by_the_user(text: str, name: str) -> bool:
+    """Whether ``name`` is given a value in the program: by `let` or as a task's parameter."""
+    if re.search(rf"\blet[ \t]+{name}[ \t]*=", text):
+        return True
+    return any(name in re.findall(r"[A-Za-z_][A-Za-z0-9_]*", params)
+               for params in re.findall(r"\btask[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\(([^)\n]*)\)", text))
+
+
+#: what the value after a word is, by the word (and, for some, the statement's first word)
+_VALUES = {"in": "a time: `in 2 s`", "up": "a distance: `up 20 mm`", "down": "a distance: `down 20 mm`",
+           "wait": "a time: `wait 1 s`", "pitch": "an angle: `pitch -60 deg`", "blend": "a radius: `blend 5 mm`",
+           "radius": "a radius: `radius 30 mm`", "repeat": "a count: `repeat 3 { … }`",
+           "size": "a length: `cube size 25 mm`", "height": "a height: `knob height 25 mm`",
+           "force": "a percentage: `force 30 %`", "z": "a height: `paper at z 20 mm`",
+           "from": "an angle: `from 0 deg`", "=": "the value: `let d = 20 mm`",
+           ("move", "to"): "a point: `move to (200, 0, 60)`", ("move", "by"): "a point: `move by (0, 0, 20)`",
+           ("rotate_plate", "to"): "an angle: `rotate_plate to 90 deg`",
+           ("rotate_plate", "by"): "an angle: `rotate_plate by 90 deg`", ("flip", "by"): "an angle: `by 90 deg`",
+           ("spot", "at"): "a point: `spot A at (150, 0)`", ("pen", "at"): "a point: `pen holder at (90, -170, 45)`",
+           ("arc", "to"): "an angle: `to 90 deg`", ("arc", "center"): "a point: `center (200, 0)`",
+           ("plate", "center"): "a point: `center (220, 0, 30)`", "at": "a speed: `at 40 mm/s`"}
+
+
+def _value_wanted(words: tuple[str, str], before: str) -> str:
+    """What the value after the word ``before`` is; ``words`` are the word before it and the
+    statement's first word, the first of them in ``_VALUES`` with ``before`` deciding."""
+    what = next((_VALUES[w, before] for w in words if (w, before) in _VALUES), None) or _VALUES.get(before)
+    if what is None:
+        return "a value goes here: a number with its unit, a point or a name from `let`"
+    return f"`{before}` takes {what}"
+
+
+_NAME_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)[ \t]*$")
+_WORD_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*|\S)?[ \t]*$")
+#: the lexer's terminals for the motion options' first words
+_OPTION_TERMINALS = frozenset(w.upper() for w in MOTION_OPTION_WORDS)
+
+
+def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, accepts: frozenset[str],
+                 inside: bool) -> Diagnostic | None:
+    """A syntax error right after a name used as a value: the parser state after any name, where
+    lark's own expectations are those of every place a name can stand (it said "expected what to
+    grip" for `move to center(1, 2)`). ``found`` (of lark type ``found_type``) is the token at
+    ``offset``, ``accepts`` what the parser would have taken there (lark's interactive
+    ``accepts()``), ``inside`` whether a `(` is open. Said by what the name is: a key word or a
+    statement word taken for a value, a name with a unit, a name followed by another value."""
+    text = code_only(source.text)
+    m = _NAME_BEFORE.search(text, _statement_start(text, offset), offset)
+    if m is None:
+        return None
+    name = m.group(1)
+    span = source.span(m.start(1), m.end(1))
+    word_before = _WORD_BEFORE.search(text, _statement_start(text, offset), m.start(1))
+    before, before_at = word_before.group(1) or "", word_before.start()
+    first = (_FIRST_WORD.match(text, _statement_start(text, offset)) or re.match("", "")).group(1) or ""
+    shown = found if found_type in ("$END", "_SEP") else f"`{found[:20]}`"
+    if found_type == "$END" or (found_type == "_SEP" and not found.strip().startswith(";")):
+        shown = "end of line"
+    here = source.span(offset, offset + max(1, len(found) if found_type not in ("$END", "_SEP") else 1))
+    if name in keywords() and not _defined_by_the_user(text, name):
+        statement = name in statement_words()
+        label = f"`{name}` starts a statement" if statement else f"`{name}` is a key word, not a value"
+        own_line = f"; `{name} …` goes on a line of its own, or after `;`" if statement else ""
+        if before == "grip":
+            return error("E0017", f"expected what to grip, found `{name}`", span,
+                         "expected `open`, `close`, a width or a percentage",
+                         help=f"write `grip open`, `grip close`, `grip 20 mm` or `grip 60 %`{own_line}")
+        before2 = _WORD_BEFORE.search(text, _statement_start(text, offset), before_at).group(1) or ""
+        return error("E0020", f"expected a value, found the key word `{name}`", span, label,
+                     help=_value_wanted((before2, first), before) + own_line)
+    if inside:
+        return error("E0018", f"point is not closed, found {shown}", here, "expected `,` or `)` here",
+                     help="a point has 2 or 3 coordinates: (x, y) or (x, y, z); values in it are joined "
+                          f"by an operator: `{name} + 5 mm`")
+    if "LBRACE" in accepts and found_type != "LBRACE":
+        return error("E0013", f"expected a block, found {shown}", here, "expected `{` here",
+                     help="write the statements between `{` and `}`")
+    if first == "line" and found_type in ("NAME", "LPAR", "NUMBER"):
+        return error("E0015", f"expected `->`, found {shown}", here, "expected `->` here",
+                     help="write `line P -> Q`: `->` goes between the points")
+    if found_type == "NAME" and accepts & _OPTION_TERMINALS:
+        close = closest(found, MOTION_OPTION_WORDS)
+        return error("E0014", f"unknown motion option `{found}`", here, "not a motion option",
+                     help=(f"did you mean `{close}`? " if close else "")
+                     + "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a "
+                       "line blend R")
+    if "_SEP" not in accepts:
+        return None
+    if found_type == "UNIT":
+        return error("E0011", f"expected the end of the statement, found {shown}", here,
+                     f"`{name}` is a name: its value has its unit already",
+                     help=f"write `{name}` alone (a `let` name keeps its unit), or a number with the unit")
+    if found_type == "LPAR" and offset == m.end(1):
+        help_ = (f"a task is called on a line of its own: `{name}(…)`; a point after a value needs an operator: "
+                 f"`{name} + (0, 0, 20)`")
+    else:
+        help_ = (f"two values need an operator between them (`{name} + 5 mm`); two statements on one line need "
+                 "`;`")
+    return error("E0011", f"expected the end of the statement, found {shown}", here, f"after the name `{name}`",
+                 help=help_)

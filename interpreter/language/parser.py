@@ -250,7 +250,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     ],
     _Example("E0017", "expected what to grip", "expected `open`, `close`, a width or a percentage",
              "write `grip open`, `grip close`, `grip 20 mm` or `grip 60 %`"): [
-        "grip\n", "grip force 5\n",
+        "grip\n",
     ],
     _Example("E0018", "point is not closed", "expected `,` or `)` here",
              "a point has 2 or 3 coordinates: (x, y) or (x, y, z)"): [
@@ -398,6 +398,11 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             else None) or hints.spot_without_at(source, offset, tok.value)
         if option is not None:
             return option
+        if exc.state is not None and exc.state.position in _after_a_name_states():
+            after = hints.after_a_name(source, min(offset, len(source.text)), tok.value, tok.type, _accepts(exc),
+                                       inside)
+            if after is not None:
+                return after
         if found == "`;`" and inside:
             return error("E0018", "point is not closed, found `;`", span, "`;` ends the statement",
                          help="separate a point's coordinates with `,`: (x, y, z)")
@@ -409,7 +414,7 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
                               "value; two statements on one line need a `;`")
         if example is not None:
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
-        expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in exc.expected})
+        expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in _accepts(exc)})
         listed = ", ".join(expected[:8]) + (", …" if len(expected) > 8 else "")
         wanted = f"expected {listed}" if len(expected) == 1 else f"expected one of: {listed}"
         if found in ("end of line", "end of file"):  # a statement cut short, not a stray token
@@ -455,6 +460,28 @@ def _match_example(exc: UnexpectedInput) -> _Example | None:
                 return example
             fallback = fallback or example
     return fallback
+
+
+def _accepts(exc: UnexpectedToken) -> frozenset[str]:
+    """The terminals the parser would have taken where it failed: lark's ``accepts()`` on the
+    parser as it stood, which reduces on the real stack (``exc.expected``, the state's own, is every
+    terminal of every place that state stands for)."""
+    try:
+        return frozenset(exc.interactive_parser.accepts())
+    except Exception:  # no interactive parser: fall back on the state's
+        return frozenset(exc.expected)
+
+
+@lru_cache(maxsize=1)
+def _after_a_name_states() -> frozenset:
+    """The parser states right after a name read as a value (`wait t` then anything)."""
+    out = set()
+    for snippet in ("wait t 5\n", "let x = a b\n"):
+        try:
+            arm_parser().parse(snippet)
+        except UnexpectedToken as ut:
+            out.add(ut.state.position)
+    return frozenset(out)
 
 
 @lru_cache(maxsize=1)

@@ -23,7 +23,7 @@ import numpy as np
 
 from armscript.robot import ArmError, load_robot, load_robot_shared
 
-from .. import ast
+from .. import ast, hints
 from .. import ops as O
 from .. import units as U
 from ..diagnostics import Diagnostic, error, warning
@@ -239,6 +239,10 @@ class Checker:
         help = f"did you mean `{close[0]}`?" if close else "define it first with `let`, `spot` or as a task parameter"
         if name in U.UNITS and not close:  # `up mm`, `wait s`: the number left out
             help = f"`{name}` is a unit: write the number before it, as in `10 {name}`"
+        elif name in hints.keywords() and not close:  # `up grip`, `move to center`: a value left out
+            what = "starts a statement" if name in hints.statement_words() else "is a key word"
+            help = (f"`{name}` {what}, not a value: write the value here (a number with its unit, a point or a "
+                    f"name from `let`)")
         self.err("E0101", f"`{name}` is not defined", span, "not defined here", help=help,
                  replacement=close[0] if close else None)
         return None
