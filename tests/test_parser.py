@@ -88,7 +88,8 @@ def test_a_task_named_like_a_direction_is_not_told_to_move():
 
 def test_a_single_thing_expected_is_named_alone():
     d = parse("task t(a,) { home }\n", "t.arm").diagnostics[0]
-    assert d.code == "E0002" and d.help == "expected a name"
+    assert d.code == "E0002" and d.message == "expected a name, found `)`", d
+    assert d.help == "write `task name(a, b) { … }`"
 
 
 def test_examples_match_after_other_statements():
@@ -179,3 +180,53 @@ def test_a_name_the_program_defines_is_not_called_a_key_word():
     ds = parse(src, "u.arm").diagnostics
     assert [(d.code, d.span.line) for d in ds] == [("E0011", 2), ("E0011", 4)], ds
     assert all("key word" not in d.message for d in ds)
+
+
+@pytest.mark.parametrize("snippet, code, message", [
+    # an LALR state stands for every place with the same items: the example of one place was said
+    # at the others ("expected a block" after any number, "expected `->`" after any point)
+    ("move cube A -> B in 20 open s\n", "E0016", "expected a unit or an operator, found `open`"),
+    ("down 0 mm in 1 by s\n", "E0016", "expected a unit or an operator, found `by`"),
+    ("spot A at (150, -100) the\n", "E0011", "expected the end of the statement, found `the`"),
+    ("spot A at (150, -100) 0\n", "E0011", "expected the end of the statement, found `0`"),
+    ("home pitch -30 deg straight a pose\n", "E0014", "unknown motion option `a`"),
+])
+def test_an_example_is_said_only_where_the_parser_accepts_what_it_did(snippet, code, message):
+    d = parse(snippet, "s.arm").diagnostics[0]
+    assert (d.code, d.message) == (code, message), d
+    assert "block" not in d.message + d.help and "`->`" not in d.message + d.help
+
+
+@pytest.mark.parametrize("snippet, message, told", [
+    ("cube at A\n", "expected `size`, found `at`", "write `cube size 25 mm`"),
+    ("paper z 15 mm\n", "expected `at`, found `z`", "write `paper at z 15 mm`"),
+    ("pick 0 pen\n", "expected `pen`, found `0`", "write `pick pen`"),
+    ("rotate_plate 360 deg\n", "expected `by` or `to`, found `360`", "write `rotate_plate by 90 deg`"),
+    ("robot openmanipulator\n", "expected a string, found `openmanipulator`", 'write `robot "openmanipulator-x"`'),
+    ("draw on up paper {\n}\n", "expected `paper`, found `up`", "write `draw on paper { … }`"),
+    ("line (200, 10)\n", "expected `->`, found end of line", "write `line (x, y) -> (x, y)`"),
+])
+def test_a_word_the_statement_needs_is_named_with_how_the_statement_is_written(snippet, message, told):
+    d = parse(snippet, "w.arm").diagnostics[0]
+    assert d.message == message and d.help.startswith(told), d
+
+
+@pytest.mark.parametrize("snippet, told", [
+    ("move to (200, 0, 60) blend\n", "`blend` takes a radius: `blend 5 mm`"),
+    ("wait\n", "`wait` takes a time: `wait 1 s`"),
+    ("arc center (190, 0) radius { 12 from 0 deg to 360 deg\n", "`radius` takes a radius"),
+    ("move by (, 20, 0)\n", "a value goes here"),
+])
+def test_a_value_left_out_is_told_what_value_goes_there(snippet, told):
+    d = parse(snippet, "v.arm").diagnostics[0]
+    assert d.code == "E0020" and d.message.startswith("expected a value, found") and d.help.startswith(told), d
+
+
+@pytest.mark.parametrize("snippet, code, message, line", [
+    ("home\n}\n", "E0023", "`}` closes no block", 2),
+    ("repeat 2 {\n  home\n}\n}\n", "E0023", "`}` closes no block", 4),
+    ("{ pitch -60 deg }\n", "E0023", "a block without its statement", 1),
+])
+def test_a_brace_without_its_block_is_said_so(snippet, code, message, line):
+    d = parse(snippet, "b.arm").diagnostics[0]
+    assert (d.code, d.message, d.span.line) == (code, message, line), d

@@ -29,7 +29,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0018": ("point is not closed", "A point has 2 or 3 coordinates separated by `,` and closed by `)`."),
     "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names, and a task cannot "
               "take a command's word (`home`, `up`, `wait`, ...: its call would read as the command)."),
-    "E0020": ("expected an expression", "A number, a point or a name goes here."),
+    "E0020": ("expected a value", "A number with its unit, a point or a name goes here; the help says which."),
     "E0021": ("expected `=`", "`let NAME = VALUE`."),
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
     "E0023": ("statement not understood", "No statement starts like this; see docs/language.md."),

@@ -301,19 +301,75 @@ _VALUES = {"in": "a time: `in 2 s`", "up": "a distance: `up 20 mm`", "down": "a 
            ("plate", "center"): "a point: `center (220, 0, 30)`", "at": "a speed: `at 40 mm/s`"}
 
 
+def value_wanted(source: SourceFile, offset: int) -> str:
+    """What value goes at ``offset`` (a syntax error where one was expected), said by the word
+    before it: "`in` takes a time: `in 2 s`"."""
+    text = code_only(source.text)
+    start = _statement_start(text, offset)
+    word = _WORD_BEFORE.search(text, start, offset)
+    before = word.group(1) or ""
+    before2 = _WORD_BEFORE.search(text, start, word.start()).group(1) or ""
+    first = _FIRST_WORD.match(text, start)
+    return _value_wanted((before2, first.group(1) if first else ""), before)
+
+
+#: how each statement that has key words after its first is written (docs/language.md)
+STATEMENT_FORMS = {
+    "robot": '`robot "openmanipulator-x"`', "cube": "`cube size 25 mm`", "spot": "`spot A at (150, 0)`",
+    "place": "`place cube at A` or `place 3 cubes at A`", "pen": "`pen holder at (90, -170, 45)`",
+    "paper": "`paper at z 15 mm`", "pick": "`pick pen`", "return": "`return pen`",
+    "draw": "`draw on paper { … }`", "rotate_plate": "`rotate_plate by 90 deg`, `rotate_plate to 0 deg` or "
+    "`rotate_plate to face A`", "flip": "`flip cube at A by 90 deg`", "stack": "`stack A onto B`",
+    "arc": _KEYWORD_FORMS["arc"][1], "plate": _KEYWORD_FORMS["plate"][1], "task": "`task name(a, b) { … }`",
+    "let": "`let name = 20 mm`", "repeat": "`repeat 3 { … }`", "line": "`line (x, y) -> (x, y)`",
+    "move": "`move to (x, y, z)`, `move by (dx, dy, dz)` or `move cube A -> B`",
+}
+
+
+def statement_form(source: SourceFile, offset: int) -> str | None:
+    """How the statement holding ``offset`` is written, by its first word, or None."""
+    text = code_only(source.text)
+    first = _FIRST_WORD.match(text, _statement_start(text, offset))
+    return STATEMENT_FORMS.get(first.group(1)) if first else None
+
+
+def stray_brace(source: SourceFile, offset: int) -> Diagnostic | None:
+    """A `}` at ``offset`` that closes no block, or a `{` that starts a statement (its statement's
+    words left out)."""
+    text = code_only(source.text)
+    ch = text[offset:offset + 1]
+    span = source.span(offset, offset + 1)
+    if ch == "}" and text[:offset].count("{") <= text[:offset].count("}"):
+        return error("E0023", "`}` closes no block", span, "no `{` is open here",
+                     help="remove it, or open the block it should close (`repeat 3 {`, `task t() {`, ...)")
+    if ch == "{" and not text[_statement_start(text, offset):offset].strip():
+        return error("E0023", "a block without its statement", span, "a `{` cannot start a statement",
+                     help="write what the block is for before it: `settings {`, `repeat 3 {`, `draw on paper {` "
+                          "or `task name() {`")
+    return None
+
+
 def _value_wanted(words: tuple[str, str], before: str) -> str:
     """What the value after the word ``before`` is; ``words`` are the word before it and the
     statement's first word, the first of them in ``_VALUES`` with ``before`` deciding."""
     what = next((_VALUES[w, before] for w in words if (w, before) in _VALUES), None) or _VALUES.get(before)
     if what is None:
-        return "a value goes here: a number with its unit, a point or a name from `let`"
+        return "a value goes here: a number with its unit (`25 mm`), a point (`(150, 0, 20)`) or a name from `let`"
     return f"`{before}` takes {what}"
 
 
 _NAME_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)[ \t]*$")
 _WORD_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*|\S)?[ \t]*$")
 #: the lexer's terminals for the motion options' first words
-_OPTION_TERMINALS = frozenset(w.upper() for w in MOTION_OPTION_WORDS)
+OPTION_TERMINALS = frozenset(w.upper() for w in MOTION_OPTION_WORDS)
+
+
+def unknown_option(source: SourceFile, offset: int, word: str) -> Diagnostic:
+    """The word at ``offset`` where a motion option may stand, not one."""
+    close = closest(word, MOTION_OPTION_WORDS)
+    return error("E0014", f"unknown motion option `{word}`", source.span(offset, offset + len(word)),
+                 "not a motion option", help=(f"did you mean `{close}`? " if close else "")
+                 + "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a line blend R")
 
 
 def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, accepts: frozenset[str],
@@ -358,12 +414,8 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
     if first == "line" and found_type in ("NAME", "LPAR", "NUMBER"):
         return error("E0015", f"expected `->`, found {shown}", here, "expected `->` here",
                      help="write `line P -> Q`: `->` goes between the points")
-    if found_type == "NAME" and accepts & _OPTION_TERMINALS:
-        close = closest(found, MOTION_OPTION_WORDS)
-        return error("E0014", f"unknown motion option `{found}`", here, "not a motion option",
-                     help=(f"did you mean `{close}`? " if close else "")
-                     + "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a "
-                       "line blend R")
+    if found_type == "NAME" and accepts & OPTION_TERMINALS:
+        return unknown_option(source, offset, found)
     if "_SEP" not in accepts:
         return None
     if found_type == "UNIT":

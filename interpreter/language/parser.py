@@ -263,7 +263,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0019", "expected a name", "expected a name here", "names start with a letter or `_`"): [
         "spot at (1, 2)\n", "let = 5\n", "task (a) {}\n", "place cube at\n", "move cube -> B\n",
     ],
-    _Example("E0020", "expected an expression", "expected a number, a point or a name here",
+    _Example("E0020", "expected a value", "a value goes here",
              "for example 25 mm, (150, 0, 20) or a name defined with `let`"): [
         "wait\n", "up\n", "let x =\n", "repeat {\n}\n", "cube size\n", "move to (1, 2, 3) in\n",
         "move to (1, 2, 3) pitch\n", "arc center (1, 2) radius 3 from 0 to\n", "move to (\n", "move to (1, -\n",
@@ -412,14 +412,38 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             return error("E0016", f"expected a unit or an operator, found {found}", span, "not expected here",
                          help="after a number comes its unit (`5 mm`) or an operator (`5 + 2`), not another "
                               "value; two statements on one line need a `;`")
+        accepts = _accepts(exc)
+        if tok.type in ("LBRACE", "RBRACE"):
+            stray = hints.stray_brace(source, offset)
+            if stray is not None:
+                return stray
+        if example is not None and example.code == "E0020" or example is None and _VALUE_START <= accepts:
+            return error("E0020", f"expected a value, found {found}", span, "a value goes here",
+                         help=hints.value_wanted(source, min(offset, len(source.text))))
+        if tok.type == "NAME" and accepts & hints.OPTION_TERMINALS:
+            return hints.unknown_option(source, offset, tok.value)
         if example is not None:
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
-        expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in _accepts(exc)})
+        expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in accepts})
         listed = ", ".join(expected[:8]) + (", …" if len(expected) > 8 else "")
         wanted = f"expected {listed}" if len(expected) == 1 else f"expected one of: {listed}"
+        if any(_keyword(t) == "->" for t in accepts) and found not in ("end of line", "end of file"):
+            form = hints.statement_form(source, min(offset, len(source.text)))
+            return error("E0015", f"expected `->`, found {found}", span, "expected `->` here",
+                         help=f"write {form}" if form else "`->` goes between the points")
+        if 1 <= len(accepts) <= 3 and not accepts & (_AFTER_ANY_VALUE | {"_SEP", "$END"}):
+            # one of a few words or signs: say them, and how the statement is written
+            few = " or ".join(sorted(_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in accepts))
+            form = hints.statement_form(source, min(offset, len(source.text)))
+            return error("E0002", f"expected {few}, found {found}", span, f"{few} goes here",
+                         help=f"write {form}" if form else wanted)
         if found in ("end of line", "end of file"):  # a statement cut short, not a stray token
             return error("E0002", "the statement is not finished", span, f"{found}: something is missing here",
                          help=wanted)
+        if "_SEP" in accepts:  # the statement could have ended here
+            ends = "put each statement on its own line, or separate them with `;`"
+            return error("E0011", f"expected the end of the statement, found {found}", span, "not expected here",
+                         help=ends if accepts <= {"_SEP", "$END", "RBRACE"} else f"{wanted}; or: {ends}")
         return error("E0002", f"unexpected {found}", span, "not expected here", help=wanted)
     span = source.span(offset, offset + 1)  # UnexpectedEOF
     return error("E0012", "unexpected end of file", span, "the program ends here",
@@ -444,22 +468,44 @@ def _keyword(terminal: str) -> str:
 
 
 def _match_example(exc: UnexpectedInput) -> _Example | None:
-    """The example whose parse fails in the same parser state (and, best, on the same kind of token).
+    """The example whose parse fails in the same parser state and the same place (and, best, on
+    the same kind of token).
 
     Like lark's ``match_examples``, but compares only the state on top of the stack, so an error
-    matches its example whatever statements came before it.
+    matches its example whatever statements came before it. An LALR state stands for every place
+    with the same items (after a number: in a `repeat` count, a move's time, a point), so the
+    place is told by what the parser accepts there: an example whose snippets failed where the
+    same terminals were accepted is the best; one of the same state only when this place accepts
+    what its snippets all did (an `expected a block` wants a `{` to be acceptable).
     """
     if not isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
         return None
     position = exc.state.position if getattr(exc, "state", None) is not None else None
     token_type = getattr(getattr(exc, "token", None), "type", "$END")
-    fallback = None
-    for example, state, tok_type in _example_states():
-        if state == position:
-            if tok_type == token_type:
-                return example
-            fallback = fallback or example
-    return fallback
+    accepts = _accepts(exc) if isinstance(exc, UnexpectedToken) else None
+    ranked = []
+    for example, state, tok_type, example_accepts in _example_states():
+        if state != position:
+            continue
+        same_place = accepts is None or example_accepts == accepts
+        if not same_place and not _required(example) <= (accepts or frozenset()):
+            continue
+        ranked.append((not same_place, tok_type != token_type, example))
+    return min(ranked, key=lambda r: r[:2])[2] if ranked else None
+
+
+#: what a value can start with: where all of these are accepted, a value was expected
+_VALUE_START = frozenset({"LPAR", "MINUS", "NAME", "NUMBER"})
+#: what may follow any value: these say nothing of the place an example is for
+_AFTER_ANY_VALUE = frozenset({"MINUS", "PLUS", "SLASH", "STAR", "UNIT"})
+
+
+@lru_cache(maxsize=None)
+def _required(example: _Example) -> frozenset[str]:
+    """The terminals every snippet of ``example`` accepted where it failed, but those that may
+    follow any value."""
+    sets = [a for e, _, _, a in _example_states() if e == example and a is not None]
+    return frozenset.intersection(*sets) - _AFTER_ANY_VALUE if sets else frozenset()
 
 
 def _accepts(exc: UnexpectedToken) -> frozenset[str]:
@@ -492,7 +538,8 @@ def _example_states() -> list:
             try:
                 arm_parser().parse(snippet)
             except (UnexpectedToken, UnexpectedEOF) as ut:
-                out.append((example, ut.state.position, getattr(getattr(ut, "token", None), "type", "$END")))
+                accepts = _accepts(ut) if isinstance(ut, UnexpectedToken) else None
+                out.append((example, ut.state.position, getattr(getattr(ut, "token", None), "type", "$END"), accepts))
             except UnexpectedInput:
                 pass
     return out
