@@ -147,7 +147,6 @@ def test_keywords_can_be_names_where_unambiguous():
     ("up grip 60 %\n", "E0020", "expected a value, found the key word `grip`", 4),
     ("move cube A -> B flip by home 2\n", "E0020", "expected a value, found the key word `home`", 26),
     ("grip paper 20 mm\n", "E0017", "expected what to grip, found `paper`", 6),
-    ("grip force 30 %\n", "E0017", "expected what to grip, found `force`", 6),
     ("let x = a b\n", "E0011", "expected the end of the statement, found `b`", 11),
     ("wait t 5\n", "E0011", "expected the end of the statement, found `5`", 8),
     ("stack A onto B in t s\n", "E0011", "expected the end of the statement, found `s`", 21),
@@ -230,3 +229,36 @@ def test_a_value_left_out_is_told_what_value_goes_there(snippet, told):
 def test_a_brace_without_its_block_is_said_so(snippet, code, message, line):
     d = parse(snippet, "b.arm").diagnostics[0]
     assert (d.code, d.message, d.span.line) == (code, message, line), d
+
+
+@pytest.mark.parametrize("snippet, message, told", [
+    ("flipcube at A by 90 deg\n", "unknown statement `flipcube`", "did you mean `flip cube`?"),
+    ("spotC at (140, 120)\n", "unknown statement `spotC`", "did you mean `spot C`?"),
+    ("homee\n", "unknown statement `homee`", "did you mean `home`?"),
+    ("speed 80 mm/s\n", "`speed` is a setting, not a statement", "put it inside `settings { … }`: `settings { speed"),
+    ("pen lift 10 mm\n", "`pen lift` is a setting, not a statement", "put it inside `settings { … }`"),
+    ("grip force 30 %\n", "`grip force` is a setting, not a statement", "put it inside"),
+    ("move to (200, 0, 60)\n  at 40 mm/s\n", "`at` does not start a statement", "`at …` is an option of a motion"),
+    ("pitch -60 deg\n", "`pitch` does not start a statement", "`pitch …` is an option of a motion"),
+    ("to 0 deg\n", "`to` does not start a statement", "a statement starts with `move`"),
+    ("foo 5\n", "unknown statement `foo`", "a statement starts with `move`"),
+    ("(130, -150)\n", "a point alone is not a statement", "write `move to (130, -150)` to go there"),
+    ("task sq(c) {\n  home\n}\nsq 5\n", "the task `sq` is called without its parentheses", "call it with"),
+])
+def test_a_statement_that_starts_with_no_statement_word_is_said_by_what_it_starts_with(snippet, message, told):
+    d = parse(snippet, "u.arm").diagnostics[0]
+    assert d.code == "E0023" and d.message == message and told in d.help, d
+    if d.replacement:  # the replacement parses
+        fixed = snippet[:d.span.start] + d.replacement + snippet[d.span.end:]
+        assert parse('robot "openmanipulator-x"\nspot A at (150, 0)\nspot C at (1, 2)\n' + fixed).program, fixed
+
+
+def test_the_list_of_statements_is_the_grammars():
+    from armscript.interpreter.language.hints import _STATEMENTS_HELP, statement_words
+    import re
+    assert set(re.findall(r"`([a-z_]+)`", _STATEMENTS_HELP)) == set(statement_words())
+
+
+def test_a_settings_line_is_not_told_it_is_an_unknown_statement():
+    d = parse("settings {\n  speed 5 5\n}\n", "s.arm").diagnostics[0]
+    assert d.code == "E0016" and "statement" not in d.message, d

@@ -108,22 +108,110 @@ def unknown_units(source: SourceFile) -> list[Diagnostic]:
     return out
 
 
-def misspelled_statement(source: SourceFile, offset: int) -> Diagnostic | None:
-    """A statement whose first word is close to a statement's (`mvoe to ...`), for a syntax error
-    at ``offset`` on that line."""
+def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
+    """A statement that does not start with a statement's word, for a syntax error at ``offset``
+    in it: a typo (`mvoe to ...`), two words run together (`flipcube at A`), a setting or a
+    motion option outside its place (`speed 40 mm/s`, `at 40 mm/s` on a line of its own), a task
+    called without its parentheses, a point alone. None inside `settings { }`, whose lines start
+    with a setting's name, and for a task call or a let-like line."""
     text = code_only(source.text)
-    m = _FIRST_WORD.match(text, _statement_start(text, offset))
-    if not m or m.group(1) in keywords():
+    start = _statement_start(text, offset)
+    if _in_settings_block(text, start):
         return None
-    word = m.group(1)
+    if text[start:].lstrip(" \t").startswith("("):
+        at = len(text[start:]) - len(text[start:].lstrip(" \t")) + start
+        close = _matching_parenthesis(text, at)
+        if close is None:
+            return None
+        point = source.text[at:close + 1]
+        return error("E0023", "a point alone is not a statement", source.span(at, close + 1),
+                     "no statement starts with a point",
+                     help=f"write `move to {point}` to go there, or `let p = {point}` to name it")
+    m = _FIRST_WORD.match(text, start)
+    if not m:
+        return None
+    word, span = m.group(1), source.span(m.start(1), m.end(1))
     rest = text[m.end(1):].lstrip(" \t")
+    from .checker.settings import SETTINGS
+
+    line = source.text[m.start(1):].split("\n", 1)[0].split("#", 1)[0].split(";", 1)[0].strip()
+    two = " ".join(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[m.start(1):m.start(1) + len(line)])[:2])
+    setting = two if two in SETTINGS else word if word in SETTINGS else None
+    in_settings = f"inside `settings {{ … }}`: `settings {{ {line} }}`"
+    if word in keywords():
+        if word in statement_words() and setting != two:
+            return None
+        if word in MOTION_OPTION_WORDS:
+            return error("E0023", f"`{word}` does not start a statement", span, "a motion option on its own",
+                         help=f"`{word} …` is an option of a motion: put it after the move it is for, on its line"
+                              + (f"; or, for every move, {in_settings}" if setting else ""))
+        if setting:
+            form = STATEMENT_FORMS.get(word)
+            return error("E0023", f"`{setting}` is a setting, not a statement", span, "a setting outside `settings`",
+                         help=f"put it {in_settings}" + (f"; or, as the statement `{word}`, write {form}" if form
+                                                         else ""))
+        return error("E0023", f"`{word}` does not start a statement", span, "no statement starts with this word",
+                     help=_STATEMENTS_HELP)
     if rest.startswith("(") or rest.startswith("="):
         return None  # a task call or a let-like line: not a statement word
     close = closest(word, statement_words())
-    if not close:
-        return None
-    return error("E0023", f"unknown statement `{word}`", source.span(m.start(1), m.end(1)),
-                 "no statement starts with this word", help=f"did you mean `{close}`?", replacement=close)
+    joined = max((w for w in statement_words() if len(word) > len(w) and word.startswith(w)
+                  and word[len(w)].isalpha()), key=len, default=None)
+    tail = word[len(joined):] if joined else ""
+    # `flipcube`, `spotC`: two words run together, unless the tail is a typo's extra letter (`homee`)
+    run_together = joined and (len(tail) > 1 or not tail.islower() or re.search(rf"\b{tail}\b", text[m.end(1):]))
+    if close and not run_together:
+        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                     help=f"did you mean `{close}`?", replacement=close)
+    if joined:
+        instead = f"{joined} {word[len(joined):]}"
+        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                     help=f"did you mean `{instead}`? (a space between the words)", replacement=instead)
+    if setting:
+        return error("E0023", f"`{setting}` is a setting, not a statement", span, "a setting outside `settings`",
+                     help=f"put it {in_settings}")
+    if re.search(rf"\btask[ \t]+{word}[ \t]*\(", text):
+        return error("E0023", f"the task `{word}` is called without its parentheses", span, "a task's name",
+                     help=f"call it with its arguments in parentheses: `{word}(…)`")
+    return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                 help=_STATEMENTS_HELP)
+
+
+_STATEMENTS_HELP = ("a statement starts with `move`, `up`, `down`, `home`, `grip`, `wait`, `flip`, `stack`, `pick`, "
+                    "`return`, `draw`, `line`, `arc`, `rotate_plate`, `repeat`, `let`, `task` or a task's name; a "
+                    "scene with `robot`, `cube`, `spot`, `place`, `pen`, `paper`, `plate` or `settings` "
+                    "(docs/language.md)")
+
+
+def _in_settings_block(text: str, offset: int) -> bool:
+    """Whether ``offset`` (in code-only text) is directly inside a `settings { }` block."""
+    depth, opener = 0, None
+    for i in range(offset - 1, -1, -1):
+        ch = text[i]
+        if ch == "}":
+            depth += 1
+        elif ch == "{":
+            if depth == 0:
+                opener = i
+                break
+            depth -= 1
+    if opener is None:
+        return False
+    words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[_statement_start(text, opener):opener])
+    return words[:1] == ["settings"]
+
+
+def _matching_parenthesis(text: str, at: int) -> int | None:
+    """Where the `(` at ``at`` closes on its line, or None."""
+    depth = 0
+    for i in range(at, len(text)):
+        ch = text[i]
+        if ch == "\n":
+            return None
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if depth == 0:
+            return i
+    return None
 
 
 #: words for a relative move that other robot languages (and LOGO) have and this one writes as
@@ -323,6 +411,7 @@ STATEMENT_FORMS = {
     "arc": _KEYWORD_FORMS["arc"][1], "plate": _KEYWORD_FORMS["plate"][1], "task": "`task name(a, b) { … }`",
     "let": "`let name = 20 mm`", "repeat": "`repeat 3 { … }`", "line": "`line (x, y) -> (x, y)`",
     "move": "`move to (x, y, z)`, `move by (dx, dy, dz)` or `move cube A -> B`",
+    "grip": "`grip open`, `grip close`, `grip 20 mm` or `grip 20 mm force 30 %`",
 }
 
 

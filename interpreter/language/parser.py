@@ -372,7 +372,7 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         return error("E0001", f"unexpected character `{shown}`", source.span(offset, offset + 1),
                      "not part of the language", help="remove it; comments start with `#`")
     hint = (hints.foreign_comment(source, offset) or hints.direction_word(source, min(offset, len(source.text)))
-            or hints.misspelled_statement(source, min(offset, len(source.text))))
+            or hints.unknown_statement(source, min(offset, len(source.text))))
     if hint is not None:
         return hint
     at_end = getattr(getattr(exc, "token", None), "type", "$END") == "$END"
