@@ -59,3 +59,13 @@ def test_the_readme_examples_check(tmp_path, capsys, monkeypatch):
         results.append(main(["check", str(path)]))
         capsys.readouterr()
     assert results == [0] * len(blocks), results
+
+
+@pytest.mark.parametrize("path", INVALID, ids=lambda p: p.stem)
+def test_every_error_of_an_invalid_program_says_what_to_do(path):
+    from armscript.interpreter.pipeline import check_file
+
+    _, _, diagnostics, _ = check_file(str(path))
+    assert diagnostics
+    for d in diagnostics:
+        assert d.help and d.help.strip(), (path.name, d.code, d.message)

@@ -370,7 +370,8 @@ class Checker:
                          f"this is {U.dim_name(sc.dim)}", help="write the factor without a unit")
                 return Unknown(e.span)
             if op == "/" and sc.value == 0:
-                self.err("E0206", "division by zero", e.right.span, "this is zero")
+                self.err("E0206", "division by zero", e.right.span, "this is zero",
+                         help="divide by a value other than 0")
                 return Unknown(e.span)
             return Vector(vec.values * sc.value if op == "*" else vec.values / sc.value, e.span)
         if op in "+-":
@@ -387,7 +388,8 @@ class Checker:
             vb = b.value if not b.bare else bare_to(b.value, dim)
             return Scalar(va + vb if op == "+" else va - vb, dim, bare, e.span)
         if op == "/" and b.value == 0:
-            self.err("E0206", "division by zero", e.right.span, "this is zero")
+            self.err("E0206", "division by zero", e.right.span, "this is zero",
+                         help="divide by a value other than 0")
             return Unknown(e.span)
         dim = U.combine(a.dim, b.dim, 1 if op == "*" else -1)
         value = a.value * b.value if op == "*" else a.value / b.value
@@ -429,7 +431,10 @@ class Checker:
             raise Abort
         if positive and (value < 0 or (value == 0 and not allow_zero)):
             self.err("E0207", f"{kind} must be {'positive' if not allow_zero else 'zero or more'}", e.span,
-                     f"this is {U.to_display(value, KIND_DIMS.get(kind, U.NONE))}")
+                     f"this is {U.to_display(value, KIND_DIMS.get(kind, U.NONE))}",
+                     help=f"give a {kind} {'above 0' if not allow_zero else 'of 0 or more'}"
+                          + ("; a direction is the command's: `down` instead of `up`, `move by` for a relative "
+                             "move" if value < 0 else ""))
             raise Abort
         return value
 

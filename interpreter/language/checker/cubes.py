@@ -48,7 +48,8 @@ def flip_cube(ck: Checker, s):
     spot, level = _take_cube(ck, s.spot)
     flip = _flip_angle(ck, s.angle, s.span)
     if flip == 0:
-        ck.warn("W0010", "flips by 0°", s.angle.span, "does nothing")
+        ck.warn("W0010", "flips by 0°", s.angle.span, "does nothing",
+                help="drop it, or flip by 90, 180 or 270 deg")
         return
     ck.settings_used.add("cubes")
     motion = ck.motion(s.options, whole_command=True)
@@ -91,7 +92,9 @@ def _take_cube(ck: Checker, name: ast.Name) -> tuple[O.Spot, int]:
         related = ((ck.emptied_at[spot.name], "its last cube left here"),) if spot.name in ck.emptied_at else ()
         why = "it was emptied before" if related else "no cube was placed there"
         ck.err("E0301", f"no cube at `{spot.name}`", name.span, why, related=related,
-               help=f"place one first: `place cube at {spot.name}`" if not related else None)
+               help=f"place one first: `place cube at {spot.name}`" if not related else
+               f"every cube placed at `{spot.name}` has left it by here: take this one from where it went, or "
+               f"`place` more cubes at `{spot.name}`")
         raise Abort
     return spot, len(stack) - 1
 

@@ -73,7 +73,8 @@ def grip(ck: Checker, s):
         ck.settings_used.add("grips")
     force = ck.settings["grip force"] if s.force is None else ck.scalar(s.force, "percent", positive=True)
     if force > 100:
-        ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {U.number_text(force)} %")
+        ck.err("E0207", "grip force is at most 100 %", s.force.span, f"this is {U.number_text(force)} %",
+               help="give a force from 1 % to 100 % of the gripper's current limit")
         raise Abort
     if force == 0 and s.force is not None:
         ck.err("E0207", "grip force must be more than 0 %", s.force.span, "this is 0 %",
@@ -91,7 +92,8 @@ def grip(ck: Checker, s):
         if isinstance(v, Scalar) and not v.bare and v.dim == U.PERCENT:
             pct = v.value
             if not 0 <= pct <= 100:
-                ck.err("E0207", "a grip opening is 0 % to 100 %", s.amount.span, f"this is {U.number_text(pct)} %")
+                ck.err("E0207", "a grip opening is 0 % to 100 %", s.amount.span, f"this is {U.number_text(pct)} %",
+                       help="0 % is closed, 100 % wide open; or give the width in mm")
                 raise Abort
             op = O.GripOp(s.span, ck.call_stack, g.opening_mm[0] + pct / 100 * (g.opening_mm[1] - g.opening_mm[0]),
                           "percent", force)

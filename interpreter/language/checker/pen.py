@@ -24,7 +24,8 @@ def pick_pen(ck: Checker, s):
         raise Abort
     if ck.pen_held_since is not None:
         ck.err("E0304", "the pen is already held", s.span, "picked again",
-               related=((ck.pen_held_since, "picked up here"),))
+               related=((ck.pen_held_since, "picked up here"),),
+               help="remove this `pick pen`, or `return pen` before it")
         raise Abort
     ck.settings_used.add("grips")
     ck.settings_used.add("pen")  # `pen pitch` takes it (and returns it)
@@ -116,7 +117,8 @@ def rotate_plate(ck: Checker, s):
     else:
         angle = ck.scalar(s.value, "angle")
         if s.mode == "by" and angle == 0:
-            ck.warn("W0010", "turns the plate by 0°", s.value.span, "does nothing")
+            ck.warn("W0010", "turns the plate by 0°", s.value.span, "does nothing",
+                    help="drop it, or turn by the angle you mean")
         elif s.mode == "by" and abs(math.remainder(angle, 2 * math.pi)) < 1e-9:
             ck.warn("W0010", f"turns the plate by {math.degrees(angle):g}°: it ends as it was", s.value.span,
                     "whole turns", help="a whole turn brings everything on the plate back where it was (the "

@@ -134,7 +134,8 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
         value = ck.scalar(item.value, spec.kind, positive=spec.kind in ("length", "speed", "angular speed", "percent"),
                           allow_zero=item.key not in ("speed", "joint speed", "pen speed"))
         if spec.kind == "percent" and value > 100:
-            ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {U.number_text(value)} %")
+            ck.err("E0207", f"`{item.key}` is at most 100 %", item.value.span, f"this is {U.number_text(value)} %",
+                   help="give a percentage from 0 to 100")
             raise Abort
         if item.key == "ramp" and not 0 < value <= 50:
             # a share of the time at each end: none would be an infinite acceleration, and two ends
