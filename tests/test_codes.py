@@ -17,6 +17,24 @@ def test_every_code_used_in_the_code_is_in_the_table():
     assert used <= set(CODES), sorted(used - set(CODES))
 
 
+def test_every_diagnostic_the_code_makes_says_what_to_do():
+    """Each error and warning built with a code (`error("E0101", ...)`, `ck.warn(...)`) gives a help."""
+    import ast
+
+    missing = []
+    for f in sorted((ROOT / "interpreter").rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if not isinstance(node, ast.Call) or not node.args:
+                continue
+            name = getattr(node.func, "attr", getattr(node.func, "id", None))
+            code = node.args[0]
+            if name in ("err", "error", "warn", "warning") and isinstance(code, ast.Constant) \
+                    and re.fullmatch(r"[EW]\d{4}", str(code.value)):
+                if not {k.arg for k in node.keywords} & {"help", None}:
+                    missing.append(f"{f.relative_to(ROOT)}:{node.lineno} {code.value}")
+    assert not missing, missing
+
+
 def test_docs_errors_md_is_up_to_date():
     assert (ROOT / "docs" / "errors.md").read_text() == markdown(), \
         "regenerate: python -m armscript.interpreter.language.codes > docs/errors.md"

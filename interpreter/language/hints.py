@@ -477,7 +477,8 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
     span = source.span(m.start(1), m.end(1))
     word_before = _WORD_BEFORE.search(text, _statement_start(text, offset), m.start(1))
     before, before_at = word_before.group(1) or "", word_before.start()
-    first = (_FIRST_WORD.match(text, _statement_start(text, offset)) or re.match("", "")).group(1) or ""
+    first_word = _FIRST_WORD.match(text, _statement_start(text, offset))
+    first = first_word.group(1) if first_word else ""
     shown = found if found_type in ("$END", "_SEP") else f"`{found[:20]}`"
     if found_type == "$END" or (found_type == "_SEP" and not found.strip().startswith(";")):
         shown = "end of line"

@@ -308,7 +308,8 @@ class Checker:
                 if isinstance(v, Unknown):
                     return Unknown(e.span)
                 if isinstance(v, Vector):
-                    self.err("E0203", "a point's coordinate must be a number", item.span, "this is a point")
+                    self.err("E0203", "a point's coordinate must be a number", item.span, "this is a point",
+                             help="a point's coordinates are lengths: `(200, 0, 60)`; add points with `+`")
                     return Unknown(e.span)
                 if not v.bare and v.dim != U.LENGTH:
                     self.err("E0201", "a point's coordinate must be a length", item.span,
@@ -363,7 +364,8 @@ class Checker:
                 return Vector(a.values + b.values if op == "+" else a.values - b.values, e.span)
             vec, sc = (a, b) if isinstance(a, Vector) else (b, a)
             if op == "/" and isinstance(b, Vector):
-                self.err("E0202", "cannot divide by a point", e.right.span, "a point")
+                self.err("E0202", "cannot divide by a point", e.right.span, "a point",
+                         help="divide a point by a plain number: `p / 2`")
                 return Unknown(e.span)
             if not sc.bare and sc.dim != U.NONE:
                 self.err("E0201", "a point can only be scaled by a plain number", sc.span,
@@ -402,7 +404,8 @@ class Checker:
         if isinstance(v, Unknown):
             raise Abort
         if isinstance(v, Vector):
-            self.err("E0203", f"expected {kind_phrase(kind)}, found a point", e.span, "this is a point")
+            self.err("E0203", f"expected {kind_phrase(kind)}, found a point", e.span, "this is a point",
+                     help=f"give {kind_phrase(kind)} here, not a point")
             raise Abort
         if kind == "count":
             if not v.bare and v.dim != U.NONE:

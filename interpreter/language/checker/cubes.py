@@ -63,7 +63,8 @@ def stack(ck: Checker, s):
     src, _ = _take_cube(ck, s.source)
     dst = ck.spot(s.dest)
     if src.name == dst.name:
-        ck.err("E0310", "a stack cannot go onto itself", s.span, f"`{src.name}` onto itself")
+        ck.err("E0310", "a stack cannot go onto itself", s.span, f"`{src.name}` onto itself",
+               help=f"name the spot it goes onto: `stack {src.name} onto B`, with B another spot")
         raise Abort
     motion = ck.motion(s.options, whole_command=True)
     ck.unused_options(s.options, CUBE_MOVE_CHOOSES, "on `stack`")

@@ -101,7 +101,8 @@ def grip(ck: Checker, s):
             mm = ck.scalar(s.amount, "length", positive=True)
             if not g.opening_mm[0] <= mm <= g.opening_mm[1]:
                 ck.err("E0207", "the gripper cannot open that far", s.amount.span,
-                       f"{mm:g} mm; it opens {g.opening_mm[0]:g} to {g.opening_mm[1]:g} mm")
+                       f"{mm:g} mm; it opens {g.opening_mm[0]:g} to {g.opening_mm[1]:g} mm",
+                       help=f"give a width from {g.opening_mm[0]:g} to {g.opening_mm[1]:g} mm, or `grip open`")
                 raise Abort
             op = O.GripOp(s.span, ck.call_stack, mm, "width", force)
     else:

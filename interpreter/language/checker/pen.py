@@ -169,7 +169,8 @@ def _stroke(ck: Checker, s, on_paper: bool):
     radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
     start, end = ck.scalar(s.start, "angle"), ck.scalar(s.end, "angle")
     if start == end:
-        ck.err("E0214", "an arc needs two different angles", s.span, "from and to are the same")
+        ck.err("E0214", "an arc needs two different angles", s.span, "from and to are the same",
+               help="a whole circle is `from 0 deg to 360 deg`")
         raise Abort
     return O.ArcOp(s.span, ck.call_stack, center, radius, start, end, on_paper,
                    ck.motion(s.options, straight_default=True, kind="cartesian", whole_command=True))

@@ -53,7 +53,7 @@ def place_decl(ck: Checker, s):
     ck.before_scene_change(s)
     n = 1 if s.count is None else ck.count(s.count, "the number of cubes", most=MAX_CUBES_PER_SPOT)
     if n == 0:
-        ck.warn("W0009", "places no cube", s.span, "zero cubes")
+        ck.warn("W0009", "places no cube", s.span, "zero cubes", help="remove it, or place 1 or more cubes")
         return
     spot = ck.spot(s.spot)
     ck.stacks[spot.name].extend([s.span] * n)

@@ -26,7 +26,7 @@ def declare_task(ck: Checker, t: ast.TaskDef) -> None:
     for p in t.params:
         if p.text in seen:
             ck.err("E0102", f"parameter `{p.text}` appears twice", p.span, "repeated here",
-                   related=((seen[p.text], "first here"),))
+                   related=((seen[p.text], "first here"),), help="give each parameter its own name")
         seen[p.text] = p.span
     ck.tasks[name] = t
     ck.task_bindings[name] = Binding("task", t, t.name.span)
