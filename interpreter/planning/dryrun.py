@@ -553,7 +553,8 @@ def _xyz(p) -> str:
 
 # -- reporting -------------------------------------------------------------------------------------
 def summary(checked) -> str:
-    """': 12 motions, 34.2 s, 3,421 samples; closest to limits: j1 40°, ...' for the ok line."""
+    """': 12 motions, 34.2 s, 3,421 samples; margin to the joint limits at the closest: j1 40°, ...'
+    for the ok line: how many degrees each joint stays inside its limits, at its closest to one."""
     d = dry_run(checked)
     s = d.samples
     if not d.ok or len(s) < 2:
@@ -563,7 +564,7 @@ def summary(checked) -> str:
     closest = ", ".join(f"j{i + 1} {math.degrees(m):.0f}°" for i, m in enumerate(margin))
     motions = sum(1 for seg in d.plan.segments if seg.space != "hold")
     return (f" — {counted(motions, 'motion')}, {s.t_s[-1]:.1f} s, {counted(len(s), 'sample')}; "
-            f"closest to the joint limits: {closest}")
+            f"margin to the joint limits at the closest: {closest}")
 
 
 def explain(checked) -> list[str]:
