@@ -164,17 +164,25 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     where = span_key(op.span)
     same = frozenset(k for k, o in enumerate(checked.ops) if span_key(o.span) == where)
     last = max(same | {op_index})
+    # and with the command after it (not one left out): where the two join, the arm changes its
+    # speed from this command's to the next's (a reversal is a larger change than a stop); a plan
+    # that ends with the statement stops the arm at rest there, as it does where the next command
+    # is left out later (a command that fails is, in the dry run's passes after)
+    after = next((k for k in range(last + 1, len(checked.ops)) if k not in skip), None)
 
-    def trial_plan(t: float | None):
+    def trial_plan(t: float | None, upto: int = last):
         ops = [dataclasses.replace(o, motion=timed(o.motion, t)) if k in same else o
-               for k, o in enumerate(checked.ops[:last + 1])]
+               for k, o in enumerate(checked.ops[:upto + 1])]
         trial = dataclasses.replace(checked, ops=ops)
-        return trial, plan(trial, frozenset(k for k in skip if k <= last and k not in same))
+        return trial, plan(trial, frozenset(k for k in skip if k <= upto and k not in same))
 
     def passes(t: float) -> bool:
-        _, p = trial_plan(t)
-        return not [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                    if d.code in ("E0405", "E0406") and span_key(d.span) == where]
+        for upto in (last, after) if after is not None else (last,):
+            _, p = trial_plan(t, upto)
+            if [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
+                    if d.code in ("E0405", "E0406") and span_key(d.span) == where]:
+                return False
+        return True
 
     lo = now_s  # the longest time known to fail
     for _ in range(TIME_HELP_TRIES):
