@@ -264,7 +264,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
         "spot at (1, 2)\n", "let = 5\n", "task (a) {}\n", "place cube at\n", "move cube -> B\n",
     ],
     _Example("E0020", "expected a value", "a value goes here",
-             "for example 25 mm, (150, 0, 20) or a name defined with `let`"): [
+             "said by the word before it (hints.value_wanted)"): [
         "wait\n", "up\n", "let x =\n", "repeat {\n}\n", "cube size\n", "move to (1, 2, 3) in\n",
         "move to (1, 2, 3) pitch\n", "arc center (1, 2) radius 3 from 0 to\n", "move to (\n", "move to (1, -\n",
     ],
@@ -417,7 +417,7 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             stray = hints.stray_brace(source, offset)
             if stray is not None:
                 return stray
-        if example is not None and example.code == "E0020" or example is None and _VALUE_START <= accepts:
+        if (example.code == "E0020") if example is not None else _VALUE_START <= accepts:  # a value left out
             return error("E0020", f"expected a value, found {found}", span, "a value goes here",
                          help=hints.value_wanted(source, min(offset, len(source.text))))
         if tok.type == "NAME" and accepts & hints.OPTION_TERMINALS:
@@ -512,10 +512,8 @@ def _accepts(exc: UnexpectedToken) -> frozenset[str]:
     """The terminals the parser would have taken where it failed: lark's ``accepts()`` on the
     parser as it stood, which reduces on the real stack (``exc.expected``, the state's own, is every
     terminal of every place that state stands for)."""
-    try:
-        return frozenset(exc.interactive_parser.accepts())
-    except Exception:  # no interactive parser: fall back on the state's
-        return frozenset(exc.expected)
+    interactive = getattr(exc, "interactive_parser", None)
+    return frozenset(interactive.accepts() if interactive is not None else exc.expected)
 
 
 @lru_cache(maxsize=1)
