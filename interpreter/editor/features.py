@@ -16,7 +16,7 @@ from ..language import units as U
 from ..language.checker import SETTINGS
 from ..language.checker.values import Scalar, Vector
 from ..language.formatter import expr, format_program, setting, statement_text
-from ..language.hints import code_only
+from ..language.hints import code_only, in_settings_block
 from ..language.source import Span
 from ..wording import counted
 from .analysis import Analysis, Definition, statements_at
@@ -331,7 +331,7 @@ def completions_at(an: Analysis, offset: int) -> list[Completion]:
     before = re.findall(r"->|[A-Za-z_][A-Za-z0-9_]*|\S", code_only(text[:start]))
     previous = before[-1] if before else ""
     out: list[Completion] = []
-    if _in_settings(text, start):
+    if in_settings_block(code_only(text[:start]), start):
         if "NAME" in accepts and (previous in ("{", ";") or "\n" in text[_line_start(text, start):start] or
                                   not text[_line_start(text, start):start].strip()):
             return [Completion(k, "setting", spec.help, f"{k} ") for k, spec in SETTINGS.items() if k.startswith(typed)]
@@ -373,22 +373,6 @@ def _accepted_terminals(text: str, offset: int) -> set[str] | None:
 
 def _line_start(text: str, offset: int) -> int:
     return text.rfind("\n", 0, offset) + 1
-
-
-def _in_settings(text: str, offset: int) -> bool:
-    """Whether ``offset`` is inside a ``settings { ... }`` block."""
-    code = code_only(text[:offset])
-    depth, opened = 0, None
-    for i in range(len(code) - 1, -1, -1):
-        ch = code[i]
-        if ch == "}":
-            depth += 1
-        elif ch == "{":
-            if depth == 0:
-                opened = i
-                break
-            depth -= 1
-    return opened is not None and code[:opened].rstrip().endswith("settings")
 
 
 def _names_before(an: Analysis, offset: int, spots_only: bool) -> list[Completion]:

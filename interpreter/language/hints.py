@@ -116,7 +116,7 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
     with a setting's name, and for a task call or a let-like line."""
     text = code_only(source.text)
     start = _statement_start(text, offset)
-    if _in_settings_block(text, start):
+    if in_settings_block(text, start):
         return None
     if text[start:].lstrip(" \t").startswith("("):
         at = len(text[start:]) - len(text[start:].lstrip(" \t")) + start
@@ -183,7 +183,7 @@ _STATEMENTS_HELP = ("a statement starts with `move`, `up`, `down`, `home`, `grip
                     "(docs/language.md)")
 
 
-def _in_settings_block(text: str, offset: int) -> bool:
+def in_settings_block(text: str, offset: int) -> bool:
     """Whether ``offset`` (in code-only text) is directly inside a `settings { }` block."""
     depth, opener = 0, None
     for i in range(offset - 1, -1, -1):
