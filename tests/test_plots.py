@@ -1,5 +1,6 @@
 """Pictures: real images, a drawn square where the program puts it, animation frame counts."""
 
+import re
 import subprocess
 import sys
 
@@ -102,6 +103,29 @@ def test_reach_map_takes_the_program_s_pitch_at_that_height_unless_told(tmp_path
     assert "at pitch -90°," in told and "program's" not in told
     assert main(["reach", "--z", "2000", "-o", str(out)]) == 0
     assert "nothing is reachable at z 2000 mm" in capsys.readouterr().out
+
+
+def test_reach_map_of_a_drawing_that_does_not_fit_is_at_its_paper_with_its_points(tmp_path, capsys):
+    # what the dry run's "`arm reach` shows where" asks for: without --z the paper's height, and
+    # the line that is out of reach on the map (the plan has no samples of it: none was shown)
+    prog = tmp_path / "far.arm"
+    prog.write_text('robot "openmanipulator-x"\npen holder at (90, -170, 45)\npaper at z 15 mm\npick pen\n'
+                    'draw on paper {\n  line (100, 0) -> (350, 0)\n}\nreturn pen\n')
+    out = tmp_path / "far.png"
+    assert main(["reach", str(prog), "-o", str(out)]) == 1  # the program has an error: exit 1, the map drawn
+    told = capsys.readouterr().out
+    assert "at pitch -60° (the program's there)" in told, told  # the `pen pitch` the drawing is drawn at
+    n = int(re.search(r"([\d,]+) program points at that height", told).group(1).replace(",", ""))
+    assert n >= 250 / 2.0  # the 250 mm line, a point every 2 mm
+    assert out.stat().st_size > 10_000
+
+
+def test_reach_map_without_a_height_is_told_what_to_give(tmp_path, capsys):
+    prog = tmp_path / "cubes.arm"
+    prog.write_text('robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n')
+    assert main(["reach", "-o", str(tmp_path / "a.png")]) == 2
+    assert main(["reach", str(prog), "-o", str(tmp_path / "b.png")]) == 2  # no paper to take the height of
+    assert "--z MM" in capsys.readouterr().err
 
 
 def test_reach_map_with_and_without_a_program(tmp_path, capsys):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import sys
 from pathlib import Path
 
@@ -44,7 +46,8 @@ def register(sub) -> None:
                         description="Where the tool can be at height z with the gripper at a pitch: so a user "
                         "can see why a drawing does not fit.")
     rc.add_argument("program", nargs="?", metavar="PROG.arm", help="draw this program's points on it")
-    rc.add_argument("--z", type=finite_float, required=True, metavar="MM", help="the plane's height above the table, mm")
+    rc.add_argument("--z", type=finite_float, default=None, metavar="MM",
+                    help="the plane's height above the table, mm (default: a drawing program's paper)")
     rc.add_argument("--pitch", type=pitch_deg, default=None, metavar="DEG",
                     help="the gripper's pitch, degrees (0 horizontal, -90 down; default: the program's own pitch "
                     "at that height, else 0)")
@@ -129,9 +132,53 @@ def run_animate(args) -> int:
     return 0 if dry.ok else 1
 
 
+def _sample_points(robot, samples) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) mm and (N,) deg: where each sample puts the tool, and at what pitch: a Cartesian
+    sample's target (also one out of reach: what a drawing that does not fit asked for), else where
+    its joints put the tool (NaN where it has none)."""
+    tool = np.array(samples.target_mm, dtype=float)
+    pitch = np.degrees(np.asarray(samples.pitch_rad, dtype=float))
+    joint_only = ~np.isfinite(tool).all(axis=1) & np.isfinite(samples.q).all(axis=1)
+    if joint_only.any():
+        tool[joint_only], pitch[joint_only] = robot.fk(samples.q[joint_only])
+    return tool, pitch
+
+
+def _path_points(ops, step_mm: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """(M, 3) mm and (M,) deg: points every ``step_mm`` along the lines and arcs of ``ops`` (a
+    drawing's strokes too), as the program writes them, and the pitch each asks for (NaN: auto)."""
+    from ..language import ops as O
+
+    out, pitch = [np.zeros((0, 3))], [np.zeros(0)]
+    for op in ops:
+        for stroke in getattr(op, "strokes", ()) or (op,):
+            if isinstance(stroke, O.LineOp):
+                corners = np.asarray(stroke.points_mm, dtype=float)
+                if stroke.closed:
+                    corners = np.vstack([corners, corners[:1]])
+                legs = [a + np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(b - a) / step_mm) + 1))[:, None] * (b - a)
+                        for a, b in zip(corners[:-1], corners[1:])]
+            elif isinstance(stroke, O.ArcOp):
+                n = max(2, int(abs(stroke.end_rad - stroke.start_rad) * stroke.radius_mm / step_mm) + 1)
+                angle = np.linspace(stroke.start_rad, stroke.end_rad, n)
+                c = np.asarray(stroke.center_mm, dtype=float)
+                legs = [np.column_stack([c[0] + stroke.radius_mm * np.cos(angle),
+                                         c[1] + stroke.radius_mm * np.sin(angle), np.full(n, c[2])])]
+            else:
+                continue
+            # a drawing's strokes are drawn at its `pen pitch` (its own motion's)
+            motion = op.motion if isinstance(op, O.DrawOp) else stroke.motion
+            asked = motion.pitch_rad if motion is not None else None
+            out += legs
+            pitch += [np.full(len(leg), np.nan if asked is None else math.degrees(asked)) for leg in legs]
+    return np.vstack(out), np.concatenate(pitch)
+
+
 def run_reach(args) -> int:
     _suffix(args.output, IMAGE_SUFFIXES)
     refuse_overwriting(args.output, [args.program], "picture")
+    if args.z is None and not args.program:
+        raise UsageError("give the plane's height: `--z MM` (or a drawing program, whose paper it takes)")
     points, ok_program = None, True
     if args.program:
         built = _built(args.program)
@@ -140,7 +187,15 @@ def run_reach(args) -> int:
         checked, dry = built
         ok_program = dry.ok
         robot = checked.robot
-        tool, pitches = robot.fk(np.nan_to_num(dry.samples.q))
+        if args.z is None:
+            if checked.scene.paper_z_mm is None:
+                raise UsageError(f"{args.program} has no paper: give the plane's height with `--z MM`")
+            args.z = checked.scene.paper_z_mm
+        tool, pitches = _sample_points(robot, dry.samples)
+        # and the paths of the lines and arcs the plan has no samples of (the one that does not fit)
+        sampled = {g.op_index for g in dry.plan.segments}
+        unplanned, asked = _path_points([op for k, op in enumerate(checked.ops) if k not in sampled])
+        tool, pitches = np.vstack([tool, unplanned]), np.concatenate([pitches, asked])
         here = np.abs(tool[:, 2] - args.z) < 1.0
         points = tool[here]
     else:
@@ -148,9 +203,9 @@ def run_reach(args) -> int:
 
         robot = load_robot(args.robot)
     pitch, whose = args.pitch, ""
+    known = pitches[here][np.isfinite(pitches[here])] if points is not None else np.array([])
     if pitch is None:  # the pitch the program has at that height: what a drawing there is drawn at
-        pitch = round(float(np.median(pitches[here])), 1) if points is not None and len(points) else 0.0
-        whose = " (the program's there)" if points is not None and len(points) else ""
+        pitch, whose = (round(float(np.median(known)), 1), " (the program's there)") if len(known) else (0.0, "")
     from ..views import plotting
 
     fig, ok = plotting.reach_map(robot, args.z, pitch, args.elbow, points)
