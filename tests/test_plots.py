@@ -120,6 +120,27 @@ def test_reach_map_of_a_drawing_that_does_not_fit_is_at_its_paper_with_its_point
     assert out.stat().st_size > 10_000
 
 
+@pytest.mark.parametrize("body", [
+    'pen holder at (90, -170, 45)\npaper at z 15 mm\npick pen\ndraw on paper {\n  line (100, 0) -> (350, 0)\n}\n'
+    'return pen\n',
+    'cube size 25 mm\nspot A at (150, -120)\nspot B at (400, 0)\nplace cube at A\nmove cube A -> B\n',
+])
+def test_the_reach_command_a_help_names_runs_as_written(tmp_path, capsys, monkeypatch, body):
+    import shlex
+
+    from armscript.interpreter.pipeline import check_file
+
+    prog = tmp_path / "p.arm"
+    prog.write_text('robot "openmanipulator-x"\n' + body)
+    helps = [d.help for d in check_file(str(prog))[2] if d.help and "`arm reach" in d.help]
+    assert helps, "the error names the map that shows it"
+    command = shlex.split(re.search(r"`arm (reach [^`]+)`", helps[0]).group(1))
+    assert str(prog) in command and "--z" in command
+    monkeypatch.chdir(tmp_path)
+    assert main(command) in (0, 1)  # 1: the program still has its error
+    assert (tmp_path / "reach.png").stat().st_size > 10_000
+
+
 def test_reach_map_without_a_height_is_told_what_to_give(tmp_path, capsys):
     prog = tmp_path / "cubes.arm"
     prog.write_text('robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n')

@@ -521,7 +521,7 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
         return blended_pitch_help(robot, s.target_mm[rows], (pitches - pitches[0]) / turn,
                                   math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
     return motion_pitch_help(robot, s.target_mm[rows], s.target_mm[row], elbow, math.degrees(float(s.pitch_rad[row])),
-                             setting, "this motion")
+                             setting, "this motion", seg.span.file if seg.span else None)
 
 
 BASE_AXIS_MM = 10.0  # a Cartesian path this near the base's axis, across it, turns the base half a turn

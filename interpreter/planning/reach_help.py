@@ -9,6 +9,7 @@ Points are mm; pitches are degrees, as the language writes them.
 from __future__ import annotations
 
 import math
+import shlex
 
 import numpy as np
 
@@ -22,12 +23,21 @@ MOVE_STEP_MM = 5.0
 MOVE_MOST_MM = 300.0
 
 
+def reach_command(program: str | None, z_mm: float) -> str:
+    """The `arm reach` command that draws where each pitch reaches at height ``z_mm``, with the
+    program's points (``program``: its file; `<stdin>` and None name none)."""
+    z = f"{z_mm:.0f}" if abs(z_mm - round(z_mm)) < 0.05 else f"{z_mm:.1f}"
+    shown = shlex.quote(program) if program and not program.startswith("<") else "PROG.arm"
+    return f"`arm reach --z {z} {shown}`"
+
+
 def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: float, setting: str,
-                      words: str) -> str:
+                      words: str, program: str | None = None) -> str:
     """The help for a motion along ``points_mm`` (K, 3) held at one pitch, that fails at
     ``failing_mm`` (3,) with ``elbow`` ("up"/"down"): the pitch nearest ``preferred_deg`` named
     by ``setting`` (how the help names what sets the pitch), then the other elbow's, then the
-    failing point's own pitches or how far to move it. ``words`` names the motion ("the line").
+    failing point's own pitches or how far to move it. ``words`` names the motion ("the line");
+    ``program``, its file, for the `arm reach` command that shows where each pitch reaches.
     The pitch named keeps HELP_PITCH_ROOM_DEG inside the edge of what reaches, where it can."""
     points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     failing = np.asarray(failing_mm, dtype=float)
@@ -46,7 +56,7 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
             elbow_words = "" if which == elbow else f" with `elbow {which}`"
             return (f"no single pitch reaches every point of {words}: at {where} it must be "
                     f"{format_intervals_deg(here)}{elbow_words}; split it there, or keep it nearer the middle of "
-                    "the arm's reach (`arm reach` shows where each pitch reaches)")
+                    f"the arm's reach ({reach_command(program, failing[2])} shows where each pitch reaches)")
     return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
 
 

@@ -220,7 +220,7 @@ class PlanContext:
             help = base_direction_help(self.robot, point)
         elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
             help = motion_pitch_help(self.robot, self.pitch_scope_mm, point, elbow, preferred, setting,
-                                     self.pitch_scope_words)
+                                     self.pitch_scope_words, self.op.span.file if self.op.span else None)
         elif intervals:
             best = nearest_pitch_deg(inner_intervals(intervals, HELP_PITCH_ROOM_DEG), preferred)
             other = "down" if elbow == "up" else "up"

@@ -22,6 +22,7 @@ from armscript.robot.model import base_can_face
 
 from ...language import ops as O
 from .. import collisions
+from ..reach_help import reach_command
 from .avoid import clear_joint_move
 from .core import SQUEEZE_MM, PlanContext, fmt_point
 
@@ -102,8 +103,10 @@ def _move_cube(ctx: PlanContext, op, src: str, dst: str, flip_rad: float, level_
               for key, name, level in (("src", src, level_from), ("dst", dst, level_to))}
         behind = [name for name, key in ((src, "src"), (dst, "dst")) if not masks[key].any()
                   and _past_the_base_range(ctx, points[key])]
+        unreached = next((points[key] for key in ("src", "dst") if not masks[key].any()), points["src"])
         help = ("move the spots to where the arm reaches both from above and from the side "
-                "(200-260 mm out), or keep the stacks lower; `arm reach` shows where")
+                "(200-260 mm out), or keep the stacks lower; "
+                f"{reach_command(ctx.op.span.file if ctx.op.span else None, float(unreached[2]))} shows where")
         if behind:
             lo, hi = np.degrees(ctx.robot.joint_limits_rad[0])
             names = list(dict.fromkeys(behind))

@@ -18,6 +18,7 @@ from armscript.robot.model import common_intervals, fmt_deg, format_intervals_de
 
 from ...language import ops as O
 from ...wording import counted
+from ..reach_help import reach_command
 from .avoid import clear_joint_move
 from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, VERTICAL, PlanContext, fmt_point
 
@@ -148,8 +149,9 @@ def arc(ctx: PlanContext, op: O.ArcOp):
         pitch, common = auto_pitch(ctx, ctx.pitch_scope_mm, preferred, op.motion.elbow_up)
         if pitch is None:
             ctx.fail("E0401", "the arc is out of reach", "no pitch reaches every point of it",
-                     help="keep the arc nearer the robot, or make it smaller; `arm reach` shows where each pitch "
-                          "reaches")
+                     help=f"keep the arc nearer the robot, or make it smaller; "
+                          f"{reach_command(op.span.file if op.span else None, float(op.center_mm[2]))} shows where "
+                          "each pitch reaches")
         how = f" (pitch auto: {fmt_deg(math.degrees(pitch))}, which reaches every point; {format_intervals_deg(common)} do)"
     start = _arc_path(ctx, op, pitch)[1]
     here, _ = ctx.tool()
@@ -191,7 +193,8 @@ def _corner_pitches(ctx: PlanContext, op: O.LineOp, preferred_rad: float) -> lis
         blend = pitches[k] + (pitches[k + 1] - pitches[k]) * s
         if not ctx.robot.feasible(legs, blend, op.motion.elbow_up).all():
             ctx.fail("E0401", "the line is out of reach", "no pitch, fixed or varying along it, reaches all of it",
-                     help=f"split it at point {k + 1}, or keep it nearer the robot; `arm reach` shows where each "
+                     help=f"split it at point {k + 1}, or keep it nearer the robot; "
+                          f"{reach_command(op.span.file if op.span else None, float(pts[k][2]))} shows where each "
                           "pitch reaches")
     return pitches
 
