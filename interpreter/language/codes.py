@@ -12,13 +12,15 @@ import sys
 CODES: dict[str, tuple[str, str]] = {
     # syntax
     "E0001": ("unexpected character", "A character that is not part of the language (`@`, a NUL byte, ...)."),
-    "E0002": ("unexpected token", "A word or symbol where the grammar allows something else; the help lists what."),
+    "E0002": ("unexpected token", "A word or symbol where the grammar allows something else: the one to three words "
+              "the statement needs are named, with how it is written; else the help lists what may come."),
     "E0003": ("string is not closed", "A `\"` without its closing `\"` on the same line."),
     "E0004": ("nesting is too deep", "More than 64 open brackets; split the expression with `let`."),
     "E0005": ("expression is too long", "More than 200 levels of operators in one expression."),
     "E0006": ("line is too long", "More than 100,000 characters of code on one line; split it."),
     "E0010": ("expected a point", "A position goes here: `(x, y)` or `(x, y, z)` in mm."),
-    "E0011": ("expected the end of the statement", "Two statements on one line need a `;` between them."),
+    "E0011": ("expected the end of the statement", "Two statements on one line need a `;` between them; after a "
+              "name, two values need an operator between them (`p + (0, 0, 20)`)."),
     "E0012": ("block is not closed", "A `{` without its `}`, or the file ends inside a block."),
     "E0013": ("expected a block", "`repeat`, `draw`, `settings` and `task` take their statements in `{ }`."),
     "E0014": ("unknown motion option", "Options are `pitch`, `elbow`, `in`, `at`, `profile`, `straight` and, on a "
@@ -29,10 +31,13 @@ CODES: dict[str, tuple[str, str]] = {
     "E0018": ("point is not closed", "A point has 2 or 3 coordinates separated by `,` and closed by `)`."),
     "E0019": ("expected a name", "A name starts with a letter or `_`; keywords cannot be names, and a task cannot "
               "take a command's word (`home`, `up`, `wait`, ...: its call would read as the command)."),
-    "E0020": ("expected a value", "A number with its unit, a point or a name goes here; the help says which."),
+    "E0020": ("expected a value", "A number with its unit, a point or a name goes here; the help says which, by "
+              "the word before it. A key word or a statement's word where a value goes (`up grip`) is this too."),
     "E0021": ("expected `=`", "`let NAME = VALUE`."),
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
-    "E0023": ("statement not understood", "No statement starts like this; see docs/language.md."),
+    "E0023": ("statement not understood", "No statement starts like this: a misspelt statement, two words run "
+              "together (`flipcube`), a setting outside `settings { }`, a motion option on a line of its own, a "
+              "task called without `( )`, a point alone, or a `}` that closes no block; see docs/language.md."),
     "E0024": ("expected `on paper`", "A drawing is `draw on paper { ... }`."),
     "E0025": ("expected what comes after `->`", "After `->`: the spot a cube goes to, or a line's next point or "
               "`close`."),
