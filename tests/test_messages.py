@@ -379,3 +379,12 @@ def test_an_estimate_far_short_is_widened_to_a_time_that_works_not_told_as_more_
     assert re.search(r"`in [0-9.]+ s` or more", found.help), found.help
     fixed = src.replace("  move by (0, d, 0) blend 8 mm", f"  move by (0, d, 0) in {told_time(found)} s")
     assert not [d for d in errors(fixed) if d.span.line == line]
+
+
+def test_a_spot_emptied_before_is_told_how_many_to_place_with_the_scene():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (150, 100)\n'
+           "place cube at A\nmove cube A -> B\nmove cube A -> B\n")
+    (found,) = errors(src)
+    assert found.code == "E0301" and "`place 2 cubes at A`" in found.help, found.help
+    fixed = src.replace("place cube at A", "place 2 cubes at A")  # placed with the scene, as told
+    assert errors(fixed) == []

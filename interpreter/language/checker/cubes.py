@@ -95,7 +95,8 @@ def _take_cube(ck: Checker, name: ast.Name) -> tuple[O.Spot, int]:
         ck.err("E0301", f"no cube at `{spot.name}`", name.span, why, related=related,
                help=f"place one first: `place cube at {spot.name}`" if not related else
                f"every cube placed at `{spot.name}` has left it by here: take this one from where it went, or "
-               f"`place` more cubes at `{spot.name}`")
+               f"place one more there with the scene (`place {ck.initial_counts.get(spot.name, 0) + 1} cubes at "
+               f"{spot.name}`)")
         raise Abort
     return spot, len(stack) - 1
 
