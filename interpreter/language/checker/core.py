@@ -435,9 +435,7 @@ class Checker:
         if positive and (value < 0 or (value == 0 and not allow_zero)):
             self.err("E0207", f"{kind} must be {'positive' if not allow_zero else 'zero or more'}", e.span,
                      f"this is {U.to_display(value, KIND_DIMS.get(kind, U.NONE))}",
-                     help=f"give a {kind} {'above 0' if not allow_zero else 'of 0 or more'}"
-                          + ("; a direction is the command's: `down` instead of `up`, `move by` for a relative "
-                             "move" if value < 0 else ""))
+                     help=f"give a {kind} {'above 0' if not allow_zero else 'of 0 or more'}")
             raise Abort
         return value
 
