@@ -388,3 +388,15 @@ def test_a_spot_emptied_before_is_told_how_many_to_place_with_the_scene():
     assert found.code == "E0301" and "`place 2 cubes at A`" in found.help, found.help
     fixed = src.replace("place cube at A", "place 2 cubes at A")  # placed with the scene, as told
     assert errors(fixed) == []
+
+
+def test_a_path_round_behind_the_robot_is_told_the_base_cannot_turn_past_its_range():
+    # the knob's circle crosses the line behind the robot: it said "keep the path away from the base
+    # axis and from the reach limit", and of the point at 180° "change its height"
+    src = ('robot "openmanipulator-x"\nplate center (-230, 0, 30) radius 70 knob height 37.5\n'
+           "rotate_plate by 360 deg\n")
+    found = errors(src)
+    jump = [d for d in found if d.code == "E0407"]
+    assert jump and "goes round behind the robot" in jump[0].help and "turn past 180°" in jump[0].help, found
+    reach = [d for d in found if d.code == "E0401"]
+    assert reach and "behind the robot, past the base's range" in reach[0].help, reach

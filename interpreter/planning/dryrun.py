@@ -16,7 +16,7 @@ import numpy as np
 
 from armscript.robot import kinematics as kin
 from armscript.robot import rounding
-from armscript.robot.model import describe_status
+from armscript.robot.model import base_direction_help, describe_status
 
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
@@ -321,7 +321,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         j = int(np.argmax(np.abs(dq[r - 1])))
         report("E0407", r, "the arm would jump between solutions",
                f"joint {j + 1} turns {math.degrees(abs(dq[r - 1, j])):.0f}° in one step at {100 * s.share[r]:.0f}%",
-               _jump_help(s, r), "jump")
+               _jump_help(p, s, robot, r, j, float(dq[r - 1, j])), "jump")
     speed = np.abs(dq) / dt
     vmax = prof.limits.max_speed_rad_s
     # Too fast and too sudden: one error per command, at its first such sample, with the time
@@ -484,12 +484,23 @@ def _limit_warnings(p: Plan, s: Samples, robot, failed_ops=frozenset()) -> list[
     return out
 
 
-def _jump_help(s: Samples, row: int) -> str:
-    """What to do about a jump between IK solutions in the motion of ``row``."""
+def _jump_help(p: Plan, s: Samples, robot, row: int, joint: int, step_rad: float) -> str:
+    """What to do about a jump between IK solutions in the motion of ``row``: ``joint`` (0-based)
+    turned ``step_rad`` in one step."""
     near = _over_the_base_axis(s.target_mm[s.segment == s.segment[row]])
     if near is not None:
         return (f"this path passes {_axis_words(near)}: go round it through a point to one "
                 "side of the axis, or go there with a joint move (without `straight`)")
+    lo, hi = np.degrees(robot.joint_limits_rad[0])
+    if joint == 0 and abs(step_rad) > math.pi and hi - lo >= 359.0:
+        # the base's angle wraps: the path goes round behind the robot, past the base's range
+        x, y = s.target_mm[row][:2]
+        op = p.ops[p.segments[s.segment[row]].op_index] if s.segment[row] >= 0 else None
+        instead = ("place the plate so that the knob's circle stays off the line behind the robot (y = 0, x < 0), "
+                   "or turn it by less") if isinstance(op, O.RotatePlateOp) \
+            else "keep the path off the line behind the robot (y = 0, x < 0): go round in front of it"
+        return (f"this path goes round behind the robot (at ({x:.0f}, {y:.0f}) mm), where the base would have to "
+                f"turn past {hi:.0f}° (it turns {lo:.0f}°…{hi:.0f}°): {instead}")
     return "keep the path away from the base axis and from the reach limit, or change the elbow"
 
 
@@ -507,6 +518,9 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
     setting = pitch_setting_for(op) or "`pitch` (on the command or in `settings`)"
     rows = np.flatnonzero(s.segment == seg_index)
+    behind = base_direction_help(robot, s.target_mm[row])
+    if behind is not None:  # no pitch helps: the base cannot face it
+        return behind
     over_axis = _over_the_base_axis(s.target_mm[rows])
     if over_axis is not None:  # no pitch helps: the base would turn half a turn at once there
         return (f"this path passes {_axis_words(over_axis)}, where the base would "
