@@ -400,3 +400,10 @@ def test_a_path_round_behind_the_robot_is_told_the_base_cannot_turn_past_its_ran
     assert jump and "goes round behind the robot" in jump[0].help and "turn past 180°" in jump[0].help, found
     reach = [d for d in found if d.code == "E0401"]
     assert reach and "behind the robot, past the base's range" in reach[0].help, reach
+
+
+def test_a_stack_out_of_reach_is_one_error_not_one_a_cube():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (490, 0)\n'
+           "place 3 cubes at A\nstack A onto B\n")
+    found = errors(src)
+    assert [(d.code, d.span.line) for d in found] == [("E0402", 6)], found

@@ -175,8 +175,10 @@ class PlanContext:
         which = O.repeat_notes(self.op)
         found = error(code, message, self.op.span, label, notes=notes + which, help=help)
         # the same failure of one statement planned again (a stack's moves, a repeat's later runs) is
-        # told once, with the first repetition it happens in
-        key = (code, self.op.span, message, label, notes)
+        # told once, with the first repetition it happens in; a stack's cube moves are one command,
+        # whose first failing move is told (their notes differ by the cube's height)
+        one_command = getattr(self.op, "stack", None) is not None
+        key = (code, self.op.span, message, label, () if one_command else notes)
         if key not in self._failed:
             self._failed.add(key)
             self.out.diagnostics.append(found)
