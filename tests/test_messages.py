@@ -407,3 +407,12 @@ def test_a_stack_out_of_reach_is_one_error_not_one_a_cube():
            "place 3 cubes at A\nstack A onto B\n")
     found = errors(src)
     assert [(d.code, d.span.line) for d in found] == [("E0402", 6)], found
+
+
+def test_a_place_that_fails_is_one_error_not_one_more_for_every_cube_taken_from_there():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot B at (150, 100)\n'
+           "place -7.6 cubes at A\nmove cube A -> B\nstack A onto B\n")
+    found = errors(src)
+    assert [(d.code, d.span.line) for d in found] == [("E0209", 5)], found
+    # and B, where the cubes were to go, is used: no "never used" warning either
+    assert not [d for d in check(parse(src, "p.arm").program).diagnostics if d.code == "W0002"]

@@ -137,6 +137,9 @@ class Checker:
         self.spots: dict[str, O.Spot] = {}
         self.stacks: dict[str, list[Span]] = {}
         self.emptied_at: dict[str, Span] = {}
+        # spots whose `place` failed (its count is an error already): how many cubes they hold is
+        # unknown, and a command taking one from them is not told "no cube" as well
+        self.unknown_stacks: set[str] = set()
         self.pen_holder = None
         self.pen_holder_span = None
         self.pen_held_since: Span | None = None

@@ -23,7 +23,7 @@ CUBE_MOVE_CHOOSES = {  # a cube move's options that its planner sets itself
 
 def move_cube(ck: Checker, s):
     require_free_gripper(ck, s, "move a cube")
-    src, level = _take_cube(ck, s.source)
+    src, level = _take_from(ck, s)
     dst = ck.spot(s.dest)
     flip = 0.0
     if s.flip is not None:
@@ -60,7 +60,7 @@ def flip_cube(ck: Checker, s):
 
 def stack(ck: Checker, s):
     require_free_gripper(ck, s, "stack cubes")
-    src, _ = _take_cube(ck, s.source)
+    src, _ = _take_from(ck, s)
     dst = ck.spot(s.dest)
     if src.name == dst.name:
         ck.err("E0310", "a stack cannot go onto itself", s.span, f"`{src.name}` onto itself",
@@ -86,9 +86,21 @@ def require_free_gripper(ck: Checker, s, what: str) -> None:
         raise Abort
 
 
+def _take_from(ck: Checker, s) -> tuple[O.Spot, int]:
+    """The cube a command carrying one from ``s.source`` to ``s.dest`` takes; when it cannot, the
+    destination's name is checked all the same (and counts as used) before the command stops."""
+    try:
+        return _take_cube(ck, s.source)
+    except Abort:
+        ck.spot(s.dest)
+        raise
+
+
 def _take_cube(ck: Checker, name: ast.Name) -> tuple[O.Spot, int]:
     spot = ck.spot(name)
     stack = ck.stacks[spot.name]
+    if not stack and spot.name in ck.unknown_stacks:
+        raise Abort  # its `place` is an error already: how many it holds is not known
     if not stack:
         related = ((ck.emptied_at[spot.name], "its last cube left here"),) if spot.name in ck.emptied_at else ()
         why = "it was emptied before" if related else "no cube was placed there"

@@ -51,7 +51,11 @@ def spot_decl(ck: Checker, s):
 
 def place_decl(ck: Checker, s):
     ck.before_scene_change(s)
-    n = 1 if s.count is None else ck.count(s.count, "the number of cubes", most=MAX_CUBES_PER_SPOT)
+    try:
+        n = 1 if s.count is None else ck.count(s.count, "the number of cubes", most=MAX_CUBES_PER_SPOT)
+    except Abort:
+        ck.unknown_stacks.add(s.spot.text)
+        raise
     if n == 0:
         ck.warn("W0009", "places no cube", s.span, "zero cubes", help="remove it, or place 1 or more cubes")
         return
