@@ -416,3 +416,10 @@ def test_a_place_that_fails_is_one_error_not_one_more_for_every_cube_taken_from_
     assert [(d.code, d.span.line) for d in found] == [("E0209", 5)], found
     # and B, where the cubes were to go, is used: no "never used" warning either
     assert not [d for d in check(parse(src, "p.arm").program).diagnostics if d.code == "W0002"]
+
+
+def test_a_spot_whose_point_is_an_error_is_not_told_missing_where_it_is_used():
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150 deg, -100)\nspot B at (150, 100)\n'
+           "place cube at A\nmove cube A -> B\n")
+    found = errors(src)
+    assert [(d.code, d.span.line) for d in found] == [("E0201", 3)], found

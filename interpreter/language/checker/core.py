@@ -140,6 +140,7 @@ class Checker:
         # spots whose `place` failed (its count is an error already): how many cubes they hold is
         # unknown, and a command taking one from them is not told "no cube" as well
         self.unknown_stacks: set[str] = set()
+        self.broken_spots: set[str] = set()  # spots whose declaration is an error (its point)
         self.pen_holder = None
         self.pen_holder_span = None
         self.pen_held_since: Span | None = None
@@ -550,6 +551,8 @@ class Checker:
                 break
         if b is not None:
             self.note_use(name.span, b)
+        if b is None and name.text in self.broken_spots:
+            raise Abort  # its declaration is an error already
         if b is None or b.kind != "spot":
             close = difflib.get_close_matches(name.text, list(self.spots), n=1)
             what = "not a spot" if b is not None else "no such spot"

@@ -42,7 +42,11 @@ def cube_decl(ck: Checker, s):
 
 def spot_decl(ck: Checker, s):
     ck.before_scene_change(s)
-    pos = ck.point(s.at, size=None)
+    try:
+        pos = ck.point(s.at, size=None)
+    except Abort:
+        ck.broken_spots.add(s.name.text)  # declared, with an error in its place: not told "no such spot" too
+        raise
     spot = O.Spot(s.name.text, pos, s.name.span)
     ck.define(s.name, "spot", spot)
     ck.spots.setdefault(s.name.text, spot)
