@@ -423,3 +423,14 @@ def test_a_spot_whose_point_is_an_error_is_not_told_missing_where_it_is_used():
            "place cube at A\nmove cube A -> B\n")
     found = errors(src)
     assert [(d.code, d.span.line) for d in found] == [("E0201", 3)], found
+
+
+@pytest.mark.parametrize("call, told", [("movej((200, 0, 100))", "`move to (x, y, z)`"),
+                                        ("MoveL((200, 0, 100))", "`move to (x, y, z) straight`"),
+                                        ("goto((200, 0, 100))", "`move to (x, y, z)`")])
+def test_a_move_another_robot_language_calls_is_told_this_ones(call, told):
+    (found,) = errors(f'robot "openmanipulator-x"\n{call}\n')
+    assert found.code == "E0105" and told in found.help, found.help
+    # a task of that name is the program's own
+    own = 'robot "openmanipulator-x"\ntask goto(p) {\n  move to p pitch -60 deg\n}\ngoto((200, 0, 100))\n'
+    assert errors(own) == []

@@ -262,3 +262,17 @@ def test_the_list_of_statements_is_the_grammars():
 def test_a_settings_line_is_not_told_it_is_an_unknown_statement():
     d = parse("settings {\n  speed 5 5\n}\n", "s.arm").diagnostics[0]
     assert d.code == "E0016" and "statement" not in d.message, d
+
+
+@pytest.mark.parametrize("snippet, told", [
+    # what a user of URScript, RAPID, KRL, LOGO or Python writes first, told in this language
+    ("sleep 1\n", "`wait 1 s`"), ("delay 2 s\n", "`wait 1 s`"),
+    ("for i in 1..3 {\n  home\n}\n", "`repeat N { … }`"), ("while x {\n  home\n}\n", "`repeat N { … }`"),
+    ("if x > 3 {\n  home\n}\n", "no conditions"),
+    ("def sq(c) {\n  home\n}\n", "`task name(a, b) { … }`"),
+    ("gripper open\n", "`grip open`"), ("open\n", "`grip open`"), ("close\n", "`grip close`"),
+    ("var d = 5\n", "`let name = 20 mm`"),
+])
+def test_a_statement_another_language_starts_with_is_told_this_ones(snippet, told):
+    d = parse('robot "openmanipulator-x"\n' + snippet, "f.arm").diagnostics[0]
+    assert d.code == "E0023" and told in d.help, d

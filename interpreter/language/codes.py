@@ -37,7 +37,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0022": ("expected a parameter list", "`task NAME(a, b) { ... }`; write `()` for none."),
     "E0023": ("statement not understood", "No statement starts like this: a misspelt statement, two words run "
               "together (`flipcube`), a setting outside `settings { }`, a motion option on a line of its own, a "
-              "task called without `( )`, a point alone, or a `}` that closes no block; see docs/language.md."),
+              "task called without `( )`, a point alone, a `}` that closes no block, or a word another language "
+              "starts a statement with (`sleep`, `for`, `def`, `open`: the help says this language's); see "
+              "docs/language.md."),
     "E0024": ("expected `on paper`", "A drawing is `draw on paper { ... }`."),
     "E0025": ("expected what comes after `->`", "After `->`: the spot a cube goes to, or a line's next point or "
               "`close`."),
@@ -48,7 +50,8 @@ CODES: dict[str, tuple[str, str]] = {
               "The robot, `cube size`, the pen holder, the paper and the plate are declared once."),
     "E0103": ("wrong number of arguments", "A call gives a task more or fewer arguments than its parameters."),
     "E0104": ("tasks call each other in a cycle", "Recursion is refused: every call is unrolled before the arm moves."),
-    "E0105": ("not a task", "Only tasks can be called with `name(...)`."),
+    "E0105": ("not a task", "Only tasks can be called with `name(...)`; a move another robot language calls "
+              "(`movej(...)`, `MoveL(...)`) is told this language's."),
     "E0106": ("declaration inside a block", "The scene (`spot`, `cube size`, ...) and tasks are declared at the top level."),
     "E0108": ("not a stroke", "Inside `draw on paper { }` go `line`, `arc`, `let`, `repeat` and calls of tasks that "
               "draw (their lines and arcs are the drawing's strokes); anything else there, also inside such a task, "

@@ -151,15 +151,20 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
                          help=f"put it {in_settings}" + (f"; or, as the statement `{word}`, write {form}" if form
                                                          else ""))
         return error("E0023", f"`{word}` does not start a statement", span, "no statement starts with this word",
-                     help=_STATEMENTS_HELP)
+                     help=foreign_word(word) or _STATEMENTS_HELP)
     if rest.startswith("(") or rest.startswith("="):
         return None  # a task call or a let-like line: not a statement word
+    if foreign_word(word):
+        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                     help=foreign_word(word))
     close = closest(word, statement_words())
     joined = max((w for w in statement_words() if len(word) > len(w) and word.startswith(w)
                   and word[len(w)].isalpha()), key=len, default=None)
     tail = word[len(joined):] if joined else ""
-    # `flipcube`, `spotC`: two words run together, unless the tail is a typo's extra letter (`homee`)
-    run_together = joined and (len(tail) > 1 or not tail.islower() or re.search(rf"\b{tail}\b", text[m.end(1):]))
+    # `flipcube`, `spotC`: two words run together, when the tail is a word of the language, a name
+    # the program has elsewhere, or reads as a name (`C`, `A1`); not `gripper` (`grip per`) or `homee`
+    run_together = joined and (tail in keywords() or not tail.islower()
+                               or re.search(rf"\b{tail}\b", text[m.end(1):]))
     if close and not run_together:
         return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
                      help=f"did you mean `{close}`?", replacement=close)
@@ -175,6 +180,35 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
                      help=f"call it with its arguments in parentheses: `{word}(…)`")
     return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
                  help=_STATEMENTS_HELP)
+
+
+#: words other robot and programming languages start a statement with, and what this one writes
+#: (URScript's movej/movel, RAPID's MoveJ/MoveL, KRL's PTP/LIN, LOGO, Python, ...), by lower case
+FOREIGN_WORDS = {
+    **dict.fromkeys(("goto", "moveto", "move_to", "movej", "movep", "ptp", "moveabsj"),
+                    "a move to a point is `move to (x, y, z)` (a joint move; `straight` for a straight one)"),
+    **dict.fromkeys(("movel", "lin", "move_linear", "movelinear"),
+                    "a straight move is `move to (x, y, z) straight`, or `line (x, y, z) -> (x, y, z)`"),
+    **dict.fromkeys(("movec", "circ"), "a circle is `arc center (x, y, z) radius R from A deg to B deg`"),
+    **dict.fromkeys(("sleep", "delay", "pause", "waittime", "wait_time"), "a wait is `wait 1 s`"),
+    **dict.fromkeys(("gripper", "gripper_open", "open_gripper", "opengripper"),
+                    "the gripper is `grip open`, `grip close`, `grip 20 mm` or `grip 60 %`"),
+    **dict.fromkeys(("open", "release"), "the gripper opens with `grip open`"),
+    **dict.fromkeys(("close", "grasp"), "the gripper closes with `grip close` (or to a width: `grip 20 mm`)"),
+    **dict.fromkeys(("for", "while", "loop"), "a loop is `repeat N { … }` (N times; there is no loop variable: a "
+                    "task with parameters draws each shape)"),
+    "if": "a program has no conditions: it is one plan, checked whole before the arm moves",
+    **dict.fromkeys(("def", "function", "func", "proc", "sub"), "a task is `task name(a, b) { … }`, called as "
+                    "`name(1, 2)`"),
+    **dict.fromkeys(("var", "const", "set", "local"), "a name is given a value with `let name = 20 mm`"),
+    **dict.fromkeys(("print", "echo", "log"), "a program prints nothing: `arm check --explain` shows the plan, "
+                    "line by line"),
+}
+
+
+def foreign_word(word: str) -> str | None:
+    """What this language writes for a statement another language starts with ``word``, or None."""
+    return FOREIGN_WORDS.get(word.lower())
 
 
 _STATEMENTS_HELP = ("a statement starts with `move`, `up`, `down`, `home`, `grip`, `wait`, `flip`, `stack`, `pick`, "

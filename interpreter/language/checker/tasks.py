@@ -145,9 +145,10 @@ def call(ck: Checker, s):
                    related=((other.span, "defined here"),), help="only tasks can be called")
         else:
             close = difflib.get_close_matches(name, list(ck.tasks), n=1)
+            instead = hints.foreign_word(name)
             ck.err("E0105", f"no task named `{name}`", s.name.span, "not defined",
-                   help=f"did you mean `{close[0]}`?" if close else f"define it: `task {name}(...) {{ ... }}`",
-                   replacement=close[0] if close else None)
+                   help=f"did you mean `{close[0]}`?" if close else instead
+                   or f"define it: `task {name}(...) {{ ... }}`", replacement=close[0] if close else None)
         raise Abort
     ck.task_bindings[name].used = True
     ck.note_use(s.name.span, ck.task_bindings[name])
