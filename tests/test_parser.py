@@ -272,6 +272,7 @@ def test_a_settings_line_is_not_told_it_is_an_unknown_statement():
     ("def sq(c) {\n  home\n}\n", "`task name(a, b) { … }`"),
     ("gripper open\n", "`grip open`"), ("open\n", "`grip open`"), ("close\n", "`grip close`"),
     ("var d = 5\n", "`let name = 20 mm`"),
+    ("set speed 40 mm/s\n", "`settings { speed 40 mm/s }`"),
 ])
 def test_a_statement_another_language_starts_with_is_told_this_ones(snippet, told):
     d = parse('robot "openmanipulator-x"\n' + snippet, "f.arm").diagnostics[0]

@@ -155,6 +155,13 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
     if rest.startswith("(") or rest.startswith("="):
         return None  # a task call or a let-like line: not a statement word
     if foreign_word(word):
+        words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[m.end(1):m.start(1) + len(line)])
+        after = next((" ".join(words[:k]) for k in (2, 1) if " ".join(words[:k]) in SETTINGS), None)
+        if after:  # `set speed 40 mm/s`: a setting
+            rest_of_line = line[len(word):].strip()
+            return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                         help=f"`{after}` is a setting: put it inside `settings {{ … }}`: "
+                              f"`settings {{ {rest_of_line} }}`")
         return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
                      help=foreign_word(word))
     close = closest(word, statement_words())
