@@ -277,3 +277,10 @@ def test_a_settings_line_is_not_told_it_is_an_unknown_statement():
 def test_a_statement_another_language_starts_with_is_told_this_ones(snippet, told):
     d = parse('robot "openmanipulator-x"\n' + snippet, "f.arm").diagnostics[0]
     assert d.code == "E0023" and told in d.help, d
+
+
+def test_no_word_told_as_another_language_s_is_a_statement_of_this_one():
+    from armscript.interpreter.language.hints import FOREIGN_WORDS, statement_words
+
+    assert not set(FOREIGN_WORDS) & set(statement_words())
+    assert all(k == k.lower() for k in FOREIGN_WORDS)  # looked up by lower case
