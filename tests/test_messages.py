@@ -434,3 +434,23 @@ def test_a_move_another_robot_language_calls_is_told_this_ones(call, told):
     # a task of that name is the program's own
     own = 'robot "openmanipulator-x"\ntask goto(p) {\n  move to p pitch -60 deg\n}\ngoto((200, 0, 100))\n'
     assert errors(own) == []
+
+
+@pytest.mark.parametrize("line, told, fixed", [
+    ("down 150 mm", "go down less: `down 100 mm` reaches the table", "down 100 mm"),
+    ("move to (200, 0, -20) pitch -60 deg", "raise the target (it is at z -20 mm)",
+     "move to (200, 0, 20) pitch -60 deg"),
+])
+def test_a_target_in_the_table_is_told_to_be_raised_not_another_pitch(line, told, fixed):
+    # the tool's target below z 0: no pitch or elbow helps, which the help said
+    src = 'robot "openmanipulator-x"\nmove to (200, 0, 100) pitch -60 deg\n'
+    (found,) = errors(src + line + "\n")
+    assert found.code == "E0404" and found.help.startswith(told) and "pitch" not in found.help, found.help
+    assert errors(src + fixed + "\n") == []
+
+
+def test_a_repeated_down_that_goes_into_the_table_is_said_so_not_out_of_reach():
+    src = ('robot "openmanipulator-x"\nmove to (3, 249, 102) pitch 6 deg\nrepeat 3 {\n  down 120 mm pitch 6 deg\n}\n')
+    found = errors(src)
+    assert found and all(d.code == "E0404" for d in found), found
+    assert "below the table" in found[0].message or "hit the table" in found[0].message

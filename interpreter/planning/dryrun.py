@@ -303,8 +303,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         where = f"at ({_xyz(tool).rsplit(', ', 1)[0]})" if which == "tool" else f"the tool at ({_xyz(tool)})"
         report("E0404", row, "the arm would hit the table",
                f"the {which} at z {height:.1f} mm, {100 * s.share[row]:.0f}% of the way ({where})",
-               f"keep the {which} above {clearance if which != 'tool' else 0:g} mm: raise the target, or use "
-               "another pitch or elbow", "table")
+               _table_help(p, s, z, row, which, clearance), "table")
 
     # 4. speed, acceleration and branch jumps, by finite differences along the timeline; the arm
     #    is at rest before the first sample and after the last
@@ -482,6 +481,25 @@ def _limit_warnings(p: Plan, s: Samples, robot, failed_ops=frozenset()) -> list[
                                 f"play; keep {LIMIT_WARNING_DEG:g}° or more away: another pitch, elbow or target",
                            notes=(f"during `{seg.label}`, at t = {s.t_s[row]:.2f} s",)))
     return out
+
+
+def _table_help(p: Plan, s: Samples, z: np.ndarray, row: int, which: str, clearance_mm: float) -> str:
+    """What to do about the ``which`` ("tool", "elbow", "wrist") of the motion of ``row`` below the
+    table (``z``: the frames' heights, mm, per sample). A tool whose motion ends below the table
+    needs its target raised (no pitch or elbow helps); a `down` is told how far it can go."""
+    if which == "tool":
+        rows = np.flatnonzero((s.segment == s.segment[row]) & np.isfinite(z[:, 4]))
+        end_z = float(z[rows[-1], 4]) if rows.size else float(z[row, 4])
+        if end_z < -TOOL_BELOW_TABLE_TOLERANCE_MM:
+            op = p.ops[p.segments[s.segment[row]].op_index] if s.segment[row] >= 0 else None
+            if isinstance(op, O.MoveByOp) and op.word == "down":
+                room = -float(op.delta_mm[2]) + end_z  # how far above the table it starts
+                reach = f": `down {math.floor(room):.0f} mm` reaches the table" if room >= 1 else ""
+                return f"go down less{reach}; the tool goes no lower than the table, z 0"
+            return f"raise the target (it is at z {end_z:.0f} mm): the tool goes no lower than the table, z 0"
+        return ("the path dips below the table between its ends: go straight (`straight`), or use another pitch "
+                "or elbow")
+    return f"keep the {which} above {clearance_mm:g} mm: raise the target, or use another pitch or elbow"
 
 
 def _jump_help(p: Plan, s: Samples, robot, row: int, joint: int, step_rad: float) -> str:

@@ -92,6 +92,7 @@ class Plan:
 
 
 JOINT_RATE_POINTS = 64  # points of a Cartesian path that measure its joints' speeds (`at S deg/s`)
+BELOW_TABLE_MM = 0.5  # a target this far below z 0 is in the table, whatever the pitch: said so
 
 
 class PlanError(Exception):
@@ -215,6 +216,15 @@ class PlanContext:
     def _unreachable(self, point, pitch, elbow, what, intervals, reason=None) -> None:
         x, y, z = point
         where = f"({x:.0f}, {y:.0f}, {z:.0f}) mm"
+        if z < -BELOW_TABLE_MM:  # no pitch helps: the table is in the way
+            op = self.op
+            down = isinstance(op, O.MoveByOp) and op.word == "down"
+            room = -op.delta_mm[2] + z if down else 0.0  # how far above the table it starts
+            instead = ("go down less" + (f": `down {room:.0f} mm` reaches the table" if room >= 1 else "")
+                       if down else "raise the target")
+            self.fail("E0404", f"{what} is below the table", f"z {z:.0f} mm, {-z:.0f} mm into the table",
+                      help=f"{instead}; the tool goes no lower than the table, z 0",
+                      notes=(f"the target is {where}",))
         setting = self.pitch_setting()
         preferred = math.degrees(pitch) if pitch is not None else -90.0
         scope = self.pitch_scope_mm is not None and len(self.pitch_scope_mm) and setting
