@@ -111,7 +111,8 @@ CODES: dict[str, tuple[str, str]] = {
               "each end; the note lists the pitches reachable at each spot."),
     "E0403": ("joint limit", "A sample outside a joint's limits (the profile's, within the servo's tick range)."),
     "E0404": ("the arm would hit the table", "The tool below z = 0, or the elbow or wrist below the profile's "
-              "table clearance."),
+              "table clearance. A target in the table is told to be raised (a `down`, how far it can go); a path "
+              "that dips below it between its ends, another way."),
     "E0405": ("too fast for a joint", "A joint would turn faster than the servo's no-load speed; the help gives a "
               "duration that fits."),
     "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
@@ -119,7 +120,8 @@ CODES: dict[str, tuple[str, str]] = {
               "(it cures both), the other in a note; on a cube move, a flip or a plate turn the time is the whole "
               "command's. The help's `in T` is tried on the command (planned with it) before it is given."),
     "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
-              "the base axis or a branch of the inverse kinematics."),
+              "the base axis or a branch of the inverse kinematics, or goes round behind the robot, past the base's "
+              "range."),
     # warnings
     "E0408": ("the arm would hit an object", "A part of the arm (a capsule of the profile's `[collision]`), "
               "or the cube it carries, comes closer than the collision margin to a cube stack, the pen holder, "
