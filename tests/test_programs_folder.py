@@ -69,3 +69,18 @@ def test_every_error_of_an_invalid_program_says_what_to_do(path):
     assert diagnostics
     for d in diagnostics:
         assert d.help and d.help.strip(), (path.name, d.code, d.message)
+
+
+def test_the_readme_failing_example_is_what_arm_check_prints(tmp_path, capsys, monkeypatch):
+    """The tutorial's "When it does not fit" output is the checker's own, word for word."""
+    import re
+
+    readme = (HERE.parent.parent / "README.md").read_text()
+    program = re.findall(r"```\n(robot .*?)```", readme, re.S)[0]
+    new = re.search(r"Change the first move to `(move to [^`]+)`", readme).group(1)
+    first = re.search(r"^move to .*$", program, re.M).group(0)
+    shown = re.search(r"check again:\n\n```\n(error.*?)```", readme, re.S).group(1)
+    (tmp_path / "hello.arm").write_text(program.replace(first, new, 1))
+    monkeypatch.chdir(tmp_path)
+    assert main(["check", "hello.arm"]) == 1
+    assert shown.strip() in capsys.readouterr().err
