@@ -454,3 +454,10 @@ def test_a_repeated_down_that_goes_into_the_table_is_said_so_not_out_of_reach():
     found = errors(src)
     assert found and all(d.code == "E0404" for d in found), found
     assert "below the table" in found[0].message or "hit the table" in found[0].message
+
+
+def test_a_joint_move_that_dips_into_the_table_is_told_to_go_straight():
+    src = 'robot "openmanipulator-x"\nmove to (120, -150, 5) pitch -90 deg\nmove to (300, 0, 5) pitch 0 deg\n'
+    (found,) = errors(src)
+    assert found.code == "E0404" and "dips below the table" in found.help and "`straight`" in found.help, found
+    assert errors(src.replace("pitch 0 deg\n", "pitch 0 deg straight\n")) == []

@@ -490,15 +490,18 @@ def _table_help(p: Plan, s: Samples, z: np.ndarray, row: int, which: str, cleara
     if which == "tool":
         rows = np.flatnonzero((s.segment == s.segment[row]) & np.isfinite(z[:, 4]))
         end_z = float(z[rows[-1], 4]) if rows.size else float(z[row, 4])
+        seg = p.segments[s.segment[row]] if s.segment[row] >= 0 else None
+        op = p.ops[seg.op_index] if seg is not None and seg.op_index < len(p.ops) else None
         if end_z < -TOOL_BELOW_TABLE_TOLERANCE_MM:
-            op = p.ops[p.segments[s.segment[row]].op_index] if s.segment[row] >= 0 else None
             if isinstance(op, O.MoveByOp) and op.word == "down":
                 room = -float(op.delta_mm[2]) + end_z  # how far above the table it starts
                 reach = f": `down {math.floor(room):.0f} mm` reaches the table" if room >= 1 else ""
                 return f"go down less{reach}; the tool goes no lower than the table, z 0"
             return f"raise the target (it is at z {end_z:.0f} mm): the tool goes no lower than the table, z 0"
-        return ("the path dips below the table between its ends: go straight (`straight`), or use another pitch "
-                "or elbow")
+        if isinstance(op, (O.MoveToOp, O.MoveByOp, O.HomeOp)) and seg.space == "joint":
+            return ("the joint move dips below the table between its ends: go straight (`straight`), or use "
+                    "another pitch or elbow")
+        return "the path dips below the table between its ends: use another pitch or elbow, or raise the path"
     return f"keep the {which} above {clearance_mm:g} mm: raise the target, or use another pitch or elbow"
 
 
