@@ -145,32 +145,31 @@ def _sample_points(robot, samples) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _path_points(ops, step_mm: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
-    """(M, 3) mm and (M,) deg: points every ``step_mm`` along the lines and arcs of ``ops`` (a
-    drawing's strokes too), as the program writes them, and the pitch each asks for (NaN: auto)."""
+    """(M, 3) mm and (M,) deg: points about every ``step_mm`` along the lines and arcs of ``ops``
+    (a drawing's strokes too), as the program writes them (the planner's ``stroke_points``), and
+    the pitch each asks for (NaN: auto)."""
     from ..language import ops as O
+    from ..planning.planner.pen import stroke_points
 
     out, pitch = [np.zeros((0, 3))], [np.zeros(0)]
     for op in ops:
         for stroke in getattr(op, "strokes", ()) or (op,):
             if isinstance(stroke, O.LineOp):
                 corners = np.asarray(stroke.points_mm, dtype=float)
+                longest = float(np.linalg.norm(np.diff(corners, axis=0), axis=1).max(initial=0.0))
                 if stroke.closed:
-                    corners = np.vstack([corners, corners[:1]])
-                legs = [a + np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(b - a) / step_mm) + 1))[:, None] * (b - a)
-                        for a, b in zip(corners[:-1], corners[1:])]
+                    longest = max(longest, float(np.linalg.norm(corners[-1] - corners[0])))
+                pieces = int(longest / step_mm) + 1  # points a leg
             elif isinstance(stroke, O.ArcOp):
-                n = max(2, int(abs(stroke.end_rad - stroke.start_rad) * stroke.radius_mm / step_mm) + 1)
-                angle = np.linspace(stroke.start_rad, stroke.end_rad, n)
-                c = np.asarray(stroke.center_mm, dtype=float)
-                legs = [np.column_stack([c[0] + stroke.radius_mm * np.cos(angle),
-                                         c[1] + stroke.radius_mm * np.sin(angle), np.full(n, c[2])])]
+                pieces = int(abs(stroke.end_rad - stroke.start_rad) * stroke.radius_mm / (2 * step_mm)) + 1
             else:
                 continue
+            points = stroke_points(stroke, per_piece=max(2, pieces))
             # a drawing's strokes are drawn at its `pen pitch` (its own motion's)
             motion = op.motion if isinstance(op, O.DrawOp) else stroke.motion
             asked = motion.pitch_rad if motion is not None else None
-            out += legs
-            pitch += [np.full(len(leg), np.nan if asked is None else math.degrees(asked)) for leg in legs]
+            out.append(points)
+            pitch.append(np.full(len(points), np.nan if asked is None else math.degrees(asked)))
     return np.vstack(out), np.concatenate(pitch)
 
 
