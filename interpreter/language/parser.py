@@ -380,7 +380,9 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         unclosed = hints.unclosed_brace(source)
         if unclosed is not None:
             return unclosed
-    example = _match_example(exc)
+    # what the parser would have taken there (lark copies the parser for each terminal: once)
+    accepts = _accepts(exc) if isinstance(exc, UnexpectedToken) else None
+    example = _match_example(exc, accepts)
     if isinstance(exc, UnexpectedToken):
         tok = exc.token
         end = offset + (len(tok.value) if tok.type not in ("$END", "_SEP") else 1)
@@ -399,7 +401,7 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         if option is not None:
             return option
         if exc.state is not None and exc.state.position in _after_a_name_states():
-            after = hints.after_a_name(source, min(offset, len(source.text)), tok.value, tok.type, _accepts(exc),
+            after = hints.after_a_name(source, min(offset, len(source.text)), tok.value, tok.type, accepts,
                                        inside)
             if after is not None:
                 return after
@@ -412,7 +414,6 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
             return error("E0016", f"expected a unit or an operator, found {found}", span, "not expected here",
                          help="after a number comes its unit (`5 mm`) or an operator (`5 + 2`), not another "
                               "value; two statements on one line need a `;`")
-        accepts = _accepts(exc)
         if tok.type in ("LBRACE", "RBRACE"):
             stray = hints.stray_brace(source, offset)
             if stray is not None:
@@ -467,7 +468,7 @@ def _keyword(terminal: str) -> str:
         return terminal.lower()
 
 
-def _match_example(exc: UnexpectedInput) -> _Example | None:
+def _match_example(exc: UnexpectedInput, accepts: frozenset[str] | None = None) -> _Example | None:
     """The example whose parse fails in the same parser state and the same place (and, best, on
     the same kind of token).
 
@@ -482,7 +483,8 @@ def _match_example(exc: UnexpectedInput) -> _Example | None:
         return None
     position = exc.state.position if getattr(exc, "state", None) is not None else None
     token_type = getattr(getattr(exc, "token", None), "type", "$END")
-    accepts = _accepts(exc) if isinstance(exc, UnexpectedToken) else None
+    if accepts is None and isinstance(exc, UnexpectedToken):
+        accepts = _accepts(exc)
     ranked = []
     for example, state, tok_type, example_accepts in _example_states():
         if state != position:
