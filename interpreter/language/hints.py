@@ -132,38 +132,37 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
         return None
     word, span = m.group(1), source.span(m.start(1), m.end(1))
     rest = text[m.end(1):].lstrip(" \t")
-    from .checker.settings import SETTINGS
-
     line = source.text[m.start(1):].split("\n", 1)[0].split("#", 1)[0].split(";", 1)[0].strip()
-    two = " ".join(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[m.start(1):m.start(1) + len(line)])[:2])
-    setting = two if two in SETTINGS else word if word in SETTINGS else None
-    in_settings = f"inside `settings {{ … }}`: `settings {{ {line} }}`"
+    words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[m.start(1):m.start(1) + len(line)])
+    setting = _setting_named(words)
+
+    def unknown(help: str, replacement: str | None = None) -> Diagnostic:
+        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
+                     help=help, replacement=replacement)
+
+    def outside_settings(also: str = "") -> Diagnostic:
+        return error("E0023", f"`{setting}` is a setting, not a statement", span, "a setting outside `settings`",
+                     help=f"put it {_inside_settings(line)}{also}")
+
     if word in keywords():
-        if word in statement_words() and setting != two:
+        if word in statement_words() and (setting is None or setting == word):
             return None
         if word in MOTION_OPTION_WORDS:
             return error("E0023", f"`{word}` does not start a statement", span, "a motion option on its own",
                          help=f"`{word} …` is an option of a motion: put it after the move it is for, on its line"
-                              + (f"; or, for every move, {in_settings}" if setting else ""))
+                              + (f"; or, for every move, {_inside_settings(line)}" if setting else ""))
         if setting:
             form = STATEMENT_FORMS.get(word)
-            return error("E0023", f"`{setting}` is a setting, not a statement", span, "a setting outside `settings`",
-                         help=f"put it {in_settings}" + (f"; or, as the statement `{word}`, write {form}" if form
-                                                         else ""))
+            return outside_settings(f"; or, as the statement `{word}`, write {form}" if form else "")
         return error("E0023", f"`{word}` does not start a statement", span, "no statement starts with this word",
                      help=foreign_word(word) or _STATEMENTS_HELP)
     if rest.startswith("(") or rest.startswith("="):
         return None  # a task call or a let-like line: not a statement word
     if foreign_word(word):
-        words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text[m.end(1):m.start(1) + len(line)])
-        after = next((" ".join(words[:k]) for k in (2, 1) if " ".join(words[:k]) in SETTINGS), None)
+        after = _setting_named(words[1:])
         if after:  # `set speed 40 mm/s`: a setting
-            rest_of_line = line[len(word):].strip()
-            return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
-                         help=f"`{after}` is a setting: put it inside `settings {{ … }}`: "
-                              f"`settings {{ {rest_of_line} }}`")
-        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
-                     help=foreign_word(word))
+            return unknown(f"`{after}` is a setting: put it {_inside_settings(line[len(word):].strip())}")
+        return unknown(foreign_word(word))
     close = closest(word, statement_words())
     joined = max((w for w in statement_words() if len(word) > len(w) and word.startswith(w)
                   and word[len(w)].isalpha()), key=len, default=None)
@@ -173,20 +172,28 @@ def unknown_statement(source: SourceFile, offset: int) -> Diagnostic | None:
     run_together = joined and (tail in keywords() or not tail.islower()
                                or re.search(rf"\b{tail}\b", text[m.end(1):]))
     if close and not run_together:
-        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
-                     help=f"did you mean `{close}`?", replacement=close)
+        return unknown(f"did you mean `{close}`?", close)
     if joined:
-        instead = f"{joined} {word[len(joined):]}"
-        return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
-                     help=f"did you mean `{instead}`? (a space between the words)", replacement=instead)
+        instead = f"{joined} {tail}"
+        return unknown(f"did you mean `{instead}`? (a space between the words)", instead)
     if setting:
-        return error("E0023", f"`{setting}` is a setting, not a statement", span, "a setting outside `settings`",
-                     help=f"put it {in_settings}")
+        return outside_settings()
     if re.search(rf"\btask[ \t]+{word}[ \t]*\(", text):
         return error("E0023", f"the task `{word}` is called without its parentheses", span, "a task's name",
                      help=f"call it with its arguments in parentheses: `{word}(…)`")
-    return error("E0023", f"unknown statement `{word}`", span, "no statement starts with this word",
-                 help=_STATEMENTS_HELP)
+    return unknown(_STATEMENTS_HELP)
+
+
+def _setting_named(words: list[str]) -> str | None:
+    """The setting (`speed`, `pen lift`) that ``words`` start with, its longest name first, or None."""
+    from .checker.settings import SETTINGS
+
+    return next((" ".join(words[:k]) for k in (2, 1) if len(words) >= k and " ".join(words[:k]) in SETTINGS), None)
+
+
+def _inside_settings(setting_line: str) -> str:
+    """'inside `settings { … }`: `settings { speed 40 mm/s }`' for a setting written as ``setting_line``."""
+    return f"inside `settings {{ … }}`: `settings {{ {setting_line} }}`"
 
 
 #: words other robot and programming languages start a statement with, and what this one writes
