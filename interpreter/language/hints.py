@@ -518,14 +518,14 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
     ``accepts()``), ``inside`` whether a `(` is open. Said by what the name is: a key word or a
     statement word taken for a value, a name with a unit, a name followed by another value."""
     text = code_only(source.text)
-    m = _NAME_BEFORE.search(text, _statement_start(text, offset), offset)
+    start = _statement_start(text, offset)
+    m = _NAME_BEFORE.search(text, start, offset)
     if m is None:
         return None
     name = m.group(1)
     span = source.span(m.start(1), m.end(1))
-    word_before = _WORD_BEFORE.search(text, _statement_start(text, offset), m.start(1))
-    before, before_at = word_before.group(1) or "", word_before.start()
-    first_word = _FIRST_WORD.match(text, _statement_start(text, offset))
+    before = _WORD_BEFORE.search(text, start, m.start(1)).group(1) or ""
+    first_word = _FIRST_WORD.match(text, start)
     first = first_word.group(1) if first_word else ""
     shown = found if found_type in ("$END", "_SEP") else f"`{found[:20]}`"
     if found_type == "$END" or (found_type == "_SEP" and not found.strip().startswith(";")):
@@ -539,9 +539,8 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
             return error("E0017", f"expected what to grip, found `{name}`", span,
                          "expected `open`, `close`, a width or a percentage",
                          help=f"write `grip open`, `grip close`, `grip 20 mm` or `grip 60 %`{own_line}")
-        before2 = _WORD_BEFORE.search(text, _statement_start(text, offset), before_at).group(1) or ""
         return error("E0020", f"expected a value, found the key word `{name}`", span, label,
-                     help=_value_wanted((before2, first), before) + own_line)
+                     help=value_wanted(source, m.start(1)) + own_line)
     if inside:
         return error("E0018", f"point is not closed, found {shown}", here, "expected `,` or `)` here",
                      help="a point has 2 or 3 coordinates: (x, y) or (x, y, z); values in it are joined "
