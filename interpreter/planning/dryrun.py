@@ -219,6 +219,11 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     return hi
 
 
+def _segment_op(p: Plan, seg) -> O.Op | None:
+    """The op segment ``seg`` of plan ``p`` moves for (None for no segment, or one past the ops)."""
+    return p.ops[seg.op_index] if seg is not None and seg.op_index < len(p.ops) else None
+
+
 def span_key(span) -> tuple | None:
     """(file, line, column) of a span (None for none): one statement, whatever run or call of it."""
     return None if span is None else (span.file, span.line, span.column)
@@ -256,7 +261,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s"]
         notes += [also] if also else []
         notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
-        notes += O.repeat_notes(p.ops[seg.op_index]) if seg.op_index < len(p.ops) else ()
+        notes += O.repeat_notes(op) if (op := _segment_op(p, seg)) is not None else ()
         out.append(error(code, message, seg.span, label, notes=notes, help=help))
 
     # 1. reachability of Cartesian samples
@@ -379,7 +384,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             seg = p.segments[s.segment[row]]
             if seg.op_index in unreachable_ops:
                 continue
-            op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
+            op = _segment_op(p, seg)
             # a blended path is timed by the planner, whatever the profile (its own is `linear`, its
             # speeds baked in): naming one would do nothing
             timed_by_blend = getattr(getattr(op, "motion", None), "profile", seg.profile) != seg.profile
@@ -437,7 +442,7 @@ def _time_needed(p: Plan, seg, factor: float) -> float:
     the segment's own. Rounded up to 0.1 s."""
     from .planner import WHOLE_COMMAND_OPS
 
-    op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
+    op = _segment_op(p, seg)
     given = getattr(getattr(op, "motion", None), "command_s", None)
     if given is None and type(op) not in WHOLE_COMMAND_OPS:
         return math.ceil(seg.duration_s * factor * 10 - 1e-9) / 10
@@ -491,7 +496,7 @@ def _table_help(p: Plan, s: Samples, z: np.ndarray, row: int, which: str, cleara
         rows = np.flatnonzero((s.segment == s.segment[row]) & np.isfinite(z[:, 4]))
         end_z = float(z[rows[-1], 4]) if rows.size else float(z[row, 4])
         seg = p.segments[s.segment[row]] if s.segment[row] >= 0 else None
-        op = p.ops[seg.op_index] if seg is not None and seg.op_index < len(p.ops) else None
+        op = _segment_op(p, seg)
         if end_z < -TOOL_BELOW_TABLE_TOLERANCE_MM:
             if isinstance(op, O.MoveByOp) and op.word == "down":
                 room = -float(op.delta_mm[2]) + end_z  # how far above the table it starts
@@ -516,7 +521,7 @@ def _jump_help(p: Plan, s: Samples, robot, row: int, joint: int, step_rad: float
     if joint == 0 and abs(step_rad) > math.pi and hi - lo >= 359.0:
         # the base's angle wraps: the path goes round behind the robot, past the base's range
         x, y = s.target_mm[row][:2]
-        op = p.ops[p.segments[s.segment[row]].op_index] if s.segment[row] >= 0 else None
+        op = _segment_op(p, p.segments[s.segment[row]] if s.segment[row] >= 0 else None)
         instead = ("place the plate so that the knob's circle stays off the line behind the robot (y = 0, x < 0), "
                    "or turn it by less") if isinstance(op, O.RotatePlateOp) \
             else "keep the path off the line behind the robot (y = 0, x < 0): go round in front of it"
@@ -536,7 +541,7 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     seg_index = int(s.segment[row])
     seg = p.segments[seg_index]
     elbow = "up" if seg.elbow_up else "down"
-    op = p.ops[seg.op_index] if seg.op_index < len(p.ops) else None
+    op = _segment_op(p, seg)
     setting = pitch_setting_for(op) or "`pitch` (on the command or in `settings`)"
     rows = np.flatnonzero(s.segment == seg_index)
     behind = base_direction_help(robot, s.target_mm[row])
