@@ -141,6 +141,7 @@ class DynamixelBus:
         self._state_reader = None
         self._error_reader = None
         self.tx_bytes = 0
+        self.asked_again = 0  # reads asked once more after a miss: their first answer may have been stale
 
     # -- lifecycle --------------------------------------------------------------------------------
     def open(self) -> None:
@@ -176,16 +177,14 @@ class DynamixelBus:
         self.close()
 
     # -- one register, with retries -----------------------------------------------------------------
-    def _call(self, what: str, ids, register: str, fn):
-        """Run ``fn()`` returning (value..., comm, error) until it succeeds or tries run out."""
+    def _call(self, what: str, ids, register: str, fn, answer_matters: bool = False):
+        """Run ``fn()`` returning (value..., comm, error) until it succeeds or ``retries`` tries fail.
+        With ``answer_matters`` (a read of a value that changes), an answer that follows a try that
+        got none is not taken: it may be that try's own answer, come late (see ``_asks``)."""
         last, failure = None, None
-        for _ in range(self.retries):
-            try:
-                result = fn()
-            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException, OSError, the SDK's IndexError
-                self._raise_if_gone(exc, what, ids, register)
-                failure = exc
-                self._clear_busy()
+        for result in self._asks(fn, what, ids, register, answer_matters):
+            if isinstance(result, Exception):
+                failure = result
                 continue
             comm, err = result[-2], result[-1]
             if comm == COMM_SUCCESS:
@@ -196,7 +195,6 @@ class DynamixelBus:
                     self._raise_hardware(ids[0])
                 return result[:-2]
             last = comm
-            self._clear_busy()
         if last is None and failure is not None:
             raise BusError(f"the port {self.port_path} failed while {what}: {type(failure).__name__}: {failure}",
                            help=CHECK_HELP, servo_ids=ids, register=register)
@@ -206,6 +204,42 @@ class DynamixelBus:
         raise BusError(f"no answer from servo{'s' if len(ids) > 1 else ''} {', '.join(map(str, ids))} "
                        f"{what} ({register}) after {self.retries} tries ({self.ph.getTxRxResult(last)})",
                        help=help, servo_ids=ids, register=register)
+
+    def _asks(self, fn, what: str, ids, register: str, answer_matters: bool):
+        """Yield what each try of ``fn()`` gives (the SDK's result, or the exception one transfer
+        raised) until the caller stops or ``retries`` tries have failed; a port that is gone raises
+        BusError. A result is a success when ``_succeeded`` says so.
+
+        An answer can come after the SDK gave up waiting for it (a servo process the OS held, an
+        adapter that held the bytes), and the SDK then finds it as the answer to the next try: it
+        checks the ID and the length, not when the question was asked. With ``answer_matters`` a
+        success after a failed try is therefore asked once more (``asked_again`` counts it), and that
+        answer is the one yielded: the late one was taken by the try before, and the port is
+        cleared before each question. A read after a miss is so never older than one try."""
+        failures, after_a_miss = 0, False
+        while failures < self.retries:
+            try:
+                result = fn()
+            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException, OSError, the SDK's IndexError
+                self._raise_if_gone(exc, what, ids, register)
+                self._clear_busy()
+                failures, after_a_miss = failures + 1, True
+                yield exc
+                continue
+            if self._succeeded(result):
+                if after_a_miss and answer_matters:
+                    after_a_miss = False
+                    self.asked_again += 1
+                    continue
+            else:
+                self._clear_busy()
+                failures, after_a_miss = failures + 1, True
+            yield result
+
+    @staticmethod
+    def _succeeded(result) -> bool:
+        """Whether one try's result (a group's comm, or (value..., comm, error)) is COMM_SUCCESS."""
+        return (result[-2] if isinstance(result, tuple) else result) == COMM_SUCCESS
 
     def _raise_if_gone(self, exc: Exception, what: str, ids, register: str) -> None:
         """A port whose device node vanished (or that says it has no device) is unplugged; any
@@ -231,7 +265,8 @@ class DynamixelBus:
     def read(self, servo_id: int, name: str) -> int:
         item = self.table[name]
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[item.size]
-        (value,) = self._call(f"reading {name}", [servo_id], name, lambda: fn(self.port, servo_id, item.address))
+        (value,) = self._call(f"reading {name}", [servo_id], name, lambda: fn(self.port, servo_id, item.address),
+                              answer_matters=True)
         if item.signed and value >= 1 << (8 * item.size - 1):
             value -= 1 << (8 * item.size)
         return value
@@ -324,20 +359,12 @@ class DynamixelBus:
         w.addParam(self.gripper_id, [v & 0xFF, v >> 8])
         self._tx("writing Goal_Current", [self.gripper_id], "Goal_Current", w.txPacket)
 
-    def _group(self, fn, what: str, ids, register: str) -> bool:
-        """Run a group packet (``fn()`` returns the SDK's result) up to ``retries`` times: True once
-        it succeeds, False if it never does; a port that is gone raises BusError."""
-        for _ in range(self.retries):
-            try:
-                comm = fn()
-            except Exception as exc:  # noqa: BLE001 - pyserial's SerialException, OSError
-                self._raise_if_gone(exc, what, ids, register)
-                self._clear_busy()
-                continue
-            if comm == COMM_SUCCESS:
-                return True
-            self._clear_busy()
-        return False
+    def _group(self, fn, what: str, ids, register: str, answer_matters: bool = False) -> bool:
+        """Run a group packet (``fn()`` returns the SDK's comm) until it succeeds (True) or
+        ``retries`` tries fail (False); a port that is gone raises BusError. ``answer_matters``: as
+        in ``_asks``, for a read."""
+        return any(not isinstance(r, Exception) and r == COMM_SUCCESS
+                   for r in self._asks(fn, what, ids, register, answer_matters))
 
     def _tx(self, what, ids, register, fn) -> None:
         if not self._group(fn, what, ids, register):
@@ -348,7 +375,7 @@ class DynamixelBus:
         """Present position, moving and current of every servo in one (fast) sync read."""
         r = self._state_reader
         fn = r.fastSyncRead if self.fast_read else r.txRxPacket
-        if not self._group(fn, "reading Present_Position", self.ids, "Present_Position"):
+        if not self._group(fn, "reading Present_Position", self.ids, "Present_Position", answer_matters=True):
             raise self._no_answer("reading", "Present_Position")
         pos = np.empty(len(self.ids), dtype=np.int64)
         moving = np.empty(len(self.ids), dtype=bool)
@@ -399,7 +426,8 @@ class DynamixelBus:
         """Hardware Error Status of every servo that reports one."""
         r = self._error_reader
         fn = r.fastSyncRead if self.fast_read else r.txRxPacket  # one reply packet: one chance to be damaged
-        if not self._group(fn, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status"):
+        if not self._group(fn, "reading Hardware_Error_Status", self.ids, "Hardware_Error_Status",
+                           answer_matters=True):
             raise self._no_answer("reading", "Hardware_Error_Status")
         addr = self.table["Hardware_Error_Status"].address
         return {sid: bits for sid in self.ids if (bits := r.getData(sid, addr, 1))}

@@ -91,6 +91,7 @@ class RunReport:
     read_pos: np.ndarray = field(default_factory=lambda: np.zeros(0))  # periods into the timeline; NaN: approach
     warnings: list = field(default_factory=list)
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
+    reads_asked_again: int = 0  # reads the bus asked once more after a miss (their first answer may have been stale)
     slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
     stalls: int = 0  # program cycles that came more than MAX_ADVANCE_ROWS periods after the previous one (of `cycles`)
     longest_stall_s: float = 0.0  # the longest gap between two cycles, s
@@ -274,6 +275,7 @@ class Runtime:
         report.read_pos = np.array(self._read_pos, dtype=float)
         self._deviation(report)
         report.missed_reads = self.missed_reads
+        report.reads_asked_again = getattr(self.bus, "asked_again", 0)
         return report
 
     def _hold(self, row: int) -> None:

@@ -438,7 +438,7 @@ def _print_summary(args, timeline, report) -> None:
         "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
-        "missed_reads": report.missed_reads,
+        "missed_reads": report.missed_reads, "reads_asked_again": report.reads_asked_again,
         "slip_s": round(report.slip_s, 3), "stalls": report.stalls,
         "longest_stall_ms": round(report.longest_stall_s * 1000, 1), "longest_stall_at": report.longest_stall_at or None,
         "warnings": list(report.warnings),
