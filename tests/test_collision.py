@@ -400,14 +400,38 @@ def test_paper_under_the_plate_or_the_holder_is_refused_and_the_help_says_how_fa
 
 def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_the_clearance():
     src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nspot b at (140, 160)\n'
-           'spot c at (150, 100)\nplace 2 cubes at a\nplace cube at c\nmove cube a -> b flip toward\n')
+           'spot c at (145, 110)\nplace 2 cubes at a\nplace cube at c\nmove cube a -> b flip toward\n')
     _, dry = _dry(src)
     (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
     assert "back out" in hit.notes[0]  # the fingers leave the flipped cube sideways, past the stack at c
     assert "clearance" in hit.help and "does not lift them" in hit.help and "spot `c` further" in hit.help
     assert "without a flip" in hit.help
     assert _dry(src.replace(" flip toward", ""))[1].ok  # as the help says
-    assert _dry(src.replace("spot c at (150, 100)", "spot c at (170, 80)"))[1].ok
+    assert _dry(src.replace("spot c at (145, 110)", "spot c at (170, 80)"))[1].ok
+
+
+@pytest.mark.parametrize("spots, opened, why", [
+    # a neighbour beside the cube taken: the open fingers would pass into it
+    ("spot a at (200, 0)\nspot b at (200, 45)\nspot c at (150, -120)\nplace cube at a\nplace cube at b\n"
+     "move cube a -> c", "to take the cube (a -> c)", "passes 2.8 mm into the stack at b"),
+    # beside the place it is set down (with a flip: the fingers leave it sideways)
+    ("spot a at (150, -100)\nspot b at (140, 160)\nspot c at (150, 100)\nplace 2 cubes at a\nplace cube at c\n"
+     "move cube a -> b flip toward", "to let the cube go (a -> b)", "within 2.7 mm of the stack at c"),
+])
+def test_the_fingers_open_less_where_a_neighbour_is_in_their_way(spots, opened, why):
+    # the second way to a cube with a neighbour close beside it: open the fingers only as wide as
+    # clears the neighbour (at least 5 mm a side), not the usual 25 mm wider than the cube
+    from armscript.interpreter.planning.dryrun import explain
+
+    src = f'robot "openmanipulator-x"\ncube size 25 mm\n{spots}\n'
+    checked, dry = _dry(src)
+    assert dry.ok, [d.message for d in dry.diagnostics]
+    said = next(line for line in explain(checked) if "the fingers open" in line)
+    assert opened in said and f"opened wider, the {'left' if 'take' in opened else 'right'} finger" in said
+    assert why in said
+    widths = [seg.gripper_end_mm for seg in dry.plan.segments if seg.gripper_end_mm != seg.gripper_start_mm]
+    assert min(w for w in widths if w > 25) < 25 + 25 - 1  # a narrower opening was planned
+    assert all(w >= 25 + 10 - 1e-6 or w < 25 for w in widths)  # and never under 5 mm a side
 
 
 

@@ -39,8 +39,10 @@ def _line(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     return q0 + (q1 - q0) * s
 
 
-def _hits(ctx: PlanContext, paths: list[np.ndarray]):
-    """Per path (K_i, 4): the closest collision (collisions.Hit) or a table hit, or None."""
+def hits(ctx: PlanContext, paths: list[np.ndarray], gripper_mm: float | None = None, world: dict | None = None):
+    """Per path (K_i, 4): the closest collision (collisions.Hit) or a table hit, or None; the
+    gripper open ``gripper_mm`` (default: as it is) in ``world`` (default: the scene as it is now,
+    ``ctx.world()``)."""
     model = ctx.profile.collision
     q = np.concatenate(paths)
     owner = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
@@ -54,8 +56,9 @@ def _hits(ctx: PlanContext, paths: list[np.ndarray]):
     margin = model.margin_for(ctx.scene.collision_margin_mm)
     objects = collisions.scene_objects(ctx.scene, ctx.stacks, [ctx.plate_angle],
                                        {name: {turn} for name, turn in ctx.spot_turns().items()})
-    worlds = [SimpleNamespace(**ctx.world()) for _ in paths]
-    found = collisions.find_hits(ctx.robot, objects, worlds, owner, q, np.full(len(q), ctx.gripper_mm), margin)
+    worlds = [SimpleNamespace(**(world or ctx.world())) for _ in paths]
+    opening = ctx.gripper_mm if gripper_mm is None else gripper_mm
+    found = collisions.find_hits(ctx.robot, objects, worlds, owner, q, np.full(len(q), opening), margin)
     for (i, _kind), hit in found.items():
         if out[i] is None or hit.distance_mm < out[i].distance_mm:
             out[i] = hit
@@ -66,7 +69,7 @@ def clear_joint_move(ctx: PlanContext, q_end: np.ndarray, motion: O.Motion, labe
     """``ctx.joint_move(q_end, ...)``, through a via pose if the straight joint line would hit
     something (see the module doc)."""
     q0, q1 = ctx.q.copy(), np.asarray(q_end, dtype=float)
-    direct = _hits(ctx, [_line(q0, q1)])[0]
+    direct = hits(ctx, [_line(q0, q1)])[0]
     if direct is None or ctx.profile.collision is None:
         ctx.joint_move(q1, motion, label)
         return
@@ -111,8 +114,8 @@ def _via_pose(ctx: PlanContext, q0: np.ndarray, q1: np.ndarray):
         paths = []
         for k in ok:
             paths += [_line(q0, raw.q[k]), _line(raw.q[k], q1)]
-        hits = _hits(ctx, paths)
+        found = hits(ctx, paths)
         for n, k in enumerate(ok):
-            if hits[2 * n] is None and hits[2 * n + 1] is None:
+            if found[2 * n] is None and found[2 * n + 1] is None:
                 return raw.q[k].copy(), pts[k], pts[k][2] - top, mid_r - math.hypot(pts[k][0], pts[k][1])
     return None

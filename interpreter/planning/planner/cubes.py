@@ -23,7 +23,7 @@ from armscript.robot.model import base_can_face
 from ...language import ops as O
 from .. import collisions
 from ..reach_help import reach_command
-from .avoid import clear_joint_move
+from .avoid import clear_joint_move, hits
 from .core import SQUEEZE_MM, PlanContext, fmt_point
 
 GRASP_STEP_DEG = 5.0
@@ -34,6 +34,11 @@ APPROACH_MM = 22.0  # the fingers come in along the tool's direction from this f
 # table it settles flat (the stock gripper's reachable pitches span a little less than 90° at
 # table height on most of the OpenManipulator-X's workspace).
 FLIP_TOLERANCE_DEG = 10.0
+# How much wider than the cube the fingers open to take it and let it go: the first that keeps them
+# clear of what stands beside it (a neighbouring stack, the holder, the knob). 10 mm leaves 5 mm a
+# side, more than the 4 mm in all a cube needs (E0312) and room for the arm's error.
+OPENINGS_BEYOND_CUBE_MM = (25.0, 16.0, 10.0)
+FINGER_WAY_STEP_MM = 3.0  # the fingers' way in and out is probed this finely
 
 
 def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
@@ -263,11 +268,6 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     (``beneath``: at a, at b) while it is lifted off and set down. The gripper may touch the cube
     ``held`` (its collision key) from the approach on, for the rest of the command; the way to
     its first grasp is checked against it."""
-    size = ctx.scene.cube_size_mm
-    g = ctx.profile.gripper
-    open_mm = min(g.opening_mm[1], size + 25.0)
-    if ctx.gripper_mm < open_mm - 1e-6:
-        ctx.grip(open_mm, ctx.op.force_percent, "open")
     carry = O.Motion(None, False, True, None, None, motion.joint_speed_rad_s, motion.profile, motion.ramp_share,
                      False)
     lin = O.Motion(None, False, True, None, motion.speed_mm_s or 50.0, None, motion.profile, motion.ramp_share,
@@ -275,9 +275,13 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     ga = {k: v[0] for k, v in _grasp_geometry(ctx, a, pitch_a).items()}
     gb = {k: v[0] for k, v in _grasp_geometry(ctx, b, pitch_b).items()}
     pre_a = _highest_above(ctx, ga["pre"], pitch_a)
+    touching = ctx.touching | {held} if held is not None else ctx.touching
+    take_mm = _opening(ctx, [pre_a, ga["approach"], ga["contact"]], pitch_a, touching, beneath[0],
+                       f"to take the cube ({label})", now_mm=ctx.gripper_mm)
+    if abs(ctx.gripper_mm - take_mm) > 1e-6:
+        ctx.grip(take_mm, ctx.op.force_percent, "open")
     clear_joint_move(ctx, ctx.solve(pre_a, pitch_a, True, f"above the cube ({label})"), carry, f"above {label}")
-    if held is not None:
-        ctx.touching = ctx.touching | {held}
+    ctx.touching = touching
     # from the approach to the lift, and from the place to the back-out, the fingers work at the cube's
     # own level: they come near what it stands on, not into it (the margin does not apply there)
     ctx.resting_on = beneath[0]
@@ -293,10 +297,46 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     ctx.resting_on = beneath[1]
     ctx.straight(gb["contact"], pitch_b, lin, "place", settle=True)
     ctx.carried_mm = 0.0
-    ctx.grip(open_mm, ctx.op.force_percent, "release")
+    let_go_mm = _opening(ctx, [gb["contact"], gb["approach"], _highest_above(ctx, gb["pre"], pitch_b)], pitch_b,
+                         ctx.touching, beneath[1], f"to let the cube go ({label})")
+    ctx.grip(let_go_mm, ctx.op.force_percent, "release")
     ctx.straight(gb["approach"], pitch_b, lin, "back out")
     ctx.resting_on = frozenset()
     ctx.straight(_highest_above(ctx, gb["pre"], pitch_b), pitch_b, lin, "retreat")
+
+
+def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_on: frozenset, what: str,
+             now_mm: float | None = None) -> float:
+    """How wide (mm) the fingers open for their way ``way`` (tool points, mm, at ``pitch`` rad) in
+    to a cube or out from it: the gripper as it is (``now_mm``) if at least the widest of
+    OPENINGS_BEYOND_CUBE_MM, else the widest of them that keeps the fingers clear of what stands
+    beside the cube (the cube itself is in ``touching``, what it stands on in ``resting_on``). A
+    narrower one is explained; when none is clear it is the widest, and the dry run reports the hit."""
+    size = ctx.scene.cube_size_mm
+    widths = [min(ctx.profile.gripper.opening_mm[1], size + extra) for extra in OPENINGS_BEYOND_CUBE_MM]
+    if now_mm is not None and now_mm >= widths[0] - 1e-6:
+        widths = [now_mm] + widths[1 if now_mm - widths[0] < 1e-6 else 0:]  # open wide enough already
+    if ctx.profile.collision is None:
+        return widths[0]
+    way = np.asarray(way, dtype=float)
+    legs = [np.linspace(p, q, max(2, int(math.ceil(np.linalg.norm(q - p) / FINGER_WAY_STEP_MM)) + 1))
+            for p, q in zip(way[:-1], way[1:])]
+    points = np.concatenate(legs)
+    raw = kin.inverse(ctx.robot.geometry, points, np.full(len(points), pitch), True)
+    if not (raw.status == kin.IKStatus.OK).all():
+        return widths[0]  # a way out of reach: the plan itself says so where it goes there
+    world = {**ctx.world(), "touching": touching, "resting_on": resting_on, "carried_mm": 0.0}
+    found = []
+    for width in widths:
+        found.append(hits(ctx, [raw.q], gripper_mm=width, world=world)[0])
+        if found[-1] is None:
+            break
+    if len(found) == 1 or found[-1] is not None:
+        return widths[0]
+    margin = ctx.profile.collision.margin_for(ctx.scene.collision_margin_mm)
+    ctx.explain(f"the fingers open {widths[len(found) - 1]:.0f} mm {what}, not {widths[0]:.0f} mm: opened wider, "
+                f"{collisions.describe(found[0], margin)}")
+    return widths[len(found) - 1]
 
 
 def _flip_route(ctx: PlanContext, masks: dict, quarter_turns: int):
