@@ -405,6 +405,7 @@ def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_t
     (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
     assert "back out" in hit.notes[0]  # the fingers leave the flipped cube sideways, past the stack at c
     assert "clearance" in hit.help and "does not lift them" in hit.help and "spot `c` further" in hit.help
+    assert "open only 35 mm round the 25 mm cube" in hit.help  # the least they open: it was tried
     assert "without a flip" in hit.help
     assert _dry(src.replace(" flip toward", ""))[1].ok  # as the help says
     assert _dry(src.replace("spot c at (145, 110)", "spot c at (170, 80)"))[1].ok

@@ -378,7 +378,7 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                 higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row],
-                                             seg.label),
+                                             seg.label, _fingers_opened_less(checked, float(s.gripper_mm[row]))),
                              notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
@@ -395,16 +395,27 @@ _TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
 _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "back out")
 
 
-def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "") -> str:
+def _fingers_opened_less(checked, opening_mm: float) -> str:
+    """', open only 35 mm round the 25 mm cube,': said when the planner opened the fingers less
+    than its usual width to clear a neighbour (planner.cubes OPENINGS_BEYOND_CUBE_MM), else ''."""
+    size = checked.scene.cube_size_mm
+    usual = min(checked.robot.profile.gripper.opening_mm[1], size + 25.0)
+    if size < opening_mm < usual - 0.5:
+        return f", open only {opening_mm:.0f} mm round the {size:g} mm cube,"
+    return ""
+
+
+def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "", opened: str = "") -> str:
     """What to change when the arm comes too near an object during ``op`` (in its segment
     ``label``): what that command lets the program choose (a task's `clearance`, the pen's lift,
-    a motion's own target, pitch and elbow, the spots of a cube's neighbours)."""
+    a motion's own target, pitch and elbow, the spots of a cube's neighbours). ``opened``: how
+    little the fingers were opened (``_fingers_opened_less``)."""
     first = "or a `move to` a point clear of it first"
     if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE and hit.words.startswith("the stack"):
         flip = ", or move it without a flip (a flip grips the cube from the side)" if op.flip_rad else ""
         where = "where the cube is set down" if label in ("place", "release", "back out") else "where it is taken"
-        return (f"the fingers are at the cube's own level here, where `clearance` does not lift them: put spot "
-                f"`{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
+        return (f"the fingers{opened} are at the cube's own level here, where `clearance` does not lift them: put "
+                f"spot `{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
     at_the_knob = "knob" in label and "above" not in label
     if isinstance(op, O.RotatePlateOp) and at_the_knob and hit.words.startswith("the stack"):
         return ("the fingers open round the knob at the plate's edge, where `clearance` does not lift them: keep "

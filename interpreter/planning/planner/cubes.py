@@ -331,12 +331,22 @@ def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_o
         found.append(hits(ctx, [raw.q], gripper_mm=width, world=world)[0])
         if found[-1] is None:
             break
-    if len(found) == 1 or found[-1] is not None:
+    if found[-1] is None:
+        chosen, still = len(found) - 1, ""
+    else:  # none clears: the one that comes least near (the widest of equals), and the dry run says the rest
+        depth = [-hit.distance_mm for hit in found]
+        chosen = next(i for i, d in enumerate(depth) if d <= min(depth) + 0.05)
+        still = f", and still {collisions.describe(found[chosen], margin_mm(ctx)).removeprefix('the ')}"
+    if chosen == 0:
         return widths[0]
-    margin = ctx.profile.collision.margin_for(ctx.scene.collision_margin_mm)
-    ctx.explain(f"the fingers open {widths[len(found) - 1]:.0f} mm {what}, not {widths[0]:.0f} mm: opened wider, "
-                f"{collisions.describe(found[0], margin)}")
-    return widths[len(found) - 1]
+    ctx.explain(f"the fingers open {widths[chosen]:.0f} mm {what}, not {widths[0]:.0f} mm: opened wider, "
+                f"{collisions.describe(found[0], margin_mm(ctx))}{still}")
+    return widths[chosen]
+
+
+def margin_mm(ctx: PlanContext) -> float:
+    """The collision margin the program's scene asks for (mm)."""
+    return ctx.profile.collision.margin_for(ctx.scene.collision_margin_mm)
 
 
 def _flip_route(ctx: PlanContext, masks: dict, quarter_turns: int):
