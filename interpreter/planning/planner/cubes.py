@@ -311,7 +311,8 @@ def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_o
     to a cube or out from it: the gripper as it is (``now_mm``) if at least the widest of
     OPENINGS_BEYOND_CUBE_MM, else the widest of them that keeps the fingers clear of what stands
     beside the cube (the cube itself is in ``touching``, what it stands on in ``resting_on``). A
-    narrower one is explained; when none is clear it is the widest, and the dry run reports the hit."""
+    narrower one is explained. When none is clear it is the one that comes least near (the widest
+    of equals), and the dry run reports the hit."""
     size = ctx.scene.cube_size_mm
     widths = [min(ctx.profile.gripper.opening_mm[1], size + extra) for extra in OPENINGS_BEYOND_CUBE_MM]
     if now_mm is not None and now_mm >= widths[0] - 1e-6:
@@ -336,15 +337,15 @@ def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_o
     else:  # none clears: the one that comes least near (the widest of equals), and the dry run says the rest
         depth = [-hit.distance_mm for hit in found]
         chosen = next(i for i, d in enumerate(depth) if d <= min(depth) + 0.05)
-        still = f", and still {collisions.describe(found[chosen], margin_mm(ctx)).removeprefix('the ')}"
+        still = f", and still {collisions.describe(found[chosen], _margin_mm(ctx)).removeprefix('the ')}"
     if chosen == 0:
         return widths[0]
     ctx.explain(f"the fingers open {widths[chosen]:.0f} mm {what}, not {widths[0]:.0f} mm: opened wider, "
-                f"{collisions.describe(found[0], margin_mm(ctx))}{still}")
+                f"{collisions.describe(found[0], _margin_mm(ctx))}{still}")
     return widths[chosen]
 
 
-def margin_mm(ctx: PlanContext) -> float:
+def _margin_mm(ctx: PlanContext) -> float:
     """The collision margin the program's scene asks for (mm)."""
     return ctx.profile.collision.margin_for(ctx.scene.collision_margin_mm)
 
