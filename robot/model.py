@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -259,6 +261,19 @@ class Robot:
     @property
     def name(self) -> str:
         return self.profile.name
+
+    @cached_property
+    def pen_robot(self) -> "Robot":
+        """This robot with its tool point at the pen's tip, ``profile.pen_tip_mm`` beyond the tool
+        point along the tool's x axis (itself when the tip is at the tool point): the kinematics a
+        drawing's points are solved and reached with. Its joints for a tip point are the ones that
+        put the tool point where the pen's tip needs it. For kinematics only: its frames put the
+        tool frame at the tip, so the collision check keeps the robot's own."""
+        tip = self.profile.pen_tip_mm
+        if tip <= 0:
+            return self
+        x, y, z = self.profile.tool_mm
+        return Robot(dataclasses.replace(self.profile, tool_mm=(x + tip, y, z), pen_tip_mm=0.0))
 
     @cached_property
     def joint_limits_rad(self) -> np.ndarray:

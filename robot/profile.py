@@ -140,6 +140,9 @@ class RobotProfile:
     gripper: Gripper
     home_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     base_play_gain: float = 0.0
+    # how far the pen's tip is beyond the tool point, along the tool's x axis (mm): a drawing's
+    # points are the tip's ([drawing] pen_tip_mm; 0: the tip at the tool point)
+    pen_tip_mm: float = 0.0
     collision: CollisionModel | None = None  # None: the profile has no [collision] table
     load: LoadModel | None = None  # None: no [load] table (no feed-forward of the arm's weight)
 
@@ -282,6 +285,7 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
                                help=f"give an angle within {j.limits_rad[0]}..{j.limits_rad[1]} rad")
     drawing = r.sub("drawing")
     base_play_gain = drawing.number("base_play_gain", low=0.0, high=1.0)
+    pen_tip_mm = drawing.number("pen_tip_mm", low=0.0, high=200.0, default=0.0)
 
     collision = _collision(r.sub("collision"), source) if "collision" in r.table else None
     load = _load(r.sub("load"), source) if "load" in r.table else None
@@ -307,6 +311,7 @@ def parse_profile(data: bytes, source: str) -> RobotProfile:
         gripper=gripper,
         home_rad=home,
         base_play_gain=base_play_gain,
+        pen_tip_mm=pen_tip_mm,
         collision=collision,
         load=load,
     )
@@ -417,8 +422,9 @@ class _Reader:
     def string(self, name: str, default: object = ...) -> str:
         return self.get(name, str, default)  # type: ignore[return-value]
 
-    def number(self, name: str, low: float | None = None, high: float | None = None) -> float:
-        value = self.get(name, float)
+    def number(self, name: str, low: float | None = None, high: float | None = None,
+               default: object = ...) -> float:
+        value = self.get(name, float, default)
         self._range(name, value, low, high)
         return value  # type: ignore[return-value]
 

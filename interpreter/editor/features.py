@@ -290,11 +290,13 @@ def _reach_text(an: Analysis, values: list, offset: int) -> str:
     if p.size != 3 or not np.isfinite(p).all():
         return ""
     parts = []
+    on_paper = len(points[0]) == 2
+    robot = an.robot.pen_robot if on_paper else an.robot  # on the paper the pen's tip is the tool
     for elbow in ("up", "down"):
-        intervals = an.robot.pitch_intervals(p[None, :], elbow=elbow)[0]
+        intervals = robot.pitch_intervals(p[None, :], elbow=elbow)[0]
         parts.append(f"elbow {elbow}: {format_intervals_deg(intervals)}" if intervals else f"elbow {elbow}: none")
     reach = "reachable" if any("none" not in x for x in parts) else "**out of reach**"
-    where = " (on the paper)" if len(points[0]) == 2 else ""
+    where = " (on the paper)" if on_paper else ""
     return f"\n\n{reach}{where}; gripper pitches that reach it: " + "; ".join(parts)
 
 

@@ -23,7 +23,7 @@ from ..language.diagnostics import Diagnostic, error, warning
 from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
-from .planner.core import pitch_setting_for
+from .planner.core import pitch_setting_for, tool_point_to_tip
 from .reach_help import blended_pitch_help, motion_pitch_help
 from .sampler import Samples, sample
 
@@ -271,7 +271,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
         reason = describe_status(prof, int(s.status[row]), float(s.excess[row]), int(s.limit_joint[row]),
                                  math.degrees(float(s.pitch_rad[row])))
         seg = p.segments[s.segment[row]]
-        where = _xyz(s.target_mm[row])
+        where = _xyz(tool_point_to_tip(s.target_mm[row:row + 1], s.pitch_rad[row], seg.tip_mm)[0])  # the pen's, drawing
         help = _pitch_help(p, s, robot, row)
         report("E0401", row, "motion leaves the reachable space", f"at {100 * s.share[row]:.0f}% ({where}): {reason}",
                help, "reach")
@@ -544,10 +544,14 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     op = _segment_op(p, seg)
     setting = pitch_setting_for(op) or "`pitch` (on the command or in `settings`)"
     rows = np.flatnonzero(s.segment == seg_index)
-    behind = base_direction_help(robot, s.target_mm[row])
+    targets = s.target_mm
+    if seg.tip_mm:  # a drawing's pen tip beyond the tool point: its points, and the kinematics that reach them
+        robot, targets = robot.pen_robot, s.target_mm.copy()
+        targets[rows] = tool_point_to_tip(s.target_mm[rows], s.pitch_rad[rows], seg.tip_mm)
+    behind = base_direction_help(robot, targets[row])
     if behind is not None:  # no pitch helps: the base cannot face it
         return behind
-    over_axis = _over_the_base_axis(s.target_mm[rows])
+    over_axis = _over_the_base_axis(targets[rows])
     if over_axis is not None:  # no pitch helps: the base would turn half a turn at once there
         return (f"this path passes {_axis_words(over_axis)}, where the base would "
                 "turn 180° at once: no pitch draws it; go round it through a point to one side of the axis, or go "
@@ -558,9 +562,9 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
     if isinstance(op, (O.MoveToOp, O.MoveByOp)) and abs(turn) > math.radians(0.5):
         # a straight move turns the tool from the pitch it starts at to its own: the pitch to name
         # is its own, with the start's as it is
-        return blended_pitch_help(robot, s.target_mm[rows], (pitches - pitches[0]) / turn,
+        return blended_pitch_help(robot, targets[rows], (pitches - pitches[0]) / turn,
                                   math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
-    return motion_pitch_help(robot, s.target_mm[rows], s.target_mm[row], elbow, math.degrees(float(s.pitch_rad[row])),
+    return motion_pitch_help(robot, targets[rows], targets[row], elbow, math.degrees(float(s.pitch_rad[row])),
                              setting, "this motion", seg.span.file if seg.span else None)
 
 

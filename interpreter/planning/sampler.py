@@ -107,3 +107,17 @@ def sample(plan, robot) -> Samples:
         q[idx] = raw.q
         status[idx], excess[idx], limit_joint[idx] = raw.status, raw.excess, raw.limit_joint
     return Samples(t, q, grip, force, seg, share, targets, pitch, status, excess, limit_joint)
+
+
+def tool_tips_mm(robot, plan, samples: Samples) -> np.ndarray:
+    """Where the tool is at each sample (N, 3) mm, by the forward kinematics of its joints (NaN
+    joints taken as 0, as the views draw them): the robot's tool point, or on a drawing's rows
+    (``Segment.tip_mm`` > 0) the pen's tip, that far along the tool frame's x axis."""
+    q = np.nan_to_num(samples.q)
+    if not len(q):
+        return np.zeros((0, 3))
+    tips = np.array([g.tip_mm for g in plan.segments] + [0.0])[samples.segment]  # segment -1: none
+    if not tips.any():
+        return robot.fk(q)[0]
+    frames = robot.frames(q)
+    return frames[:, 4, :3, 3] + tips[:, None] * frames[:, 4, :3, 0]

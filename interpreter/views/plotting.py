@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from ..planning.sampler import tool_tips_mm
+
 
 PEN_COLOR = "#1f3fbf"
 PATH_COLOR = "#888888"
@@ -51,7 +53,7 @@ def pen_down_mask(checked, dry, tool=None) -> np.ndarray:
     labels = np.array([seg.label for seg in dry.plan.segments] + ["start"])
     drawing = np.isin(labels[s.segment], ["line", "arc"])
     if tool is None:
-        tool = checked.robot.fk(np.nan_to_num(s.q))[0]
+        tool = tool_tips_mm(checked.robot, dry.plan, s)
     return drawing & (np.abs(tool[:, 2] - z_paper) < 0.5)
 
 
@@ -67,7 +69,7 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
     robot = checked.robot
     s = dry.samples
     q = np.nan_to_num(s.q)
-    tool = robot.fk(q)[0]
+    tool = tool_tips_mm(robot, dry.plan, s)
     hit = colliding_rows(checked, dry.plan, s)
     fig = plt.figure(figsize=size, dpi=dpi)
     fig.suptitle(title, fontsize=12)
@@ -277,7 +279,7 @@ def animate_program(checked, dry, path: str, fps: float = 10.0, title: str = "",
     step = every_s if every_s else 1.0 / fps
     frame_t = np.linspace(0.0, end, min(MAX_FRAMES, int(end / step + 1e-9) + 1))
     rows = np.maximum(np.searchsorted(s.t_s, frame_t + 1e-9, side="right") - 1, 0)
-    tool = robot.fk(q)[0]
+    tool = tool_tips_mm(robot, dry.plan, s)
     fig = plt.figure(figsize=(5, 4.5), dpi=80)
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     ax.set_xlim(-50, 300)

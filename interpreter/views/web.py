@@ -29,6 +29,7 @@ import numpy as np
 from armscript.robot import collision as col
 
 from ..planning import collisions as C
+from ..planning.sampler import tool_tips_mm
 
 DEFAULT_EVERY_S = 0.05  # a frame every 50 ms of program time (20 per second of it)
 MAX_FRAMES = 4000  # a longer program gets frames further apart
@@ -105,7 +106,7 @@ def page_data(checked, dry, title: str, every_s: float | None = None, log=None, 
     s = dry.samples
     segs = dry.plan.segments
     q = np.nan_to_num(s.q)
-    tool = robot.fk(q)[0] if len(s) else np.zeros((0, 3))
+    tool = tool_tips_mm(robot, dry.plan, s)
     kinds = sample_kinds(checked, dry, tool)
     end = float(s.t_s[-1]) if len(s) else 0.0
     step = max(every_s or DEFAULT_EVERY_S, end / (MAX_FRAMES - 1) if end > 0 else 0.0)

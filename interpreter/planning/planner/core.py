@@ -56,7 +56,8 @@ class Segment:
     ramp: float = 0.25
     q_start: np.ndarray | None = None
     q_end: np.ndarray | None = None
-    path: object = None  # callable s (n,) -> (points (n, 3) mm, pitch (n,) rad)
+    path: object = None  # callable s (n,) -> (points (n, 3) mm, pitch (n,) rad): the robot's tool point
+    tip_mm: float = 0.0  # a drawing's: the pen's tip is this far beyond the tool point (its points are the tip's)
     joint_path: object = None  # a blended joint move: callable tau (n,) in (0, 1] -> q (n, 4) rad
     elbow_up: bool = True
     gripper_start_mm: float = 0.0
@@ -130,6 +131,19 @@ class PlanContext:
         self.pitch_scope_words = "the drawing"
         self.carried_mm = 0.0  # the cube in the gripper, from its grip to its release
         self.resting_on: frozenset = frozenset()  # what the cube in hand stands on, while it is taken or set down
+        # while drawing, the tool is the pen's tip, this far beyond the tool point (mm, ``pen.draw``)
+        self.tip_mm = 0.0
+
+    @property
+    def kin_robot(self):
+        """The kinematics the tool's points are solved with: the robot's, or while drawing with a
+        pen whose tip is beyond the tool point, ``Robot.pen_robot`` (its tool point the tip)."""
+        return self.robot.pen_robot if self.tip_mm else self.robot
+
+    def tool_points(self, points, pitch) -> np.ndarray:
+        """Where the robot's tool point is when the tool (the pen's tip while drawing) is at
+        ``points`` (``tip_to_tool_point``)."""
+        return tip_to_tool_point(points, pitch, self.tip_mm)
 
     def pose(self) -> tuple:
         """The arm's state (joints, gripper, what it carries and with which force), to restore."""
@@ -194,7 +208,7 @@ class PlanContext:
             self.out.diagnostics.append(warning(code, message, self.op.span, label, help=help))
 
     def tool(self) -> tuple[np.ndarray, float]:
-        pos, pitch = kin.forward(self.robot.geometry, self.q[None, :])
+        pos, pitch = kin.forward(self.kin_robot.geometry, self.q[None, :])
         return pos[0], float(pitch[0])
 
     def solve(self, point, pitch: float | None, elbow_up: bool, what: str, preferred: float = VERTICAL) -> np.ndarray:
@@ -203,12 +217,12 @@ class PlanContext:
         p = np.asarray(point, dtype=float)[None, :]
         elbow = "up" if elbow_up else "down"
         if pitch is None:
-            intervals = self.robot.pitch_intervals(p, elbow)[0]
+            intervals = self.kin_robot.pitch_intervals(p, elbow)[0]
             best = kin.nearest_in_intervals(inner_intervals(intervals, AUTO_PITCH_ROOM_DEG), math.degrees(preferred))
             if best is None:
                 self._unreachable(p[0], None, elbow, what, [])
             pitch = math.radians(best)
-        res = self.robot.ik(p, pitch_deg=math.degrees(pitch), elbow=elbow, base_hint_rad=self.q[0])
+        res = self.kin_robot.ik(p, pitch_deg=math.degrees(pitch), elbow=elbow, base_hint_rad=self.q[0])
         if not res.reachable[0]:
             self._unreachable(p[0], pitch, elbow, what, res.pitch_intervals_deg[0], res.reason(0))
         return res.joints[0]
@@ -231,12 +245,12 @@ class PlanContext:
         if base_direction_help(self.robot, point):
             help = base_direction_help(self.robot, point)
         elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
-            help = motion_pitch_help(self.robot, self.pitch_scope_mm, point, elbow, preferred, setting,
+            help = motion_pitch_help(self.kin_robot, self.pitch_scope_mm, point, elbow, preferred, setting,
                                      self.pitch_scope_words, self.op.span.file if self.op.span else None)
         elif intervals:
             best = nearest_pitch_deg(inner_intervals(intervals, HELP_PITCH_ROOM_DEG), preferred)
             other = "down" if elbow == "up" else "up"
-            alt = self.robot.pitch_intervals(point[None, :], other)[0] if best is None and setting else []
+            alt = self.kin_robot.pitch_intervals(point[None, :], other)[0] if best is None and setting else []
             alt_best = nearest_pitch_deg(inner_intervals(alt, HELP_PITCH_ROOM_DEG), preferred)
             if setting and best is not None:
                 help = f"set {setting} to {best:g}°: it reaches there ({format_intervals_deg(intervals)} do)"
@@ -247,9 +261,9 @@ class PlanContext:
                 help = f"reachable there with pitch {format_intervals_deg(intervals)}"
         else:
             other = "down" if elbow == "up" else "up"
-            alt = self.robot.pitch_intervals(point[None, :], other)[0]
+            alt = self.kin_robot.pitch_intervals(point[None, :], other)[0]
             help = (f"reachable with elbow {other} and pitch {format_intervals_deg(alt)}" if alt
-                    else f"no pitch and no elbow reaches it: {move_into_reach_words(self.robot, point)}")
+                    else f"no pitch and no elbow reaches it: {move_into_reach_words(self.kin_robot, point)}")
         label = reason or f"no pitch reaches {where}"
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
 
@@ -300,7 +314,7 @@ class PlanContext:
 
     def reachable(self, points, pitch: float, elbow_up: bool = True) -> bool:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
-        return bool(self.robot.feasible(pts, pitch, elbow_up).all())
+        return bool(self.kin_robot.feasible(pts, pitch, elbow_up).all())
 
     def duration(self, distance: float, speed: float | None, motion: O.Motion | None, profile: str,
                  ramp: float, accel: float | None = None) -> float:
@@ -329,7 +343,7 @@ class PlanContext:
         speed = motion.joint_speed_rad_s
         if speed is None and motion.speed_mm_s is not None:  # a tool speed for a joint move: by the tool path
             p0, _ = self.tool()
-            p1, _ = kin.forward(self.robot.geometry, q_end[None, :])
+            p1, _ = kin.forward(self.kin_robot.geometry, q_end[None, :])
             distance, speed = float(np.linalg.norm(p1[0] - p0)), motion.speed_mm_s
             if distance < 1e-6:
                 distance, speed = delta, self.profile.limits.planning_speed_rad_s
@@ -353,6 +367,8 @@ class PlanContext:
         motion's speed and profile take over ``length_mm``."""
         if length_mm < 1e-6 and motion.duration_s is None:
             return
+        if self.tip_mm:  # the path is the pen tip's: the segment's (the samples', the timeline's) is the tool point's
+            path = _tool_path(path, self.tip_mm)
         speed = speed or motion.speed_mm_s
         if duration_s is None and speed is None and motion.duration_s is None and motion.joint_speed_rad_s:
             # `at S deg/s` on a Cartesian motion: the fastest joint, where it is fastest, turns at S
@@ -363,7 +379,8 @@ class PlanContext:
         q_end = self.solve(end_point, end_pitch, motion.elbow_up, what or f"the end of the {label}")
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
-            motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, elbow_up=motion.elbow_up,
+            motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, tip_mm=self.tip_mm,
+            elbow_up=motion.elbow_up,
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
             settle=settle, **self.world()))
         self.q = q_end.copy()
@@ -468,7 +485,7 @@ class PlanContext:
         and the tool's speed (n,) mm/s. None when a point is out of reach (the dry run reports it)."""
         n = max(1, round(blended.duration_s / self.period))
         s = np.arange(n + 1) / n
-        res = self.robot.ik(blended.path(s), pitch_deg=np.degrees(self._blend_pitch(blended, pitch)(s)),
+        res = self.kin_robot.ik(blended.path(s), pitch_deg=np.degrees(self._blend_pitch(blended, pitch)(s)),
                             elbow="up" if elbow_up else "down", base_hint_rad=self.q[0])
         if not res.reachable.all():
             return None
@@ -529,6 +546,36 @@ class PlanContext:
 
 
 PLATE_CENTRE_MM = 5.0  # cubes this near the plate's centre stay where they are when it turns
+
+
+def tip_to_tool_point(points, pitch, tip_mm: float) -> np.ndarray:
+    """Where the robot's tool point is (N, 3) mm when a pen's tip, ``tip_mm`` beyond it along the
+    tool's x axis, is at ``points`` (N, 3) mm at ``pitch`` (rad, scalar or (N,)): that far back along
+    the axis, which lies in the arm's vertical plane through the base axis and the point."""
+    pts = np.array(points, dtype=float)
+    if not tip_mm:
+        return pts
+    pitch = np.broadcast_to(np.asarray(pitch, dtype=float), pts.shape[:1])
+    heading = np.arctan2(pts[:, 1], pts[:, 0])
+    along = tip_mm * np.cos(pitch)
+    pts[:, 0] -= along * np.cos(heading)
+    pts[:, 1] -= along * np.sin(heading)
+    pts[:, 2] -= tip_mm * np.sin(pitch)
+    return pts
+
+
+def tool_point_to_tip(points, pitch, tip_mm: float) -> np.ndarray:
+    """The inverse of ``tip_to_tool_point``: where the pen's tip is (N, 3) mm when the robot's tool
+    point is at ``points`` at ``pitch`` (rad)."""
+    return tip_to_tool_point(points, pitch, -tip_mm)
+
+
+def _tool_path(path, tip_mm: float):
+    """``path`` (s -> the pen tip's points, pitch) as the robot's tool point follows it."""
+    def tool_path(s):
+        points, pitch = path(s)
+        return tip_to_tool_point(points, pitch, tip_mm), pitch
+    return tool_path
 
 
 def on_plate_off_centre(scene, name: str) -> bool:

@@ -64,6 +64,17 @@ def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
 
 
 def draw(ctx: PlanContext, op: O.DrawOp):
+    """The strokes of a drawing, the pen's tip (``profile.pen_tip_mm`` beyond the tool point) on
+    their points: every point of the drawing is solved for the tip (``PlanContext.kin_robot``), and
+    its segments carry the tool point's path."""
+    ctx.tip_mm = ctx.profile.pen_tip_mm
+    try:
+        _draw(ctx, op)
+    finally:
+        ctx.tip_mm = 0.0
+
+
+def _draw(ctx: PlanContext, op: O.DrawOp):
     ctx.touching = frozenset({("paper",)})  # the pen (the gripper's parts) touches the paper, nothing else does
     pitch = op.motion.pitch_rad
     lift = np.array([0.0, 0.0, op.pen_lift_mm])
@@ -114,8 +125,9 @@ def draw(ctx: PlanContext, op: O.DrawOp):
         i += group[i]
     if down is not None:
         ctx.straight(down + lift, pitch, pen, "pen up", what="the point above the stroke's end")
+    tip = f", the pen's tip {ctx.tip_mm:g} mm beyond the tool point" if ctx.tip_mm else ""
     ctx.explain(f"{counted(len(op.strokes), 'stroke')}, {total:.0f} mm of ink at pitch {fmt_deg(math.degrees(pitch))}, "
-                f"pen lift {op.pen_lift_mm:g} mm")
+                f"pen lift {op.pen_lift_mm:g} mm{tip}")
 
 
 def line(ctx: PlanContext, op: O.LineOp):
@@ -166,7 +178,7 @@ def arc(ctx: PlanContext, op: O.ArcOp):
 def auto_pitch(ctx: PlanContext, points, preferred_rad: float, elbow_up: bool):
     """(the pitch, rad, nearest ``preferred_rad`` that reaches every one of ``points`` (K, 3) mm,
     ``AUTO_PITCH_ROOM_DEG`` inside where it can; or None) and the intervals (deg) that reach them all."""
-    common = common_intervals(ctx.robot.pitch_intervals(points, "up" if elbow_up else "down"))
+    common = common_intervals(ctx.kin_robot.pitch_intervals(points, "up" if elbow_up else "down"))
     best = nearest_pitch_deg(inner_intervals(common, AUTO_PITCH_ROOM_DEG), math.degrees(preferred_rad))
     return (None if best is None else math.radians(best)), common
 
@@ -191,7 +203,7 @@ def _corner_pitches(ctx: PlanContext, op: O.LineOp, preferred_rad: float) -> lis
     for k in range(len(pts) - 1):
         legs = pts[k] + (pts[k + 1] - pts[k]) * s[:, None]
         blend = pitches[k] + (pitches[k + 1] - pitches[k]) * s
-        if not ctx.robot.feasible(legs, blend, op.motion.elbow_up).all():
+        if not ctx.kin_robot.feasible(legs, blend, op.motion.elbow_up).all():
             ctx.fail("E0401", "the line is out of reach", "no pitch, fixed or varying along it, reaches all of it",
                      help=f"split it at point {k + 1}, or keep it nearer the robot; "
                           f"{reach_command(op.span.file if op.span else None, float(pts[k][2]))} shows where each "
