@@ -496,3 +496,21 @@ def test_the_way_to_a_stroke_or_the_knob_goes_round_what_is_in_its_way(src, deto
     _, dry = _dry(src)
     assert dry.ok, [d.message for d in dry.diagnostics if d.is_error]
     assert detour in [s.label for s in dry.plan.segments]
+
+
+NEIGHBOUR_IN_THE_WAY = ('robot "openmanipulator-x"\ncube size 30 mm\nspot A at (150, 98)\nspot B at (153, 59)\n'
+                        'spot C at (150, -120)\nplace 2 cubes at A\nplace 2 cubes at B\nplace cube at C\n')
+
+
+@pytest.mark.parametrize("commands, lines", [
+    ("stack A onto C\n", [9]),  # its two cube moves hit B: one error, at the first
+    ("repeat 2 {\n  move cube A -> C\n  move cube C -> A\n}\n", [10, 11]),  # each run of each: one a line
+])
+def test_a_collision_in_every_run_of_a_statement_is_one_error(commands, lines):
+    # as for every other error of a motion: a repeat's runs, a stack's cube moves, are one
+    # statement, told once, at the first run that hits (its note names it)
+    _, dry = _dry(NEIGHBOUR_IN_THE_WAY + commands)
+    hits = [d for d in dry.diagnostics if d.code == "E0408"]
+    assert [d.span.line for d in hits] == lines, [(d.span.line, d.label) for d in hits]
+    if "repeat" in commands:
+        assert all(any("in repetition 1 of 2" in n for n in d.notes) for d in hits)

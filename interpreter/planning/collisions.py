@@ -331,6 +331,14 @@ def sweep_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.nda
     return {key: Hit(h.distance_mm, int(rows[h.sample]), h.part, h.words, h.kind) for key, h in found.items()}
 
 
+def statement_key(plan: Plan, seg) -> tuple:
+    """What one error stands for: the command a segment is planned for, by its statement (its
+    op's span: a drawing's is the `draw`), and the calls it was reached through. The runs of a
+    repeat and a stack's cube moves share it."""
+    span = plan.ops[seg.op_index].span if 0 <= seg.op_index < len(plan.ops) else seg.span
+    return (None if span is None else (span.file, span.line, span.column), tuple(str(c) for c in seg.call_stack))
+
+
 def describe(hit: Hit, margin_mm: float) -> str:
     """'the forearm passes 3.0 mm into the stack at B' / '... comes within 2.1 mm of ...'."""
     if -0.05 < hit.distance_mm < 0.0:  # into it by less than a rounding's "0.0 mm"
@@ -349,13 +357,17 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
     if swept is None:
         return []
     found, rows, margin = swept
-    per_op: dict[tuple, tuple[Hit, int]] = {}  # (op_index, kind) -> the closest hit and its row
+    # one error a statement (and call of it): a repeat's runs of it and a stack's cube moves are
+    # one, told at the first op that hits, at its closest (the repeat's note names that run)
+    per_statement: dict[tuple, tuple[int, Hit, int]] = {}  # -> (op index, the closest hit, its row)
     for (seg_index, kind), hit in found.items():
-        key = (plan.segments[seg_index].op_index, kind)
-        if key not in per_op or hit.distance_mm < per_op[key][0].distance_mm:
-            per_op[key] = (hit, int(rows[hit.sample]))
+        seg = plan.segments[seg_index]
+        key = (statement_key(plan, seg), kind)
+        known = per_statement.get(key)
+        if known is None or (seg.op_index, hit.distance_mm) < (known[0], known[1].distance_mm):
+            per_statement[key] = (seg.op_index, hit, int(rows[hit.sample]))
     out = []
-    for (_, kind), (hit, row) in sorted(per_op.items(), key=lambda kv: kv[1][1]):
+    for (_, kind), (_, hit, row) in sorted(per_statement.items(), key=lambda kv: kv[1][2]):
         seg = plan.segments[int(s.segment[row])]
         tool = checked.robot.fk(s.q[row:row + 1])[0][0]
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s, the tool "

@@ -254,7 +254,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
 
     def report(code: str, row: int, message: str, label: str, help: str | None, kind: str, also: str = ""):
         seg = p.segments[s.segment[row]]
-        key = (seg.op_index, kind)
+        key = (collisions.statement_key(p, seg), kind)  # one error a statement: a repeat's runs are one
         if key in reported:
             return
         reported.add(key)
