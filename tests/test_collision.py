@@ -514,3 +514,22 @@ def test_a_collision_in_every_run_of_a_statement_is_one_error(commands, lines):
     assert [d.span.line for d in hits] == lines, [(d.span.line, d.label) for d in hits]
     if "repeat" in commands:
         assert all(any("in repetition 1 of 2" in n for n in d.notes) for d in hits)
+
+
+def test_the_help_names_the_part_at_the_cube_s_level_and_spots_apart_only_where_they_are_not():
+    # a flip grips from the side: the gripper itself, not the fingers, is in the neighbour's way
+    _, dry = _dry('robot "openmanipulator-x"\ncube size 30 mm\nspot A at (144, 69)\nspot B at (106, 73)\n'
+                  'spot C at (150, 120)\nplace 2 cubes at A\nplace 2 cubes at B\nplace cube at C\n'
+                  'move cube C -> A flip away\n')
+    (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
+    assert hit.label.startswith("the gripper ") and hit.help.startswith("the gripper is at the cube's own level")
+    assert "does not lift it" in hit.help
+    # the carried cube hits a stack 38 mm away: spots 35 mm apart would not help; a higher
+    # clearance carries it over (followed, that hit is gone)
+    carried = ('robot "openmanipulator-x"\ncube size 30 mm\nspot A at (216, 129)\nspot B at (209, 91)\n'
+               'spot C at (230, 0)\nplace 1 cubes at A\nplace 2 cubes at B\nplace cube at C\n{}move cube A -> C\n')
+    (hit,) = [d for d in _dry(carried.format(""))[1].diagnostics if d.code == "E0408"]
+    assert hit.message == "the carried cube would hit the stack at B"
+    assert hit.help.startswith("a higher `clearance`, so that it is carried over the stack at B")
+    after = _dry(carried.format("settings { clearance 50 mm }\n"))[1].diagnostics
+    assert not [d for d in after if d.message.startswith("the carried cube")]

@@ -375,11 +375,10 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
         notes += [f"in a task called at {c}" for c in reversed(seg.call_stack)]
         notes += list(O.repeat_notes(checked.ops[seg.op_index])) if seg.op_index < len(checked.ops) else []
         if kind == "object" and hit.part == CARRIED:
-            room = (f"spots at least {checked.scene.cube_size_mm + margin:g} mm apart (the cube's width and the "
-                    "margin)" if hit.words.startswith("the stack") else f"a spot further from {hit.words}")
             out.append(error("E0408", f"the carried cube would hit {hit.words}", seg.span,
                              "it " + describe(hit, margin).removeprefix(f"the {CARRIED} "),
-                             help=f"leave it room: {room}, or a higher `clearance`", notes=tuple(notes)))
+                             help=_carried_room_help(checked, checked.ops[seg.op_index], hit, margin),
+                             notes=tuple(notes)))
         elif kind == "object":
             # over the paper the room between strokes and after the last is the pen's lift, not `clearance`
             pen_over_paper = hit.words == "the paper" and isinstance(checked.ops[seg.op_index],
@@ -390,7 +389,8 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                 higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row],
-                                             seg.label, _fingers_opened_less(checked, float(s.gripper_mm[row]))),
+                                             seg.label, _fingers_opened_less(checked, max(seg.gripper_start_mm,
+                                                                                         seg.gripper_end_mm))),
                              notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
@@ -405,6 +405,25 @@ _TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
 
 #: a cube move's segments at the cube's own level, which `clearance` does not lift
 _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "back out")
+
+
+def _carried_room_help(checked, op, hit: Hit, margin_mm: float) -> str:
+    """What to change when the cube in the gripper comes too near ``hit``'s object: spots further
+    apart, where the stack it hits is nearer the command's own spots than a cube and the margin
+    (else that does not help: a higher `clearance` carries it over), or a spot further from the
+    holder or the knob."""
+    if not hit.words.startswith("the stack at "):
+        return f"leave it room: a spot further from {hit.words}, or a higher `clearance`"
+    need = checked.scene.cube_size_mm + margin_mm
+    spots = checked.scene.spots
+    other = hit.words.removeprefix("the stack at ")
+    own = [n for n in (getattr(op, "source", ""), getattr(op, "dest", ""), getattr(op, "spot", "")) if n in spots]
+    apart = min((float(np.linalg.norm(np.subtract(spots[n].position_mm, spots[other].position_mm)[:2]))
+                 for n in own if n != other and other in spots), default=None)
+    if apart is not None and apart >= need:  # far enough apart already: it is carried too low over it
+        return (f"a higher `clearance`, so that it is carried over the stack at {other}, or spot `{other}` out of "
+                "its way")
+    return f"leave it room: spots at least {need:g} mm apart (the cube's width and the margin), or a higher `clearance`"
 
 
 def _fingers_opened_less(checked, opening_mm: float) -> str:
@@ -426,7 +445,9 @@ def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label:
     if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE and hit.words.startswith("the stack"):
         flip = ", or move it without a flip (a flip grips the cube from the side)" if op.flip_rad else ""
         where = "where the cube is set down" if label in ("place", "release", "back out") else "where it is taken"
-        return (f"the fingers{opened} are at the cube's own level here, where `clearance` does not lift them: put "
+        fingers = "finger" in hit.part
+        who, are, them = (f"the fingers{opened}", "are", "them") if fingers else (f"the {hit.part}", "is", "it")
+        return (f"{who} {are} at the cube's own level here, where `clearance` does not lift {them}: put "
                 f"spot `{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
     at_the_knob = "knob" in label and "above" not in label
     if isinstance(op, O.RotatePlateOp) and at_the_knob and hit.words.startswith("the stack"):
