@@ -140,11 +140,6 @@ class PlanContext:
         pen whose tip is beyond the tool point, ``Robot.pen_robot`` (its tool point the tip)."""
         return self.robot.pen_robot if self.tip_mm else self.robot
 
-    def tool_points(self, points, pitch) -> np.ndarray:
-        """Where the robot's tool point is when the tool (the pen's tip while drawing) is at
-        ``points`` (``tip_to_tool_point``)."""
-        return tip_to_tool_point(points, pitch, self.tip_mm)
-
     def pose(self) -> tuple:
         """The arm's state (joints, gripper, what it carries and with which force), to restore."""
         return self.q.copy(), self.gripper_mm, self.carried_mm, self.resting_on, self.current_force
