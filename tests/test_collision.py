@@ -533,3 +533,15 @@ def test_the_help_names_the_part_at_the_cube_s_level_and_spots_apart_only_where_
     assert hit.help.startswith("a higher `clearance`, so that it is carried over the stack at B")
     after = _dry(carried.format("settings { clearance 50 mm }\n"))[1].diagnostics
     assert not [d for d in after if d.message.startswith("the carried cube")]
+
+
+def test_a_drawing_whose_strokes_come_from_task_calls_is_one_error_as_any_drawing():
+    # the pen lift is too low for every way between strokes: one error for the drawing, whatever
+    # task its strokes come from (a statement of the program is the `draw`, as without tasks)
+    src = ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 10 mm\n'
+           'settings {\n  pen pitch -60 deg\n  pen lift 8 mm\n}\n'
+           'task bar(x, y) {\n  line (x, y) -> (x + 30, y)\n  line (x, y + 20) -> (x + 30, y + 20)\n}\n'
+           'pick pen\ndraw on paper {\n  bar(170, -60)\n  bar(170, 0)\n  line (240, 40) -> (250, 40)\n}\n')
+    _, dry = _dry(src)
+    inside = [d for d in dry.diagnostics if d.code == "E0408" and d.span.line in (9, 10, 17)]
+    assert len(inside) == 1, [(d.span.line, d.notes) for d in inside]

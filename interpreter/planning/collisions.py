@@ -333,10 +333,11 @@ def sweep_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.nda
 
 def statement_key(plan: Plan, seg) -> tuple:
     """What one error stands for: the command a segment is planned for, by its statement (its
-    op's span: a drawing's is the `draw`), and the calls it was reached through. The runs of a
-    repeat and a stack's cube moves share it."""
-    span = plan.ops[seg.op_index].span if 0 <= seg.op_index < len(plan.ops) else seg.span
-    return (None if span is None else (span.file, span.line, span.column), tuple(str(c) for c in seg.call_stack))
+    op's span: a drawing's is the `draw`, whatever tasks its strokes come from) and the calls the
+    command was reached through. The runs of a repeat and a stack's cube moves share it."""
+    op = plan.ops[seg.op_index] if 0 <= seg.op_index < len(plan.ops) else seg  # a segment has a span and calls too
+    span = op.span
+    return (None if span is None else (span.file, span.line, span.column), tuple(str(c) for c in op.call_stack))
 
 
 def describe(hit: Hit, margin_mm: float) -> str:
