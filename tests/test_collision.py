@@ -545,3 +545,15 @@ def test_a_drawing_whose_strokes_come_from_task_calls_is_one_error_as_any_drawin
     _, dry = _dry(src)
     inside = [d for d in dry.diagnostics if d.code == "E0408" and d.span.line in (9, 10, 17)]
     assert len(inside) == 1, [(d.span.line, d.notes) for d in inside]
+
+
+def test_a_failing_task_that_changes_the_world_is_kept_for_what_follows():
+    # the pen's way back to its holder hits the paper (too low a lift); the `home` after it starts
+    # from the holder, as the program says, not from the paper (where it would start were the
+    # `return pen` left out, as a failing move is): no second error, at `home`
+    src = ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 10 mm\n'
+           'settings {\n  pen pitch -60 deg\n  pen lift 8 mm\n}\npick pen\n'
+           'draw on paper {\n  line (170, -60) -> (200, -60)\n  line (240, 40) -> (250, 40)\n}\nreturn pen\nhome\n')
+    _, dry = _dry(src)
+    lines = sorted(d.span.line for d in dry.diagnostics if d.is_error)
+    assert 13 in lines and 14 not in lines, [(d.span.line, d.message) for d in dry.diagnostics]

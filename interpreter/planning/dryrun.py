@@ -92,18 +92,25 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
     plan_diags = p.diagnostics
     by_span = op_index_by_span(checked.ops)
     # One mistake, one error: the first command that fails is left out (the arm stays where it was)
-    # and the rest is checked again from there, so what follows reports its own errors only.
-    final, skip = [], frozenset()
+    # and the rest is checked again from there, so what follows reports its own errors only. A task
+    # that changes the world (takes or returns the pen, draws, moves a cube, turns the plate) is
+    # kept: left out, what follows would start from a world the program never makes (a `home`
+    # from the paper after a `return pen` left out); its errors are told once all the same.
+    final, told, left_out = [], frozenset(), frozenset()
     for _ in range(MAX_RECHECK_PASSES):
-        new = sorted(_failed_ops(by_span, current) - skip)
+        new = sorted(_failed_ops(by_span, current) - told)
         if not new:
             break
         final += [d for d in current if _op_of(by_span, d) == new[0]]
-        skip |= {new[0]}
-        again = plan(checked, skip)
+        told |= {new[0]}
+        if isinstance(checked.ops[new[0]], WORLD_TASKS):
+            current = [d for d in current if _op_of(by_span, d) not in told]
+            continue
+        left_out |= {new[0]}
+        again = plan(checked, left_out)
         plan_diags = again.diagnostics
-        current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot), skip)
-                   if _op_of(by_span, d) not in skip]
+        current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot), left_out)
+                   if _op_of(by_span, d) not in told]
     diags = list(plan_diags) + scene + final + current
     failed = _failed_ops(by_span, diags)
     diags += _limit_warnings(p, s, checked.robot, failed)
@@ -115,6 +122,8 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
 TIME_HELP_MARGIN = 1.05  # a "more time" help's share over the time the peak scales to: sampling, whole periods,
 # and a command's motions peaking differently once stretched
 MAX_RECHECK_PASSES = 8  # failing commands left out one by one; past this many, later errors are reported as found
+#: the tasks a failing one of which is kept in the later passes (``dry_run``): they change the world
+WORLD_TASKS = (O.PickPenOp, O.ReturnPenOp, O.DrawOp, O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp, O.GripOp)
 
 
 def _sample_diagnostics(checked, p: Plan, s: Samples, skip: frozenset = frozenset()) -> list[Diagnostic]:
