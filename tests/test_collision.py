@@ -404,7 +404,8 @@ def test_a_neighbour_in_the_fingers_way_at_the_cube_level_is_not_told_to_raise_t
     _, dry = _dry(src)
     (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
     assert "back out" in hit.notes[0]  # the fingers leave the flipped cube sideways, past the stack at c
-    assert "clearance" in hit.help and "does not lift them" in hit.help and "spot `c` further" in hit.help
+    assert "clearance" in hit.help and "does not lift them" in hit.help
+    assert "spot `c` at least 10 mm further from `b`" in hit.help  # how far: tested to cure below
     assert "open only 35 mm round the 25 mm cube" in hit.help  # the least they open: it was tried
     assert "without a flip" in hit.help
     assert _dry(src.replace(" flip toward", ""))[1].ok  # as the help says
@@ -557,3 +558,21 @@ def test_a_failing_task_that_changes_the_world_is_kept_for_what_follows():
     _, dry = _dry(src)
     lines = sorted(d.span.line for d in dry.diagnostics if d.is_error)
     assert 13 in lines and 14 not in lines, [(d.span.line, d.message) for d in dry.diagnostics]
+
+
+@pytest.mark.parametrize("scene, command", [
+    ("spot A at (200, 0)\nspot B at (200, 32)\nspot C at (150, -120)\nplace cube at A\nplace cube at B\n",
+     "move cube A -> C"),  # beside the cube taken
+    ("spot a at (150, -100)\nspot b at (140, 160)\nspot c at (145, 110)\nplace 2 cubes at a\nplace cube at c\n",
+     "move cube a -> b flip toward"),  # beside the place it is set down, with a flip
+])
+def test_a_neighbour_in_the_way_is_told_how_far_to_move_and_that_far_clears(scene, command):
+    src = f'robot "openmanipulator-x"\ncube size 25 mm\n{scene}{command}\n'
+    _, dry = _dry(src)
+    (hit,) = [d for d in dry.diagnostics if d.code == "E0408"]
+    told = re.search(r"put spot `(\w+)` at least (\d+) mm further from `(\w+)` \(to \((-?\d+), (-?\d+)\)\)", hit.help)
+    assert told, hit.help
+    name, _, _, x, y = told.groups()
+    moved = re.sub(rf"spot {name} at \([^)]*\)", f"spot {name} at ({x}, {y})", src)
+    assert moved != src
+    assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]  # the help, followed, cures

@@ -351,9 +351,11 @@ def describe(hit: Hit, margin_mm: float) -> str:
     return f"the {hit.part} {how}"
 
 
-def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
+def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> list[Diagnostic]:
     """One diagnostic per command whose samples bring a part of the arm (or the cube it carries)
-    within the margin of an object (E0408) or of another part (E0409), at the closest sample."""
+    within the margin of an object (E0408) or of another part (E0409), at the closest sample.
+    ``try_room``: a neighbour in the way at a cube's own level is moved away in trials, to say how
+    far (``_spot_room``)."""
     swept = _sweep_program(checked, plan, s)
     if swept is None:
         return []
@@ -368,7 +370,7 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
         if known is None or (seg.op_index, hit.distance_mm) < (known[0], known[1].distance_mm):
             per_statement[key] = (seg.op_index, hit, int(rows[hit.sample]))
     out = []
-    for (_, kind), (_, hit, row) in sorted(per_statement.items(), key=lambda kv: kv[1][2]):
+    for (_, kind), (op_index, hit, row) in sorted(per_statement.items(), key=lambda kv: kv[1][2]):
         seg = plan.segments[int(s.segment[row])]
         tool = checked.robot.fk(s.q[row:row + 1])[0][0]
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s, the tool "
@@ -388,10 +390,15 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
             if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
                 higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
+            op = checked.ops[seg.op_index]
+            at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
+                           and hit.words.startswith("the stack at "))
+            room = _spot_room(checked, op_index, hit.words.removeprefix("the stack at "), tool) \
+                if at_the_cube and try_room else None
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
-                             help=_room_help(checked.ops[seg.op_index], higher, hit, margin, s.share[row],
-                                             seg.label, _fingers_opened_less(checked, max(seg.gripper_start_mm,
-                                                                                         seg.gripper_end_mm))),
+                             help=_room_help(op, higher, hit, margin, s.share[row], seg.label,
+                                             _fingers_opened_less(checked, max(seg.gripper_start_mm,
+                                                                               seg.gripper_end_mm)), room),
                              notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
@@ -406,6 +413,60 @@ _TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
 
 #: a cube move's segments at the cube's own level, which `clearance` does not lift
 _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "back out")
+
+
+#: how far a neighbouring spot is moved away, in turn, to find the room a cube's grasp needs (mm)
+SPOT_ROOM_STEPS_MM = (5.0, 10.0, 15.0, 20.0, 30.0, 40.0)
+
+
+def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
+    """"at least 10 mm further from `A` (to (200, 46))": how far the spot ``neighbour`` must move
+    away from the command's spot the tool is at (``tool_mm``) for ``checked.ops[op_index]`` to
+    keep clear of its stack, found by planning the program up to that command with the spot
+    moved by SPOT_ROOM_STEPS_MM (the furthest, then halving between: four plans at most; a scene
+    that cannot exist does not clear); None when the furthest does not clear, or the neighbour is
+    not a spot."""
+    import dataclasses
+
+    from .planner import plan as make_plan
+    from .sampler import sample
+
+    spots = checked.scene.spots
+    op = checked.ops[op_index]
+    own = [n for n in (getattr(op, "source", ""), getattr(op, "dest", ""), getattr(op, "spot", "")) if n in spots]
+    if neighbour not in spots or not own:
+        return None
+    at = min(own, key=lambda n: float(np.linalg.norm(np.subtract(spots[n].position_mm, tool_mm)[:2])))
+    start = np.asarray(spots[neighbour].position_mm, dtype=float)
+    away = start[:2] - np.asarray(spots[at].position_mm, dtype=float)[:2]
+    if float(np.linalg.norm(away)) < 1e-6:
+        return None
+    away /= np.linalg.norm(away)
+    where = (op.span.file, op.span.line, op.span.column) if op.span else None
+
+    def clears(step: float) -> bool:
+        moved = start.copy()
+        moved[:2] += away * step
+        scene = dataclasses.replace(checked.scene, spots={**spots, neighbour: dataclasses.replace(
+            spots[neighbour], position_mm=moved)})
+        trial = dataclasses.replace(checked, scene=scene, ops=checked.ops[:op_index + 1])
+        if any(d.is_error for d in declaration_diagnostics(trial)):
+            return False
+        p = make_plan(trial)
+        hits = [d for d in check_collisions(trial, p, sample(p, checked.robot), try_room=False) if d.code == "E0408"]
+        return not any(d.is_error and d.span is not None and (d.span.file, d.span.line, d.span.column) == where
+                       for d in list(p.diagnostics) + hits)
+
+    # the furthest first (none further is tried), then halving between: the nearest that clears
+    steps = list(SPOT_ROOM_STEPS_MM)
+    if not clears(steps[-1]):
+        return None
+    lo, hi = -1, len(steps) - 1  # steps[hi] clears; steps[lo] (none at -1) is known not to
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if clears(steps[mid]) else (mid, hi)
+    moved = start[:2] + away * steps[hi]
+    return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
 
 
 def _carried_room_help(checked, op, hit: Hit, margin_mm: float) -> str:
@@ -437,11 +498,13 @@ def _fingers_opened_less(checked, opening_mm: float) -> str:
     return ""
 
 
-def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "", opened: str = "") -> str:
+def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "", opened: str = "",
+               room: str | None = None) -> str:
     """What to change when the arm comes too near an object during ``op`` (in its segment
     ``label``): what that command lets the program choose (a task's `clearance`, the pen's lift,
     a motion's own target, pitch and elbow, the spots of a cube's neighbours). ``opened``: how
-    little the fingers were opened (``_fingers_opened_less``)."""
+    little the fingers were opened (``_fingers_opened_less``); ``room``: how far a neighbouring
+    spot must move (``_spot_room``)."""
     first = "or a `move to` a point clear of it first"
     if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE and hit.words.startswith("the stack"):
         flip = ", or move it without a flip (a flip grips the cube from the side)" if op.flip_rad else ""
@@ -449,7 +512,7 @@ def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label:
         fingers = "finger" in hit.part
         who, are, them = (f"the fingers{opened}", "are", "them") if fingers else (f"the {hit.part}", "is", "it")
         return (f"{who} {are} at the cube's own level here, where `clearance` does not lift {them}: put "
-                f"spot `{hit.words.removeprefix('the stack at ')}` further from {where}{flip}")
+                f"spot `{hit.words.removeprefix('the stack at ')}` {room or f'further from {where}'}{flip}")
     at_the_knob = "knob" in label and "above" not in label
     if isinstance(op, O.RotatePlateOp) and at_the_knob and hit.words.startswith("the stack"):
         return ("the fingers open round the knob at the plate's edge, where `clearance` does not lift them: keep "
