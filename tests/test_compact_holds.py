@@ -62,8 +62,10 @@ def test_the_runtime_holds_the_pose_for_the_whole_wait():
     hold = int(np.flatnonzero(np.diff(t.t_s) > 1.5 * period)[0])
     hold_s = t.t_s[hold + 1] - t.t_s[hold]
     during = report.sent_row == hold
-    # a goal every period through the hold (a late cycle may take 1.5 periods, never more) ...
-    assert during.sum() >= hold_s / period / MAX_ADVANCE_ROWS
+    # a goal every period through the hold: a late cycle may take 1.5 periods, never more (the run
+    # slips instead), so however the host stalls the hold takes that many cycles, less the two that
+    # enter and leave it with part of their advance outside it (199 of 199.3 on a loaded CI) ...
+    assert during.sum() >= hold_s / period / MAX_ADVANCE_ROWS - 2
     # the plan's pose all along, with the correction of what the load leaves: it changes by at
     # most a tick a cycle, stays within its bound, and settles to one goal (no hunting), until
     # the lead takes the servos into the motion after the wait (it looks 1.5 periods ahead, from
