@@ -125,9 +125,10 @@ def test_a_pseudo_terminal_port_gets_the_room_a_process_needs_and_a_device_does_
 @pytest.mark.parametrize("fast_read, late", [(True, 0.2), (False, 0.04)])
 def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_read(fast_read, late):
     # A held answer is found as the answer to the retry (the SDK checks the ID and the length, not
-    # when it was asked): it said where the servos were a timeout before, 200 ticks off here,
-    # while the arm moved. Every read a late answer was held in must say where the servos are when
-    # it returns (at rest by then: a move takes under 100 ms, a timeout over 300 ms).
+    # when it was asked): it said where the servos were a timeout before, while the arm moved 600
+    # ticks. Every read a late answer was held in must say where the servos are when it returns:
+    # at rest by then (a move takes 0.2 s, a timeout over 0.5 s), give or take what they move
+    # while an emulator the OS holds answers late (10 ticks, against hundreds for a stale answer).
     import numpy as np
 
     from armscript.robot.bus import DynamixelBus
@@ -135,7 +136,7 @@ def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_re
 
     chain = ServoChain(IDS, ideal=True, faults=parse_faults(f"late={late},seed=4"))
     try:  # six tries, not three: a sync read of five answers, each of which can be held, misses often
-        bus = DynamixelBus(chain.start(), ROBOT.profile, reply_margin_ms=300.0, retries=6)
+        bus = DynamixelBus(chain.start(), ROBOT.profile, reply_margin_ms=500.0, retries=6)
         bus.open()
         bus.ping_all()
         bus.setup(ROBOT.profile.control_period_s)
@@ -145,14 +146,14 @@ def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_re
         goal = np.array([2048, 2048, 2048, 2048, ROBOT.profile.gripper.open_tick])
         checked = 0
         for k in range(40):
-            goal[:4] = 2048 + (100 if k % 2 == 0 else -100)
+            goal[:4] = 2048 + (300 if k % 2 == 0 else -300)
             bus.write_goals(goal)
             held = sum(e.kind == "late" for e in chain.trace)
             state = bus.read_state()
             if sum(e.kind == "late" for e in chain.trace) > held:
                 checked += 1
                 now = np.array([chain.positions()[sid] for sid in IDS[:4]])
-                assert np.all(np.abs(state.position[:4] - now) <= 1), (k, state.position[:4], now)
+                assert np.all(np.abs(state.position[:4] - now) <= 10), (k, state.position[:4], now)
         assert checked >= 4 and bus.asked_again >= checked
         bus.close()
     finally:

@@ -100,8 +100,10 @@ def test_a_stalled_stream_never_sends_a_goal_step_larger_than_the_plan(stalled_r
         # per cycle: at most MAX_ADVANCE_ROWS of the plan's steps (+1 tick of rounding), whatever the stall
         assert np.abs(np.diff(values)).max() <= MAX_ADVANCE_ROWS * step + 1, sid
         # no catch-up burst: one period of wall time holds one period of the plan plus the capped
-        # advances of the cycles at its two edges; the old catch-up sent dozens of rows in one period
-        bound = (1 + 2 * MAX_ADVANCE_ROWS) * step + 2
+        # advances of the cycles at its two edges, and one more cycle the OS ran late and then
+        # sent close to the next (31 ticks against 30 on a loaded CI); the old catch-up sent dozens
+        # of rows in one period
+        bound = (2 + 2 * MAX_ADVANCE_ROWS) * step + 2
         assert largest_goal_change_per_period(chain, report, sid, j, period) <= bound, sid
     assert_no_goal_outside_limits(chain, ROBOT)
 
