@@ -275,7 +275,7 @@ class Runtime:
         report.read_pos = np.array(self._read_pos, dtype=float)
         self._deviation(report)
         report.missed_reads = self.missed_reads
-        report.reads_asked_again = getattr(self.bus, "asked_again", 0)
+        report.reads_asked_again = self.bus.asked_again
         return report
 
     def _hold(self, row: int) -> None:

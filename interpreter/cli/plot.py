@@ -144,14 +144,6 @@ def _sample_points(robot, samples) -> tuple[np.ndarray, np.ndarray]:
     return tool, pitch
 
 
-def _drawing_tip_mm(dry):
-    """(the samples drawn with the pen (bool (N,)), the pen's tip beyond the tool point, mm), or
-    None when no sample is drawn with a pen tip beyond the tool point (``[drawing] pen_tip_mm``)."""
-    tips = np.array([g.tip_mm for g in dry.plan.segments] + [0.0])[dry.samples.segment]  # -1: none
-    drawn = tips > 0
-    return (drawn, float(tips[drawn].max())) if drawn.any() else None
-
-
 def _path_points(ops, step_mm: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
     """(M, 3) mm and (M,) deg: points about every ``step_mm`` along the lines and arcs of ``ops``
     (a drawing's strokes too), as the program writes them (the planner's ``stroke_points``), and
@@ -199,12 +191,14 @@ def run_reach(args) -> int:
                 raise UsageError(f"{args.program} has no paper: give the plane's height with `--z MM`")
             args.z = checked.scene.paper_z_mm
         tool, pitches = _sample_points(robot, dry.samples)
-        tip = _drawing_tip_mm(dry)
-        if tip is not None:  # a drawing's points are its pen tip's, beyond the tool point: so is the map of them
+        from ..planning.sampler import sample_tips_mm
+
+        tips = sample_tips_mm(dry.plan, dry.samples)
+        drawn = tips > 0
+        if drawn.any():  # a drawing's points are its pen tip's, beyond the tool point: so is the map of them
             from ..planning.planner.core import tool_point_to_tip
 
-            drawn, tip_mm = tip
-            tool[drawn] = tool_point_to_tip(tool[drawn], np.radians(pitches[drawn]), tip_mm)
+            tool[drawn] = tool_point_to_tip(tool[drawn], np.radians(pitches[drawn]), float(tips[drawn].max()))
             if abs(args.z - (checked.scene.paper_z_mm or 0.0)) < 1e-9:
                 robot = robot.pen_robot
         # and the paths of the lines and arcs the plan has no samples of (the one that does not fit)

@@ -30,6 +30,11 @@ class Span:
                 "end_column": self.end_column}
 
 
+def span_key(span) -> tuple | None:
+    """(file, line, column) of a span (None for none): one statement, whatever run or call of it."""
+    return None if span is None else (span.file, span.line, span.column)
+
+
 @dataclass(frozen=True)
 class SourceFile:
     """The text of one program and where its lines start."""

@@ -29,6 +29,7 @@ from armscript.robot import collision as col
 
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error
+from ..language.source import span_key
 
 if TYPE_CHECKING:  # the planner uses this module's probes, so no import of it at run time
     from .planner import Plan
@@ -336,8 +337,7 @@ def statement_key(plan: Plan, seg) -> tuple:
     op's span: a drawing's is the `draw`, whatever tasks its strokes come from) and the calls the
     command was reached through. The runs of a repeat and a stack's cube moves share it."""
     op = plan.ops[seg.op_index] if 0 <= seg.op_index < len(plan.ops) else seg  # a segment has a span and calls too
-    span = op.span
-    return (None if span is None else (span.file, span.line, span.column), tuple(str(c) for c in op.call_stack))
+    return span_key(op.span), tuple(str(c) for c in op.call_stack)
 
 
 def describe(hit: Hit, margin_mm: float) -> str:
@@ -433,7 +433,7 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
 
     spots = checked.scene.spots
     op = checked.ops[op_index]
-    own = [n for n in (getattr(op, "source", ""), getattr(op, "dest", ""), getattr(op, "spot", "")) if n in spots]
+    own = _command_spots(op, spots)
     if neighbour not in spots or not own:
         return None
     at = min(own, key=lambda n: float(np.linalg.norm(np.subtract(spots[n].position_mm, tool_mm)[:2])))
@@ -442,7 +442,7 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     if float(np.linalg.norm(away)) < 1e-6:
         return None
     away /= np.linalg.norm(away)
-    where = (op.span.file, op.span.line, op.span.column) if op.span else None
+    where = span_key(op.span)
 
     def clears(step: float) -> bool:
         moved = start.copy()
@@ -454,8 +454,7 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
             return False
         p = make_plan(trial)
         hits = [d for d in check_collisions(trial, p, sample(p, checked.robot), try_room=False) if d.code == "E0408"]
-        return not any(d.is_error and d.span is not None and (d.span.file, d.span.line, d.span.column) == where
-                       for d in list(p.diagnostics) + hits)
+        return not any(d.is_error and span_key(d.span) == where for d in list(p.diagnostics) + hits)
 
     # the furthest first (none further is tried), then halving between: the nearest that clears
     steps = list(SPOT_ROOM_STEPS_MM)
@@ -469,6 +468,11 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
 
 
+def _command_spots(op, spots: dict) -> list[str]:
+    """The spots a cube command takes from and puts on (a flip's one spot), those that exist."""
+    return [n for n in (getattr(op, "source", ""), getattr(op, "dest", ""), getattr(op, "spot", "")) if n in spots]
+
+
 def _carried_room_help(checked, op, hit: Hit, margin_mm: float) -> str:
     """What to change when the cube in the gripper comes too near ``hit``'s object: spots further
     apart, where the stack it hits is nearer the command's own spots than a cube and the margin
@@ -479,7 +483,7 @@ def _carried_room_help(checked, op, hit: Hit, margin_mm: float) -> str:
     need = checked.scene.cube_size_mm + margin_mm
     spots = checked.scene.spots
     other = hit.words.removeprefix("the stack at ")
-    own = [n for n in (getattr(op, "source", ""), getattr(op, "dest", ""), getattr(op, "spot", "")) if n in spots]
+    own = _command_spots(op, spots)
     apart = min((float(np.linalg.norm(np.subtract(spots[n].position_mm, spots[other].position_mm)[:2]))
                  for n in own if n != other and other in spots), default=None)
     if apart is not None and apart >= need:  # far enough apart already: it is carried too low over it
@@ -490,9 +494,11 @@ def _carried_room_help(checked, op, hit: Hit, margin_mm: float) -> str:
 
 def _fingers_opened_less(checked, opening_mm: float) -> str:
     """', open only 35 mm round the 25 mm cube,': said when the planner opened the fingers less
-    than its usual width to clear a neighbour (planner.cubes OPENINGS_BEYOND_CUBE_MM), else ''."""
+    than its usual width to clear a neighbour (planner.cubes.cube_openings_mm), else ''."""
+    from .planner.cubes import cube_openings_mm
+
     size = checked.scene.cube_size_mm
-    usual = min(checked.robot.profile.gripper.opening_mm[1], size + 25.0)
+    usual = cube_openings_mm(checked.robot.profile, size)[0]
     if size < opening_mm < usual - 0.5:
         return f", open only {opening_mm:.0f} mm round the {size:g} mm cube,"
     return ""

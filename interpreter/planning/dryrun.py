@@ -20,6 +20,7 @@ from armscript.robot.model import base_direction_help, describe_status
 
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error, warning
+from ..language.source import span_key
 from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
@@ -231,11 +232,6 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
 def _segment_op(p: Plan, seg) -> O.Op | None:
     """The op segment ``seg`` of plan ``p`` moves for (None for no segment, or one past the ops)."""
     return p.ops[seg.op_index] if seg is not None and seg.op_index < len(p.ops) else None
-
-
-def span_key(span) -> tuple | None:
-    """(file, line, column) of a span (None for none): one statement, whatever run or call of it."""
-    return None if span is None else (span.file, span.line, span.column)
 
 
 def op_index_by_span(ops) -> dict[tuple, int]:

@@ -116,8 +116,14 @@ def tool_tips_mm(robot, plan, samples: Samples) -> np.ndarray:
     q = np.nan_to_num(samples.q)
     if not len(q):
         return np.zeros((0, 3))
-    tips = np.array([g.tip_mm for g in plan.segments] + [0.0])[samples.segment]  # segment -1: none
+    tips = sample_tips_mm(plan, samples)
     if not tips.any():
         return robot.fk(q)[0]
     frames = robot.frames(q)
     return frames[:, 4, :3, 3] + tips[:, None] * frames[:, 4, :3, 0]
+
+
+def sample_tips_mm(plan, samples: Samples) -> np.ndarray:
+    """(N,) mm: how far the pen's tip is beyond the tool point at each sample (its segment's
+    ``tip_mm``: a drawing's with a pen that sticks out, else 0)."""
+    return np.array([g.tip_mm for g in plan.segments] + [0.0])[samples.segment]  # segment -1 (the start): 0

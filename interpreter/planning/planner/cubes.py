@@ -297,12 +297,13 @@ def _transfer(ctx: PlanContext, a, pitch_a: float, b, pitch_b: float, motion: O.
     ctx.resting_on = beneath[1]
     ctx.straight(gb["contact"], pitch_b, lin, "place", settle=True)
     ctx.carried_mm = 0.0
-    let_go_mm = _opening(ctx, [gb["contact"], gb["approach"], _highest_above(ctx, gb["pre"], pitch_b)], pitch_b,
-                         ctx.touching, beneath[1], f"to let the cube go ({label})")
+    retreat = _highest_above(ctx, gb["pre"], pitch_b)
+    let_go_mm = _opening(ctx, [gb["contact"], gb["approach"], retreat], pitch_b, ctx.touching, beneath[1],
+                         f"to let the cube go ({label})")
     ctx.grip(let_go_mm, ctx.op.force_percent, "release")
     ctx.straight(gb["approach"], pitch_b, lin, "back out")
     ctx.resting_on = frozenset()
-    ctx.straight(_highest_above(ctx, gb["pre"], pitch_b), pitch_b, lin, "retreat")
+    ctx.straight(retreat, pitch_b, lin, "retreat")
 
 
 def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_on: frozenset, what: str,
@@ -313,8 +314,7 @@ def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_o
     beside the cube (the cube itself is in ``touching``, what it stands on in ``resting_on``). A
     narrower one is explained. When none is clear it is the one that comes least near (the widest
     of equals), and the dry run reports the hit."""
-    size = ctx.scene.cube_size_mm
-    widths = [min(ctx.profile.gripper.opening_mm[1], size + extra) for extra in OPENINGS_BEYOND_CUBE_MM]
+    widths = cube_openings_mm(ctx.profile, ctx.scene.cube_size_mm)
     if now_mm is not None and now_mm >= widths[0] - 1e-6:
         widths = [now_mm] + widths[1 if now_mm - widths[0] < 1e-6 else 0:]  # open wide enough already
     if ctx.profile.collision is None:
@@ -343,6 +343,12 @@ def _opening(ctx: PlanContext, way, pitch: float, touching: frozenset, resting_o
     ctx.explain(f"the fingers open {widths[chosen]:.0f} mm {what}, not {widths[0]:.0f} mm: opened wider, "
                 f"{collisions.describe(found[0], _margin_mm(ctx))}{still}")
     return widths[chosen]
+
+
+def cube_openings_mm(profile, size_mm: float) -> list[float]:
+    """The openings (mm) the fingers may take a cube of ``size_mm`` with, the usual one first:
+    OPENINGS_BEYOND_CUBE_MM wider than it, as far as the gripper opens."""
+    return [min(profile.gripper.opening_mm[1], size_mm + extra) for extra in OPENINGS_BEYOND_CUBE_MM]
 
 
 def _margin_mm(ctx: PlanContext) -> float:
