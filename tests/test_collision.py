@@ -231,6 +231,33 @@ def test_pen_up_between_strokes_the_gripper_keeps_its_margin_and_the_help_names_
     assert check(parse(program(0), "s.arm").program).diagnostics[0].code == "E0207"  # at the setting
 
 
+def test_the_pen_lift_the_help_names_clears_the_whole_drawing_not_only_its_closest_sample():
+    # two stars and their rings at an 8 mm lift: the closest sample wants 9 mm, but at 9 mm another
+    # stroke's way, a tick lower, is nearest and still 0.01 mm inside the margin; the help plans it
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def program(lift):
+        return ('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\n'
+                f'settings {{ speed 40 mm/s; pen lift {lift} mm }}\n'
+                'task star(c, r) {\n  line c + (r, 0) -> c + (-0.81 * r, 0.59 * r) -> c + (0.31 * r, -0.95 * r) '
+                '-> c + (0.31 * r, 0.95 * r) -> c + (-0.81 * r, -0.59 * r) -> close\n}\n'
+                'task ring(c, r) {\n  arc center c radius r from 0 deg to 360 deg\n}\n'
+                'pick pen\ndraw on paper {\n  star((200, -50), 25 mm)\n  ring((200, -50), 30 mm)\n'
+                '  star((200, 50), 20 mm)\n  repeat 3 { ring((200, 50), 10 mm) }\n}\nreturn pen\n')
+
+    def errors(lift):
+        return [d for d in dry_run(check(parse(program(lift), "s.arm").program).program).diagnostics if d.is_error]
+
+    found = errors(8)
+    helps = [int(re.search(r"`pen lift` \((\d+) mm or more\)", d.help).group(1)) for d in found]
+    assert len(helps) == len(found) >= 1
+    needed = max(helps)
+    assert errors(needed) == []
+    assert errors(needed - 1), "the help asks for more lift than the drawing needs"
+
+
 def test_what_the_gripper_means_to_touch_is_exempt_only_from_where_it_reaches_for_it():
     # the way to the pen holder, to the knob and from stroke to stroke is checked against them like
     # the way anywhere else; only the reach into them (and the strokes) may touch

@@ -389,7 +389,8 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
             higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
             if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
-                higher = f"`pen lift` ({math.ceil(lift + margin - hit.distance_mm - 1e-6):g} mm or more)"
+                needed = _lift_room(checked, plan, op_index, lift + margin - hit.distance_mm) if try_room else None
+                higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
             op = checked.ops[seg.op_index]
             at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
                            and hit.words.startswith("the stack at "))
@@ -466,6 +467,44 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
         lo, hi = (lo, mid) if clears(steps[mid]) else (mid, hi)
     moved = start[:2] + away * steps[hi]
     return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
+
+
+#: how many whole millimetres over the first guess a pen lift is tried, in turn (``_lift_room``)
+LIFT_ROOM_TRIES = 3
+
+
+def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | None:
+    """The least whole `pen lift` (mm), from ``guess_mm`` rounded up (the lift the closest sample
+    needs) and up to LIFT_ROOM_TRIES mm more, with which ``checked.ops[op_index]`` (a drawing, or
+    the `return pen` after one) keeps clear of everything, found by planning the program up to it
+    with that lift; None when none does. The guess alone is not enough: the samples are the
+    ticks' poses, and a lift 1 mm higher can bring another sample of the drawing nearest."""
+    import dataclasses
+
+    draw_index = next((i for i in range(op_index, -1, -1) if isinstance(checked.ops[i], O.DrawOp)), None)
+    if draw_index is None:
+        return None
+    first = max(1, math.ceil(guess_mm - 1e-6))
+    for lift in range(first, first + LIFT_ROOM_TRIES + 1):
+        ops = list(checked.ops[:op_index + 1])
+        ops[draw_index] = dataclasses.replace(ops[draw_index], pen_lift_mm=float(lift))
+        if _clears_in_trial(dataclasses.replace(checked, ops=ops), plan, op_index):
+            return lift
+    return None
+
+
+def _clears_in_trial(trial, plan: Plan, op_index: int) -> bool:
+    """Whether ``trial`` (the program up to ``trial.ops[op_index]``, changed) plans that command
+    without an error ``plan`` did not have, and its every sample keeps clear of everything."""
+    from .planner import plan as make_plan
+    from .sampler import sample
+
+    p = make_plan(trial)
+    known = {span_key(d.span) for d in plan.diagnostics if d.is_error}
+    if any(d.is_error and span_key(d.span) not in known for d in p.diagnostics):
+        return False
+    swept = _sweep_program(trial, p, sample(p, trial.robot))
+    return swept is None or not any(p.segments[seg].op_index == op_index for seg, _ in swept[0])
 
 
 def _command_spots(op, spots: dict) -> list[str]:
