@@ -603,3 +603,79 @@ def test_a_neighbour_in_the_way_is_told_how_far_to_move_and_that_far_clears(scen
     moved = re.sub(rf"spot {name} at \([^)]*\)", f"spot {name} at ({x}, {y})", src)
     assert moved != src
     assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]  # the help, followed, cures
+
+
+# -- what a failing command leaves, and what stands where the arm cannot keep off it ----------------------
+
+
+def test_a_cube_move_that_cannot_be_planned_still_moves_the_cube_for_the_commands_after_it():
+    # the checker's world has the cube at `far` (so the next move takes the 4th cube of A): the
+    # planner's must too, or the cube it lifts passes through the 5th, still standing in its way
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot far at (400, 0)\n'
+           'spot B at (150, 100)\nplace 5 cubes at A\nmove cube A -> far\nmove cube A -> B\n')
+    _, dry = _dry(src)
+    assert [(d.code, d.span.line) for d in dry.diagnostics if d.is_error] == [("E0402", 7)]
+    later = [s for s in dry.plan.segments if s.op_index == 1]
+    assert later and all(s.stacks["A"] == 4 and s.stacks["far"] == 1 for s in later)
+
+
+def test_a_turn_of_the_plate_that_cannot_be_planned_still_turns_it_for_the_commands_after_it():
+    import math
+
+    src = ('robot "openmanipulator-x"\ncube size 20 mm\nspot s at (360, 40, 30)\n'
+           'plate center (380, 0, 30) radius 70 knob height 20\nplace cube at s\nrotate_plate by 90 deg\n'
+           'move to (200, 0, 100) pitch -60 deg\n')
+    _, dry = _dry(src)
+    errors = [d for d in dry.diagnostics if d.is_error]
+    assert [(d.code, d.span.line) for d in errors] == [("E0401", 6)]
+    # the point out of reach is beyond the arm's reach: the plate must come nearer, not go further
+    assert "put the plate nearer the robot" in errors[0].help
+    later = [s for s in dry.plan.segments if s.op_index == 1]
+    assert later and all(math.isclose(s.plate_angle_rad, math.pi / 2) for s in later)
+    assert all(math.isclose(s.spot_turns["s"], math.pi / 2) for s in later)  # its cube went round with it
+
+
+def _base_errors(src):
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    checked = check(parse(src, "s.arm").program)
+    assert checked.ok, checked.diagnostics
+    return [d for d in dry_run(checked.program).diagnostics if d.code == "E0408" and "the base " in d.label]
+
+
+@pytest.mark.parametrize("scene, moved", [
+    # a stack beside the base: the next command, whatever it is, passes it
+    ('cube size 25 mm\nspot A at (150, -100)\nspot near at (-28, -28)\nplace 2 cubes at A\n'
+     'move cube A -> near\nhome\n', r"spot `near` at least (\d+) mm .* \(at \((-?\d+), (-?\d+)\)\)"),
+    # the pen holder beside it: every command with the pen passes it, and it is one error
+    ('pen holder at (0, -42, 45)\npaper at z 0 mm\nsettings { pen pitch -30 deg }\npick pen\n'
+     'draw on paper {\n  line (180, -20) -> (220, -20)\n}\nreturn pen\n',
+     r"the pen holder at least (\d+) mm .* \(at \((-?\d+), (-?\d+)\)\)"),
+    # the plate's knob beside it
+    ('plate center (104, 0, 30) radius 70 knob height 20\nrotate_plate by 90 deg\n',
+     r"the plate's centre at least (\d+) mm .* \(at \((-?\d+), (-?\d+)\)\)"),
+])
+def test_what_stands_too_near_the_robots_base_is_told_where_to_go_and_once(scene, moved):
+    # the base turns on its axis and stays where it is: no clearance, pitch or pose helps
+    src = 'robot "openmanipulator-x"\n' + scene
+    found = _base_errors(src)
+    assert len(found) == 1, [str(d) for d in found]
+    assert "clearance`" not in found[0].help.split(":")[-1]
+    m = re.search(moved, found[0].help)
+    assert m, found[0].help
+    needed, x, y = (int(g) for g in m.groups())
+    assert math.hypot(x, y) >= needed
+    old = re.search(r"(?:spot near at|pen holder at|plate center) \((-?\d+), (-?\d+)", src)
+    cured = src[:old.start(1)] + f"{x}, {y}" + src[old.end(2):]
+    assert _base_errors(cured) == []
+
+
+def test_an_object_where_the_arm_starts_is_told_to_move_not_a_higher_clearance():
+    # a plate on a 140 mm pedestal whose knob stands where the gripper is at the home pose
+    src = 'robot "openmanipulator-x"\nplate center (104, 0, 140) radius 70 knob height 20\nrotate_plate by 90 deg\n'
+    _, dry = _dry(src)
+    hits = [d for d in dry.diagnostics if d.code == "E0408"]
+    assert hits and "at its start" in hits[0].help and "move the plate away" in hits[0].help
+    assert "clearance" not in hits[0].help

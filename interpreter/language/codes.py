@@ -128,7 +128,8 @@ CODES: dict[str, tuple[str, str]] = {
               "the plate or its knob, or the paper at some sample of a motion. What the gripper means to touch "
               "(the cube it moves and what that stands on, the holder while taking the pen, the knob while "
               "turning the plate, the paper under the pen while drawing) is exempt. The label says which part, how "
-              "deep and where."),
+              "deep and where; the help what to change: the `pen lift` that clears the drawing, how far to move a "
+              "neighbouring spot, or where to put what stands beside the robot's base or where the arm starts."),
     "E0409": ("the arm would hit itself", "Two parts of the arm that are not joined (the gripper and the base, "
               "say) come closer than the collision margin."),
     "W0001": ("unused name", "A `let` that nothing uses."),

@@ -366,6 +366,8 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
     for (seg_index, kind), hit in found.items():
         seg = plan.segments[seg_index]
         key = (statement_key(plan, seg), kind)
+        if kind == "object" and hit.part == PART_WORDS.get(BASE_LINK, BASE_LINK):
+            key = ((BASE_LINK, hit.words), kind)  # the base stays where it is: one error, at the first command
         known = per_statement.get(key)
         if known is None or (seg.op_index, hit.distance_mm) < (known[0], known[1].distance_mm):
             per_statement[key] = (seg.op_index, hit, int(rows[hit.sample]))
@@ -396,11 +398,13 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
                            and hit.words.startswith("the stack at "))
             room = _spot_room(checked, op_index, hit.words.removeprefix("the stack at "), tool) \
                 if at_the_cube and try_room else None
+            at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
+            help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
+            help_ = help_ or _room_help(
+                op, higher, hit, margin, s.share[row], seg.label,
+                _fingers_opened_less(checked, max(seg.gripper_start_mm, seg.gripper_end_mm)), room)
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
-                             help=_room_help(op, higher, hit, margin, s.share[row], seg.label,
-                                             _fingers_opened_less(checked, max(seg.gripper_start_mm,
-                                                                               seg.gripper_end_mm)), room),
-                             notes=tuple(notes)))
+                             help=help_, notes=tuple(notes)))
         else:
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
                              help="choose a pose that folds the arm less: another pitch or `elbow`, or a target "
@@ -445,9 +449,13 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     away /= np.linalg.norm(away)
     where = span_key(op.span)
 
-    def clears(step: float) -> bool:
+    def moved_by(step: float) -> np.ndarray:  # in whole mm, as the help writes it: the point tried is the one told
         moved = start.copy()
-        moved[:2] += away * step
+        moved[:2] = np.round(start[:2] + away * step)
+        return moved
+
+    def clears(step: float) -> bool:
+        moved = moved_by(step)
         scene = dataclasses.replace(checked.scene, spots={**spots, neighbour: dataclasses.replace(
             spots[neighbour], position_mm=moved)})
         trial = dataclasses.replace(checked, scene=scene, ops=checked.ops[:op_index + 1])
@@ -465,7 +473,7 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if clears(steps[mid]) else (mid, hi)
-    moved = start[:2] + away * steps[hi]
+    moved = moved_by(steps[hi])
     return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
 
 
@@ -541,6 +549,46 @@ def _fingers_opened_less(checked, opening_mm: float) -> str:
     if size < opening_mm < usual - 0.5:
         return f", open only {opening_mm:.0f} mm round the {size:g} mm cube,"
     return ""
+
+
+def _start_room_help(checked, hit: Hit) -> str:
+    """The arm is where it starts (the profile's home pose, before the first command moves it), and
+    ``hit``'s object stands there: no setting of the command helps, the scene must change."""
+    spot = hit.words.removeprefix("the stack at ")
+    where = f"spot `{spot}`" if spot in checked.scene.spots else "the plate" if "plate" in hit.words else hit.words
+    return (f"the arm is at its start here, the robot profile's home pose, and {hit.words} stands in it: move "
+            f"{where} away from the arm's start (`arm plot --geometry` draws both)")
+
+
+BASE_LINK = "base"  # the collision model's link that turns on the base's axis and does not move off it
+
+
+def _base_room_help(checked, hit: Hit, margin_mm: float) -> str | None:
+    """Where to put what the robot's base comes too near: the base turns about its axis and stays
+    where it is, so no pose, pitch or `clearance` takes it further away; None for another part.
+    The distance is the base's radius, the object's own reach towards it and the margin: a cube's
+    half (cubes face the base), the holder's radius, the plate's (and its knob's, wherever it is)."""
+    model = checked.robot.profile.collision
+    base = next((link for link in model.links if link.name == BASE_LINK), None) if model else None
+    if base is None or hit.part != PART_WORDS.get(BASE_LINK, BASE_LINK):
+        return None
+    scene = checked.scene
+    name = hit.words.removeprefix("the stack at ")
+    if name in scene.spots:
+        what, xy, reach = f"put spot `{name}`", scene.spots[name].position_mm[:2], scene.cube_size_mm / 2
+    elif hit.words == "the pen holder":
+        what, xy, reach = "put the pen holder", scene.pen_holder_mm[:2], HOLDER_RADIUS_MM
+    elif scene.plate is not None and hit.words in ("the plate", "the plate's knob"):
+        knob = KNOB_RADIUS_MM if hit.words == "the plate's knob" else 0.0
+        what, xy, reach = "put the plate's centre", scene.plate.center_mm[:2], scene.plate.radius_mm + knob
+    else:
+        return None
+    needed = math.ceil(base.radius_mm + reach + margin_mm)
+    xy = np.asarray(xy, dtype=float)
+    out = xy / np.linalg.norm(xy) if np.linalg.norm(xy) > 1e-6 else np.array([1.0, 0.0])
+    to = np.sign(out) * np.ceil(np.abs(out) * max(needed, float(np.linalg.norm(xy))) - 1e-9) + 0.0  # whole mm, outward
+    return (f"the robot's base turns where it stands, so no pose or `clearance` keeps it further off: {what} at "
+            f"least {needed} mm from the base's axis (0, 0) (at ({to[0]:.0f}, {to[1]:.0f}))")
 
 
 def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label: str = "", opened: str = "",

@@ -34,6 +34,11 @@ HANDLERS = {
 }
 
 
+#: What a command changes in the world, made for one whose motion cannot be planned (or that the dry
+#: run leaves out): the checker's world, and so the later ops (which cube of a stack they take), has it
+WORLD_CHANGES = {O.MoveCubeOp: cubes.cube_moved, O.RotatePlateOp: plate.plate_turned}
+
+
 #: Commands whose `in T` is fitted here, over all their segments (lines and arcs fit their strokes
 #: themselves, without the travel to their start): what the help calls them.
 WHOLE_COMMAND_OPS = {O.MoveCubeOp: "cube move", O.FlipCubeOp: "flip", O.RotatePlateOp: "turn of the plate"}
@@ -65,7 +70,7 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
         ctx.touching = frozenset()
         ctx.pitch_scope_mm = None
         before = len(ctx.out.segments)
-        pose = ctx.pose()
+        pose, world = ctx.pose(), ctx.world_state()
         try:
             end = moves.chain_end(checked.ops, i, skip)
             if end is not None and moves.blended_chain(ctx, checked.ops, i, end):
@@ -90,9 +95,12 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
             failed = i in skip
         except PlanError:
             failed = True
-        if failed:  # the next op starts where this one started
+        if failed:  # the next op starts where this one started, in the world it leaves
             del ctx.out.segments[before:]
             ctx.restore_pose(pose)
+            ctx.restore_world(world)
+            if type(op) in WORLD_CHANGES:
+                WORLD_CHANGES[type(op)](ctx, op)
         added = ctx.out.segments[before:]
         total += sum(s.duration_s for s in added)
         moving += sum(s.duration_s for s in added if not s.still)

@@ -148,6 +148,15 @@ class PlanContext:
         q, self.gripper_mm, self.carried_mm, self.resting_on, self.current_force = pose
         self.q = q.copy()
 
+    def world_state(self) -> tuple:
+        """What the ops change in the scene (the stacks, where their cubes were put, the plate's
+        angle), to restore before a failed op's own change is made (``plan``)."""
+        return dict(self.stacks), dict(self.placed_at_angle), self.plate_angle
+
+    def restore_world(self, state: tuple) -> None:
+        stacks, placed, self.plate_angle = state
+        self.stacks, self.placed_at_angle = dict(stacks), dict(placed)
+
     def mark(self) -> tuple:
         """Where the plan is now, for ``undo``: its segments, diagnostics and the arm's state."""
         return len(self.out.segments), len(self.out.diagnostics), self.pose(), set(self._warned)

@@ -47,6 +47,12 @@ def move_cube(ctx: PlanContext, op: O.MoveCubeOp):
     for name in dict.fromkeys((op.source, op.dest)):
         turned_with_plate(ctx, name)
     _move_cube(ctx, op, op.source, op.dest, op.flip_rad, op.level_from, op.level_to)
+    cube_moved(ctx, op)
+
+
+def cube_moved(ctx: PlanContext, op: O.MoveCubeOp) -> None:
+    """The world after ``op``: its source's top cube on its destination (also when its motion
+    cannot be planned: the checker's world, and the levels of the later ops, have it moved)."""
     ctx.stacks[op.source] -= 1
     ctx.stacks[op.dest] += 1
     if not ctx.stacks[op.source]:

@@ -21,16 +21,27 @@ from .cubes import GRASP_PITCHES_DEG
 KNOB_WIDTH_MM = 12.0  # the plate's knob, where the fingers hold it
 
 
+def _turn_rad(ctx: PlanContext, op: O.RotatePlateOp) -> float:
+    """How far (rad, counter-clockwise) ``op`` turns the plate from where it is now."""
+    if op.mode == "by":
+        return op.angle_rad
+    if op.mode == "to":
+        return op.angle_rad - ctx.plate_angle
+    return face_turn(op.face_point_mm[:2], ctx.scene.plate.center_mm[:2])[0]
+
+
+def plate_turned(ctx: PlanContext, op: O.RotatePlateOp) -> None:
+    """The world after ``op``, when its drags cannot be planned: the plate at the angle it asks for
+    (as the checker's world has it)."""
+    ctx.plate_angle += _turn_rad(ctx, op)
+
+
 def rotate_plate(ctx: PlanContext, op: O.RotatePlateOp):
     plate = ctx.scene.plate
-    if op.mode == "by":
-        delta = op.angle_rad
-    elif op.mode == "to":
-        delta = op.angle_rad - ctx.plate_angle
-    else:
-        theta, p_new = face_turn(op.face_point_mm[:2], plate.center_mm[:2])
-        delta = theta
-        ctx.explain(f"object alignment (report §4.2): turn {math.degrees(theta):.1f}°, the object ends at "
+    delta = _turn_rad(ctx, op)
+    if op.mode == "face":
+        p_new = face_turn(op.face_point_mm[:2], plate.center_mm[:2])[1]
+        ctx.explain(f"object alignment (report §4.2): turn {math.degrees(delta):.1f}°, the object ends at "
                     f"({p_new[0]:.0f}, {p_new[1]:.0f})")
     _warn_cubes_on_plate(ctx)
     if abs(delta) < 1e-9:
@@ -97,13 +108,31 @@ def _knob_pitch(ctx: PlanContext, path, clearance_mm: float) -> float:
     if not ok.any():
         per_point = ctx.robot.feasible(pts[:, None, :], pitches[None, :], True).any(axis=1)
         worst = pts[int(np.argmin(per_point))] if not per_point.all() else pts[0]
-        near_side = math.hypot(*worst[:2]) < math.hypot(*ctx.scene.plate.center_mm[:2])  # the robot's side of it
         ctx.fail("E0401", "the knob's circle is out of reach", "no one pitch reaches all of it",
-                 help=f"put the plate {'further from' if near_side else 'nearer'} the robot, or turn it in smaller "
-                      "steps",
+                 help=f"put the plate {_plate_way(ctx, worst, pitches)} the robot, or turn it in smaller steps",
                  notes=(f"for example ({fmt_point(worst)}) mm",))
     candidates = GRASP_PITCHES_DEG[ok]
     return math.radians(float(candidates[np.argmin(np.abs(candidates + 90.0))]))
+
+
+#: how far (share of its distance from the base) a knob point out of reach is moved in and out, to
+#: see which way the plate should go (``_plate_way``)
+PLATE_WAY_SHARE = 0.1
+
+
+def _plate_way(ctx: PlanContext, point_mm, pitches) -> str:
+    """'nearer' or 'further from': the way a point of the knob's circle out of reach comes into
+    it, moved towards the base or away from it by PLATE_WAY_SHARE (the one with more reachable
+    pitches; where the point lies against the plate's centre says nothing at its sides)."""
+    def reached(share: float) -> int:
+        p = np.array([point_mm[0] * share, point_mm[1] * share, point_mm[2]])
+        return int(ctx.robot.feasible(p[None, None, :], pitches[None, :], True).sum())
+
+    nearer, further = reached(1.0 - PLATE_WAY_SHARE), reached(1.0 + PLATE_WAY_SHARE)
+    if nearer == further:  # neither says: the side of the plate's centre the point is on
+        near_side = math.hypot(*point_mm[:2]) < math.hypot(*ctx.scene.plate.center_mm[:2])
+        return "further from" if near_side else "nearer"
+    return "nearer" if nearer > further else "further from"
 
 
 def _warn_cubes_on_plate(ctx: PlanContext) -> None:
