@@ -1,6 +1,7 @@
 """A pen whose tip is beyond the tool point (the profile's ``[drawing] pen_tip_mm``): a drawing's
 points are the tip's, at every pen pitch, and what the dry run says of them too."""
 
+import math
 import re
 
 import numpy as np
@@ -152,3 +153,75 @@ def test_the_views_draw_the_ink_where_the_tip_draws_it(tmp_path):
     ink = page_data(program, dry, "d")["paths"]["pen"]  # the web view's path of the pen on the paper
     z = np.array([v for v in ink["z"] if v is not None])
     assert len(z) > 100 and np.abs(z - PAPER_Z_MM).max() < 0.01
+
+
+# -- the pen that sticks out is a solid: it keeps the margin from the scene and the table ------------
+
+
+HELD = '''robot "{profile}"
+cube size 25 mm
+spot A at (200, 60)
+place 2 cubes at A
+pen holder at (60, -160, 45)
+paper at z 15 mm
+{before}
+move to (200, 60, {z})
+{after}
+'''
+
+
+def _errors(src, where):
+    _, dry = _dry(src, where)
+    return [d for d in dry.diagnostics if d.is_error]
+
+
+def test_the_held_pen_beyond_the_fingers_keeps_clear_of_a_stack_and_only_while_it_is_held(tmp_path):
+    # the fingers 20 mm over the stack, the pen's 25 mm below them: into it (no part of the arm is)
+    profile = _profile(tmp_path, 25.0)
+    held = HELD.format(profile=profile, before="pick pen", z=70, after="return pen")
+    found = _errors(held, tmp_path)
+    assert [(d.code, d.span.line) for d in found] == [("E0408", 8)]
+    assert found[0].label.startswith("the pen passes") and "the stack at A" in found[0].label
+    # higher by what it says, or without the pen, or with a pen whose tip is at the tool point: clear
+    deep = float(re.search(r"passes ([\d.]+) mm", found[0].label).group(1))
+    assert _errors(HELD.format(profile=profile, before="pick pen", z=70 + math.ceil(deep + 5), after="return pen"),
+                   tmp_path) == []
+    assert _errors(HELD.format(profile=profile, before="pick pen\nreturn pen", z=70, after=""), tmp_path) == []
+    assert _errors(HELD.format(profile=_profile(tmp_path, 0.0), before="pick pen", z=70, after="return pen"),
+                   tmp_path) == []
+
+
+def test_the_held_pens_tip_is_kept_above_the_table_and_the_help_raises_the_target_enough(tmp_path):
+    profile = _profile(tmp_path, 25.0)
+    found = _errors(HELD.format(profile=profile, before="pick pen", z=20, after="return pen").replace(
+        "spot A at (200, 60)\nplace 2 cubes at A\n", ""), tmp_path)
+    assert [(d.code, d.span.line) for d in found] == [("E0404", 6)]
+    assert "the pen's tip at z -5.0 mm" in found[0].label
+    more = int(re.search(r"raise the target (\d+) mm or more", found[0].help).group(1))
+    assert _errors(HELD.format(profile=profile, before="pick pen", z=20 + more, after="return pen").replace(
+        "spot A at (200, 60)\nplace 2 cubes at A\n", ""), tmp_path) == []
+
+
+@pytest.mark.parametrize("tip_mm", [25.0, 60.0])
+def test_the_pen_comes_out_of_its_holder_tip_and_all(tmp_path, tip_mm):
+    # taken out by 40 mm, a pen 60 mm beyond the fingers would still stand 20 mm in its holder
+    from armscript.interpreter.planning import collisions
+
+    src = HELD.format(profile=_profile(tmp_path, tip_mm), before="pick pen", z=80, after="return pen")
+    src = src.replace("place 2 cubes at A\n", "").replace("(60, -160, 45)", f"(60, -160, {tip_mm + 20:g})")
+    program, dry = _dry(src, tmp_path)
+    assert dry.ok, [d.message for d in dry.diagnostics]
+    s = dry.samples
+    holder_top = program.scene.pen_holder_mm[2] - collisions.HOLDER_BELOW_GRIP_MM
+    for label in ("lift the pen out", "above the holder"):
+        rows = np.flatnonzero([dry.plan.segments[i].label == label if i >= 0 else False for i in s.segment])
+        tip = _pen_tips(program.robot, s.q[rows[-1:]], tip_mm)[0]
+        assert tip[2] > holder_top + 5.0, (label, tip)
+
+
+def test_a_holder_lower_than_the_pen_sticks_out_is_a_scene_that_cannot_exist(tmp_path):
+    src = HELD.format(profile=_profile(tmp_path, 60.0), before="pick pen", z=80, after="return pen")
+    found = _errors(src, tmp_path)
+    assert [(d.code, d.span.line) for d in found] == [("E0313", 5)]  # once, at the holder: not at every use
+    z = int(re.search(r"to z (\d+) mm or more", found[0].help).group(1))
+    assert not any(d.code == "E0313" for d in _errors(src.replace("(60, -160, 45)", f"(60, -160, {z})"), tmp_path))

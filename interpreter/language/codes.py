@@ -94,8 +94,8 @@ CODES: dict[str, tuple[str, str]] = {
               "capsules' reach round the tool point in the profile's `[collision]`: 8 mm on the OpenManipulator-X), "
               "which would reach below a cube held at its middle."),
     "E0313": ("the scene cannot exist", "Two spots whose cubes would overlap, a spot on the robot's base, or a "
-              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate; a plate on the "
-              "base; the paper (where the program draws, and 20 mm beyond) under the plate or the pen holder. Move it."),
+              "spot under the plate or the paper; a pen holder on the base, on a spot or on the plate, or lower than the "
+              "pen's tip sticks out (the profile's `pen_tip_mm`); a plate on the base; the paper (where the program draws, and 20 mm beyond) under the plate or the pen holder. Move it."),
     "E0314": ("not enough time for the command", "`in T` on a command of several motions (moving a cube, turning "
               "the plate, a line of several legs, an arc) is the whole command's time: its grips and holds keep their "
               "own, and every motion needs at least one control period."),

@@ -38,6 +38,8 @@ if TYPE_CHECKING:  # the planner uses this module's probes, so no import of it a
 HOLDER_RADIUS_MM = 15.0  # the pen holder: a cylinder this wide ...
 HOLDER_BELOW_GRIP_MM = 10.0  # ... up to this far below the pen's grip point
 KNOB_RADIUS_MM = 8.0
+PEN_WIDTH_MM = 10.0  # the pen's barrel: what sticks out of the fingers is a capsule this wide
+PEN = "pen"  # how a diagnostic names the held pen's part beyond the fingers
 PART_WORDS = {"base": "base", "upper_arm": "upper arm", "forearm": "forearm", "gripper": "gripper",
               "finger_left": "left finger", "finger_right": "right finger"}
 
@@ -198,6 +200,18 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
         radius = np.concatenate([radius, [float(carried[holding].max()) / 2]])
         names = names + [CARRIED]
     carried_col = len(model.links) if holding.any() else -1
+    # the held pen's part beyond the tool point: a capsule along the tool's x axis, from the tool
+    # point to the tip, while a pen is held (``Segment.pen_mm``); it pairs with what the gripper does
+    pen = np.array([getattr(w, "pen_mm", 0.0) for w in worlds])[world_of]
+    with_pen = pen > 0
+    pen_col = -1
+    if with_pen.any():
+        tool = frames[:, 4, :3, 3]
+        a = np.concatenate([a, tool[:, None, :]], axis=1)
+        b = np.concatenate([b, (tool + pen[:, None] * frames[:, 4, :3, 0])[:, None, :]], axis=1)
+        radius = np.concatenate([radius, [PEN_WIDTH_MM / 2]])
+        names = names + [PEN]
+        pen_col = a.shape[1] - 1
 
     self_margin = margin_mm if self_margin_mm is None else self_margin_mm
 
@@ -244,9 +258,11 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
         near[rows] = col.point_segment_distance(center[None, None, :], a[rows], b[rows]) - radius[None, :] \
             - bound < margin_mm
         near[:, :len(model.links)] &= arm_active[:, None]
+        if pen_col >= 0:
+            near[:, pen_col] &= arm_active & with_pen
         if paper:
             drawing = np.array([("paper",) in w.touching for w in worlds])[world_of]
-            near[:, tool_cols] &= ~drawing[:, None]
+            near[:, tool_cols + ([pen_col] if pen_col >= 0 else [])] &= ~drawing[:, None]
         if carried_col >= 0:
             near[:, carried_col] &= cube_active & holding
         if not near.any():
@@ -262,11 +278,16 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
         resting = np.array([obj.key in w.resting_on for w in worlds])[world_of]
         limit = np.where(finger_cols[li] & resting[si], 0.0, margin_mm)
         record("object", d[:, 0], li, si, obj.words, limit)
-    for i, j in model.self_pairs:
+    pairs = [(i, j, None) for i, j in model.self_pairs]
+    if pen_col >= 0:
+        gripper = next((k for k, link in enumerate(model.links) if link.name == "gripper"), None)
+        pairs += [(i if j == gripper else j, pen_col, with_pen) for i, j in model.self_pairs if gripper in (i, j)]
+    for i, j, only in pairs:
         # bounding spheres first: only the poses where the two parts may be within the margin
         ci, cj = (a[:, i] + b[:, i]) / 2, (a[:, j] + b[:, j]) / 2
         reach = (np.linalg.norm(b[:, i] - a[:, i], axis=1) + np.linalg.norm(b[:, j] - a[:, j], axis=1)) / 2
-        near = np.flatnonzero(np.linalg.norm(ci - cj, axis=1) - reach - radius[i] - radius[j] < self_margin)
+        close = np.linalg.norm(ci - cj, axis=1) - reach - radius[i] - radius[j] < self_margin
+        near = np.flatnonzero(close if only is None else close & only)
         if near.size == 0:
             continue
         d = col.capsule_capsule_distance(a[near, i], b[near, i], radius[i], a[near, j], b[near, j], radius[j])
@@ -283,7 +304,7 @@ def _joint_radii_mm(robot) -> np.ndarray:
     (mm): turning the joint by dq moves no such point further than this times dq. The 50 mm
     covers the fingers' sideways offset and the gripper's points beyond the wrist."""
     geo = robot.geometry
-    wrist = geo.tool_mm + 50.0
+    wrist = geo.tool_mm + 50.0 + robot.profile.pen_tip_mm  # and the held pen's tip beyond the tool point
     elbow = geo.forearm_mm + wrist
     shoulder = geo.upper_mm + elbow
     return np.array([geo.shoulder_r_mm + shoulder, shoulder, elbow, wrist])
@@ -723,6 +744,13 @@ def _holder_diagnostics(checked) -> list[Diagnostic]:
         out.append(error("E0313", "the pen holder is on the robot's base", scene.pen_holder_span,
                          f"{off:.0f} mm from the base axis; the base reaches {base.radius_mm:g} mm around it",
                          help=f"move it out, at least {base.radius_mm + holder.radius_mm + 5:.0f} mm from (0, 0)"))
+    tip = checked.robot.profile.pen_tip_mm
+    if tip > scene.pen_holder_mm[2] + 1e-9:  # the pen stands in its holder: its tip (at any pitch) above the table
+        out.append(error("E0313", "the pen holder is too low for the pen", scene.pen_holder_span,
+                         f"the pen's grip point is {scene.pen_holder_mm[2]:g} mm above the table, and its tip "
+                         f"{tip:g} mm beyond it (the robot profile's `pen_tip_mm`): it would stand in the table",
+                         help=f"raise the holder's grip point to z {math.ceil(tip):.0f} mm or more, or check "
+                              "`[drawing] pen_tip_mm` in the robot profile"))
     size = scene.cube_size_mm
     for name, spot in scene.spots.items():
         x, y, z = spot.position_mm

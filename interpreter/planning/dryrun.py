@@ -294,23 +294,33 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
                f"{100 * s.share[row]:.0f}% (limits {math.degrees(lim[j, 0]):.0f}°…{math.degrees(lim[j, 1]):.0f}°)",
                "choose another pitch or elbow", "limit")
 
-    # 3. the table: the tool and every frame above it
-    z = np.full((len(s), 5), np.nan)  # base, shoulder, elbow, wrist, tool
-    z[valid] = kin.frame_heights(robot.geometry, s.q[valid], prof.joints[0].origin_mm[2])
+    # 3. the table: the tool, the held pen's tip and every frame above them
+    z = np.full((len(s), 6), np.nan)  # base, shoulder, elbow, wrist, tool, the pen's tip (NaN: no pen beyond it)
+    z[valid, :5] = kin.frame_heights(robot.geometry, s.q[valid], prof.joints[0].origin_mm[2])
+    pen = np.array([g.pen_mm for g in p.segments] + [0.0])[s.segment]
+    held = np.flatnonzero(valid & (pen > 0))
+    if held.size:
+        frames = robot.frames(s.q[held])
+        z[held, 5] = frames[:, 4, 2, 3] + pen[held] * frames[:, 4, 2, 0]
     clearance = prof.limits.table_clearance_mm
     low_frames = (z[:, 2:4] < clearance - 1e-6).any(axis=1)
     low_tool = z[:, 4] < -TOOL_BELOW_TABLE_TOLERANCE_MM
-    low_rows = np.flatnonzero((low_frames | low_tool) & valid)
-    # below the clearance, how far: the frames against their clearance, the tool against z = 0
+    low_tip = z[:, 5] < -TOOL_BELOW_TABLE_TOLERANCE_MM  # False where NaN
+    low_rows = np.flatnonzero((low_frames | low_tool | low_tip) & valid)
+    # below the clearance, how far: the frames against their clearance, the tool and the pen's tip against z = 0
     depth = np.zeros(len(s))
-    depth[low_rows] = np.maximum(clearance - z[low_rows, 2:4].min(axis=1), -z[low_rows, 4])
+    depth[low_rows] = np.maximum(clearance - z[low_rows, 2:4].min(axis=1),
+                                 -np.fmin(z[low_rows, 4], z[low_rows, 5]))
     for first in _first_per_segment(low_rows, s.segment):
         same = low_rows[s.segment[low_rows] == s.segment[first]]
         row = int(same[np.argmax(depth[same])])  # the deepest sample of this motion
-        which = ["elbow", "wrist"][int(np.argmin(z[row, 2:4]))] if low_frames[row] else "tool"
-        height = z[row, {"elbow": 2, "wrist": 3, "tool": 4}[which]]
+        which = ["elbow", "wrist"][int(np.argmin(z[row, 2:4]))] if low_frames[row] else \
+            "pen's tip" if low_tip[row] and not low_tool[row] else "tool"
+        height = z[row, {"elbow": 2, "wrist": 3, "tool": 4, "pen's tip": 5}[which]]
         tool = robot.fk(s.q[row:row + 1])[0][0]
         where = f"at ({_xyz(tool).rsplit(', ', 1)[0]})" if which == "tool" else f"the tool at ({_xyz(tool)})"
+        if which == "pen's tip":
+            where += f"; the pen sticks out {pen[row]:g} mm beyond it"
         report("E0404", row, "the arm would hit the table",
                f"the {which} at z {height:.1f} mm, {100 * s.share[row]:.0f}% of the way ({where})",
                _table_help(p, s, z, row, which, clearance), "table")
@@ -496,7 +506,15 @@ def _limit_warnings(p: Plan, s: Samples, robot, failed_ops=frozenset()) -> list[
 def _table_help(p: Plan, s: Samples, z: np.ndarray, row: int, which: str, clearance_mm: float) -> str:
     """What to do about the ``which`` ("tool", "elbow", "wrist") of the motion of ``row`` below the
     table (``z``: the frames' heights, mm, per sample). A tool whose motion ends below the table
-    needs its target raised (no pitch or elbow helps); a `down` is told how far it can go."""
+    needs its target raised (no pitch or elbow helps); a `down` is told how far it can go. The held
+    pen's tip ("pen's tip") is told as the tool is, for the tool point above it."""
+    if which == "pen's tip":
+        rows = np.flatnonzero((s.segment == s.segment[row]) & np.isfinite(z[:, 5]))
+        end_z = float(z[rows[-1], 5]) if rows.size else float(z[row, 5])
+        if end_z < -TOOL_BELOW_TABLE_TOLERANCE_MM:
+            return (f"raise the target {math.ceil(-end_z - 1e-9):.0f} mm or more: the held pen's tip, beyond the tool "
+                    "point, goes no lower than the table, z 0")
+        return "the pen's tip dips below the table between the motion's ends: raise the path, or go straight"
     if which == "tool":
         rows = np.flatnonzero((s.segment == s.segment[row]) & np.isfinite(z[:, 4]))
         end_z = float(z[rows[-1], 4]) if rows.size else float(z[row, 4])

@@ -61,8 +61,11 @@ def draw_cylinder(ax, cyl: col.Cylinder, color: str = OBJECT_COLOR, lw: float = 
         ax.plot(*zip(rings[0][k], rings[1][k]), color=color, lw=lw)
 
 
-def draw_arm(ax, robot, q_rad: np.ndarray, gripper_mm: float) -> None:
-    """The profile's capsules with the arm at joints ``q_rad`` (4,) and the gripper open ``gripper_mm``."""
+def draw_arm(ax, robot, q_rad: np.ndarray, gripper_mm: float, pen_mm: float = 0.0) -> None:
+    """The profile's capsules with the arm at joints ``q_rad`` (4,) and the gripper open ``gripper_mm``,
+    and the held pen's part ``pen_mm`` beyond the tool point (0: none), as the collision check has it."""
+    from ..planning.collisions import PEN_WIDTH_MM
+
     model = robot.profile.collision
     if model is None:
         return
@@ -70,6 +73,9 @@ def draw_arm(ax, robot, q_rad: np.ndarray, gripper_mm: float) -> None:
     a, b, radius = col.link_points(list(model.links), frames, np.array([gripper_mm]))
     for j in range(len(model.links)):
         draw_capsule(ax, a[0, j], b[0, j], float(radius[j]))
+    if pen_mm > 0:
+        tool = frames[0, 4, :3, 3]
+        draw_capsule(ax, tool, tool + pen_mm * frames[0, 4, :3, 0], PEN_WIDTH_MM / 2)
 
 
 def draw_objects(ax, objects) -> None:

@@ -91,8 +91,9 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
         from . import geometry as geo
 
         geo.draw_objects(ax3, program_objects(checked, dry.plan))
+        pen = np.array([seg.pen_mm for seg in dry.plan.segments] + [0.0])[s.segment]
         for row in key_rows(dry):
-            geo.draw_arm(ax3, robot, q[row], float(s.gripper_mm[row]))
+            geo.draw_arm(ax3, robot, q[row], float(s.gripper_mm[row]), float(pen[row]))
     if hit.any():
         ax3.scatter(tool[hit, 0], tool[hit, 1], tool[hit, 2], color=COLLISION_COLOR, s=6,
                     label=f"too near something ({hit.sum()} samples)")

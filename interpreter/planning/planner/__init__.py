@@ -36,7 +36,8 @@ HANDLERS = {
 
 #: What a command changes in the world, made for one whose motion cannot be planned (or that the dry
 #: run leaves out): the checker's world, and so the later ops (which cube of a stack they take), has it
-WORLD_CHANGES = {O.MoveCubeOp: cubes.cube_moved, O.RotatePlateOp: plate.plate_turned}
+WORLD_CHANGES = {O.MoveCubeOp: cubes.cube_moved, O.RotatePlateOp: plate.plate_turned, O.PickPenOp: pen.pen_taken,
+                 O.ReturnPenOp: pen.pen_returned}
 
 
 #: Commands whose `in T` is fitted here, over all their segments (lines and arcs fit their strokes

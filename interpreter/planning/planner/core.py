@@ -69,6 +69,9 @@ class Segment:
     touching: frozenset = frozenset()  # objects the gripper means to touch here (collision exemptions)
     plate_angle_rad: float = 0.0  # the plate's turn while this segment runs
     carried_mm: float = 0.0  # the side of the cube in the gripper (0: none), an obstacle like any other
+    # the held pen's part beyond the tool point, along the tool's x axis (mm; 0: no pen, or its tip at
+    # the tool point): a solid like the arm's own parts (collisions.find_hits)
+    pen_mm: float = 0.0
     # what the cube in hand stands on (the stack it leaves or lands on, the plate), where the gripper works at it:
     # the carried cube may touch it, and the fingers come near it (not into it: collisions.find_hits)
     resting_on: frozenset = frozenset()
@@ -130,6 +133,7 @@ class PlanContext:
         self.pitch_scope_mm = None  # points one pitch setting must reach (a drawing's, a line's), for the help
         self.pitch_scope_words = "the drawing"
         self.carried_mm = 0.0  # the cube in the gripper, from its grip to its release
+        self.pen_mm = 0.0  # the held pen's length beyond the tool point, from its grip to its release
         self.resting_on: frozenset = frozenset()  # what the cube in hand stands on, while it is taken or set down
         # while drawing, the tool is the pen's tip, this far beyond the tool point (mm, ``pen.draw``)
         self.tip_mm = 0.0
@@ -150,11 +154,11 @@ class PlanContext:
 
     def world_state(self) -> tuple:
         """What the ops change in the scene (the stacks, where their cubes were put, the plate's
-        angle), to restore before a failed op's own change is made (``plan``)."""
-        return dict(self.stacks), dict(self.placed_at_angle), self.plate_angle
+        angle, the pen in the gripper), to restore before a failed op's own change is made (``plan``)."""
+        return dict(self.stacks), dict(self.placed_at_angle), self.plate_angle, self.pen_mm
 
     def restore_world(self, state: tuple) -> None:
-        stacks, placed, self.plate_angle = state
+        stacks, placed, self.plate_angle, self.pen_mm = state
         self.stacks, self.placed_at_angle = dict(stacks), dict(placed)
 
     def mark(self) -> tuple:
@@ -174,7 +178,8 @@ class PlanContext:
     def world(self) -> dict:
         """The world a new segment runs in (the Segment fields the collision check reads)."""
         return {"stacks": dict(self.stacks), "touching": self.touching, "plate_angle_rad": self.plate_angle,
-                "carried_mm": self.carried_mm, "resting_on": self.resting_on, "spot_turns": self.spot_turns()}
+                "carried_mm": self.carried_mm, "resting_on": self.resting_on, "spot_turns": self.spot_turns(),
+                "pen_mm": self.pen_mm}
 
     def spot_turns(self) -> dict[str, float]:
         """Per spot whose cubes lie on the plate off its centre, how far (rad, -pi..pi) the plate has

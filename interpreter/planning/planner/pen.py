@@ -18,12 +18,14 @@ from armscript.robot.model import common_intervals, fmt_deg, format_intervals_de
 
 from ...language import ops as O
 from ...wording import counted
+from .. import collisions
 from ..reach_help import reach_command
 from .avoid import clear_joint_move
 from .core import AUTO_PITCH_ROOM_DEG, HORIZONTAL, SQUEEZE_MM, VERTICAL, PlanContext, fmt_point
 
-PEN_WIDTH_MM = 10.0  # the pen's barrel, where the fingers hold it
-PEN_CLEARANCE_MM = 40.0  # the pen comes out of (and goes into) its holder along this much of its length
+PEN_WIDTH_MM = collisions.PEN_WIDTH_MM  # the pen's barrel, where the fingers hold it
+PEN_CLEARANCE_MM = 40.0  # the pen comes out of (and goes into) its holder along this much of its length,
+PEN_TIP_OUT_MM = 15.0  # or its tip's length beyond the tool point and this much more (a longer pen)
 PEN_HANDLING_MM_S = 30.0  # the speed of taking and returning the pen
 ARC_RAMP_MM = 5.0  # an arc speeds up and slows down over this much of its length at each end
 COMPENSATION_RAMP_MM = 10.0  # where an arc joins another stroke, its base-play push fades over this much
@@ -39,26 +41,47 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     if op.force_percent is not None:
         ctx.current_force = op.force_percent  # the pen is held with the `grip force` setting
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
-    above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
+    above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
     ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "down to the pen", settle=True,
                  what="the pen in its holder")
     ctx.grip(PEN_WIDTH_MM - SQUEEZE_MM, ctx.force(), "grip the pen", expect_object_mm=PEN_WIDTH_MM)
+    ctx.pen_mm = ctx.profile.pen_tip_mm  # from here what sticks out of the fingers goes with them
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "lift the pen out")
     ctx.explain(f"pen taken from ({fmt_point(holder)}) at pitch {fmt_deg(math.degrees(pitch))}")
+
+
+def _out_of_the_holder_mm(ctx: PlanContext) -> float:
+    """How far above the holder's grip point the pen is taken out to and brought back from (mm):
+    PEN_CLEARANCE_MM, or for a pen whose tip sticks out further, enough to take the tip out."""
+    return max(PEN_CLEARANCE_MM, ctx.profile.pen_tip_mm + PEN_TIP_OUT_MM)
+
+
+def pen_taken(ctx: PlanContext, op: O.PickPenOp) -> None:
+    """The world after ``op`` when its motion cannot be planned: the pen in the closed fingers."""
+    g = ctx.profile.gripper
+    ctx.gripper_mm = min(max(PEN_WIDTH_MM - SQUEEZE_MM, g.opening_mm[0]), g.opening_mm[1])
+    ctx.pen_mm = ctx.profile.pen_tip_mm
+
+
+def pen_returned(ctx: PlanContext, op: O.ReturnPenOp) -> None:
+    """The world after ``op`` when its motion cannot be planned: the pen in its holder, the fingers open."""
+    ctx.gripper_mm = ctx.profile.gripper.opening_mm[1]
+    ctx.pen_mm = 0.0
 
 
 def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx, op)
-    above = holder + np.array([0.0, 0.0, PEN_CLEARANCE_MM])
+    above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True,
                  what="the pen holder")
     ctx.grip(ctx.profile.gripper.opening_mm[1], ctx.force(), "release the pen")
+    ctx.pen_mm = 0.0
     ctx.straight(above, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "up from the holder")
     ctx.explain(f"pen returned to ({fmt_point(holder)})")
 
