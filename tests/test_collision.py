@@ -679,3 +679,33 @@ def test_an_object_where_the_arm_starts_is_told_to_move_not_a_higher_clearance()
     hits = [d for d in dry.diagnostics if d.code == "E0408"]
     assert hits and "at its start" in hits[0].help and "move the plate away" in hits[0].help
     assert "clearance" not in hits[0].help
+
+
+@pytest.mark.parametrize("src", [
+    # a target near the base at a pitch that folds the gripper onto the upper arm
+    'robot "openmanipulator-x"\nmove to (40, 40, 60) pitch -45 deg\nhome\n',
+    # the pen taken from a holder beside the base at a pen pitch that folds it as far
+    'robot "openmanipulator-x"\npen holder at (0, -45, 45)\npaper at z 0 mm\n'
+    'pick pen\ndraw on paper {\n  line (180, -20) -> (220, -20)\n}\nreturn pen\n',
+])
+def test_a_command_that_hits_itself_is_told_a_pitch_that_keeps_it_clear_and_it_does(src):
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def errors(text):
+        checked = check(parse(text, "s.arm").program)
+        assert checked.ok, checked.diagnostics
+        return [d for d in dry_run(checked.program).diagnostics if d.is_error]
+
+    found = errors(src)
+    assert found and found[0].code == "E0409"
+    line = src.split("\n")[found[0].span.line - 1]
+    if "pen pitch" in found[0].help:
+        pitch = re.search(r"`pen pitch` \(in `settings`\) to (-?\d+)°", found[0].help).group(1)
+        cured = src.replace("pick pen", f"settings {{ pen pitch {pitch} deg }}\npick pen")  # the default's
+    else:
+        pitch = re.search(r"`pitch (-?\d+) deg`", found[0].help).group(1)
+        cured = src.replace(line, re.sub(r"pitch -?\d+ deg", f"pitch {pitch} deg", line))
+    assert cured != src
+    assert errors(cured) == []

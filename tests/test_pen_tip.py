@@ -225,3 +225,13 @@ def test_a_holder_lower_than_the_pen_sticks_out_is_a_scene_that_cannot_exist(tmp
     assert [(d.code, d.span.line) for d in found] == [("E0313", 5)]  # once, at the holder: not at every use
     z = int(re.search(r"to z (\d+) mm or more", found[0].help).group(1))
     assert not any(d.code == "E0313" for d in _errors(src.replace("(60, -160, 45)", f"(60, -160, {z})"), tmp_path))
+
+
+def test_a_drawing_that_folds_the_arm_onto_itself_is_told_the_pen_pitch_that_does_not(tmp_path):
+    # a pen 40 mm beyond the fingers at a pen pitch of -30 deg: the near corner folds the gripper onto the upper arm
+    src = DRAWING.format(profile=_profile(tmp_path, 40.0), pitch="-30 deg").replace(
+        "line (170, -40) -> (230, -40)", "line (170, -40) -> (230, -40) -> (230, 40)")
+    found = _errors(src, tmp_path)
+    assert [d.code for d in found] == ["E0409"]
+    pitch = re.search(r"`pen pitch` \(in `settings`\) to (-?\d+)°", found[0].help).group(1)
+    assert _errors(src.replace("pen pitch -30 deg", f"pen pitch {pitch} deg"), tmp_path) == []

@@ -131,7 +131,8 @@ CODES: dict[str, tuple[str, str]] = {
               "deep and where; the help what to change: the `pen lift` that clears the drawing, how far to move a "
               "neighbouring spot, or where to put what stands beside the robot's base or where the arm starts."),
     "E0409": ("the arm would hit itself", "Two parts of the arm that are not joined (the gripper and the base, "
-              "say) come closer than the collision margin."),
+              "say) come closer than the collision margin. The help names the pitch nearest the command's own (its "
+              "`pitch`, or the `pen pitch`) with which it keeps clear, planned before it is told."),
     "W0001": ("unused name", "A `let` that nothing uses."),
     "W0002": ("unused spot", "A spot no command moves a cube to or from."),
     "W0003": ("unused task", "A task that is never called."),

@@ -412,12 +412,14 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
             higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
             if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
-                needed = _lift_room(checked, plan, op_index, lift + margin - hit.distance_mm) if try_room else None
+                needed = _tried(checked, ("lift", op_index), lambda: _lift_room(
+                    checked, plan, op_index, lift + margin - hit.distance_mm)) if try_room else None
                 higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
             op = checked.ops[seg.op_index]
             at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
                            and hit.words.startswith("the stack at "))
-            room = _spot_room(checked, op_index, hit.words.removeprefix("the stack at "), tool) \
+            room = _tried(checked, ("spot", op_index, hit.words), lambda: _spot_room(
+                checked, op_index, hit.words.removeprefix("the stack at "), tool)) \
                 if at_the_cube and try_room else None
             at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
             help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
@@ -427,9 +429,11 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=help_, notes=tuple(notes)))
         else:
+            pitch = _tried(checked, ("pitch", op_index), lambda: _self_room_help(checked, plan, s, op_index)) \
+                if try_room else None
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
-                             help="choose a pose that folds the arm less: another pitch or `elbow`, or a target "
-                                  "further from the base", notes=tuple(notes)))
+                             help=pitch or "choose a pose that folds the arm less: another pitch or `elbow`, or a "
+                                           "target further from the base", notes=tuple(notes)))
     return out
 
 
@@ -443,6 +447,16 @@ _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "ba
 
 #: how far a neighbouring spot is moved away, in turn, to find the room a cube's grasp needs (mm)
 SPOT_ROOM_STEPS_MM = (5.0, 10.0, 15.0, 20.0, 30.0, 40.0)
+
+
+def _tried(checked, key: tuple, find):
+    """``find()``, once per checked program and ``key``: a help found by planning the program up to
+    its command with a change (``_spot_room``, ``_lift_room``, ``_self_room_help``) depends on
+    those ops only, so the dry run's later passes over the rest reuse it."""
+    memo = checked.__dict__.setdefault("_tried_helps", {})
+    if key not in memo:
+        memo[key] = find()
+    return memo[key]
 
 
 def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
@@ -498,6 +512,85 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
 
 
+#: the pitches a command that hits itself is tried at (``_self_room_help``): this far apart (deg), up to
+#: this far from its own, at this many of its samples, and the nearest this many that pass planned
+SELF_ROOM_STEP_DEG = 5.0
+SELF_ROOM_SPAN_DEG = 90.0
+SELF_ROOM_POINTS = 24
+SELF_ROOM_TRIALS = 6
+#: the commands whose pitch the program sets: their own (`pitch` on them, or the setting), or the pen's
+_OWN_PITCH_OPS = (O.MoveToOp, O.MoveByOp, O.LineOp, O.ArcOp)
+_PEN_PITCH_OPS = (O.DrawOp, O.PickPenOp, O.ReturnPenOp)
+
+
+def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
+    """'set `pen pitch` to -45°: ...' / '`pitch -60 deg` on the command ...': the pitch nearest the
+    command's own with which it keeps clear of itself, or None. The pitches SELF_ROOM_STEP_DEG
+    apart are screened first at SELF_ROOM_POINTS of its samples (the points it reaches, solved at
+    that pitch, clear of the margin between the paired parts), then the nearest SELF_ROOM_TRIALS
+    that pass are planned (the program up to it, ``_clears_in_trial``): the first that clears is told.
+    The pen's pitch is one setting for taking, drawing and returning: it is changed on all of them."""
+    import dataclasses
+
+    op = checked.ops[op_index]
+    if not isinstance(op, _OWN_PITCH_OPS + _PEN_PITCH_OPS) or op.motion is None:
+        return None
+    mine = [i for i, g in enumerate(plan.segments) if g.op_index == op_index]
+    rows = np.flatnonzero(np.isin(s.segment, mine) & np.all(np.isfinite(s.q), axis=1))
+    if rows.size == 0:
+        return None
+    # the pitch it has: the pen's setting, or the one the command ends at
+    now = math.degrees(op.motion.pitch_rad) if isinstance(op, _PEN_PITCH_OPS) and op.motion.pitch_rad is not None \
+        else float(checked.robot.fk(s.q[rows[-1]:rows[-1] + 1])[1][0])  # (its pitch in degrees)
+    # the points the command reaches (the pen's tip on a drawing's rows: its points are the tip's):
+    # along its straight paths, and where its joint moves end (the way there is the joints')
+    ends = [int(rows[s.segment[rows] == i][-1]) for i in mine if plan.segments[i].space == "joint"
+            and (s.segment[rows] == i).any()]
+    paths = rows[np.isin(s.segment[rows], [i for i in mine if plan.segments[i].space not in ("joint", "hold")])]
+    if paths.size:
+        paths = paths[np.linspace(0, paths.size - 1, min(paths.size, SELF_ROOM_POINTS)).astype(int)]
+    rows = np.union1d(paths, np.array(ends, dtype=int))
+    if rows.size == 0:
+        return None
+    tips = np.array([plan.segments[i].tip_mm for i in s.segment[rows]])
+    robot = checked.robot.pen_robot if tips.any() else checked.robot
+    points = robot.fk(s.q[rows])[0]
+    elbow_up = plan.segments[int(s.segment[rows[-1]])].elbow_up
+    steps = np.arange(SELF_ROOM_STEP_DEG, SELF_ROOM_SPAN_DEG + 1e-9, SELF_ROOM_STEP_DEG)
+    candidates = [c for d in steps for c in (now - d, now + d) if -180.0 <= c <= 180.0]
+    model = checked.robot.profile.collision
+    margin = model.margin_for(checked.scene.collision_margin_mm)
+    world = dataclasses.replace(plan.segments[int(s.segment[rows[-1]])], carried_mm=0.0)
+    passed = []
+    for pitch in candidates:
+        q = robot.ik(points, pitch, "up" if elbow_up else "down").joints
+        if not np.all(np.isfinite(q)):
+            continue
+        near = np.zeros(len(q), dtype=bool)
+        find_hits(checked.robot, [], [world], np.zeros(len(q), dtype=int), q, s.gripper_mm[rows], margin, near)
+        if not near.any():
+            passed.append(pitch)
+        if len(passed) >= SELF_ROOM_TRIALS:
+            break
+    for pitch in passed:
+        rad = math.radians(pitch)
+        ops = list(checked.ops)
+        if isinstance(op, _PEN_PITCH_OPS):
+            for k, o in enumerate(ops):
+                if isinstance(o, _PEN_PITCH_OPS) and o.motion is not None:
+                    extra = {} if isinstance(o, O.DrawOp) else {"pen_pitch_rad": rad}
+                    ops[k] = dataclasses.replace(o, motion=dataclasses.replace(o.motion, pitch_rad=rad), **extra)
+        else:
+            ops[op_index] = dataclasses.replace(op, motion=dataclasses.replace(
+                op.motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
+        if _clears_in_trial(dataclasses.replace(checked, ops=ops[:op_index + 1]), plan, op_index):
+            if isinstance(op, _PEN_PITCH_OPS):
+                return (f"set `pen pitch` (in `settings`) to {pitch:g}°: the arm folds less there, and keeps clear "
+                        "of itself")
+            return f"give it `pitch {pitch:g} deg`: the arm folds less there, and keeps clear of itself"
+    return None
+
+
 #: how many whole millimetres over the first guess a pen lift is tried, in turn (``_lift_room``)
 LIFT_ROOM_TRIES = 3
 
@@ -524,7 +617,8 @@ def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | Non
 
 def _clears_in_trial(trial, plan: Plan, op_index: int) -> bool:
     """Whether ``trial`` (the program up to ``trial.ops[op_index]``, changed) plans that command
-    without an error ``plan`` did not have, and its every sample keeps clear of everything."""
+    without an error ``plan`` did not have, its every sample reachable within the joints' limits
+    and clear of everything."""
     from .planner import plan as make_plan
     from .sampler import sample
 
@@ -532,7 +626,12 @@ def _clears_in_trial(trial, plan: Plan, op_index: int) -> bool:
     known = {span_key(d.span) for d in plan.diagnostics if d.is_error}
     if any(d.is_error and span_key(d.span) not in known for d in p.diagnostics):
         return False
-    swept = _sweep_program(trial, p, sample(p, trial.robot))
+    s = sample(p, trial.robot)
+    q = s.q[np.isin(s.segment, [i for i, g in enumerate(p.segments) if g.op_index == op_index])]
+    lim = trial.robot.joint_limits_rad
+    if not np.isfinite(q).all() or ((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9)).any():
+        return False
+    swept = _sweep_program(trial, p, s)
     return swept is None or not any(p.segments[seg].op_index == op_index for seg, _ in swept[0])
 
 
