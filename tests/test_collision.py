@@ -231,6 +231,28 @@ def test_pen_up_between_strokes_the_gripper_keeps_its_margin_and_the_help_names_
     assert check(parse(program(0), "s.arm").program).diagnostics[0].code == "E0207"  # at the setting
 
 
+def test_a_way_between_strokes_that_sags_below_the_lift_is_told_the_lift_that_clears_it():
+    # the joint move from one stroke to the next dips 1 mm under the lift at its middle: the help
+    # had no number there (it gave one only where the pen was at the lifted height)
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    src = ('robot "openmanipulator-x"\npen holder at (-40, -140, 45)\npaper at z 0 mm\n'
+           'settings {\n  pen pitch -30 deg\n  pen lift 10 mm\n}\npick pen\ndraw on paper {\n'
+           '  line (124, 99) -> (146, 97) -> (187, 66)\n  line (140, 86) -> (192, -90) -> (191, -39) -> (189, 82)\n}\n'
+           'return pen\n')
+
+    def paper_hits(text):
+        diags = dry_run(check(parse(text, "s.arm").program).program).diagnostics
+        return [d for d in diags if d.code == "E0408" and "paper" in d.message]
+
+    found = paper_hits(src)
+    assert found and "to the next stroke" in found[0].notes[0] and "50% of the way" in found[0].notes[0]
+    lift = int(re.search(r"`pen lift` \((\d+) mm or more\)", found[0].help).group(1))
+    assert paper_hits(src.replace("pen lift 10 mm", f"pen lift {lift} mm")) == []
+
+
 def test_the_pen_lift_the_help_names_clears_the_whole_drawing_not_only_its_closest_sample():
     # two stars and their rings at an 8 mm lift: the closest sample wants 9 mm, but at 9 mm another
     # stroke's way, a tick lower, is nearest and still 0.01 mm inside the margin; the help plans it

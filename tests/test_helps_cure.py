@@ -1,6 +1,6 @@
 """A help that names a change is followed, and the error goes: tests/programs/helps holds programs
 from a generator of random programs, one for each kind of help that names the pitch, the elbow,
-the pen pitch, the settings' profile or the time to write. Each error's help is applied to its
+the pen pitch, the pen lift, the settings' profile or the time to write. Each error's help is applied to its
 line (as a user would write it) and the program checked again: that error is gone from that line.
 (The generator found 22 of 302 helps that did not cure: a line's start told its own pitch, a time
 tried from the wrong start, a pitch on the edge of what reaches. A later one found 5 of 127 that
@@ -42,9 +42,15 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
     elif m := re.search(r"reachable with elbow (up|down) and pitch (-?\d+)°…(-?\d+)°", help):
         middle = (int(m.group(2)) + int(m.group(3))) // 2
         text = _ELBOW.sub("", _PITCH.sub("", text)) + f" elbow {m.group(1)} pitch {middle} deg"
+    elif m := re.search(r"give it `pitch (-?\d+) deg`", help):  # E0409: the command's own pitch
+        text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"
     elif m := re.search(r"set `pen pitch` .* to (-?\d+)°", help):
-        pick = max(k for k in range(at) if out[k].startswith("pick pen"))
+        pick = max(k for k in range(at + 1) if out[k].startswith("pick pen"))  # the error's own, or the one before
         out.insert(pick, f"settings {{ pen pitch {m.group(1)} deg }}")
+        return out, 1
+    elif m := re.search(r"a higher `pen lift` \((\d+) mm or more\)", help):
+        draw = max(k for k in range(at + 1) if out[k].startswith("draw on paper"))
+        out.insert(draw, f"settings {{ pen lift {m.group(1)} mm }}")
         return out, 1
     elif "set `profile quintic` in `settings`" in help:  # `pick pen`, `return pen`: no `in` of their own
         setting = next(k for k, text in enumerate(out) if re.fullmatch(r"\s*profile \w+", text))

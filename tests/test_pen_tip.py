@@ -184,7 +184,7 @@ def test_the_held_pen_beyond_the_fingers_keeps_clear_of_a_stack_and_only_while_i
     assert found[0].label.startswith("the pen passes") and "the stack at A" in found[0].label
     # higher by what it says, or without the pen, or with a pen whose tip is at the tool point: clear
     deep = float(re.search(r"passes ([\d.]+) mm", found[0].label).group(1))
-    assert _errors(HELD.format(profile=profile, before="pick pen", z=70 + math.ceil(deep + 5), after="return pen"),
+    assert _errors(HELD.format(profile=profile, before="pick pen", z=70 + math.ceil(deep + 5) + 1, after="return pen"),
                    tmp_path) == []
     assert _errors(HELD.format(profile=profile, before="pick pen\nreturn pen", z=70, after=""), tmp_path) == []
     assert _errors(HELD.format(profile=_profile(tmp_path, 0.0), before="pick pen", z=70, after="return pen"),
@@ -235,3 +235,18 @@ def test_a_drawing_that_folds_the_arm_onto_itself_is_told_the_pen_pitch_that_doe
     assert [d.code for d in found] == ["E0409"]
     pitch = re.search(r"`pen pitch` \(in `settings`\) to (-?\d+)°", found[0].help).group(1)
     assert _errors(src.replace("pen pitch -30 deg", f"pen pitch {pitch} deg"), tmp_path) == []
+
+
+def test_between_strokes_the_pens_tip_keeps_the_margin_and_the_help_names_the_lift_that_does(tmp_path):
+    src = (f'robot "{_profile(tmp_path, 40.0)}"\npen holder at (60, -160, 60)\npaper at z 0 mm\n'
+           'settings {\n  pen pitch -45 deg\n  pen lift 6 mm\n}\npick pen\ndraw on paper {\n'
+           '  line (205, -36) -> (215, 3)\n  line (166, -37) -> (181, 25)\n}\nreturn pen\n')
+
+    def paper_hits(text):
+        return [d for d in _errors(text, tmp_path) if d.code == "E0408" and "the paper" in d.message]
+
+    found = paper_hits(src)
+    assert found and found[0].label.startswith("the pen ")  # its rounded end, 6 mm over the paper
+    lift = max(int(re.search(r"`pen lift` \((\d+) mm or more\)", d.help).group(1)) for d in found)
+    assert paper_hits(src.replace("pen lift 6 mm", f"pen lift {lift} mm")) == []
+    assert paper_hits(src.replace("pen lift 6 mm", f"pen lift {lift - 1} mm"))

@@ -114,3 +114,19 @@ def test_a_straight_move_is_told_its_own_pitch_from_the_pitch_it_starts_at():
                   r"(-?\d+)° the tool has at its start", found.help)
     assert m, found.help
     assert errors(src.replace("elbow down pitch -1 deg", f"elbow {m.group(1)} pitch {m.group(2)} deg")) == []
+
+
+@pytest.mark.parametrize("holder", ["(0, -45, 45)", "(-40, -140, 60)", "(0, -60, 45)"])
+def test_the_pen_pitch_a_pen_command_is_told_reaches_the_holder_and_every_drawing(holder):
+    # one `pen pitch` takes the pen, draws and returns it: a help that reached only the point it
+    # failed at (above the holder) sent the user to a pitch at which the holder itself, or the
+    # drawing, was out of reach
+    body = (f"pen holder at {holder}\npaper at z 0 mm\nsettings {{ pen pitch 0 deg }}\npick pen\n"
+            "draw on paper {\n  line (180, -20) -> (220, -20)\n  arc center (200, 40) radius 20 from 0 deg to 180 deg\n}\n"
+            "return pen\n")
+    found = [d for d in errors(body) if d.code == "E0401"]
+    assert found
+    named = {re.search(r"set `pen pitch` \(in `settings`[^)]*\) to (-?\d+)°", d.help).group(1) for d in found}
+    assert len(named) == 1, [d.help for d in found]  # the same pitch, whichever command is told
+    fixed = body.replace("pen pitch 0 deg", f"pen pitch {named.pop()} deg")
+    assert [d for d in errors(fixed) if d.code == "E0401"] == []

@@ -201,15 +201,18 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
         names = names + [CARRIED]
     carried_col = len(model.links) if holding.any() else -1
     # the held pen's part beyond the tool point: a capsule along the tool's x axis, from the tool
-    # point to the tip, while a pen is held (``Segment.pen_mm``); it pairs with what the gripper does
+    # point to the tip (its rounded end on the tip), while a pen is held (``Segment.pen_mm``); it
+    # pairs with what the gripper does
     pen = np.array([getattr(w, "pen_mm", 0.0) for w in worlds])[world_of]
     with_pen = pen > 0
     pen_col = -1
     if with_pen.any():
         tool = frames[:, 4, :3, 3]
+        pen_radius = min(PEN_WIDTH_MM / 2, float(pen[with_pen].min()))
         a = np.concatenate([a, tool[:, None, :]], axis=1)
-        b = np.concatenate([b, (tool + pen[:, None] * frames[:, 4, :3, 0])[:, None, :]], axis=1)
-        radius = np.concatenate([radius, [PEN_WIDTH_MM / 2]])
+        b = np.concatenate([b, (tool + np.maximum(pen - pen_radius, 0.0)[:, None] * frames[:, 4, :3, 0])[:, None, :]],
+                           axis=1)
+        radius = np.concatenate([radius, [pen_radius]])
         names = names + [PEN]
         pen_col = a.shape[1] - 1
 
@@ -411,7 +414,7 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
                                                                       (O.DrawOp, O.ReturnPenOp))
             higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
-            if lift is not None and abs(tool[2] - checked.scene.paper_z_mm - lift) < 0.5:  # at the lifted height
+            if lift is not None:  # the lift (at least) that the closest sample falls short by, then tried
                 needed = _tried(checked, ("lift", op_index), lambda: _lift_room(
                     checked, plan, op_index, lift + margin - hit.distance_mm)) if try_room else None
                 higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
@@ -610,15 +613,16 @@ def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | Non
     for lift in range(first, first + LIFT_ROOM_TRIES + 1):
         ops = list(checked.ops[:op_index + 1])
         ops[draw_index] = dataclasses.replace(ops[draw_index], pen_lift_mm=float(lift))
-        if _clears_in_trial(dataclasses.replace(checked, ops=ops), plan, op_index):
+        if _clears_in_trial(dataclasses.replace(checked, ops=ops), plan, op_index, whole=False):
             return lift
     return None
 
 
-def _clears_in_trial(trial, plan: Plan, op_index: int) -> bool:
+def _clears_in_trial(trial, plan: Plan, op_index: int, whole: bool = True) -> bool:
     """Whether ``trial`` (the program up to ``trial.ops[op_index]``, changed) plans that command
     without an error ``plan`` did not have, its every sample reachable within the joints' limits
-    and clear of everything."""
+    and clear of everything (not ``whole``: clear of the scene's objects only, what a change of
+    the scene or of the pen's lift is tried for, whatever else the command has wrong)."""
     from .planner import plan as make_plan
     from .sampler import sample
 
@@ -629,10 +633,11 @@ def _clears_in_trial(trial, plan: Plan, op_index: int) -> bool:
     s = sample(p, trial.robot)
     q = s.q[np.isin(s.segment, [i for i, g in enumerate(p.segments) if g.op_index == op_index])]
     lim = trial.robot.joint_limits_rad
-    if not np.isfinite(q).all() or ((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9)).any():
+    if whole and (not np.isfinite(q).all() or ((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9)).any()):
         return False
     swept = _sweep_program(trial, p, s)
-    return swept is None or not any(p.segments[seg].op_index == op_index for seg, _ in swept[0])
+    return swept is None or not any(p.segments[seg].op_index == op_index and (whole or kind == "object")
+                                    for seg, kind in swept[0])
 
 
 def _command_spots(op, spots: dict) -> list[str]:

@@ -25,6 +25,7 @@ from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
+from .planner.pen import pen_scope
 from .reach_help import blended_pitch_help, motion_pitch_help
 from .sampler import Samples, sample
 
@@ -277,7 +278,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
                                  math.degrees(float(s.pitch_rad[row])))
         seg = p.segments[s.segment[row]]
         where = _xyz(tool_point_to_tip(s.target_mm[row:row + 1], s.pitch_rad[row], seg.tip_mm)[0])  # the pen's, drawing
-        help = _pitch_help(p, s, robot, row)
+        help = _pitch_help(p, s, robot, row, checked)
         report("E0401", row, "motion leaves the reachable space", f"at {100 * s.share[row]:.0f}% ({where}): {reason}",
                help, "reach")
     # a command that leaves the reachable space must change its way first (its pitch, its points):
@@ -556,11 +557,12 @@ def _jump_help(p: Plan, s: Samples, robot, row: int, joint: int, step_rad: float
 PITCH_HELP_POINTS = 48  # the samples of a motion the whole-motion pitch is searched over
 
 
-def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
+def _pitch_help(p: Plan, s: Samples, robot, row: int, checked=None) -> str:
     """What to change when a Cartesian motion leaves the reachable space at ``row``: one pitch
     that reaches every point of the motion (rounded inward, so it works), named by the setting
     that governs it (`pen pitch` while drawing, `pitch` otherwise); else the pitches at the
-    failing point."""
+    failing point. With ``checked``, a pen command's pitch reaches the rest of the pen's too
+    (``pen.pen_scope``)."""
     seg_index = int(s.segment[row])
     seg = p.segments[seg_index]
     elbow = "up" if seg.elbow_up else "down"
@@ -587,8 +589,14 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int) -> str:
         # is its own, with the start's as it is
         return blended_pitch_help(robot, targets[rows], (pitches - pitches[0]) / turn,
                                   math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
-    return motion_pitch_help(robot, targets[rows], targets[row], elbow, math.degrees(float(s.pitch_rad[row])),
-                             setting, "this motion", seg.span.file if seg.span else None)
+    points, words = targets[rows], "this motion"
+    if isinstance(op, (O.DrawOp, O.PickPenOp, O.ReturnPenOp)) and checked is not None:
+        # one `pen pitch` takes the pen, draws and returns it: the help's must reach all of them
+        scope, words = pen_scope(checked, op if isinstance(op, O.DrawOp) else None)
+        points = np.vstack([points, scope])
+        words = words if isinstance(op, O.DrawOp) else f"this motion and {words}"
+    return motion_pitch_help(robot, points, targets[row], elbow, math.degrees(float(s.pitch_rad[row])),
+                             setting, words, seg.span.file if seg.span else None)
 
 
 BASE_AXIS_MM = 10.0  # a Cartesian path this near the base's axis, across it, turns the base half a turn

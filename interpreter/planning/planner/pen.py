@@ -42,6 +42,7 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
         ctx.current_force = op.force_percent  # the pen is held with the `grip force` setting
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
     above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
+    ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
     ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "down to the pen", settle=True,
@@ -55,7 +56,36 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
 def _out_of_the_holder_mm(ctx: PlanContext) -> float:
     """How far above the holder's grip point the pen is taken out to and brought back from (mm):
     PEN_CLEARANCE_MM, or for a pen whose tip sticks out further, enough to take the tip out."""
-    return max(PEN_CLEARANCE_MM, ctx.profile.pen_tip_mm + PEN_TIP_OUT_MM)
+    return out_of_the_holder_mm(ctx.profile)
+
+
+def out_of_the_holder_mm(profile) -> float:
+    """``_out_of_the_holder_mm`` of a robot profile."""
+    return max(PEN_CLEARANCE_MM, profile.pen_tip_mm + PEN_TIP_OUT_MM)
+
+
+def pen_scope(checked, drawing: O.DrawOp | None = None) -> tuple[np.ndarray, str]:
+    """The points (K, 3) mm one `pen pitch` must reach, and how a help names them: a drawing's
+    (``drawing``; its tip's points) or the pen's way into and out of its holder (a tool point's),
+    and, where the pen's tip is the tool point (the two are solved alike), the other too: every
+    drawing of the program and the holder. So the pitch a help names for one cures the others."""
+    scene = checked.scene
+    holder = []
+    if scene.pen_holder_mm is not None:
+        grip = np.asarray(scene.pen_holder_mm, dtype=float)
+        holder = [grip, grip + np.array([0.0, 0.0, out_of_the_holder_mm(checked.robot.profile)])]
+    alike = checked.robot.profile.pen_tip_mm <= 0
+    drawings = [op for op in checked.ops if isinstance(op, O.DrawOp)] if alike else []
+    way = "the pen's way into and out of its holder"
+    if drawing is not None:
+        points = [drawing_points(drawing)] + ([drawing_points(d) for d in drawings if d is not drawing] + holder
+                                              if alike else [])
+        words = f"the drawing and {way}" if alike and holder else "the drawing"
+    else:
+        points = holder + [drawing_points(d) for d in drawings]
+        words = f"{way} and every drawing" if drawings else way
+    points = [np.atleast_2d(p) for p in points]
+    return (np.concatenate(points) if points else np.zeros((0, 3))), words
 
 
 def pen_taken(ctx: PlanContext, op: O.PickPenOp) -> None:
@@ -76,6 +106,7 @@ def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx, op)
     above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
+    ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
     ctx.straight(holder, pitch, _pen_motion(ctx, PEN_HANDLING_MM_S), "pen into the holder", settle=True,
@@ -106,7 +137,7 @@ def _draw(ctx: PlanContext, op: O.DrawOp):
                     op.motion.ramp_share, True)
     down = None  # where the pen is down, if it is
     total = 0.0
-    ctx.pitch_scope_mm, ctx.pitch_scope_words = drawing_points(op), "the drawing"  # one `pen pitch` for all
+    ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked, op)  # one `pen pitch` for all
     # which strokes continue the one before (the pen stays down): an arc ramps its base-play
     # compensation in and out where it joins another stroke, so the strokes meet exactly
     ends = [(_stroke_start(ctx, st), _stroke_end(st)) for st in op.strokes]
