@@ -560,6 +560,7 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
     points = robot.fk(s.q[rows])[0]
     elbow_up = plan.segments[int(s.segment[rows[-1]])].elbow_up
     steps = np.arange(SELF_ROOM_STEP_DEG, SELF_ROOM_SPAN_DEG + 1e-9, SELF_ROOM_STEP_DEG)
+    now = float(round(now))  # whole degrees, as the help writes them
     candidates = [c for d in steps for c in (now - d, now + d) if -180.0 <= c <= 180.0]
     model = checked.robot.profile.collision
     margin = model.margin_for(checked.scene.collision_margin_mm)
