@@ -41,7 +41,7 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     if op.force_percent is not None:
         ctx.current_force = op.force_percent  # the pen is held with the `grip force` setting
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
-    above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
+    above = holder + np.array([0.0, 0.0, out_of_the_holder_mm(ctx.profile)])
     ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
     ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
@@ -53,14 +53,10 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     ctx.explain(f"pen taken from ({fmt_point(holder)}) at pitch {fmt_deg(math.degrees(pitch))}")
 
 
-def _out_of_the_holder_mm(ctx: PlanContext) -> float:
-    """How far above the holder's grip point the pen is taken out to and brought back from (mm):
-    PEN_CLEARANCE_MM, or for a pen whose tip sticks out further, enough to take the tip out."""
-    return out_of_the_holder_mm(ctx.profile)
-
-
 def out_of_the_holder_mm(profile) -> float:
-    """``_out_of_the_holder_mm`` of a robot profile."""
+    """How far above the holder's grip point the pen is taken out to and brought back from (mm):
+    PEN_CLEARANCE_MM, or for a pen whose tip sticks out further (the robot ``profile``'s
+    ``pen_tip_mm``), enough to take the tip out."""
     return max(PEN_CLEARANCE_MM, profile.pen_tip_mm + PEN_TIP_OUT_MM)
 
 
@@ -105,7 +101,7 @@ def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
     holder = ctx.scene.pen_holder_mm
     pitch = _pen_pitch(ctx, op)
-    above = holder + np.array([0.0, 0.0, _out_of_the_holder_mm(ctx)])
+    above = holder + np.array([0.0, 0.0, out_of_the_holder_mm(ctx.profile)])
     ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
