@@ -142,6 +142,7 @@ class DynamixelBus:
         self._error_reader = None
         self.tx_bytes = 0
         self.asked_again = 0  # reads asked once more after a miss: their first answer may have been stale
+        self.misses = 0  # tries that got no valid answer (each cost a reply timeout, or a damaged packet)
 
     # -- lifecycle --------------------------------------------------------------------------------
     def open(self) -> None:
@@ -224,6 +225,7 @@ class DynamixelBus:
                 self._raise_if_gone(exc, what, ids, register)
                 self._clear_busy()
                 failures, after_a_miss = failures + 1, True
+                self.misses += 1
                 yield exc
                 continue
             if self._succeeded(result):
@@ -234,6 +236,7 @@ class DynamixelBus:
             else:
                 self._clear_busy()
                 failures, after_a_miss = failures + 1, True
+                self.misses += 1
             yield result
 
     @staticmethod

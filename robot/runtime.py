@@ -93,9 +93,15 @@ class RunReport:
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
     reads_asked_again: int = 0  # reads the bus asked once more after a miss (their first answer may have been stale)
     slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
-    stalls: int = 0  # program cycles that came more than MAX_ADVANCE_ROWS periods after the previous one (of `cycles`)
+    stalls: int = 0  # program cycles that came more than MAX_ADVANCE_ROWS periods after the previous one (of `cycles`),
+    # the host's (the bus's waits apart, below)
     longest_stall_s: float = 0.0  # the longest gap between two cycles, s
     longest_stall_at: str = ""  # the program line it happened at
+    # of those, the gaps in which the bus waited for answers that did not come (a reply timeout a
+    # miss, and its retry): the bus's, not the host's (a cable, the power, a servo; or a busy emulator)
+    bus_waits: int = 0
+    longest_bus_wait_s: float = 0.0
+    longest_bus_wait_at: str = ""
 
     @property
     def exit_code(self) -> int:
@@ -141,6 +147,9 @@ class Runtime:
         self.stalls = 0
         self.longest_stall_s = 0.0
         self.longest_stall_row = 0
+        self.bus_waits = 0
+        self.longest_bus_wait_s = 0.0
+        self.longest_bus_wait_row = 0
         self.period = self.profile.control_period_s / self.opt.time_scale  # wall-clock seconds per row
         from .run_control import RunControl
 
@@ -266,6 +275,8 @@ class Runtime:
         report.slip_s, report.stalls = self.slip_s, self.stalls
         report.longest_stall_s = self.longest_stall_s
         report.longest_stall_at = self.t.line_of(self.longest_stall_row) if self.stalls else ""
+        report.bus_waits, report.longest_bus_wait_s = self.bus_waits, self.longest_bus_wait_s
+        report.longest_bus_wait_at = self.t.line_of(self.longest_bus_wait_row) if self.bus_waits else ""
         report.lateness_s = np.array(self._lateness)
         report.cycles = len(self._lateness)
         report.sent_t, report.sent_row = np.array(self._sent_t), np.array(self._sent_row, dtype=np.int32)
@@ -389,6 +400,7 @@ class Runtime:
         current_units = None
         last_seg = None
         last_cycle = None
+        misses = self.bus.misses  # the bus's missed tries at the last cycle: a gap with more waited for the bus
         next_deadline = clock.now()
         while True:
             if self.stop_event.is_set():
@@ -402,9 +414,9 @@ class Runtime:
                 gap = now - last_cycle
                 capped = min(gap / period, MAX_ADVANCE_ROWS)
                 if gap > MAX_ADVANCE_ROWS * period and report is not None:  # the program's own cycles
-                    self._stall(gap, gap - capped * period, int(rows[i]))
+                    self._stall(gap, gap - capped * period, int(rows[i]), waited=self.bus.misses > misses)
                 pos += capped * share
-            last_cycle = now
+            last_cycle, misses = now, self.bus.misses
             if report is not None:
                 self._lateness.append(max(0.0, late))
             if late > period:  # a stall: the schedule restarts from now instead of catching up
@@ -591,12 +603,18 @@ class Runtime:
         step = np.clip(err * np.sign(pace) * FOLLOW_GAIN * moving, -FOLLOW_STEP_TICKS, FOLLOW_STEP_TICKS)
         self._motion_bias = np.clip(self._motion_bias + step, -FOLLOW_MOTION_MAX_TICKS, FOLLOW_MOTION_MAX_TICKS)
 
-    def _stall(self, gap_s: float, slip_s: float, row: int) -> None:
-        """Record a cycle that came ``gap_s`` after the previous one (the host stalled)."""
+    def _stall(self, gap_s: float, slip_s: float, row: int, waited: bool = False) -> None:
+        """Record a cycle that came ``gap_s`` after the previous one: the host stalled, or with
+        ``waited`` the bus waited for answers that did not come (its tries' reply timeouts)."""
         self.slip_s += slip_s
-        if gap_s > self.longest_stall_s:
-            self.longest_stall_s, self.longest_stall_row = gap_s, row
-        self.stalls += 1
+        if waited:
+            if gap_s > self.longest_bus_wait_s:
+                self.longest_bus_wait_s, self.longest_bus_wait_row = gap_s, row
+            self.bus_waits += 1
+        else:
+            if gap_s > self.longest_stall_s:
+                self.longest_stall_s, self.longest_stall_row = gap_s, row
+            self.stalls += 1
         self._stall_reads.append(len(self._read))  # this cycle's read is the first after the stall
 
     def _check_hardware(self) -> None:

@@ -158,3 +158,27 @@ def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_re
         bus.close()
     finally:
         chain.stop()
+
+
+def test_a_wait_for_answers_that_went_missing_is_the_buss_not_a_stall_of_the_host():
+    # a run that waits for lost answers was summed up as "the host stalled", and on a real arm told
+    # to close other programs, where a cable or the power is what to check
+    import argparse
+    import contextlib
+    import io
+
+    from armscript.interpreter.cli.run import _print_summary
+
+    report, chain, timeline = run_on_emulator(SHORT, faults="drop=0.05,seed=9", speed=4)
+    assert report.completed, report.stop_reason
+    assert sum(e.kind == "drop" for e in chain.trace) >= 5
+    assert report.bus_waits >= 1 and report.longest_bus_wait_s > 0 and report.longest_bus_wait_at
+    out = io.StringIO()
+    args = argparse.Namespace(json=False, quiet=False, time_scale=1.0, speed_share=1.0, no_lead=False,
+                              no_feedback=False, no_follow=False, no_load_model=False)
+    with contextlib.redirect_stdout(out):
+        _print_summary(args, timeline, report)
+    assert f"the bus waited for answers that did not come {report.bus_waits} time" in out.getvalue()
+    # without a lost answer no wait is the bus's (a stall of a loaded host stays the host's)
+    clean, _, _ = run_on_emulator(SHORT, speed=4)
+    assert clean.completed and clean.bus_waits == 0

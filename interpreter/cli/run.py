@@ -410,6 +410,10 @@ def run_run(args) -> int:
         report.warnings.append(f"the computer stalled for {report.longest_stall_s * 1000:.0f} ms at "
                                f"{report.longest_stall_at}: the arm paused there and went on later (no jump); "
                                "close other programs, or use a less busy computer for the arm")
+    if chain is None and report.longest_bus_wait_s > STALL_WARNING_S:
+        report.warnings.append(f"servo answers went missing: the run waited {report.longest_bus_wait_s * 1000:.0f} ms "
+                               f"for them at {report.longest_bus_wait_at} (the arm paused there and went on later, no "
+                               "jump); check the cables, the U2D2 and the power supply")
     _print_summary(args, timeline, report)
     ignore_stop_signals()  # the run is over and the arm holds: a late Ctrl-C must not kill the exit
     return report.exit_code
@@ -441,6 +445,8 @@ def _print_summary(args, timeline, report) -> None:
         "missed_reads": report.missed_reads, "reads_asked_again": report.reads_asked_again,
         "slip_s": round(report.slip_s, 3), "stalls": report.stalls,
         "longest_stall_ms": round(report.longest_stall_s * 1000, 1), "longest_stall_at": report.longest_stall_at or None,
+        "bus_waits": report.bus_waits, "longest_bus_wait_ms": round(report.longest_bus_wait_s * 1000, 1),
+        "longest_bus_wait_at": report.longest_bus_wait_at or None,
         "warnings": list(report.warnings),
     }
     if args.json:
@@ -482,16 +488,24 @@ def _print_summary(args, timeline, report) -> None:
                   f"{counted(worst, 'tick')} ({summary['settle_worst_mm']:.2f} mm at the tool) at "
                   f"{worst_settle.line}\n")
     if report.slip_s >= 0.01:
-        out.write(f"the host stalled {counted(report.stalls, 'time')} (longest "
-                  f"{summary['longest_stall_ms']:.0f} ms at {report.longest_stall_at}); the program ran "
-                  f"{report.slip_s:.2f} s later than planned, at its planned speed\n")
+        held = []  # what held the run up: the host, the bus's wait for answers that did not come, or both
+        if report.stalls:
+            held.append(f"the host stalled {counted(report.stalls, 'time')} (longest {summary['longest_stall_ms']:.0f} "
+                        f"ms at {report.longest_stall_at})")
+        if report.bus_waits:
+            held.append(f"the bus waited for answers that did not come {counted(report.bus_waits, 'time')} (longest "
+                        f"{summary['longest_bus_wait_ms']:.0f} ms at {report.longest_bus_wait_at})")
+        out.write(f"{'; '.join(held) or 'the host was late'}; the program ran {report.slip_s:.2f} s later than "
+                  "planned, at its planned speed\n")
     at = f" at {report.max_deviation_at}" if report.max_deviation_at else ""
-    stalled = (f" ({report.deviation_after_stalls_mm:.1f} mm just after the host stalled)"
+    held_up = "the host stalled" if not report.bus_waits else \
+        "the bus waited" if not report.stalls else "the host stalled or the bus waited"
+    stalled = (f" ({report.deviation_after_stalls_mm:.1f} mm just after {held_up})"
                if report.deviation_after_stalls_mm > report.max_deviation_mm else "")
     if not report.deviation_reads and report.read_deviation_mm.size:  # every read after a stall: not "0.00 mm"
         slower = "; a slower --emulator-speed leaves the host time" if getattr(args, "time_scale", 1.0) > 1 else ""
         out.write("largest tool deviation from the plan at its moment: not measured, every read came just after "
-                  f"the host stalled ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")
+                  f"{held_up} ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")
     else:
         out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}\n")
     for w in report.warnings:
