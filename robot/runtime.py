@@ -97,7 +97,7 @@ class RunReport:
     # the host's (the bus's waits apart, below)
     longest_stall_s: float = 0.0  # the longest gap between two cycles, s
     longest_stall_at: str = ""  # the program line it happened at
-    # of those, the gaps in which the bus waited for answers that did not come (a reply timeout a
+    # of those, the gaps in which the bus waited for answers that did not come in time (a reply timeout a
     # miss, and its retry): the bus's, not the host's (a cable, the power, a servo; or a busy emulator)
     bus_waits: int = 0
     longest_bus_wait_s: float = 0.0
@@ -605,7 +605,7 @@ class Runtime:
 
     def _stall(self, gap_s: float, slip_s: float, row: int, waited: bool = False) -> None:
         """Record a cycle that came ``gap_s`` after the previous one: the host stalled, or with
-        ``waited`` the bus waited for answers that did not come (its tries' reply timeouts)."""
+        ``waited`` the bus waited for answers that did not come in time (its tries' reply timeouts)."""
         self.slip_s += slip_s
         if waited:
             if gap_s > self.longest_bus_wait_s:

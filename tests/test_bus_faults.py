@@ -178,7 +178,7 @@ def test_a_wait_for_answers_that_went_missing_is_the_buss_not_a_stall_of_the_hos
                               no_feedback=False, no_follow=False, no_load_model=False)
     with contextlib.redirect_stdout(out):
         _print_summary(args, timeline, report)
-    assert f"the bus waited for answers that did not come {report.bus_waits} time" in out.getvalue()
+    assert f"the bus waited for answers that did not come in time {report.bus_waits} time" in out.getvalue()
     # without a lost answer no wait is the bus's (a stall of a loaded host stays the host's)
     clean, _, _ = run_on_emulator(SHORT, speed=4)
     assert clean.completed and clean.bus_waits == 0

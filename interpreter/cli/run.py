@@ -488,12 +488,12 @@ def _print_summary(args, timeline, report) -> None:
                   f"{counted(worst, 'tick')} ({summary['settle_worst_mm']:.2f} mm at the tool) at "
                   f"{worst_settle.line}\n")
     if report.slip_s >= 0.01:
-        held = []  # what held the run up: the host, the bus's wait for answers that did not come, or both
+        held = []  # what held the run up: the host, the bus's wait for answers that did not come in time, or both
         if report.stalls:
             held.append(f"the host stalled {counted(report.stalls, 'time')} (longest {summary['longest_stall_ms']:.0f} "
                         f"ms at {report.longest_stall_at})")
         if report.bus_waits:
-            held.append(f"the bus waited for answers that did not come {counted(report.bus_waits, 'time')} (longest "
+            held.append(f"the bus waited for answers that did not come in time {counted(report.bus_waits, 'time')} (longest "
                         f"{summary['longest_bus_wait_ms']:.0f} ms at {report.longest_bus_wait_at})")
         out.write(f"{'; '.join(held) or 'the host was late'}; the program ran {report.slip_s:.2f} s later than "
                   "planned, at its planned speed\n")
