@@ -709,6 +709,9 @@ def test_an_object_where_the_arm_starts_is_told_to_move_not_a_higher_clearance()
     # the pen taken from a holder beside the base at a pen pitch that folds it as far
     'robot "openmanipulator-x"\npen holder at (0, -45, 45)\npaper at z 0 mm\n'
     'pick pen\ndraw on paper {\n  line (180, -20) -> (220, -20)\n}\nreturn pen\n',
+    # the same with a `pitch` setting of its own: the pen's commands are the pen pitch's, not that
+    'robot "openmanipulator-x"\npen holder at (0, -45, 45)\npaper at z 0 mm\nsettings { pitch -30 deg }\n'
+    'pick pen\ndraw on paper {\n  line (180, -20) -> (220, -20)\n}\nreturn pen\n',
 ])
 def test_a_command_that_hits_itself_is_told_a_pitch_that_keeps_it_clear_and_it_does(src):
     from armscript.interpreter.language.checker import check

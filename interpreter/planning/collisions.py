@@ -542,8 +542,11 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
     rows = np.flatnonzero(np.isin(s.segment, mine) & np.all(np.isfinite(s.q), axis=1))
     if rows.size == 0:
         return None
-    # the pitch it has: the pen's setting, or the one the command ends at
-    now = math.degrees(op.motion.pitch_rad) if isinstance(op, _PEN_PITCH_OPS) and op.motion.pitch_rad is not None \
+    # the pitch it has: the pen's (the drawing's, as `pick pen` and `return pen` take it), or the one
+    # the command ends at
+    draw = next((o for o in checked.ops if isinstance(o, O.DrawOp)), None)
+    pen = draw.motion.pitch_rad if draw is not None else getattr(op, "pen_pitch_rad", None)
+    now = math.degrees(pen) if isinstance(op, _PEN_PITCH_OPS) and pen is not None \
         else float(checked.robot.fk(s.q[rows[-1]:rows[-1] + 1])[1][0])  # (its pitch in degrees)
     # the points the command reaches (the pen's tip on a drawing's rows: its points are the tip's):
     # along its straight paths, and where its joint moves end (the way there is the joints')
