@@ -110,8 +110,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0402": ("no grasp sequence for a cube", "Picking, flipping or placing a cube needs grasp pitches reachable at "
               "each end; the note lists the pitches reachable at each spot."),
     "E0403": ("joint limit", "A sample outside a joint's limits (the profile's, within the servo's tick range)."),
-    "E0404": ("the arm would hit the table", "The tool below z = 0, or the elbow or wrist below the profile's "
-              "table clearance. A target in the table is told to be raised (a `down`, how far it can go); a path "
+    "E0404": ("the arm would hit the table", "The tool below z = 0 (or the held pen's tip, with the profile's "
+              "`pen_tip_mm`), or the elbow or wrist below the profile's table clearance. A target in the table is told to be raised (a `down`, how far it can go); a path "
               "that dips below it between its ends, another way."),
     "E0405": ("too fast for a joint", "A joint would turn faster than the servo's no-load speed; the help gives a "
               "duration that fits."),
