@@ -92,7 +92,7 @@ class RunReport:
     warnings: list = field(default_factory=list)
     missed_reads: int = 0  # state reads that failed after the bus's retries and were tried again
     reads_asked_again: int = 0  # reads the bus asked once more after a miss (their first answer may have been stale)
-    slip_s: float = 0.0  # how much later than planned the program ran because the host stalled
+    slip_s: float = 0.0  # how much later than planned the program ran because the host stalled or the bus waited
     stalls: int = 0  # program cycles that came more than MAX_ADVANCE_ROWS periods after the previous one (of `cycles`),
     # the host's (the bus's waits apart, below)
     longest_stall_s: float = 0.0  # the longest gap between two cycles, s

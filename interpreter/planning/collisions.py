@@ -30,6 +30,7 @@ from armscript.robot import collision as col
 from ..language import ops as O
 from ..language.diagnostics import Diagnostic, error
 from ..language.source import span_key
+from .sampler import beyond_tool_mm
 
 if TYPE_CHECKING:  # the planner uses this module's probes, so no import of it at run time
     from .planner import Plan
@@ -207,11 +208,9 @@ def find_hits(robot, objects: list[SceneObject], worlds: list, world_of: np.ndar
     with_pen = pen > 0
     pen_col = -1
     if with_pen.any():
-        tool = frames[:, 4, :3, 3]
-        pen_radius = min(PEN_WIDTH_MM / 2, float(pen[with_pen].min()))
-        a = np.concatenate([a, tool[:, None, :]], axis=1)
-        b = np.concatenate([b, (tool + np.maximum(pen - pen_radius, 0.0)[:, None] * frames[:, 4, :3, 0])[:, None, :]],
-                           axis=1)
+        pen_a, pen_b, pen_radius = pen_capsule(frames, pen, float(pen[with_pen].min()))
+        a = np.concatenate([a, pen_a[:, None, :]], axis=1)
+        b = np.concatenate([b, pen_b[:, None, :]], axis=1)
         radius = np.concatenate([radius, [pen_radius]])
         names = names + [PEN]
         pen_col = a.shape[1] - 1
@@ -302,6 +301,16 @@ BROAD_GROUP = 16  # samples per box of the first broad-phase level
 SWEEP_STEP_MM = 8.0  # the exact check runs where a pass over samples this far apart finds something near
 
 
+def pen_capsule(frames, pen_mm, shortest_mm: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """The held pen's part beyond the tool point as a capsule, at ``robot.frames`` (N, 5, 4, 4):
+    its axis's ends (N, 3) mm, from the tool point along the tool's x axis, and its radius (mm),
+    half the pen's width, less for a pen that sticks out less than that (``shortest_mm``, else the
+    least of ``pen_mm``), so that its rounded end lies on the tip."""
+    pen = np.broadcast_to(np.asarray(pen_mm, dtype=float), frames.shape[:1])
+    radius = min(PEN_WIDTH_MM / 2, float(pen.min()) if shortest_mm is None else shortest_mm)
+    return frames[:, 4, :3, 3], beyond_tool_mm(frames, np.maximum(pen - radius, 0.0)), radius
+
+
 def _joint_radii_mm(robot) -> np.ndarray:
     """Per joint (4,), a bound on how far any point of a capsule's axis is from that joint's axis
     (mm): turning the joint by dq moves no such point further than this times dq. The 50 mm
@@ -375,11 +384,11 @@ def describe(hit: Hit, margin_mm: float) -> str:
     return f"the {hit.part} {how}"
 
 
-def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> list[Diagnostic]:
+def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
     """One diagnostic per command whose samples bring a part of the arm (or the cube it carries)
-    within the margin of an object (E0408) or of another part (E0409), at the closest sample.
-    ``try_room``: a neighbour in the way at a cube's own level is moved away in trials, to say how
-    far (``_spot_room``)."""
+    within the margin of an object (E0408) or of another part (E0409), at the closest sample. Some
+    helps are found by planning the program up to the command with a change (``_spot_room``,
+    ``_lift_room``, ``_self_room_help``): their trials sweep the samples themselves."""
     swept = _sweep_program(checked, plan, s)
     if swept is None:
         return []
@@ -416,14 +425,13 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
             if lift is not None:  # the lift (at least) that the closest sample falls short by, then tried
                 needed = _tried(checked, ("lift", op_index), lambda: _lift_room(
-                    checked, plan, op_index, lift + margin - hit.distance_mm)) if try_room else None
+                    checked, plan, op_index, lift + margin - hit.distance_mm))
                 higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
             op = checked.ops[seg.op_index]
             at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
                            and hit.words.startswith("the stack at "))
             room = _tried(checked, ("spot", op_index, hit.words), lambda: _spot_room(
-                checked, op_index, hit.words.removeprefix("the stack at "), tool)) \
-                if at_the_cube and try_room else None
+                checked, plan, op_index, hit.words.removeprefix("the stack at "), tool)) if at_the_cube else None
             at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
             help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
             help_ = help_ or _room_help(
@@ -432,8 +440,7 @@ def check_collisions(checked, plan: Plan, s: Samples, try_room: bool = True) -> 
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=help_, notes=tuple(notes)))
         else:
-            pitch = _tried(checked, ("pitch", op_index), lambda: _self_room_help(checked, plan, s, op_index)) \
-                if try_room else None
+            pitch = _tried(checked, ("pitch", op_index), lambda: _self_room_help(checked, plan, s, op_index))
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
                              help=pitch or "choose a pose that folds the arm less: another pitch or `elbow`, or a "
                                            "target further from the base", notes=tuple(notes)))
@@ -462,17 +469,14 @@ def _tried(checked, key: tuple, find):
     return memo[key]
 
 
-def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
+def _spot_room(checked, plan: Plan, op_index: int, neighbour: str, tool_mm) -> str | None:
     """"at least 10 mm further from `A` (to (200, 46))": how far the spot ``neighbour`` must move
     away from the command's spot the tool is at (``tool_mm``) for ``checked.ops[op_index]`` to
-    keep clear of its stack, found by planning the program up to that command with the spot
-    moved by SPOT_ROOM_STEPS_MM (the furthest, then halving between: four plans at most; a scene
-    that cannot exist does not clear); None when the furthest does not clear, or the neighbour is
-    not a spot."""
+    keep clear of the scene (``_clears_in_trial``), found by planning the program up to that
+    command with the spot moved by SPOT_ROOM_STEPS_MM (the furthest, then halving between: four
+    plans at most; a scene that cannot exist does not clear); None when the furthest does not
+    clear, or the neighbour is not a spot."""
     import dataclasses
-
-    from .planner import plan as make_plan
-    from .sampler import sample
 
     spots = checked.scene.spots
     op = checked.ops[op_index]
@@ -485,7 +489,6 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
     if float(np.linalg.norm(away)) < 1e-6:
         return None
     away /= np.linalg.norm(away)
-    where = span_key(op.span)
 
     def moved_by(step: float) -> np.ndarray:  # in whole mm, as the help writes it: the point tried is the one told
         moved = start.copy()
@@ -497,11 +500,8 @@ def _spot_room(checked, op_index: int, neighbour: str, tool_mm) -> str | None:
         scene = dataclasses.replace(checked.scene, spots={**spots, neighbour: dataclasses.replace(
             spots[neighbour], position_mm=moved)})
         trial = dataclasses.replace(checked, scene=scene, ops=checked.ops[:op_index + 1])
-        if any(d.is_error for d in declaration_diagnostics(trial)):
-            return False
-        p = make_plan(trial)
-        hits = [d for d in check_collisions(trial, p, sample(p, checked.robot), try_room=False) if d.code == "E0408"]
-        return not any(d.is_error and span_key(d.span) == where for d in list(p.diagnostics) + hits)
+        return not any(d.is_error for d in declaration_diagnostics(trial)) and \
+            _clears_in_trial(trial, plan, op_index, whole=False)
 
     # the furthest first (none further is tried), then halving between: the nearest that clears
     steps = list(SPOT_ROOM_STEPS_MM)
@@ -542,11 +542,10 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
     rows = np.flatnonzero(np.isin(s.segment, mine) & np.all(np.isfinite(s.q), axis=1))
     if rows.size == 0:
         return None
-    # the pitch it has: the pen's (the drawing's, as `pick pen` and `return pen` take it), or the one
-    # the command ends at
-    draw = next((o for o in checked.ops if isinstance(o, O.DrawOp)), None)
-    pen = draw.motion.pitch_rad if draw is not None else getattr(op, "pen_pitch_rad", None)
-    now = math.degrees(pen) if isinstance(op, _PEN_PITCH_OPS) and pen is not None \
+    from .planner.pen import pen_pitch_rad
+
+    # the pitch it has: the pen's, or the one the command ends at
+    now = math.degrees(pen_pitch_rad(checked.ops, op)) if isinstance(op, _PEN_PITCH_OPS) \
         else float(checked.robot.fk(s.q[rows[-1]:rows[-1] + 1])[1][0])  # (its pitch in degrees)
     # the points the command reaches (the pen's tip on a drawing's rows: its points are the tip's):
     # along its straight paths, and where its joint moves end (the way there is the joints')
@@ -692,13 +691,18 @@ def _start_room_help(checked, hit: Hit) -> str:
 BASE_LINK = "base"  # the collision model's link that turns on the base's axis and does not move off it
 
 
+def base_link(robot):
+    """The profile's collision capsule of the robot's base (``BASE_LINK``), or None without one."""
+    model = robot.profile.collision
+    return next((link for link in model.links if link.name == BASE_LINK), None) if model else None
+
+
 def _base_room_help(checked, hit: Hit, margin_mm: float) -> str | None:
     """Where to put what the robot's base comes too near: the base turns about its axis and stays
     where it is, so no pose, pitch or `clearance` takes it further away; None for another part.
     The distance is the base's radius, the object's own reach towards it and the margin: a cube's
     half (cubes face the base), the holder's radius, the plate's (and its knob's, wherever it is)."""
-    model = checked.robot.profile.collision
-    base = next((link for link in model.links if link.name == BASE_LINK), None) if model else None
+    base = base_link(checked.robot)
     if base is None or hit.part != PART_WORDS.get(BASE_LINK, BASE_LINK):
         return None
     scene = checked.scene
@@ -824,8 +828,7 @@ def _paper_diagnostics(checked) -> list[Diagnostic]:
 
 def _plate_diagnostics(checked) -> list[Diagnostic]:
     plate = checked.scene.plate
-    model = checked.robot.profile.collision
-    base = next((link for link in model.links if link.name == "base"), None) if model else None
+    base = base_link(checked.robot)
     if plate is None or base is None:
         return []
     off = float(np.hypot(plate.center_mm[0], plate.center_mm[1]))
@@ -845,8 +848,7 @@ def _holder_diagnostics(checked) -> list[Diagnostic]:
     holder = next(o for o in scene_objects(scene, {}, []) if o.key == ("holder",)).shape
     hx, hy = holder.center_xy_mm
     out = []
-    model = checked.robot.profile.collision
-    base = next((link for link in model.links if link.name == "base"), None) if model else None
+    base = base_link(checked.robot)
     off = math.hypot(hx, hy)
     if base is not None and off < base.radius_mm + holder.radius_mm:
         out.append(error("E0313", "the pen holder is on the robot's base", scene.pen_holder_span,
@@ -883,8 +885,7 @@ def _spot_diagnostics(checked) -> list[Diagnostic]:
     scene = checked.scene
     out = []
     size = scene.cube_size_mm
-    model = checked.robot.profile.collision
-    base = next((link for link in model.links if link.name == "base"), None) if model else None
+    base = base_link(checked.robot)
     spots = list(scene.spots.values())
     paper = paper_object(checked)  # (every drawing's points: once, not per spot)
     for i, spot in enumerate(spots):

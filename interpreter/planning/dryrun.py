@@ -27,7 +27,7 @@ from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
 from .planner.pen import pen_scope
 from .reach_help import blended_pitch_help, motion_pitch_help
-from .sampler import Samples, sample
+from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
 JUMP_TARGET_MM = 5.0  # ...where the Cartesian target moves less than this in that period
@@ -298,11 +298,10 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
     # 3. the table: the tool, the held pen's tip and every frame above them
     z = np.full((len(s), 6), np.nan)  # base, shoulder, elbow, wrist, tool, the pen's tip (NaN: no pen beyond it)
     z[valid, :5] = kin.frame_heights(robot.geometry, s.q[valid], prof.joints[0].origin_mm[2])
-    pen = np.array([g.pen_mm for g in p.segments] + [0.0])[s.segment]
+    pen = sample_pens_mm(p, s)
     held = np.flatnonzero(valid & (pen > 0))
     if held.size:
-        frames = robot.frames(s.q[held])
-        z[held, 5] = frames[:, 4, 2, 3] + pen[held] * frames[:, 4, 2, 0]
+        z[held, 5] = beyond_tool_mm(robot.frames(s.q[held]), pen[held])[:, 2]
     clearance = prof.limits.table_clearance_mm
     low_frames = (z[:, 2:4] < clearance - 1e-6).any(axis=1)
     low_tool = z[:, 4] < -TOOL_BELOW_TABLE_TOLERANCE_MM

@@ -119,11 +119,28 @@ def tool_tips_mm(robot, plan, samples: Samples) -> np.ndarray:
     tips = sample_tips_mm(plan, samples)
     if not tips.any():
         return robot.fk(q)[0]
-    frames = robot.frames(q)
-    return frames[:, 4, :3, 3] + tips[:, None] * frames[:, 4, :3, 0]
+    return beyond_tool_mm(robot.frames(q), tips)
+
+
+def beyond_tool_mm(frames, length_mm) -> np.ndarray:
+    """(N, 3) mm: the points ``length_mm`` (scalar or (N,)) beyond the tool point along the tool's
+    x axis, of ``robot.frames`` (N, 5, 4, 4): where a held pen's tip is."""
+    tool = frames[:, 4, :3, 3]
+    return tool + np.broadcast_to(np.asarray(length_mm, dtype=float), tool.shape[:1])[:, None] * frames[:, 4, :3, 0]
 
 
 def sample_tips_mm(plan, samples: Samples) -> np.ndarray:
     """(N,) mm: how far the pen's tip is beyond the tool point at each sample (its segment's
     ``tip_mm``: a drawing's with a pen that sticks out, else 0)."""
-    return np.array([g.tip_mm for g in plan.segments] + [0.0])[samples.segment]  # segment -1 (the start): 0
+    return _per_sample(plan, samples, "tip_mm")
+
+
+def sample_pens_mm(plan, samples: Samples) -> np.ndarray:
+    """(N,) mm: how far the held pen sticks out beyond the tool point at each sample (its segment's
+    ``pen_mm``: from `pick pen` to `return pen`, with a pen that sticks out, else 0)."""
+    return _per_sample(plan, samples, "pen_mm")
+
+
+def _per_sample(plan, samples: Samples, field: str) -> np.ndarray:
+    """(N,) float: each sample's segment's ``field`` (0 for the start, segment -1)."""
+    return np.array([getattr(g, field) for g in plan.segments] + [0.0])[samples.segment]

@@ -64,7 +64,7 @@ def draw_cylinder(ax, cyl: col.Cylinder, color: str = OBJECT_COLOR, lw: float = 
 def draw_arm(ax, robot, q_rad: np.ndarray, gripper_mm: float, pen_mm: float = 0.0) -> None:
     """The profile's capsules with the arm at joints ``q_rad`` (4,) and the gripper open ``gripper_mm``,
     and the held pen's part ``pen_mm`` beyond the tool point (0: none), as the collision check has it."""
-    from ..planning.collisions import PEN_WIDTH_MM
+    from ..planning.collisions import pen_capsule
 
     model = robot.profile.collision
     if model is None:
@@ -74,8 +74,8 @@ def draw_arm(ax, robot, q_rad: np.ndarray, gripper_mm: float, pen_mm: float = 0.
     for j in range(len(model.links)):
         draw_capsule(ax, a[0, j], b[0, j], float(radius[j]))
     if pen_mm > 0:
-        tool = frames[0, 4, :3, 3]
-        draw_capsule(ax, tool, tool + pen_mm * frames[0, 4, :3, 0], PEN_WIDTH_MM / 2)
+        ends_a, ends_b, pen_radius = pen_capsule(frames, pen_mm)
+        draw_capsule(ax, ends_a[0], ends_b[0], pen_radius)
 
 
 def draw_objects(ax, objects) -> None:

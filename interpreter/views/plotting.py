@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..planning.sampler import tool_tips_mm
+from ..planning.sampler import sample_pens_mm, tool_tips_mm
 
 
 PEN_COLOR = "#1f3fbf"
@@ -91,7 +91,7 @@ def plot_program(checked, dry, title: str, log=None, size=(15, 5.2), dpi=100, ge
         from . import geometry as geo
 
         geo.draw_objects(ax3, program_objects(checked, dry.plan))
-        pen = np.array([seg.pen_mm for seg in dry.plan.segments] + [0.0])[s.segment]
+        pen = sample_pens_mm(dry.plan, s)
         for row in key_rows(dry):
             geo.draw_arm(ax3, robot, q[row], float(s.gripper_mm[row]), float(pen[row]))
     if hit.any():

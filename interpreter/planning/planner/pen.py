@@ -35,13 +35,12 @@ PEN_BLEND_MM = 2.0  # a pen stroke's corners are rounded from this far away unle
 
 def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
-    holder = ctx.scene.pen_holder_mm
-    pitch = _pen_pitch(ctx, op)
+    holder, above = holder_way_mm(ctx.checked)
+    pitch = pen_pitch_rad(ctx.checked.ops, op)
     g = ctx.profile.gripper
     if op.force_percent is not None:
         ctx.current_force = op.force_percent  # the pen is held with the `grip force` setting
     ctx.grip(g.opening_mm[1], ctx.force(), "open for the pen")
-    above = holder + np.array([0.0, 0.0, out_of_the_holder_mm(ctx.profile)])
     ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the pen")
     ctx.touching = frozenset({("holder",)})  # from here the fingers go round the pen in it
@@ -53,11 +52,15 @@ def pick_pen(ctx: PlanContext, op: O.PickPenOp):
     ctx.explain(f"pen taken from ({fmt_point(holder)}) at pitch {fmt_deg(math.degrees(pitch))}")
 
 
-def out_of_the_holder_mm(profile) -> float:
-    """How far above the holder's grip point the pen is taken out to and brought back from (mm):
-    PEN_CLEARANCE_MM, or for a pen whose tip sticks out further (the robot ``profile``'s
-    ``pen_tip_mm``), enough to take the tip out."""
-    return max(PEN_CLEARANCE_MM, profile.pen_tip_mm + PEN_TIP_OUT_MM)
+def holder_way_mm(checked) -> list[np.ndarray]:
+    """[the pen's grip point in its holder, the point above it the pen is taken out to and brought
+    back from] (mm), or [] without a holder: PEN_CLEARANCE_MM above, or for a pen whose tip sticks
+    out further (the profile's ``pen_tip_mm``), enough to take the tip out."""
+    if checked.scene.pen_holder_mm is None:
+        return []
+    grip = np.asarray(checked.scene.pen_holder_mm, dtype=float)
+    out = max(PEN_CLEARANCE_MM, checked.robot.profile.pen_tip_mm + PEN_TIP_OUT_MM)
+    return [grip, grip + np.array([0.0, 0.0, out])]
 
 
 def pen_scope(checked, drawing: O.DrawOp | None = None) -> tuple[np.ndarray, str]:
@@ -65,11 +68,7 @@ def pen_scope(checked, drawing: O.DrawOp | None = None) -> tuple[np.ndarray, str
     (``drawing``; its tip's points) or the pen's way into and out of its holder (a tool point's),
     and, where the pen's tip is the tool point (the two are solved alike), the other too: every
     drawing of the program and the holder. So the pitch a help names for one cures the others."""
-    scene = checked.scene
-    holder = []
-    if scene.pen_holder_mm is not None:
-        grip = np.asarray(scene.pen_holder_mm, dtype=float)
-        holder = [grip, grip + np.array([0.0, 0.0, out_of_the_holder_mm(checked.robot.profile)])]
+    holder = holder_way_mm(checked)
     alike = checked.robot.profile.pen_tip_mm <= 0
     drawings = [op for op in checked.ops if isinstance(op, O.DrawOp)] if alike else []
     way = "the pen's way into and out of its holder"
@@ -99,9 +98,8 @@ def pen_returned(ctx: PlanContext, op: O.ReturnPenOp) -> None:
 
 def return_pen(ctx: PlanContext, op: O.ReturnPenOp):
     ctx.touching = frozenset()  # on the way to it the holder is an obstacle like any other
-    holder = ctx.scene.pen_holder_mm
-    pitch = _pen_pitch(ctx, op)
-    above = holder + np.array([0.0, 0.0, out_of_the_holder_mm(ctx.profile)])
+    holder, above = holder_way_mm(ctx.checked)
+    pitch = pen_pitch_rad(ctx.checked.ops, op)
     ctx.pitch_scope_mm, ctx.pitch_scope_words = pen_scope(ctx.checked)  # one `pen pitch` for all
     clear_joint_move(ctx, ctx.solve(above, pitch, True, "above the pen holder"), op.motion, "above the holder")
     ctx.touching = frozenset({("holder",)})  # from here the pen goes into it
@@ -293,10 +291,13 @@ def _pen_motion(ctx: PlanContext, speed: float) -> O.Motion:
     return O.Motion(None, False, True, None, speed, None, "quintic", 0.25, True)
 
 
-def _pen_pitch(ctx: PlanContext, op) -> float:
-    """The pitch (rad) the pen is taken and returned at: the drawing's (one for all), else the
-    `pen pitch` setting where ``op`` is."""
-    draw = next((o for o in ctx.checked.ops if isinstance(o, O.DrawOp)), None)
+def pen_pitch_rad(ops, op) -> float:
+    """The pitch (rad) the pen's command ``op`` of ``ops`` holds the pen at: a drawing its own; the
+    taking and returning the first drawing's (one for all), else the `pen pitch` setting where
+    ``op`` is."""
+    if isinstance(op, O.DrawOp):
+        return op.motion.pitch_rad
+    draw = next((o for o in ops if isinstance(o, O.DrawOp)), None)
     if draw is not None:
         return draw.motion.pitch_rad
     return op.pen_pitch_rad if op.pen_pitch_rad is not None else HORIZONTAL
