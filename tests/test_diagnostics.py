@@ -25,6 +25,24 @@ def test_full_rendering_is_rustc_style():
         "  = help: declare it: `spot Q at (x, y)`")
 
 
+def test_notes_and_help_line_up_with_the_gutter_of_a_long_file():
+    """Past line 9 the gutter widens; `=` stays under `|`, as rustc draws it."""
+    text = 'robot "openmanipulator-x"\n' + "home\n" * 10 + "up 20\n"
+    src = SourceFile("long.arm", text)
+    at = text.index("up 20")
+    d = error("E0401", "the `up` target is out of reach", src.span(at, at + 5), "beyond reach",
+              notes=("the target is (200, 40, 150) mm",), help="set a `pitch`")
+    assert render_full(d, {"long.arm": src}).splitlines() == [
+        "error[E0401]: the `up` target is out of reach",
+        "  --> long.arm:12:1",
+        "   |",
+        "12 | up 20",
+        "   | ^^^^^ beyond reach",
+        "   |",
+        "   = note: the target is (200, 40, 150) mm",
+        "   = help: set a `pitch`"]
+
+
 def test_tabs_and_multi_line_spans_keep_the_caret_under_the_text():
     start = SRC.text.index("5 deg")
     d = warning("W0001", "odd", SRC.span(start, start + 5), "here")

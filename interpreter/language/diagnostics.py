@@ -73,6 +73,7 @@ def render_full(d: Diagnostic, sources: dict[str, SourceFile]) -> str:
     head = f"{d.severity.value}[{d.code}]: {d.message}"
     out = [head]
     src = sources.get(d.span.file) if d.span else None
+    pad = " "  # the gutter: as wide as the largest line number shown, so `|` and `=` line up
     if d.span is None:
         pass
     elif src is None:
@@ -99,9 +100,9 @@ def render_full(d: Diagnostic, sources: dict[str, SourceFile]) -> str:
             out.append(f"{pad} | {caret}" + (f" {label}" if label else ""))
         out.append(f"{pad} |")
     for note in d.notes:
-        out.append(f"  = note: {note}")
+        out.append(f"{pad} = note: {note}")
     if d.help:
-        out.append(f"  = help: {d.help}")
+        out.append(f"{pad} = help: {d.help}")
     return "\n".join(out)
 
 
