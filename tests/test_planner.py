@@ -182,6 +182,19 @@ def test_pitch_auto_takes_the_reachable_pitch_nearest_the_preferred_one():
     assert -90 < pitch[0] < -10  # -90 is the preference, beyond reach at 330 mm
 
 
+@pytest.mark.parametrize("command", ["move to (200, 40, 130) pitch auto",
+                                     "move to (200, 40, 130)\nmove by (0, 0, 10) pitch auto",
+                                     "line (200, 40, 130) -> (220, 40, 130) pitch auto",
+                                     "arc center (200, 0, 130) radius 20 from 0 deg to 90 deg pitch auto"])
+def test_pitch_auto_on_a_command_prefers_the_pitch_setting(command):
+    """`pitch auto` on a command takes the reachable pitch nearest the `pitch` setting (docs/planning.md),
+    not −90°: at −60° every point here is reachable, and −90° is not the nearest reachable to it."""
+    prog, d = planned("settings { pitch -60 deg }\n" + command + "\n")
+    assert d.ok, d.diagnostics
+    _, pitch = prog.robot.fk(d.samples.q[-1:])
+    assert pitch[0] == pytest.approx(-60, abs=0.01)
+
+
 def test_arc_points_with_base_play_compensation_move_away_from_the_centre_line():
     prog, d = planned("pen holder at (60, -160, 45)\npaper at z 15 mm\npick pen\ndraw on paper {\n"
                       "  arc center (200, 0) radius 30 from 0 deg to 360 deg\n}\nreturn pen\n")

@@ -35,6 +35,16 @@ class Motion:
     #: with its own `at`: the (speed_mm_s, joint_speed_rad_s) the settings give it without one (what
     #: `in T` written instead of the `at` plans with); None without `at`
     unset_speeds: tuple | None = None
+    #: with `pitch auto` on the command: the `pitch` setting (rad) it takes the reachable pitch
+    #: nearest to; None where that is `auto` too (then −90°, pointing down)
+    auto_near_rad: float | None = None
+
+    def preferred_pitch_rad(self, default: float) -> float:
+        """The pitch (rad) a solve prefers: the one asked for, else (`pitch auto`) the setting's,
+        else ``default``."""
+        if self.pitch_rad is not None:
+            return self.pitch_rad
+        return default if self.auto_near_rad is None else self.auto_near_rad
 
 
 @dataclass(frozen=True)

@@ -641,8 +641,9 @@ class Checker:
         if speed is None and duration is None and joint_speed is None:
             speed, joint_speed = unset
         keep = keep_pitch_default and "pitch" not in seen
+        near = pitch_setting if auto and pitch_setting != "auto" else None
         return O.Motion(pitch, auto, elbow_up, duration, speed, joint_speed, profile, st["ramp"] / 100.0, straight,
-                        keep, command_s, blend, unset_speeds=unset if "at" in seen else None)
+                        keep, command_s, blend, unset_speeds=unset if "at" in seen else None, auto_near_rad=near)
 
     def pitch(self, e) -> float:
         """A gripper pitch (rad), -180° to 180°: an orientation, so a larger angle is an error that

@@ -34,7 +34,7 @@ def _target_words(what: str) -> str:
 
 def _move_to(ctx: PlanContext, target, motion: O.Motion, what: str, settle: bool = True) -> None:
     pitch = ctx.target_pitch(motion)
-    preferred = motion.pitch_rad if motion.pitch_rad is not None else VERTICAL
+    preferred = motion.preferred_pitch_rad(VERTICAL)
     if motion.straight:
         if pitch is None:
             _, pitch0 = ctx.tool()

@@ -182,7 +182,7 @@ def line(ctx: PlanContext, op: O.LineOp):
     ctx.pitch_scope_mm, ctx.pitch_scope_words = stroke_points(op), "the line"
     pitch = ctx.target_pitch(op.motion)
     start = op.points_mm[0]
-    preferred = op.motion.pitch_rad if op.motion.pitch_rad is not None else VERTICAL
+    preferred = op.motion.preferred_pitch_rad(VERTICAL)
     vertex_pitches, how = None, ""
     if pitch is None:  # `pitch auto`: one pitch that reaches the whole line, else one per corner
         pitch, common = auto_pitch(ctx, ctx.pitch_scope_mm, preferred, op.motion.elbow_up)
@@ -203,7 +203,7 @@ def line(ctx: PlanContext, op: O.LineOp):
 
 def arc(ctx: PlanContext, op: O.ArcOp):
     ctx.pitch_scope_mm, ctx.pitch_scope_words = stroke_points(op), "the arc"
-    preferred = op.motion.pitch_rad if op.motion.pitch_rad is not None else VERTICAL
+    preferred = op.motion.preferred_pitch_rad(VERTICAL)
     pitch, how = ctx.target_pitch(op.motion), ""
     if pitch is None:  # `pitch auto`: the pitch nearest the setting that reaches every point of the arc
         pitch, common = auto_pitch(ctx, ctx.pitch_scope_mm, preferred, op.motion.elbow_up)
