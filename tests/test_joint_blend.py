@@ -3,6 +3,7 @@ time near each corner, so the arm passes by it without stopping, the tool within
 joint within its limits (the dry run checks every sample), each move on its own line."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from armscript.interpreter.language.checker import check
@@ -143,3 +144,34 @@ def test_a_chain_that_cannot_be_blended_plans_each_move_at_its_own_line():
     assert moving == [(3, "joint move"), (5, "joint move")]
     times = {line.split(" | ")[0].strip(): line for line in explain(checked.program) if " | " in line}
     assert "[0.00 s]" not in times["3"] and "[0.00 s]" in times["4"]
+
+
+@pytest.mark.parametrize("first, second, says, help_says", [
+    ("move to (250, 0, 120) pitch 0 deg straight blend 10 mm", "move to (200, 100, 120) straight",
+     "another pitch (-45°; this one 0°)", "a straight move with the same speed, pitch and elbow"),
+    ("move to (250, 0, 120) straight blend 10 mm", "move to (200, 100, 120) straight at 20 mm/s",
+     "another speed (20 mm/s; this one 50 mm/s)", "a straight move"),
+    ("move to (250, 0, 120) straight blend 10 mm", "move to (200, 100, 120) straight elbow down",
+     "the other elbow", "a straight move"),
+    ("move to (250, 0, 120) straight blend 10 mm", "move to (200, 100, 120) straight in 3 s",
+     "its own time", "a straight move"),
+    ("move to (250, 0, 120) straight blend 10 mm", "move to (200, 100, 120) straight pitch auto",
+     "`pitch auto`", "a straight move"),
+    ("home blend 20 mm", "grip open", "not a joint move or `home`", "a joint move (`move to`, `move by`) or `home`"),
+])
+def test_a_blend_that_cannot_join_says_what_differs_and_what_would_join(first, second, says, help_says):
+    """W0014 names the one thing that keeps the next move off the blended path, with both values,
+    and its help names a move of the blended one's own kind."""
+    src = f'robot "openmanipulator-x"\nsettings {{ speed 50 mm/s; pitch -45 deg }}\nmove to (200, 0, 100)\n{first}\n{second}\n'
+    _, d = planned(src)
+    (w,) = [x for x in d.diagnostics if x.code == "W0014"]
+    assert w.span.line == 4 and says in w.label, w.label
+    assert help_says in w.help
+
+
+def test_a_straight_blend_with_its_own_time_is_told_so_not_that_it_moves_at_a_joint_speed():
+    src = ('robot "openmanipulator-x"\nsettings { pitch -45 deg }\nmove to (200, 0, 100)\n'
+           "move to (250, 0, 120) straight in 2 s blend 10 mm\nmove to (200, 100, 120) straight\n")
+    _, d = planned(src)
+    (w,) = [x for x in d.diagnostics if x.code == "W0014"]
+    assert "its own time (`in T`)" in w.label and "joint speed" not in w.label

@@ -84,9 +84,10 @@ def plan(checked, skip: frozenset = frozenset()) -> Plan:
             why = moves.unused_blend(checked.ops, end)
             if why is not None:  # given once at its move (``PlanContext.warn``), in a loop too
                 ctx.op_index, ctx.op = end, checked.ops[end]
+                kind = ("a straight move with the same speed, pitch and elbow" if moves.is_straight_move(checked.ops[end])
+                        else "a joint move (`move to`, `move by`) or `home`")
                 ctx.warn("W0014", "this blend has nothing to blend into", f"`blend` here, but {why}",
-                         help="the tool stops here as without it; follow it with a move of its kind (a straight "
-                              "move with the same speed and pitch after a straight one), or drop `blend`")
+                         help=f"the tool stops here as without it; follow it with {kind}, or drop `blend`")
                 ctx.op_index, ctx.op = i, op
             whole = getattr(getattr(op, "motion", None), "command_s", None)
             if whole is not None and type(op) in WHOLE_COMMAND_OPS:

@@ -69,18 +69,37 @@ def wait(ctx: PlanContext, op: O.WaitOp):
 
 
 # -- straight moves blended into each other -----------------------------------------------------------
-def _straight_move(op) -> bool:
+def is_straight_move(op) -> bool:
     return isinstance(op, (O.MoveToOp, O.MoveByOp)) and op.motion.straight
 
 
 def _same_motion(a: O.Motion, b: O.Motion) -> bool:
     """Whether two straight moves can be one blended path: one elbow, one speed, no `in T`, and
     one pitch (each keeps the tool's, or both ask the same)."""
-    if a.elbow_up != b.elbow_up or a.speed_mm_s != b.speed_mm_s or a.pitch_auto or b.pitch_auto:
-        return False
-    if a.duration_s is not None or b.duration_s is not None or a.command_s is not None or b.command_s is not None:
-        return False
-    return b.keep_pitch or (not a.keep_pitch and a.pitch_rad == b.pitch_rad)
+    return motion_difference(a, b) is None
+
+
+def motion_difference(a: O.Motion, b: O.Motion) -> str | None:
+    """What keeps straight move ``b`` from continuing the blended path of ``a``, as a warning says
+    it ("the next straight move has another pitch (-90°; this one 0°)"), or None when nothing does."""
+    def pitch(m: O.Motion) -> str:
+        return "auto" if m.pitch_auto else "the tool's" if m.keep_pitch else fmt_deg(math.degrees(m.pitch_rad))
+
+    if a.pitch_auto or b.pitch_auto:
+        return "`pitch auto` chooses each move's pitch on its own (give both one `pitch`)"
+    if not (b.keep_pitch or (not a.keep_pitch and a.pitch_rad == b.pitch_rad)):
+        return f"the next straight move has another pitch ({pitch(b)}; this one {pitch(a)})"
+    if a.elbow_up != b.elbow_up:
+        return "the next straight move has the other elbow"
+    if a.duration_s is not None or a.command_s is not None:
+        return "it has its own time (`in T`): a blended path is timed by its speed"
+    if b.duration_s is not None or b.command_s is not None:
+        return "the next straight move has its own time (`in T`): a blended path is timed by its speed"
+    if a.speed_mm_s != b.speed_mm_s:
+        def speed(m):
+            return f"{m.speed_mm_s:g} mm/s" if m.speed_mm_s is not None else "a joint speed"
+        return f"the next straight move has another speed ({speed(b)}; this one {speed(a)})"
+    return None
 
 
 def chain_end(ops, i: int, skip=frozenset()) -> int | None:
@@ -90,7 +109,7 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     from .joint_blend import is_joint_move
 
     first = ops[i]
-    straight = _straight_move(first)
+    straight = is_straight_move(first)
     if i in skip or not (straight or is_joint_move(first)) or not (first.motion.blend_mm or 0.0) > 0:
         return None
     if straight and first.motion.speed_mm_s is None:  # a blended path is timed by a tool speed
@@ -98,7 +117,7 @@ def chain_end(ops, i: int, skip=frozenset()) -> int | None:
     j = i
     while j + 1 < len(ops) and (ops[j].motion.blend_mm or 0.0) > 0:
         nxt = ops[j + 1]
-        joins = (_straight_move(nxt) and _same_motion(first.motion, nxt.motion)) if straight else is_joint_move(nxt)
+        joins = (is_straight_move(nxt) and _same_motion(first.motion, nxt.motion)) if straight else is_joint_move(nxt)
         if j + 1 in skip or not joins:
             break
         j += 1
@@ -111,25 +130,26 @@ def unused_blend(ops, k: int) -> str | None:
     from .joint_blend import is_joint_move
 
     op = ops[k]
-    if not (_straight_move(op) or is_joint_move(op)) or not (op.motion.blend_mm or 0.0) > 0:
+    if not (is_straight_move(op) or is_joint_move(op)) or not (op.motion.blend_mm or 0.0) > 0:
         return None
     nxt = ops[k + 1] if k + 1 < len(ops) else None
     if nxt is None:
         return "it is the last command"
-    if _straight_move(op):
+    if is_straight_move(op):
+        if op.motion.duration_s is not None or op.motion.command_s is not None:
+            return "it has its own time (`in T`): a blended path is timed by its speed"
         if op.motion.speed_mm_s is None:
             return "it moves at a joint speed (a blend is timed by a tool speed: give `at` in mm/s)"
-        if not _straight_move(nxt):
+        if not is_straight_move(nxt):
             return "the next command is not a straight move"
-        return "the next straight move has another speed, pitch, elbow or time" if not _same_motion(
-            op.motion, nxt.motion) else None
+        return motion_difference(op.motion, nxt.motion)
     return None if is_joint_move(nxt) else "the next command is not a joint move or `home`"
 
 
 def blended_chain(ctx: PlanContext, ops, i: int, j: int) -> bool:
     """Plan the chain ``i``..``j`` (``chain_end``) blended; False, having planned nothing, when it
     cannot be (each move is then planned on its own)."""
-    if _straight_move(ops[i]):
+    if is_straight_move(ops[i]):
         return blended_moves(ctx, ops, i, j)
     from .joint_blend import blended_joint_moves
 
