@@ -401,9 +401,10 @@ class Checker:
         value = a.value * b.value if op == "*" else a.value / b.value
         return Scalar(value, dim, a.bare and b.bare, e.span)
 
-    def scalar(self, e, kind: str, positive: bool = False, allow_zero: bool = True) -> float:
+    def scalar(self, e, kind: str, positive: bool = False, allow_zero: bool = True, what: str = "") -> float:
         """Evaluate ``e`` as a scalar of ``kind`` (length, angle, time, speed, angular speed,
-        percent, count) in its internal unit, or raise Abort after reporting why not."""
+        percent, count) in its internal unit, or raise Abort after reporting why not. ``what``
+        names the quantity in the error for a value out of range ("the arc's radius")."""
         v = self.eval(e)
         if isinstance(v, Unknown):
             raise Abort
@@ -437,9 +438,10 @@ class Checker:
                      help=f"the largest accepted is {U.to_display(limit, KIND_DIMS.get(kind, U.NONE))}")
             raise Abort
         if positive and (value < 0 or (value == 0 and not allow_zero)):
-            self.err("E0207", f"{kind} must be {'positive' if not allow_zero else 'zero or more'}", e.span,
+            self.err("E0207", f"{what or kind} must be {'positive' if not allow_zero else 'zero or more'}", e.span,
                      f"this is {U.to_display(value, KIND_DIMS.get(kind, U.NONE))}",
-                     help=f"give a {kind} {'above 0' if not allow_zero else 'of 0 or more'}")
+                     help=(f"make {what} {'more than 0' if not allow_zero else '0 or more'}" if what else
+                           f"give a {kind} {'above 0' if not allow_zero else 'of 0 or more'}"))
             raise Abort
         return value
 

@@ -166,7 +166,7 @@ def _stroke(ck: Checker, s, on_paper: bool):
     center = ck.point(s.center, size=2 if on_paper else 3, stroke=True)
     if on_paper:
         center[2] = z
-    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
+    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False, what="the arc's radius")
     start, end = ck.scalar(s.start, "angle"), ck.scalar(s.end, "angle")
     if start == end:
         ck.err("E0214", "an arc needs two different angles", s.span, "from and to are the same",

@@ -19,7 +19,7 @@ CUBE_ROOM_MM = 4.0  # the open gripper is this much wider than the widest cube i
 def cube_decl(ck: Checker, s):
     ck.before_scene_change(s)
     ck.declare_once(s)
-    size = ck.scalar(s.size, "length", positive=True, allow_zero=False)
+    size = ck.scalar(s.size, "length", positive=True, allow_zero=False, what="the cube size")
     g = ck.robot.profile.gripper
     widest = g.opening_mm[1] - CUBE_ROOM_MM  # the open fingers go round a cube with this much room to spare
     if size > widest:
@@ -91,8 +91,8 @@ def plate_decl(ck: Checker, s):
     ck.before_scene_change(s)
     ck.declare_once(s)
     center = ck.point(s.center, size=3)
-    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False)
-    knob = ck.scalar(s.knob_height, "length", positive=True, allow_zero=False)
+    radius = ck.scalar(s.radius, "length", positive=True, allow_zero=False, what="the plate's radius")
+    knob = ck.scalar(s.knob_height, "length", positive=True, allow_zero=False, what="the knob's height")
     if center[2] <= 0:
         ck.err("E0207", "the plate's top is not above the table", s.center.span, f"z {center[2]:g} mm",
                help="the centre's z is the height of the plate's top: e.g. `plate center (220, 0, 30) ...`")
