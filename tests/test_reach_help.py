@@ -130,3 +130,32 @@ def test_the_pen_pitch_a_pen_command_is_told_reaches_the_holder_and_every_drawin
     assert len(named) == 1, [d.help for d in found]  # the same pitch, whichever command is told
     fixed = body.replace("pen pitch 0 deg", f"pen pitch {named.pop()} deg")
     assert [d for d in errors(fixed) if d.code == "E0401"] == []
+
+
+@pytest.mark.parametrize("statement, calls", [
+    ("move to p", ["(330, 0, 60)", "(300, 100, 60)"]),
+    ("move to p", ["(330, 0, 60)", "(200, 0, 60)", "(300, 100, 60)"]),  # a call that reaches takes part too
+    ("line p -> p + (40, 0, 0) -> p + (40, 40, 0) -> close", ["(200, -20, 60)", "(240, 0, 40)"]),
+    ("arc center p radius 20 from 0 deg to 360 deg", ["(180, 0, 60)", "(250, 50, 40)"]),
+    # ends in reach, a point between them not (the dry run's samples, not the planner's ends)
+    ("arc center p radius 50 from -90 deg to 90 deg", ["(200, 0, 60)", "(190, 40, 50)"]),
+])
+def test_a_tasks_statement_failing_in_several_calls_is_told_one_pitch_for_every_call(statement, calls):
+    """The statement is written once: a pitch written on it is every call's. Each call's error
+    names the same pitch, one that reaches every call's target or stroke, so following either
+    error's help cures both (before, each was told its own target's nearest pitch, and following
+    the second's left the first out of reach)."""
+    body = "settings { pitch -90 deg }\ntask t(p) {\n  " + statement + "\n}\n" + "".join(f"t({c})\n" for c in calls)
+    found = errors(body)
+    assert found and {d.span.line for d in found} == {4}
+    pitches = {re.search(r"to (-?\d+)°: it reaches .* in all \d calls of its task", d.help).group(1) for d in found}
+    assert len(pitches) == 1, [d.help for d in found]
+    fixed = body.replace(statement, f"{statement} pitch {pitches.pop()} deg")
+    assert errors(fixed) == []
+
+
+def test_a_tasks_statement_whose_calls_share_no_pitch_is_told_each_calls_own():
+    found = errors("task t(p) {\n  move to p\n}\nt((370, 0, 20))\nt((10, 0, 315))\n")
+    assert len(found) == 2
+    assert not any("calls of its task" in d.help for d in found)
+    assert all(re.search(r"to -?\d+°: it reaches there", d.help) for d in found), [d.help for d in found]

@@ -41,14 +41,10 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
     The pitch named keeps HELP_PITCH_ROOM_DEG inside the edge of what reaches, where it can."""
     points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     failing = np.asarray(failing_mm, dtype=float)
+    one = one_pitch_help(robot, np.vstack([points, failing]), elbow, preferred_deg, setting, f"every point of {words}")
+    if one is not None:
+        return one
     other = "down" if elbow == "up" else "up"
-    for which in (elbow, other):
-        common = common_intervals(robot.pitch_intervals(np.vstack([points, failing]), which))
-        best = nearest_pitch_deg(inner_intervals(common, HELP_PITCH_ROOM_DEG), preferred_deg)
-        if best is not None:
-            change = f"set {setting} to {best:g}°" if which == elbow else \
-                f"use `elbow {which}` and set {setting} to {best:g}°"
-            return f"{change}: it reaches every point of {words} ({format_intervals_deg(common)} do)"
     where = "({:.0f}, {:.0f}, {:.0f}) mm".format(*failing)
     for which in (elbow, other):
         here = robot.pitch_intervals(failing[None, :], which)[0]
@@ -58,6 +54,21 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
                     f"{format_intervals_deg(here)}{elbow_words}; split it there, or keep it nearer the middle of "
                     f"the arm's reach ({reach_command(program, failing[2])} shows where each pitch reaches)")
     return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
+
+
+def one_pitch_help(robot, points_mm, elbow: str, preferred_deg: float, setting: str, reached: str) -> str | None:
+    """"set `pitch` ... to -44°: it reaches ``reached`` (-46°…37° do)": the pitch nearest
+    ``preferred_deg``, HELP_PITCH_ROOM_DEG inside the edge where it can, that reaches every one of
+    ``points_mm`` (K, 3) with ``elbow``, else with the other elbow; None when neither has one."""
+    points = np.atleast_2d(np.asarray(points_mm, dtype=float))
+    for which in (elbow, "down" if elbow == "up" else "up"):
+        common = common_intervals(robot.pitch_intervals(points, which))
+        best = nearest_pitch_deg(inner_intervals(common, HELP_PITCH_ROOM_DEG), preferred_deg)
+        if best is not None:
+            change = f"set {setting} to {best:g}°" if which == elbow else \
+                f"use `elbow {which}` and set {setting} to {best:g}°"
+            return f"{change}: it reaches {reached} ({format_intervals_deg(common)} do)"
+    return None
 
 
 def blended_pitch_help(robot, points_mm, shares, start_deg: float, elbow: str, preferred_deg: float,

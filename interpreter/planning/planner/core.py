@@ -26,7 +26,7 @@ from armscript.robot.model import (
 from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
 from ...wording import counted
-from ..reach_help import HELP_PITCH_ROOM_DEG, motion_pitch_help, move_into_reach_words
+from ..reach_help import HELP_PITCH_ROOM_DEG, motion_pitch_help, move_into_reach_words, one_pitch_help
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -132,6 +132,7 @@ class PlanContext:
         self.touching: frozenset = frozenset()
         self.pitch_scope_mm = None  # points one pitch setting must reach (a drawing's, a line's), for the help
         self.pitch_scope_words = "the drawing"
+        self._span_index = None  # span key -> its ops' indices, for the helps of a task's statements
         self.carried_mm = 0.0  # the cube in the gripper, from its grip to its release
         self.pen_mm = 0.0  # the held pen's length beyond the tool point, from its grip to its release
         self.resting_on: frozenset = frozenset()  # what the cube in hand stands on, while it is taken or set down
@@ -251,8 +252,11 @@ class PlanContext:
         setting = self.pitch_setting()
         preferred = math.degrees(pitch) if pitch is not None else -90.0
         scope = self.pitch_scope_mm is not None and len(self.pitch_scope_mm) and setting
+        calls = self.calls_help(point, elbow, preferred, setting) if setting else None
         if base_direction_help(self.robot, point):
             help = base_direction_help(self.robot, point)
+        elif calls is not None:  # a task's statement: one pitch on it for every call
+            help = calls
         elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
             help = motion_pitch_help(self.kin_robot, self.pitch_scope_mm, point, elbow, preferred, setting,
                                      self.pitch_scope_words, self.op.span.file if self.op.span else None)
@@ -275,6 +279,22 @@ class PlanContext:
                     else f"no pitch and no elbow reaches it: {move_into_reach_words(self.kin_robot, point)}")
         label = reason or f"no pitch reaches {where}"
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
+
+    def calls_help(self, point, elbow: str, preferred_deg: float, setting: str) -> str | None:
+        """E0401's help for a statement in a task called with other arguments: the one pitch that
+        reaches every call's target or stroke (``pen.calls_points``), so following it in one call does
+        not move another out of reach; None when there is no such pitch or nothing to share."""
+        from .pen import calls_points, span_index
+
+        if self._span_index is None:
+            self._span_index = span_index(self.checked.ops)
+        calls = calls_points(self.checked.ops, self.op, self._span_index)
+        if calls is None:
+            return None
+        points, n = calls
+        what = "the target" if isinstance(self.op, O.MoveToOp) else f"every point of {self.pitch_scope_words}"
+        return one_pitch_help(self.kin_robot, np.vstack([points, np.asarray(point, dtype=float)[None, :]]), elbow,
+                              preferred_deg, setting, f"{what} in all {n} calls of its task")
 
     def fit_segments(self, start: int, seconds: float, what: str, shares: int = 1) -> None:
         """Make the segments from ``start`` on take ``seconds`` in all (a command's `in T`): the
