@@ -155,6 +155,30 @@ def test_the_views_draw_the_ink_where_the_tip_draws_it(tmp_path):
     assert len(z) > 100 and np.abs(z - PAPER_Z_MM).max() < 0.01
 
 
+def test_the_web_view_draws_the_held_pen_from_its_grip_to_its_return(tmp_path):
+    """`arm view` shows the pen beyond the fingers as the collision check has it: one more part,
+    from the tool point to 5 mm short of the tip (its rounded end on the tip), in the frames
+    between the grip of `pick pen` and the release of `return pen`, and nowhere else."""
+    from armscript.interpreter.views.web import page_data
+
+    tip = 25.0
+    program, dry = _dry(DRAWING.format(profile=_profile(tmp_path, tip), pitch="-60 deg"), tmp_path)
+    data = page_data(program, dry, "d")
+    names = [link["name"] for link in data["links"]]
+    assert names[-1] == "held pen" and data["links"][-1]["radius_mm"] == 5.0
+    frames, n = data["frames"], len(names)
+    a = np.array([np.nan if v is None else v for v in frames["a"]], dtype=float).reshape(-1, n, 3)[:, -1]
+    b = np.array([np.nan if v is None else v for v in frames["b"]], dtype=float).reshape(-1, n, 3)[:, -1]
+    held = np.array([dry.plan.segments[dry.samples.segment[r]].pen_mm > 0 if dry.samples.segment[r] >= 0 else False
+                     for r in frames["row"]])
+    assert held.any() and (~held).any()
+    assert np.isnan(a[~held]).all() and not np.isnan(a[held]).any()
+    q = np.nan_to_num(dry.samples.q[np.array(frames["row"])[held]])
+    tips = _pen_tips(program.robot, q, tip)
+    assert np.allclose(a[held], program.robot.frames(q)[:, 4, :3, 3], atol=0.06)  # from the tool point
+    assert np.allclose(np.linalg.norm(tips - b[held], axis=1), 5.0, atol=0.1)  # to a radius short of the tip
+
+
 # -- the pen that sticks out is a solid: it keeps the margin from the scene and the table ------------
 
 

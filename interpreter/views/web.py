@@ -29,7 +29,7 @@ import numpy as np
 from armscript.robot import collision as col
 
 from ..planning import collisions as C
-from ..planning.sampler import tool_tips_mm
+from ..planning.sampler import sample_pens_mm, tool_tips_mm
 
 DEFAULT_EVERY_S = 0.05  # a frame every 50 ms of program time (20 per second of it)
 MAX_FRAMES = 4000  # a longer program gets frames further apart
@@ -119,6 +119,10 @@ def page_data(checked, dry, title: str, every_s: float | None = None, log=None, 
     if model is not None:
         a, b, radius = col.link_points(list(model.links), frames, s.gripper_mm[rows])
         link_names = [C.PART_WORDS.get(link.name, link.name) for link in model.links]
+        pens = sample_pens_mm(dry.plan, s)[rows]
+        if (pens > 0).any():  # the held pen beyond the fingers, as the collision check has it
+            a, b, radius = _with_pen(a, b, radius, frames, pens)
+            link_names.append("held pen")
     else:  # no collision model: the kinematic chain, frame to frame
         pts = frames[:, :, :3, 3]
         a, b = pts[:, :-1], pts[:, 1:]
@@ -192,6 +196,18 @@ def page_data(checked, dry, title: str, every_s: float | None = None, log=None, 
         data["deviation_mm"] = [round(float(deviation[p]), 2) if h else None for p, h in zip(pick, have)]
         data["frames"]["executed"] = [_r(points[p]) if h else None for p, h in zip(pick, have)]
     return data
+
+
+def _with_pen(a, b, radius, frames, pens_mm):
+    """The parts' ends ``a``, ``b`` (F, L, 3) mm and radii (L,) with the held pen's capsule
+    (``collisions.pen_capsule``) as one more part: where a frame holds no pen (``pens_mm`` (F,)
+    0) its ends are NaN, and the page draws nothing there."""
+    held = pens_mm > 0
+    ends = np.full((2, len(pens_mm), 1, 3), np.nan)
+    start, end, pen_radius = C.pen_capsule(frames[held], pens_mm[held])
+    ends[0, held, 0], ends[1, held, 0] = start, end
+    return (np.concatenate([a, ends[0]], axis=1), np.concatenate([b, ends[1]], axis=1),
+            np.append(radius, pen_radius))
 
 
 def _moved_cubes(segs, s, tool) -> list:
