@@ -80,3 +80,34 @@ def test_every_help_that_names_a_change_cures_its_error(path):
         assert not after, (d.span.line, d.help, after[0].message, after[0].label, after[0].help)
         followed += 1
     assert followed, "no help here names a change to write: the program no longer tests one"
+
+
+def _apply(text: str, edits) -> str:
+    for span, new in sorted(edits, key=lambda e: e[0].start, reverse=True):
+        text = text[:span.start] + new + text[span.end:]
+    return text
+
+
+@pytest.mark.parametrize("path", PROGRAMS, ids=[p.stem for p in PROGRAMS])
+def test_the_editors_quick_fix_makes_the_change_the_help_names_and_cures_its_error(path):
+    """The editor offers each such help as a quick fix (``editor.help_edits``): applied to the
+    document as the editor would, the error is gone from its command, and the fix does no more than
+    the help says (the text outside the edits is the same)."""
+    from armscript.interpreter.editor.analysis import analyze
+    from armscript.interpreter.editor.features import fixes_in
+
+    text = path.read_text()
+    an = analyze(text, str(path))
+    fixed = 0
+    for d in [d for d in an.diagnostics if d.is_error]:
+        fixes = [f for f in fixes_in(an, d.span.start, d.span.start) if f.diagnostic is d]
+        if follow(text.split("\n"), d.span.line, d.help or "") is None:
+            assert not fixes, (d.help, fixes)  # a help that names nothing to write offers no fix
+            continue
+        (fix,) = fixes
+        new = _apply(text, fix.edits)
+        moved = sum(e[1].count("\n") for e in fix.edits if e[0].start <= d.span.start)
+        after = [e for e in errors(new, path.name) if e.code == d.code and e.span.line == d.span.line + moved]
+        assert not after, (d.span.line, d.help, fix.title, after[0].message, after[0].help)
+        fixed += 1
+    assert fixed, "no quick fix here: the program no longer tests one"

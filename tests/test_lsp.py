@@ -283,6 +283,27 @@ def test_while_a_line_does_not_parse_the_names_and_the_outline_stay(client, tmp_
     assert found["range"]["start"] == pos(text, "A at")  # the lines that parse are still checked for names
 
 
+def test_a_dry_run_help_that_names_a_change_is_a_quick_fix_that_writes_it(client, tmp_path):
+    """E0401's help names a pitch for a task's move, one that reaches both calls' targets: the code
+    action writes it on the command, in the task, and the program then checks clean."""
+    text = ('robot "openmanipulator-x"\nsettings { pitch -90 deg }\ntask hop(p) {\n  move to p  # there\n}\n'
+            "hop((330, 0, 60))\nhop((300, 100, 60))\n")
+    uri = client.open(tmp_path / "h.arm", text)
+    diags = client.diagnostics(uri)
+    assert [d["code"] for d in diags] == ["E0401", "E0401"]
+    start = pos(text, "move to p")
+    actions = client.request("textDocument/codeAction", {**doc(uri), "range": {"start": start, "end": start},
+                                                         "context": {"diagnostics": diags}})
+    titles = {a["title"] for a in actions}
+    assert titles == {"Write `pitch -44 deg` on the command"}  # both calls' errors: the same change
+    (edit,) = actions[0]["edit"]["changes"][uri]
+    assert edit["newText"] == " pitch -44 deg" and edit["range"]["start"] == pos(text, "  # there")
+    fixed = text.replace("move to p", "move to p pitch -44 deg")
+    client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2},
+                                             "contentChanges": [{"text": fixed}]})
+    assert client.diagnostics(uri, version=2) == []
+
+
 def test_quick_fixes_replace_a_misspelling_with_what_the_diagnostic_suggests(client, tmp_path):
     text = PROGRAM.replace("move cube A -> B\n", "move cube A -> Bb\nwait 2 sx\n").replace("speed", "sped")
     text = text.replace("let lift = 2 cm", "let lift = 2 cm\nsettings {\n  sped 40 mm/s\n}")

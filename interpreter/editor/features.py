@@ -458,19 +458,27 @@ def formatted(an: Analysis) -> str | None:
 @dataclass(frozen=True)
 class Fix:
     title: str
-    span: Span  # the text to replace
-    text: str  # what to put there
+    edits: tuple  # of (Span, text): the text to replace, and what to put there
     diagnostic: object  # the Diagnostic it fixes
 
 
 def fixes_in(an: Analysis, start: int, end: int) -> list[Fix]:
     """Quick fixes for the diagnostics whose spans meet [start, end]: a misspelled name, unit,
-    setting, profile or statement word replaced by the one the diagnostic suggests."""
+    setting, profile or statement word replaced by the one the diagnostic suggests; and the change
+    a dry run's help names written into the program (``help_edits``: a pitch, an elbow or a time on
+    the command, a pen pitch or pen lift in the settings)."""
+    from .help_edits import help_changes, help_edits, help_title
+
     out = []
     for d in an.diagnostics:
         s = d.span
-        if d.replacement and s is not None and s.file == an.path and s.start <= end and start <= s.end:
-            out.append(Fix(f"Replace `{an.text[s.start:s.end]}` with `{d.replacement}`", s, d.replacement, d))
+        if s is None or s.file != an.path or not (s.start <= end and start <= s.end):
+            continue
+        if d.replacement:
+            out.append(Fix(f"Replace `{an.text[s.start:s.end]}` with `{d.replacement}`", ((s, d.replacement),), d))
+        elif edits := help_edits(an, d):
+            out.append(Fix(help_title(help_changes(d.help)), tuple((an.source.span(e.start, e.end), e.text)
+                                                                   for e in edits), d))
     return out
 
 

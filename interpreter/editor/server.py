@@ -255,7 +255,8 @@ def build_server() -> ArmLanguageServer:
         codec, lines = ls.workspace.position_codec, an.text.splitlines(True)
         return [T.CodeAction(title=f.title, kind=T.CodeActionKind.QuickFix, is_preferred=True,
                              diagnostics=[to_lsp_diagnostic(f.diagnostic, uri, codec, lines)],
-                             edit=T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, f.span), f.text)]}))
+                             edit=T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, span), text)
+                                                                  for span, text in f.edits]}))
                 for f in F.fixes_in(an, start, end)]
 
     @ls.feature(T.TEXT_DOCUMENT_PREPARE_RENAME)

@@ -1,0 +1,156 @@
+"""The change a diagnostic's help names, as an edit the editor can make (a quick fix).
+
+The dry run's helps are tried before they are said (docs/planning.md): "set `pitch` (on the
+command or in `settings`) to -44°", "give it `pitch -60 deg`", "use `elbow down` and ...",
+"`in 2.4 s` or more", "set `pen pitch` (in `settings` ...) to -63°", "a higher `pen lift` (12 mm
+or more)", "set `profile quintic` in `settings`". ``help_changes`` reads what such a help asks for; ``help_edits`` turns it into text
+edits of the document: an option written on the command (replacing the one it has), or a
+setting changed where the program sets it last before the command, else a `settings` line put
+before it. tests/test_lsp.py follows every such quick fix in tests/programs/helps and checks
+that its error is gone, as tests/test_helps_cure.py does with the help's own words.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from ..language import ast
+from .analysis import Analysis, statements_at
+
+_NUMBER = r"(-?\d+(?:\.\d+)?)"
+#: (pattern, what it asks for): options on the command ("option", kind, value) or settings ("setting", key, value)
+_HELPS = (
+    (re.compile(r"reachable with elbow (up|down) and pitch " + _NUMBER + "°…" + _NUMBER + "°"), "middle"),
+    (re.compile(r"set `pitch` \(on the command or in `settings`\) to " + _NUMBER + "°"), "pitch"),
+    (re.compile(r"set a `pitch` on the `\w+` \(it keeps the tool's without one\) to " + _NUMBER + "°"), "pitch"),
+    (re.compile(r"give it `pitch " + _NUMBER + " deg`"), "pitch"),
+    (re.compile(r"set `pen pitch` \(in `settings`[^)]*\) to " + _NUMBER + "°"), "pen pitch"),
+    (re.compile(r"a higher `pen lift` \(" + _NUMBER + " mm or more\\)"), "pen lift"),
+    (re.compile(r"`in " + _NUMBER + " s` or more"), "in"),
+    (re.compile(r"without `in` it takes " + _NUMBER + " s"), "in"),  # the time at the set speeds
+    (re.compile(r"set `profile (quintic)` in `settings`"), "profile"),
+)
+_ELBOW = re.compile(r"use `elbow (up|down)`")
+_OPTION_WORDS = {"pitch": "deg", "in": "s"}
+_SETTING_WORDS = {"pen pitch": " deg", "pen lift": " mm", "profile": ""}
+
+
+@dataclass(frozen=True)
+class Change:
+    """One thing a help asks for: ``where`` "option" (written on the command) or "setting" (in
+    `settings`), the option's kind or the setting's key, and its value as the language writes it."""
+
+    where: str
+    key: str
+    value: str
+
+
+@dataclass(frozen=True)
+class Edit:
+    start: int  # character offsets into the document
+    end: int
+    text: str
+
+
+def help_changes(help_text: str | None) -> list[Change]:
+    """What ``help_text`` asks to write, or [] for a help that names no change to write."""
+    text = help_text or ""
+    for pattern, kind in _HELPS:
+        m = pattern.search(text)
+        if m is None:
+            continue
+        if kind == "middle":  # the middle of the pitches the other elbow reaches there
+            middle = (float(m.group(2)) + float(m.group(3))) / 2
+            return [Change("option", "elbow", m.group(1)), Change("option", "pitch", f"{round(middle):g} deg")]
+        if kind in _SETTING_WORDS:
+            return [Change("setting", kind, f"{m.group(1)}{_SETTING_WORDS[kind]}")]
+        out = [Change("option", kind, f"{m.group(1)} {_OPTION_WORDS[kind]}")]
+        if elbow := _ELBOW.search(text):
+            out.insert(0, Change("option", "elbow", elbow.group(1)))
+        return out
+    return []
+
+
+def help_title(changes: list[Change]) -> str:
+    """The quick fix's title: "Write `elbow down pitch -62 deg` on the command"."""
+    options = " ".join(f"{c.key} {c.value}" for c in changes if c.where == "option")
+    settings = ", ".join(f"`{c.key} {c.value}`" for c in changes if c.where == "setting")
+    return f"Write `{options}` on the command" if options else f"Set {settings} in `settings`"
+
+
+def help_edits(an: Analysis, diagnostic) -> list[Edit]:
+    """The edits of the document that make the change ``diagnostic``'s help names, or [] when it
+    names none or the command is not found in the document."""
+    changes = help_changes(diagnostic.help)
+    span = diagnostic.span
+    if not changes or span is None or span.file != an.path or an.program is None:
+        return []
+    chain = statements_at(an.program, span.start)
+    if not chain:
+        return []
+    command = chain[-1]
+    if changes[0].where == "setting":
+        return _setting_edits(an, chain, changes)
+    if not hasattr(command, "options"):
+        return []
+    return _option_edits(an.text, command, changes)
+
+
+def _option_edits(text: str, command, changes: list[Change]) -> list[Edit]:
+    """Each change written on ``command``: its option of that kind replaced, else added at its end;
+    a time (`in`) replaces a speed (`at`) too, which it cannot stand beside."""
+    edits, added = [], []
+    for change in changes:
+        drop = {change.key} | ({"at"} if change.key == "in" else set())
+        mine = [o for o in command.options if o.kind in drop]
+        if mine:
+            first, *rest = mine
+            edits.append(Edit(first.span.start, first.span.end, f"{change.key} {change.value}"))
+            edits += [_removal(text, o.span) for o in rest]
+        else:
+            added.append(f"{change.key} {change.value}")
+    if added:
+        end = command.span.end
+        edits.append(Edit(end, end, " " + " ".join(added)))
+    return edits
+
+
+def _removal(text: str, span) -> Edit:
+    """Removing an option and the space before it."""
+    start = span.start
+    while start > 0 and text[start - 1] in " \t":
+        start -= 1
+    return Edit(start, span.end, "")
+
+
+def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edit]:
+    """Each setting changed where the program sets it last before the command (the last of
+    ``chain``, the statements that hold it; a stroke's drawing, or for taking and returning the
+    pen the first drawing, whose `pen pitch` they take), else set on a line of its own before it."""
+    command = chain[-1]
+    drawing = next((s for s in chain if isinstance(s, ast.Draw)), None)  # a stroke's: its drawing's
+    before = drawing or command
+    if changes[0].key == "pen pitch" and isinstance(command, (ast.PickPen, ast.ReturnPen)):
+        before = next((s for s in _statements(an.program.statements) if isinstance(s, ast.Draw)), command)
+    edits = []
+    for change in changes:
+        last = None
+        for s in _statements(an.program.statements):
+            if isinstance(s, ast.Settings) and s.span.end <= before.span.start:
+                last = next((i for i in reversed(s.items) if i.key == change.key), last)
+        if last is not None:
+            edits.append(Edit(last.span.start, last.span.end, f"{change.key} {change.value}"))
+        else:
+            line_start = an.text.rfind("\n", 0, before.span.start) + 1
+            indent = an.text[line_start:before.span.start]
+            indent = indent if not indent.strip() else ""
+            edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}\n"))
+    return edits
+
+
+def _statements(body):
+    """Every statement of ``body``, blocks' bodies too, in the document's order."""
+    for s in body:
+        yield s
+        yield from _statements(getattr(s, "body", ()))
