@@ -252,9 +252,10 @@ class PlanContext:
         setting = self.pitch_setting()
         preferred = math.degrees(pitch) if pitch is not None else -90.0
         scope = self.pitch_scope_mm is not None and len(self.pitch_scope_mm) and setting
-        calls = self.calls_help(point, elbow, preferred, setting) if setting else None
-        if base_direction_help(self.robot, point):
-            help = base_direction_help(self.robot, point)
+        behind = base_direction_help(self.robot, point)
+        calls = self.calls_help(point, elbow, preferred, setting) if setting and not behind else None
+        if behind:
+            help = behind
         elif calls is not None:  # a task's statement: one pitch on it for every call
             help = calls
         elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
