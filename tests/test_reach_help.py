@@ -159,3 +159,22 @@ def test_a_tasks_statement_whose_calls_share_no_pitch_is_told_each_calls_own():
     assert len(found) == 2
     assert not any("calls of its task" in d.help for d in found)
     assert all(re.search(r"to -?\d+°: it reaches there", d.help) for d in found), [d.help for d in found]
+
+
+@pytest.mark.parametrize("body, statement, runs", [
+    # each run goes 30 mm higher than the last: the first run's own pitch leaves the third out of reach
+    ("move to (270, 0, 60) pitch -70 deg\nrepeat 3 {\n  up 30 mm\n}\n", "up 30 mm", "3 runs of its repeat"),
+    # the second call starts where the first would have ended, not where its failure left the arm
+    ("settings { pitch -90 deg }\nmove to (220, 0, 40)\ntask t(d) {\n  move by d\n}\nt((60, 0, 0))\nt((0, 0, 140))\n",
+     "move by d", "2 calls of its task"),
+])
+def test_a_relative_move_that_runs_more_than_once_is_told_one_pitch_for_every_run(body, statement, runs):
+    """`up`, `down` and `move by` go from where the tool is: a run's target is where the runs before
+    it would have left the tool. Every run's error names one pitch that reaches all their targets,
+    and written on the statement it cures them all (before, the first run's own pitch, after which
+    the later runs were out of reach)."""
+    found = errors(body)
+    assert found and all(f"in all {runs}" in d.help for d in found), [d.help for d in found]
+    pitches = {re.search(r"to (-?\d+)°: it reaches the target", d.help).group(1) for d in found}
+    assert len(pitches) == 1
+    assert errors(body.replace(statement, f"{statement} pitch {pitches.pop()} deg")) == []

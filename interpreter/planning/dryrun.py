@@ -25,7 +25,8 @@ from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
-from .planner.pen import calls_points, pen_scope
+from .planner.pen import pen_scope
+from .planner.runs import run_points, span_index
 from .reach_help import blended_pitch_help, motion_pitch_help, one_pitch_help
 from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
 
@@ -589,8 +590,8 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int, checked=None) -> str:
         return blended_pitch_help(robot, targets[rows], (pitches - pitches[0]) / turn,
                                   math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
     points, words = targets[rows], "this motion"
-    calls = calls_points(p.ops, op) if isinstance(op, (O.LineOp, O.ArcOp)) else None
-    if calls is not None:  # a task's line or arc: one pitch on it for every call (``pen.calls_points``)
+    calls = run_points(p.ops, seg.op_index, span_index(p.ops)) if isinstance(op, (O.LineOp, O.ArcOp)) else None
+    if calls is not None:  # a task's line or arc: one pitch on it for every call (``runs.run_points``)
         one = one_pitch_help(robot, np.vstack([points, calls[0]]), elbow, math.degrees(float(s.pitch_rad[row])),
                              setting, f"every point of this motion in all {calls[1]} calls of its task")
         if one is not None:

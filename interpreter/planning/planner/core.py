@@ -25,6 +25,7 @@ from armscript.robot.model import (
 
 from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
+from ...language.source import span_key
 from ...wording import counted
 from ..reach_help import HELP_PITCH_ROOM_DEG, motion_pitch_help, move_into_reach_words, one_pitch_help
 from ..trajectory import accel_factor, peak_factor
@@ -133,6 +134,7 @@ class PlanContext:
         self.pitch_scope_mm = None  # points one pitch setting must reach (a drawing's, a line's), for the help
         self.pitch_scope_words = "the drawing"
         self._span_index = None  # span key -> its ops' indices, for the helps of a task's statements
+        self.run_starts: dict = {}  # span key -> {op index: the tool there, mm} of the relative moves planned
         self.carried_mm = 0.0  # the cube in the gripper, from its grip to its release
         self.pen_mm = 0.0  # the held pen's length beyond the tool point, from its grip to its release
         self.resting_on: frozenset = frozenset()  # what the cube in hand stands on, while it is taken or set down
@@ -282,20 +284,27 @@ class PlanContext:
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
 
     def calls_help(self, point, elbow: str, preferred_deg: float, setting: str) -> str | None:
-        """E0401's help for a statement in a task called with other arguments: the one pitch that
-        reaches every call's target or stroke (``pen.calls_points``), so following it in one call does
-        not move another out of reach; None when there is no such pitch or nothing to share."""
-        from .pen import calls_points, span_index
+        """E0401's help for a statement that runs more than once (in a task called with other
+        arguments, in a repeat): the one pitch that reaches what every run reaches
+        (``runs.run_points``), so following it for one run does not put another out of reach; None
+        when there is no such pitch or nothing to share."""
+        from .runs import run_points, span_index
 
         if self._span_index is None:
             self._span_index = span_index(self.checked.ops)
-        calls = calls_points(self.checked.ops, self.op, self._span_index)
+        calls = run_points(self.checked.ops, self.op_index, self._span_index,
+                           self.run_starts.get(span_key(self.op.span)))
         if calls is None:
             return None
         points, n = calls
-        what = "the target" if isinstance(self.op, O.MoveToOp) else f"every point of {self.pitch_scope_words}"
+        what = "the target" if isinstance(self.op, (O.MoveToOp, O.MoveByOp)) else \
+            f"every point of {self.pitch_scope_words}"
+        if not self.op.repeats:
+            runs = "calls of its task"
+        else:
+            runs = "runs of its repeat" if not self.op.call_stack else "runs of it"
         return one_pitch_help(self.kin_robot, np.vstack([points, np.asarray(point, dtype=float)[None, :]]), elbow,
-                              preferred_deg, setting, f"{what} in all {n} calls of its task")
+                              preferred_deg, setting, f"{what} in all {n} {runs}")
 
     def fit_segments(self, start: int, seconds: float, what: str, shares: int = 1) -> None:
         """Make the segments from ``start`` on take ``seconds`` in all (a command's `in T`): the

@@ -15,6 +15,7 @@ from armscript.robot import kinematics as kin
 from armscript.robot.model import fmt_deg
 
 from ...language import ops as O
+from ...language.source import span_key
 from .core import VERTICAL, PlanContext, fmt_point
 
 
@@ -24,6 +25,8 @@ def move_to(ctx: PlanContext, op: O.MoveToOp, settle: bool = True):
 
 def move_by(ctx: PlanContext, op: O.MoveByOp, settle: bool = True):
     here, _ = ctx.tool()
+    # where each run of the statement goes, for a help that names one pitch for all (``runs``)
+    ctx.run_starts.setdefault(span_key(op.span), {})[ctx.op_index] = here
     _move_to(ctx, here + op.delta_mm, op.motion, op.word, settle)
 
 

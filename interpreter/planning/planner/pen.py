@@ -17,7 +17,6 @@ from armscript.robot.kinematics import nearest_in_intervals
 from armscript.robot.model import common_intervals, fmt_deg, format_intervals_deg, inner_intervals, nearest_pitch_deg
 
 from ...language import ops as O
-from ...language.source import span_key
 from ...wording import counted
 from .. import collisions
 from ..reach_help import reach_command
@@ -272,30 +271,6 @@ def stroke_points(stroke, per_piece: int = 16) -> np.ndarray:
     c = np.asarray(stroke.center_mm, dtype=float)
     return np.column_stack([c[0] + stroke.radius_mm * np.cos(th), c[1] + stroke.radius_mm * np.sin(th),
                             np.full(th.size, c[2])])
-
-
-def calls_points(ops, op, index: dict | None = None) -> tuple[np.ndarray, int] | None:
-    """The points (K, 3) mm that every call of ``op``'s statement reaches at its one pitch (each
-    call's target of a `move to`, points along each call's line or arc in the air), and how many
-    calls reach different ones, when the statement is in a task called with other arguments; None
-    otherwise. A pitch written on the statement is every call's, so a help that names one must
-    reach them all. ``index`` (span key -> the indices of its ops in ``ops``) saves the search."""
-    if not isinstance(op, (O.MoveToOp, O.LineOp, O.ArcOp)) or getattr(op, "on_paper", False) or not op.call_stack:
-        return None
-    key = span_key(op.span)
-    found = index.get(key, ()) if index is not None else [i for i, o in enumerate(ops) if span_key(o.span) == key]
-    each = [np.atleast_2d(np.asarray(o.target_mm, dtype=float)) if isinstance(o, O.MoveToOp) else stroke_points(o)
-            for o in (ops[i] for i in found) if type(o) is type(op)]
-    distinct = len({e.round(3).tobytes() for e in each})
-    return (np.vstack(each), distinct) if distinct > 1 else None
-
-
-def span_index(ops) -> dict:
-    """``span_key`` of each statement -> the indices of its ops in ``ops`` (every call and run of it)."""
-    out: dict = {}
-    for i, o in enumerate(ops):
-        out.setdefault(span_key(o.span), []).append(i)
-    return out
 
 
 def drawing_points(op: O.DrawOp) -> np.ndarray:
