@@ -42,6 +42,8 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
     elif m := re.search(r"reachable with elbow (up|down) and pitch (-?\d+)°…(-?\d+)°", help):
         middle = (int(m.group(2)) + int(m.group(3))) // 2
         text = _ELBOW.sub("", _PITCH.sub("", text)) + f" elbow {m.group(1)} pitch {middle} deg"
+    elif m := re.search(r"set a `pitch` on the `[\w ]+` \(it keeps the tool's without one\) to (-?\d+)°", help):
+        text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"  # `up`, `down`, `move by`: their own pitch
     elif m := re.search(r"give it `pitch (-?\d+) deg`", help):  # E0409: the command's own pitch
         text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"
     elif m := re.search(r"set `pen pitch` .* to (-?\d+)°", help):

@@ -23,7 +23,7 @@ _NUMBER = r"(-?\d+(?:\.\d+)?)"
 _HELPS = (
     (re.compile(r"reachable with elbow (up|down) and pitch " + _NUMBER + "°…" + _NUMBER + "°"), "middle"),
     (re.compile(r"set `pitch` \(on the command or in `settings`\) to " + _NUMBER + "°"), "pitch"),
-    (re.compile(r"set a `pitch` on the `\w+` \(it keeps the tool's without one\) to " + _NUMBER + "°"), "pitch"),
+    (re.compile(r"set a `pitch` on the `[\w ]+` \(it keeps the tool's without one\) to " + _NUMBER + "°"), "pitch"),
     (re.compile(r"give it `pitch " + _NUMBER + " deg`"), "pitch"),
     (re.compile(r"set `pen pitch` \(in `settings`[^)]*\) to " + _NUMBER + "°"), "pen pitch"),
     (re.compile(r"a higher `pen lift` \(" + _NUMBER + " mm or more\\)"), "pen lift"),
