@@ -703,6 +703,25 @@ def test_an_object_where_the_arm_starts_is_told_to_move_not_a_higher_clearance()
     assert "clearance" not in hits[0].help
 
 
+def test_a_statement_that_hits_itself_in_a_repeat_is_told_a_pitch_that_keeps_every_run_clear():
+    """`down 35 mm` three times from a folded pose: the first run hits itself, the later ones go
+    lower. The pitch told is tried on every run (it is written once, for them all): before, the
+    first run's own, -5°, with which the second run was out of reach."""
+    from armscript.interpreter.language.checker import check
+    from armscript.interpreter.language.parser import parse
+    from armscript.interpreter.planning.dryrun import dry_run
+
+    def errors(text):
+        checked = check(parse(text, "s.arm").program)
+        assert checked.ok, checked.diagnostics
+        return [d for d in dry_run(checked.program).diagnostics if d.is_error]
+
+    src = 'robot "openmanipulator-x"\nmove to (140, 0, 150) pitch 0 deg\nrepeat 3 {\n  down 35 mm\n}\n'
+    (hit,) = [d for d in errors(src) if d.code == "E0409"]
+    pitch = re.search(r"give it `pitch (-?\d+) deg`", hit.help).group(1)
+    assert errors(src.replace("down 35 mm", f"down 35 mm pitch {pitch} deg")) == []
+
+
 @pytest.mark.parametrize("src", [
     # a target near the base at a pitch that folds the gripper onto the upper arm
     'robot "openmanipulator-x"\nmove to (40, 40, 60) pitch -45 deg\nhome\n',

@@ -586,10 +586,13 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
                 if isinstance(o, _PEN_PITCH_OPS) and o.motion is not None:
                     extra = {} if isinstance(o, O.DrawOp) else {"pen_pitch_rad": rad}
                     ops[k] = dataclasses.replace(o, motion=dataclasses.replace(o.motion, pitch_rad=rad), **extra)
-        else:
-            ops[op_index] = dataclasses.replace(op, motion=dataclasses.replace(
-                op.motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
-        if _clears_in_trial(dataclasses.replace(checked, ops=ops[:op_index + 1]), plan, op_index):
+            runs = [op_index]
+        else:  # written on the statement, the pitch is every run's: each is tried with it
+            runs = _statement_runs(ops, op_index)
+            for k in runs:
+                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
+                    ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
+        if _clears_in_trial(dataclasses.replace(checked, ops=ops[:max(runs) + 1]), plan, runs):
             if isinstance(op, _PEN_PITCH_OPS):
                 return (f"set `pen pitch` (in `settings`) to {pitch:g}°: the arm folds less there, and keeps clear "
                         "of itself")
@@ -621,26 +624,40 @@ def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | Non
     return None
 
 
-def _clears_in_trial(trial, plan: Plan, op_index: int, whole: bool = True) -> bool:
+def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
     """Whether ``trial`` (the program up to ``trial.ops[op_index]``, changed) plans that command
     without an error ``plan`` did not have, its every sample reachable within the joints' limits
     and clear of everything (not ``whole``: clear of the scene's objects only, what a change of
-    the scene or of the pen's lift is tried for, whatever else the command has wrong)."""
+    the scene or of the pen's lift is tried for, whatever else the command has wrong).
+    ``op_index`` may be several commands (every run of one statement, ``_statement_runs``). With
+    ``whole`` or several, each must be planned: one that fails has an error at its own span, which
+    ``plan`` had an error at too."""
     from .planner import plan as make_plan
     from .sampler import sample
 
+    judged = {op_index} if isinstance(op_index, int) else set(op_index)
     p = make_plan(trial)
     known = {span_key(d.span) for d in plan.diagnostics if d.is_error}
     if any(d.is_error and span_key(d.span) not in known for d in p.diagnostics):
         return False
+    mine = [i for i, g in enumerate(p.segments) if g.op_index in judged]
+    if (whole or len(judged) > 1) and {p.segments[i].op_index for i in mine} != judged:
+        return False  # a command planned nothing: it failed (with an error at a span ``plan`` had one at)
     s = sample(p, trial.robot)
-    q = s.q[np.isin(s.segment, [i for i, g in enumerate(p.segments) if g.op_index == op_index])]
+    q = s.q[np.isin(s.segment, mine)]
     lim = trial.robot.joint_limits_rad
     if whole and (not np.isfinite(q).all() or ((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9)).any()):
         return False
     swept = _sweep_program(trial, p, s)
-    return swept is None or not any(p.segments[seg].op_index == op_index and (whole or kind == "object")
+    return swept is None or not any(p.segments[seg].op_index in judged and (whole or kind == "object")
                                     for seg, kind in swept[0])
+
+
+def _statement_runs(ops, op_index: int) -> list[int]:
+    """The indices of every run of op ``op_index``'s statement (its calls, its repetitions): a
+    pitch written on the statement is theirs all."""
+    key = span_key(ops[op_index].span)
+    return [k for k, o in enumerate(ops) if span_key(o.span) == key]
 
 
 def _command_spots(op, spots: dict) -> list[str]:
