@@ -220,11 +220,18 @@ def common_intervals(per_point: list[list[tuple[float, float]]]) -> list[tuple[f
     return common
 
 
+#: an interval of pitches narrower than this (deg) is the very edge of the reach: no pitch is chosen in it
+NARROWEST_INTERVAL_DEG = 0.5
+
+
 def inner_intervals(intervals: list[tuple[float, float]], room_deg: float) -> list[tuple[float, float]]:
     """``intervals`` shrunk by ``room_deg`` at both ends (an edge is where a joint meets its limit
-    or the reach ends); where none has that much room, the intervals as they are."""
+    or the reach ends); where none has that much room, their middle halves, of those at least
+    NARROWEST_INTERVAL_DEG wide (a pitch on an edge reaches the point exactly, and a hair off it
+    does not: a help that named 127° where 126.99°…127.01° reached did not cure)."""
     inner = [(lo + room_deg, hi - room_deg) for lo, hi in intervals if hi - lo > 2 * room_deg]
-    return inner or list(intervals)
+    return inner or [(lo + (hi - lo) / 4, hi - (hi - lo) / 4) for lo, hi in intervals
+                     if hi - lo >= NARROWEST_INTERVAL_DEG]
 
 
 def intersect_intervals(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -44,6 +44,8 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
         text = _ELBOW.sub("", _PITCH.sub("", text)) + f" elbow {m.group(1)} pitch {middle} deg"
     elif m := re.search(r"set a `pitch` on the `[\w ]+` \(it keeps the tool's without one\) to (-?\d+)°", help):
         text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"  # `up`, `down`, `move by`: their own pitch
+        if e := re.search(r"use `elbow (up|down)`", help):
+            text = _ELBOW.sub("", text) + f" elbow {e.group(1)}"
     elif m := re.search(r"give it `pitch (-?\d+) deg`", help):  # E0409: the command's own pitch
         text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"
     elif m := re.search(r"set `pen pitch` .* to (-?\d+)°", help):

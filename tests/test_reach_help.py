@@ -178,3 +178,18 @@ def test_a_relative_move_that_runs_more_than_once_is_told_one_pitch_for_every_ru
     pitches = {re.search(r"to (-?\d+)°: it reaches the target", d.help).group(1) for d in found}
     assert len(pitches) == 1
     assert errors(body.replace(statement, f"{statement} pitch {pitches.pop()} deg")) == []
+
+
+def test_a_pitch_on_the_very_edge_of_the_reach_is_not_told():
+    """Straight up from home with the elbow down, the target is reached at single pitches only
+    (-21.6° and 127°, intervals a hair wide): the help named 127°, which did not reach it. Such
+    slivers are the edge of the reach; the help now names the other elbow's pitch, which does."""
+    from armscript.robot.model import inner_intervals
+
+    assert inner_intervals([(126.999, 127.001)], 2.0) == []
+    assert inner_intervals([(10.0, 11.0), (126.999, 127.001)], 2.0) == [(10.25, 10.75)]  # the middle half
+    (found,) = errors("settings { pitch 0 deg }\nup 115 mm elbow down\n")
+    assert "127" not in found.help
+    m = re.search(r"use `elbow (up|down)` and set a `pitch` on the `up` .* to (-?\d+)°", found.help)
+    assert m, found.help
+    assert errors(f"settings {{ pitch 0 deg }}\nup 115 mm elbow {m.group(1)} pitch {m.group(2)} deg\n") == []
