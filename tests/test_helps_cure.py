@@ -49,7 +49,8 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
     elif m := re.search(r"give it `pitch (-?\d+) deg`", help):  # E0409: the command's own pitch
         text = _PITCH.sub("", text) + f" pitch {m.group(1)} deg"
     elif m := re.search(r"set `pen pitch` .* to (-?\d+)°", help):
-        pick = max(k for k in range(at + 1) if out[k].startswith("pick pen"))  # the error's own, or the one before
+        # the error's own `pick pen`, or the one before; else the line itself (a drawing before any)
+        pick = max((k for k in range(at + 1) if out[k].startswith("pick pen")), default=at)
         out.insert(pick, f"settings {{ pen pitch {m.group(1)} deg }}")
         return out, 1
     elif m := re.search(r"a higher `pen lift` \((\d+) mm or more\)", help):
