@@ -132,13 +132,17 @@ def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edi
     drawing = next((s for s in chain if isinstance(s, ast.Draw)), None)  # a stroke's: its drawing's
     before = drawing or command
     if changes[0].key == "pen pitch" and isinstance(command, (ast.PickPen, ast.ReturnPen)):
-        before = next((s for s in _statements(an.program.statements) if isinstance(s, ast.Draw)), command)
+        drawing = next((s for s in an.program.statements if isinstance(s, ast.Draw)), None)
+        before, chain = (drawing, [drawing]) if drawing is not None else (command, chain)
+    # the settings blocks that run before it: at the top level, and in the blocks that hold it
+    blocks = [an.program.statements] + [getattr(s, "body", ()) for s in chain]
+    settings = sorted((s for body in blocks for s in body if isinstance(s, ast.Settings)
+                       and s.span.end <= before.span.start), key=lambda s: s.span.start)
     edits = []
     for change in changes:
         last = None
-        for s in _statements(an.program.statements):
-            if isinstance(s, ast.Settings) and s.span.end <= before.span.start:
-                last = next((i for i in reversed(s.items) if i.key == change.key), last)
+        for s in settings:
+            last = next((i for i in reversed(s.items) if i.key == change.key), last)
         if last is not None:
             edits.append(Edit(last.span.start, last.span.end, f"{change.key} {change.value}"))
         else:
@@ -147,10 +151,3 @@ def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edi
             indent = indent if not indent.strip() else ""
             edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}\n"))
     return edits
-
-
-def _statements(body):
-    """Every statement of ``body``, blocks' bodies too, in the document's order."""
-    for s in body:
-        yield s
-        yield from _statements(getattr(s, "body", ()))
