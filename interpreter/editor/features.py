@@ -467,18 +467,16 @@ def fixes_in(an: Analysis, start: int, end: int) -> list[Fix]:
     setting, profile or statement word replaced by the one the diagnostic suggests; and the change
     a dry run's help names written into the program (``help_edits``: a pitch, an elbow or a time on
     the command, a pen pitch or pen lift in the settings)."""
-    from .help_edits import help_changes, help_edits, help_title
+    from .help_edits import diagnostic_fix
 
     out = []
     for d in an.diagnostics:
         s = d.span
         if s is None or s.file != an.path or not (s.start <= end and start <= s.end):
             continue
-        if d.replacement:
-            out.append(Fix(f"Replace `{an.text[s.start:s.end]}` with `{d.replacement}`", ((s, d.replacement),), d))
-        elif edits := help_edits(an, d):
-            out.append(Fix(help_title(help_changes(d.help)), tuple((an.source.span(e.start, e.end), e.text)
-                                                                   for e in edits), d))
+        if (fix := diagnostic_fix(an.program, an.source, d)) is not None:
+            title, edits = fix
+            out.append(Fix(title, tuple((an.source.span(e.start, e.end), e.text) for e in edits), d))
     return out
 
 

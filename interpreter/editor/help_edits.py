@@ -16,7 +16,7 @@ import re
 from dataclasses import dataclass
 
 from ..language import ast
-from .analysis import Analysis, statements_at
+from .analysis import statements_at
 
 _NUMBER = r"(-?\d+(?:\.\d+)?)"
 #: (pattern, what it asks for): options on the command ("option", kind, value) or settings ("setting", key, value)
@@ -79,22 +79,22 @@ def help_title(changes: list[Change]) -> str:
     return f"Write `{options}` on the command" if options else f"Set {settings} in `settings`"
 
 
-def help_edits(an: Analysis, diagnostic) -> list[Edit]:
-    """The edits of the document that make the change ``diagnostic``'s help names, or [] when it
-    names none or the command is not found in the document."""
+def help_edits(program: ast.Program | None, source, diagnostic) -> list[Edit]:
+    """The edits of ``source`` (the SourceFile ``program`` was parsed from) that make the change
+    ``diagnostic``'s help names, or [] when it names none or its command is not in the document."""
     changes = help_changes(diagnostic.help)
     span = diagnostic.span
-    if not changes or span is None or span.file != an.path or an.program is None:
+    if not changes or span is None or span.file != source.path or program is None:
         return []
-    chain = statements_at(an.program, span.start)
+    chain = statements_at(program, span.start)
     if not chain:
         return []
     command = chain[-1]
     if changes[0].where == "setting":
-        return _setting_edits(an, chain, changes)
+        return _setting_edits(program, source.text, chain, changes)
     if not hasattr(command, "options"):
         return []
-    return _option_edits(an.text, command, changes)
+    return _option_edits(source.text, command, changes)
 
 
 def _option_edits(text: str, command, changes: list[Change]) -> list[Edit]:
@@ -124,7 +124,7 @@ def _removal(text: str, span) -> Edit:
     return Edit(start, span.end, "")
 
 
-def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edit]:
+def _setting_edits(program: ast.Program, text: str, chain: list, changes: list[Change]) -> list[Edit]:
     """Each setting changed where the program sets it last before the command (the last of
     ``chain``, the statements that hold it; a stroke's drawing, or for taking and returning the
     pen the first drawing, whose `pen pitch` they take), else set on a line of its own before it."""
@@ -132,10 +132,10 @@ def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edi
     drawing = next((s for s in chain if isinstance(s, ast.Draw)), None)  # a stroke's: its drawing's
     before = drawing or command
     if changes[0].key == "pen pitch" and isinstance(command, (ast.PickPen, ast.ReturnPen)):
-        drawing = next((s for s in an.program.statements if isinstance(s, ast.Draw)), None)
+        drawing = next((s for s in program.statements if isinstance(s, ast.Draw)), None)
         before, chain = (drawing, [drawing]) if drawing is not None else (command, chain)
     # the settings blocks that run before it: at the top level, and in the blocks that hold it
-    blocks = [an.program.statements] + [getattr(s, "body", ()) for s in chain]
+    blocks = [program.statements] + [getattr(s, "body", ()) for s in chain]
     settings = sorted((s for body in blocks for s in body if isinstance(s, ast.Settings)
                        and s.span.end <= before.span.start), key=lambda s: s.span.start)
     edits = []
@@ -146,8 +146,52 @@ def _setting_edits(an: Analysis, chain: list, changes: list[Change]) -> list[Edi
         if last is not None:
             edits.append(Edit(last.span.start, last.span.end, f"{change.key} {change.value}"))
         else:
-            line_start = an.text.rfind("\n", 0, before.span.start) + 1
-            indent = an.text[line_start:before.span.start]
+            line_start = text.rfind("\n", 0, before.span.start) + 1
+            indent = text[line_start:before.span.start]
             indent = indent if not indent.strip() else ""
             edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}\n"))
     return edits
+
+
+def diagnostic_fix(program: ast.Program | None, source, diagnostic) -> tuple[str, list[Edit]] | None:
+    """(title, edits) of the one fix ``diagnostic`` offers, or None: its ``replacement`` of its own
+    span ("Replace `Bb` with `B`"), else the change its help names (``help_edits``)."""
+    span = diagnostic.span
+    if span is None or span.file != source.path:
+        return None
+    if diagnostic.replacement:
+        return (f"Replace `{source.text[span.start:span.end]}` with `{diagnostic.replacement}`",
+                [Edit(span.start, span.end, diagnostic.replacement)])
+    edits = help_edits(program, source, diagnostic)
+    return (help_title(help_changes(diagnostic.help)), edits) if edits else None
+
+
+def apply_fixes(program: ast.Program | None, source, diagnostics) -> tuple[str, list]:
+    """``source``'s text with every fix of ``diagnostics`` made (``arm check --fix``), and the
+    (diagnostic, title) of each fix made. A fix whose edits overlap one made already is left for
+    the next round (its diagnostic may be another's consequence); one that makes the same edits as
+    one made (two calls of a task's statement) is made once."""
+    made: list[Edit] = []
+    done = []
+    for d in diagnostics:
+        fix = diagnostic_fix(program, source, d)
+        if fix is None:
+            continue
+        title, edits = fix
+        if all(e in made for e in edits):
+            continue
+        if any(_overlap(e, m) for e in edits for m in made):
+            continue
+        made += edits
+        done.append((d, title))
+    text = source.text
+    for e in sorted(made, key=lambda e: (e.start, e.end), reverse=True):
+        text = text[:e.start] + e.text + text[e.end:]
+    return text, done
+
+
+def _overlap(a: Edit, b: Edit) -> bool:
+    """Whether two edits touch the same text (or insert at one place)."""
+    if a.start == a.end or b.start == b.end:
+        return a.start <= b.end and b.start <= a.end
+    return a.start < b.end and b.start < a.end
