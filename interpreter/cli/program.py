@@ -10,7 +10,7 @@ from armscript.robot.files import refuse_overwriting, write_text_atomic
 from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, summary_line
 from ..language.formatter import format_program
 from ..language.parser import parse
-from ..language.source import STDIN, STDIN_NAME, read_source
+from ..language.source import STDIN, STDIN_NAME, SourceFile, read_source
 from ..pipeline import check_file
 from ..wording import counted
 
@@ -23,6 +23,11 @@ def register(sub) -> None:
     ck.add_argument("programs", nargs="+", metavar="PROG.arm", help="programs to check (`-`: the standard input)")
     ck.add_argument("--format", choices=["full", "concise", "json"], default="full")
     ck.add_argument("--explain", action="store_true", help="print the plan chosen for each source line")
+    ck.add_argument("--fix", action="store_true",
+                    help="make the fixes the diagnostics name (a misspelling's replacement; the pitch, elbow, time or "
+                    "setting a dry run's help names), in place, then check again")
+    ck.add_argument("--diff", action="store_true",
+                    help="change no file: print the fixes --fix would make as a unified diff (exit 1 if there are any)")
     ck.set_defaults(handler=run_check)
 
     co = sub.add_parser("compile", help="compile a program to a servo timeline (.npz, .csv, .json or .ros2.yaml)",
@@ -53,17 +58,27 @@ def _read_all(paths) -> dict:
 
 
 def run_check(args) -> int:
+    if args.fix and not args.diff and STDIN in args.programs:
+        raise UsageError("`--fix` rewrites files: the standard input (`-`) has none to write",
+                         help="give the program's file, or use `--diff` to see the fixes")
     texts = _read_all(args.programs)
+    if args.diff:
+        return _show_fixes(texts)
+    if args.fix:
+        texts = _make_fixes(texts, sys.stderr if args.format == "json" else sys.stdout)
     all_diags: list[Diagnostic] = []
     sources = {}
     reports = []
+    fixes = []
     for path in texts:
         parsed, checked, diags, _ = check_file(path, source=texts[path])
         sources[path] = parsed.source
         all_diags += diags
         reports.append((path, checked, diags))
+        if args.format == "json":
+            fixes += [_fix_json(parsed, d) for d in diags]
     if args.format == "json":
-        print(render_json(all_diags))
+        print(render_json(all_diags, fixes))
     else:
         for path, checked, diags in reports:
             for d in diags:
@@ -78,6 +93,72 @@ def run_check(args) -> int:
             else:
                 print(f"{path}: {summary_line(diags)}")
     return 1 if any(d.is_error for d in all_diags) else 0
+
+
+#: rounds of fixing and checking again: a fix can bring the next command's error to light
+MAX_FIX_ROUNDS = 5
+
+
+def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str]]:
+    """``source`` with the fixes its diagnostics name made (``help_edits.apply_fixes``), checked
+    and fixed again until none is left (at most ``MAX_FIX_ROUNDS`` rounds; a round that would
+    bring back an earlier text is not made), and a line for each fix made: "file:line:col CODE:
+    title", where it was in the text of its round."""
+    from ..editor.help_edits import apply_fixes
+
+    made: list[str] = []
+    seen = {source.text}
+    for _ in range(MAX_FIX_ROUNDS):
+        parsed, _, diags, _ = check_file(source.path, source=source)
+        text, done = apply_fixes(parsed.program, parsed.source, diags)
+        if not done or text in seen:
+            break
+        made += [f"{d.span}: {d.code}: {title}" for d, title in done]
+        seen.add(text)
+        source = SourceFile(source.path, text)
+    return source, made
+
+
+def _make_fixes(texts: dict, out_stream) -> dict:
+    """Each program with its fixes made and written (atomically), each fix made listed on
+    ``out_stream`` (the standard output; the standard error under the JSON)."""
+    out = {}
+    for path, source in texts.items():
+        fixed, made = fixed_source(source)
+        if made:
+            write_text_atomic(path, fixed.text, "program")
+        for line in made:
+            out_stream.write(f"fixed {line}\n")
+        out[path] = fixed
+    return out
+
+
+def _show_fixes(texts: dict) -> int:
+    """``--diff``: the fixes as a unified diff on the standard output, no file changed; 1 if any."""
+    import difflib
+
+    count = 0
+    for path, source in texts.items():
+        fixed, made = fixed_source(source)
+        count += len(made)
+        for line in difflib.unified_diff(source.text.splitlines(keepends=True),
+                                         fixed.text.splitlines(keepends=True), path, path):
+            sys.stdout.write(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n")
+    sys.stderr.write(f"{counted(count, 'fix', 'fixes')} would be made\n" if count else "no fixes to make\n")
+    return 1 if count else 0
+
+
+def _fix_json(parsed, d: Diagnostic) -> dict | None:
+    """The fix ``d`` offers, as ``--format json`` gives it: its title and its edits (spans of the
+    checked text and the text each becomes), or None."""
+    from ..editor.help_edits import diagnostic_fix
+
+    fix = diagnostic_fix(parsed.program, parsed.source, d)
+    if fix is None:
+        return None
+    title, edits = fix
+    return {"title": title, "edits": [{"span": parsed.source.span(e.start, e.end).to_json(), "text": e.text}
+                                      for e in edits]}
 
 
 def _plan_summary(checked) -> str:

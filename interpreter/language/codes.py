@@ -174,7 +174,8 @@ def markdown() -> str:
            "The full rendering shows the source line with a caret under the spot, a label, and `help:`",
            "with what to do. Where the fix is sure (a misspelled name, unit, setting, profile or",
            "statement word), the JSON's `replacement` is the text the span should be, and the editor",
-           "offers it as a quick fix.", ""]
+           "offers it as a quick fix. That, and the change a dry run's help names, is each diagnostic's",
+           "`fix` in the JSON, which `arm check --fix` makes in the file (docs/editors.md).", ""]
     sections = [("E00", "Syntax"), ("E01", "Names"), ("E02", "Values and units"), ("E03", "World state"),
                 ("E04", "Dry run: kinematics and limits"), ("W", "Warnings")]
     for prefix, title in sections:

@@ -110,8 +110,13 @@ def _expand_tabs(text: str) -> str:
     return text.replace("\t", "    ")
 
 
-def render_json(diagnostics: list[Diagnostic]) -> str:
-    return json.dumps([d.to_json() for d in diagnostics], indent=2, ensure_ascii=False)
+def render_json(diagnostics: list[Diagnostic], fixes: list | None = None) -> str:
+    """The diagnostics as a JSON list; with ``fixes`` (one JSON object or None per diagnostic,
+    ``arm check``'s), each has its ``fix``."""
+    items = [d.to_json() for d in diagnostics]
+    if fixes is not None:
+        items = [item | {"fix": fix} for item, fix in zip(items, fixes, strict=True)]
+    return json.dumps(items, indent=2, ensure_ascii=False)
 
 
 def summary_line(diagnostics: list[Diagnostic]) -> str:

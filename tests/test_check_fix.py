@@ -1,0 +1,120 @@
+"""`arm check --fix` and `--diff` as a user runs them: the fixes the diagnostics name (a
+misspelling's replacement, a dry run help's pitch, elbow, time or setting) made in the file, the
+program checked again, and what is left reported; `--diff` shows the same fixes and changes
+nothing; `--format json` gives each diagnostic's fix as edits."""
+
+import difflib
+import io
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from armscript.interpreter.cli import main
+from armscript.interpreter.editor.help_edits import diagnostic_fix
+from armscript.interpreter.pipeline import check_file
+
+HELPS = sorted((Path(__file__).parent / "programs" / "helps").glob("*.arm"))
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def fixable_errors(path: Path) -> tuple[list, list]:
+    """(errors, errors that offer a fix) of a program as `arm check` finds them."""
+    parsed, _, diags, _ = check_file(str(path))
+    errors = [d for d in diags if d.is_error]
+    return errors, [d for d in errors if diagnostic_fix(parsed.program, parsed.source, d) is not None]
+
+
+@pytest.mark.parametrize("program", HELPS, ids=lambda p: p.stem)
+def test_fix_makes_every_fix_and_leaves_no_error_that_has_one(program, tmp_path, capsys):
+    path = tmp_path / program.name
+    shutil.copy(program, path)
+    before, fixable = fixable_errors(path)
+    assert fixable, "each program here has an error whose help names a change"
+
+    code, out, _ = run(capsys, "check", "--fix", str(path))
+
+    fixed = [line for line in out.splitlines() if line.startswith("fixed ")]
+    assert fixed and all(f"{path}:" in line for line in fixed)
+    after, still_fixable = fixable_errors(path)
+    assert not still_fixable, [d.message for d in still_fixable]  # the rounds ran until none was left
+    assert len(after) < len(before)
+    assert code == (1 if after else 0)
+    assert path.read_text() != program.read_text()
+
+
+@pytest.mark.parametrize("program", HELPS[::4], ids=lambda p: p.stem)
+def test_diff_shows_the_fixes_fix_makes_and_changes_no_file(program, tmp_path, capsys):
+    shown, written = tmp_path / "shown" / program.name, tmp_path / "written" / program.name
+    for path in (shown, written):
+        path.parent.mkdir()
+        shutil.copy(program, path)
+
+    code, diff, err = run(capsys, "check", "--diff", str(shown))
+    assert code == 1 and "would be made" in err
+    assert shown.read_text() == program.read_text()
+    run(capsys, "check", "--fix", str(written))
+
+    original = program.read_text().splitlines(keepends=True)
+    assert original[-1].endswith("\n")  # (a last line without one is marked as diff marks it)
+    expected = "".join(difflib.unified_diff(original, written.read_text().splitlines(keepends=True),
+                                            str(shown), str(shown)))
+    assert diff == expected
+
+
+def test_a_misspelled_spot_is_replaced_and_the_program_then_checks(tmp_path, capsys):
+    path = tmp_path / "typo.arm"
+    path.write_text('robot "openmanipulator-x"\nspot A at (200, 0)\nspot B at (200, 80)\n'
+                    "place cube at A\nmove cube Aa -> B\n")
+    code, out, err = run(capsys, "check", "--fix", str(path))
+    assert f"fixed {path}:5:11: E0303: Replace `Aa` with `A`" in out, out + err
+    assert "move cube A -> B\n" in path.read_text()
+    assert code == 0 and f"{path}: ok" in out
+
+
+def test_a_program_without_fixes_is_not_written(tmp_path, capsys):
+    path = tmp_path / "clean.arm"
+    path.write_text('robot "openmanipulator-x"\nmove to (200, 0, 80)\n')
+    stamp = path.stat().st_mtime_ns
+    code, out, _ = run(capsys, "check", "--fix", str(path))
+    assert code == 0 and "fixed" not in out and f"{path}: ok" in out
+    assert path.stat().st_mtime_ns == stamp
+    code, diff, err = run(capsys, "check", "--diff", str(path))
+    assert (code, diff, err) == (0, "", "no fixes to make\n")
+
+
+def test_fix_on_the_standard_input_is_bad_usage_and_diff_reads_it(monkeypatch, capsys):
+    text = (HELPS[0]).read_text()
+    monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(text.encode())))
+    code, _, err = run(capsys, "check", "--fix", "-")
+    assert code == 2 and "`--diff`" in err
+    code, diff, _ = run(capsys, "check", "--diff", "-")
+    assert code == 1 and diff.startswith("--- <stdin>\n+++ <stdin>\n")
+
+
+def test_json_gives_each_fix_as_edits_of_the_checked_text(tmp_path, capsys):
+    program = next(p for p in HELPS if p.stem == "target_other_elbow")
+    code, out, _ = run(capsys, "check", "--format", "json", str(program))
+    items = json.loads(out)
+    assert code == 1 and all("fix" in item for item in items)
+    fixes = [item["fix"] for item in items if item["fix"]]
+    assert fixes and all(item["fix"] is None for item in items if item["severity"] == "warning")
+    text = program.read_text()
+    lines = text.splitlines(keepends=True)
+    def offset(line, column):
+        return sum(len(text) for text in lines[:line - 1]) + column - 1
+
+    edits = [(offset(e["span"]["line"], e["span"]["column"]), offset(e["span"]["end_line"], e["span"]["end_column"]),
+              e["text"]) for fix in fixes for e in fix["edits"]]
+    for start, end, new in sorted(edits, reverse=True):  # from the end, so each span is the checked text's
+        text = text[:start] + new + text[end:]
+    assert "elbow up" in text and fixes[0]["title"].startswith("Write `elbow up pitch")
+    fixed = tmp_path / program.name
+    fixed.write_text(text)
+    assert fixable_errors(fixed) == ([], [])
