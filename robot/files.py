@@ -149,6 +149,13 @@ def write_text_atomic(path: str, text: str, what: str = "file") -> None:
             f.flush()
 
 
+def rewrite_in_place(path: str, text: str, what: str = "program") -> None:
+    """Rewrite the file a user edits (`arm fmt`, `arm check --fix`, `arm teach`) with ``text``,
+    whole or not at all. Unlike an output, a symbolic link here is written through: the file it
+    names is replaced and the link stays, as an editor's save does."""
+    write_text_atomic(os.path.realpath(path) if os.path.islink(path) else path, text, what)
+
+
 def _remove(path: str) -> None:
     try:
         os.unlink(path)

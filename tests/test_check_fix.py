@@ -118,3 +118,17 @@ def test_json_gives_each_fix_as_edits_of_the_checked_text(tmp_path, capsys):
     fixed = tmp_path / program.name
     fixed.write_text(text)
     assert fixable_errors(fixed) == ([], [])
+
+
+@pytest.mark.parametrize("command", [["check", "--fix"], ["fmt"]])
+def test_a_program_edited_through_a_symbolic_link_keeps_the_link(command, tmp_path, capsys):
+    program = next(p for p in HELPS if p.stem == "target_pitch")
+    real = tmp_path / "real" / "prog.arm"
+    real.parent.mkdir()
+    before = program.read_text().replace("move to", "move   to")  # spaces for fmt to take out
+    real.write_text(before)
+    link = tmp_path / "prog.arm"
+    link.symlink_to(real)
+    run(capsys, *command, str(link))
+    assert link.is_symlink() and link.resolve() == real
+    assert real.read_text() != before  # the file it names was rewritten

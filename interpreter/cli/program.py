@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from armscript.robot.errors import UsageError
-from armscript.robot.files import refuse_overwriting, write_text_atomic
+from armscript.robot.files import refuse_overwriting, rewrite_in_place
 
 from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, summary_line
 from ..language.formatter import format_program
@@ -111,8 +111,8 @@ def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str]]:
     for _ in range(MAX_FIX_ROUNDS):
         parsed, _, diags, _ = check_file(source.path, source=source)
         text, done = apply_fixes(parsed.program, parsed.source, diags)
-        if not done or text in seen:
-            break
+        if not done or text in seen or parse(text, source.path).program is None:
+            break  # (a fix that would not parse is not made: the file is left as the last round's)
         made += [f"{d.span}: {d.code}: {title}" for d, title in done]
         seen.add(text)
         source = SourceFile(source.path, text)
@@ -126,7 +126,7 @@ def _make_fixes(texts: dict, out_stream) -> dict:
     for path, source in texts.items():
         fixed, made = fixed_source(source)
         if made:
-            write_text_atomic(path, fixed.text, "program")
+            rewrite_in_place(path, fixed.text)
         for line in made:
             out_stream.write(f"fixed {line}\n")
         out[path] = fixed
@@ -247,7 +247,7 @@ def run_fmt(args) -> int:
         if out != source.text:
             changed.append(path)
             if not args.check:
-                write_text_atomic(path, out, "program")  # a full disk leaves the program whole
+                rewrite_in_place(path, out)  # a full disk leaves the program whole
     for path in changed:
         print(f"{'would reformat' if args.check else 'reformatted'} {path}")
     if failed:

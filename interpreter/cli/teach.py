@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from armscript.robot.errors import UsageError
-from armscript.robot.files import check_output_place, write_text_atomic
+from armscript.robot.files import check_output_place, rewrite_in_place, write_text_atomic
 
 from ..wording import counted
 
@@ -121,7 +121,7 @@ class ProgramRecorder:
         if self.existed and not self.backed_up:
             write_text_atomic(self.backup_path, self.original, "backup")
             self.backed_up = True
-        write_text_atomic(self.path, "".join(self.lines), "program")
+        rewrite_in_place(self.path, "".join(self.lines))
 
     def summary(self) -> str:
         n = len(self.recorded)
