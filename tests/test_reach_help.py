@@ -193,3 +193,36 @@ def test_a_pitch_on_the_very_edge_of_the_reach_is_not_told():
     m = re.search(r"use `elbow (up|down)` and set a `pitch` on the `up` .* to (-?\d+)°", found.help)
     assert m, found.help
     assert errors(f"settings {{ pitch 0 deg }}\nup 115 mm elbow {m.group(1)} pitch {m.group(2)} deg\n") == []
+
+
+SCENE = ("cube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\npen holder at (60, -160, 45)\n"
+         "paper at z 10 mm\n")
+
+
+def test_a_pitch_that_reaches_but_folds_the_arm_into_itself_is_not_told_another_that_keeps_clear_is():
+    """The line is reached from -94° to -38°; the pitch nearest its own (-30°), -40°, brings the
+    upper arm into the gripper (E0409). The help is tried on the program and names one that
+    reaches and keeps clear, and says why not the nearer one."""
+    line = "line (122, -82, 117) -> (95, -83, 14) pitch {} deg\n"
+    assert [d.code for d in errors(SCENE + "grip close\n" + line.format(-40))] == ["E0409"]  # the nearest: itself
+    (found,) = errors(SCENE + "grip close\n" + line.format(-30))
+    assert found.code == "E0401"
+    m = re.search(r"set `pitch` \(on the command or in `settings`\) to (-?\d+)°: it reaches every point of the "
+                  r"line and keeps clear of itself \(-94°…-38° reach; at -40° the arm would hit itself\)", found.help)
+    assert m, found.help
+    assert errors(SCENE + "grip close\n" + line.format(m.group(1))) == []
+
+
+def test_where_every_pitch_that_reaches_hits_something_the_help_says_so():
+    """A drawing beside a stack of three cubes: the pen pitch that reaches it, and every other
+    tried, bring the gripper into the stack. The help names the pitch (it cures the reach) and
+    says what the arm would hit there, and to move the one from the other."""
+    body = (SCENE + "pick pen\ndraw on paper {\n  line (234, -125) -> (279, -140)\n"
+            "  arc center (234, -125) radius 14 from 0 deg to 180 deg\n}\nreturn pen\n")
+    (found,) = errors(body)
+    assert found.code == "E0401"
+    m = re.search(r"set `pen pitch` .* to (-?\d+)°: .* do\), but the arm would then hit the stack at a, as at every "
+                  r"other pitch tried: move the one away from the other", found.help)
+    assert m, found.help
+    after = errors(body.replace("pick pen", f"settings {{ pen pitch {m.group(1)} deg }}\npick pen"))
+    assert after and {d.code for d in after} == {"E0408"} and all("stack at a" in d.message for d in after)

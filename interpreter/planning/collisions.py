@@ -424,13 +424,13 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             higher = "`pen lift` (how high the pen rises off the paper)" if pen_over_paper else "`clearance`"
             lift = _pen_lift_before(checked.ops, seg.op_index) if pen_over_paper else None
             if lift is not None:  # the lift (at least) that the closest sample falls short by, then tried
-                needed = _tried(checked, ("lift", op_index), lambda: _lift_room(
+                needed = tried_once(checked, ("lift", op_index), lambda: _lift_room(
                     checked, plan, op_index, lift + margin - hit.distance_mm))
                 higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
             op = checked.ops[seg.op_index]
             at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
                            and hit.words.startswith("the stack at "))
-            room = _tried(checked, ("spot", op_index, hit.words), lambda: _spot_room(
+            room = tried_once(checked, ("spot", op_index, hit.words), lambda: _spot_room(
                 checked, plan, op_index, hit.words.removeprefix("the stack at "), tool)) if at_the_cube else None
             at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
             help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
@@ -440,7 +440,7 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
             out.append(error("E0408", f"the arm would hit {hit.words}", seg.span, describe(hit, margin),
                              help=help_, notes=tuple(notes)))
         else:
-            pitch = _tried(checked, ("pitch", op_index), lambda: _self_room_help(checked, plan, s, op_index))
+            pitch = tried_once(checked, ("pitch", op_index), lambda: _self_room_help(checked, plan, s, op_index))
             out.append(error("E0409", "the arm would hit itself", seg.span, describe(hit, margin),
                              help=pitch or "choose a pose that folds the arm less: another pitch or `elbow`, or a "
                                            "target further from the base", notes=tuple(notes)))
@@ -459,7 +459,7 @@ _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "ba
 SPOT_ROOM_STEPS_MM = (5.0, 10.0, 15.0, 20.0, 30.0, 40.0)
 
 
-def _tried(checked, key: tuple, find):
+def tried_once(checked, key: tuple, find):
     """``find()``, once per checked program and ``key``: a help found by planning the program up to
     its command with a change (``_spot_room``, ``_lift_room``, ``_self_room_help``) depends on
     those ops only, so the dry run's later passes over the rest reuse it."""
@@ -624,6 +624,55 @@ def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | Non
     return None
 
 
+#: E0401's pitch help, when the arm would hit something at its pitch: how many other pitches are
+#: tried (nearest first, this far apart, deg) for one that keeps clear (``pitch_help_kept_clear``)
+CLEAR_PITCH_TRIALS = 4
+CLEAR_PITCH_STEP_DEG = 5.0
+
+
+def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
+    """E0401's ``help_`` (a ``reach_help.PitchHelp``) for ``checked.ops[op_index]``, tried: the
+    program up to the command planned with the pitch (and elbow) it names, on every run of the
+    statement, or, for the pen's pitch, on every command that holds the pen. Where that reaches
+    but the arm would hit something, up to CLEAR_PITCH_TRIALS other pitches that reach are tried,
+    spread over what reaches, nearest first, and the help names the first that keeps clear; else
+    it says the arm would hit that at every pitch tried (it still cures the reach, and the
+    collision is told once the reach is cured)."""
+    import dataclasses
+
+    op = checked.ops[op_index]
+    pen = help_.setting.startswith("`pen pitch`")
+    if not isinstance(op, _PEN_PITCH_OPS if pen else _OWN_PITCH_OPS) or op.motion is None:
+        return help_
+
+    def tried(pitch_deg: float):
+        rad = math.radians(pitch_deg)
+        ops = list(checked.ops)
+        elbow = {} if help_.elbow is None else {"elbow_up": help_.elbow == "up"}
+        if pen:
+            runs = [k for k, o in enumerate(ops) if isinstance(o, _PEN_PITCH_OPS) and o.motion is not None]
+            for k in runs:
+                extra = {} if isinstance(ops[k], O.DrawOp) else {"pen_pitch_rad": rad}
+                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(ops[k].motion, pitch_rad=rad, **elbow),
+                                             **extra)
+            runs = [k for k in runs if k <= op_index] or [op_index]
+        else:
+            runs = _statement_runs(ops, op_index)
+            for k in runs:
+                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
+                    ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False, **elbow))
+        return _trial(dataclasses.replace(checked, ops=ops[:max(runs) + 1]), plan, runs)
+
+    clears, hit = tried(help_.pitch_deg)
+    if clears or hit is None:  # it keeps clear, or fails for another reason than a collision: as it is
+        return help_
+    others = help_.candidates_deg(CLEAR_PITCH_STEP_DEG, CLEAR_PITCH_TRIALS)
+    for pitch in others:
+        if tried(pitch)[0]:
+            return help_.kept_clear(pitch, hit)
+    return help_.kept_clear(None, hit) if others else help_
+
+
 def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
     """Whether ``trial`` (the program up to ``trial.ops[op_index]``, changed) plans that command
     without an error ``plan`` did not have, its every sample reachable within the joints' limits
@@ -632,6 +681,12 @@ def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
     ``op_index`` may be several commands (every run of one statement, ``_statement_runs``). With
     ``whole`` or several, each must be planned: one that fails has an error at its own span, which
     ``plan`` had an error at too."""
+    return _trial(trial, plan, op_index, whole)[0]
+
+
+def _trial(trial, plan: Plan, op_index, whole: bool = True) -> tuple[bool, str | None]:
+    """(``_clears_in_trial``, and what the judged commands would hit when that is why not: "the
+    stack at a", "itself"; None when they clear or fail for another reason)."""
     from .planner import plan as make_plan
     from .sampler import sample
 
@@ -639,18 +694,20 @@ def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
     p = make_plan(trial)
     known = {span_key(d.span) for d in plan.diagnostics if d.is_error}
     if any(d.is_error and span_key(d.span) not in known for d in p.diagnostics):
-        return False
+        return False, None
     mine = [i for i, g in enumerate(p.segments) if g.op_index in judged]
     if (whole or len(judged) > 1) and {p.segments[i].op_index for i in mine} != judged:
-        return False  # a command planned nothing: it failed (with an error at a span ``plan`` had one at)
+        return False, None  # a command planned nothing: it failed (with an error at a span ``plan`` had one at)
     s = sample(p, trial.robot)
     q = s.q[np.isin(s.segment, mine)]
     lim = trial.robot.joint_limits_rad
     if whole and (not np.isfinite(q).all() or ((q < lim[:, 0] - 1e-9) | (q > lim[:, 1] + 1e-9)).any()):
-        return False
+        return False, None
     swept = _sweep_program(trial, p, s)
-    return swept is None or not any(p.segments[seg].op_index in judged and (whole or kind == "object")
-                                    for seg, kind in swept[0])
+    hits = [] if swept is None else [(hit.distance_mm, "itself" if kind == "self" else hit.words)
+                                     for (seg, kind), hit in swept[0].items()
+                                     if p.segments[seg].op_index in judged and (whole or kind == "object")]
+    return (True, None) if not hits else (False, min(hits)[1])
 
 
 def _statement_runs(ops, op_index: int) -> list[int]:

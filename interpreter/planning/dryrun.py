@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,7 @@ from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
 from .planner.pen import pen_scope
 from .planner.runs import run_points, span_index
-from .reach_help import blended_pitch_help, motion_pitch_help, one_pitch_help
+from .reach_help import PitchHelp, blended_pitch_help, motion_pitch_help, one_pitch_help
 from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
@@ -114,12 +115,38 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
         plan_diags = again.diagnostics
         current = [d for d in _sample_diagnostics(checked, again, sample(again, checked.robot), left_out)
                    if _op_of(by_span, d) not in told]
-    diags = list(plan_diags) + scene + final + current
+    diags = _pitch_helps_kept_clear(checked, p, by_span, list(plan_diags) + scene + final + current)
     failed = _failed_ops(by_span, diags)
     diags += _limit_warnings(p, s, checked.robot, failed)
     result = DryRun(p, s, diags, rounded)
     checked._dry_run = result
     return result
+
+
+def _pitch_helps_kept_clear(checked, p: Plan, by_span: dict, diags: list[Diagnostic]) -> list[Diagnostic]:
+    """``diags`` with each E0401's help that names a pitch tried on the program: where the arm
+    would hit something at that pitch, the help names one that reaches and keeps clear
+    (``collisions.pitch_help_kept_clear``), so following it does not trade the error for another."""
+    out = []
+    for d in diags:
+        op_index = _command_of(checked.ops, by_span, d) if d.code == "E0401" and isinstance(d.help, PitchHelp) \
+            else None
+        if op_index is not None:
+            help_ = collisions.tried_once(checked, ("clear pitch", op_index, str(d.help)),
+                                      lambda: collisions.pitch_help_kept_clear(checked, p, op_index, d.help))
+            d = dataclasses.replace(d, help=help_) if help_ is not d.help else d
+        out.append(d)
+    return out
+
+
+def _command_of(ops, by_span: dict, d: Diagnostic) -> int | None:
+    """The index of the op ``d`` is told at, or of the drawing that holds the stroke it is told at."""
+    found = _op_of(by_span, d)
+    if found is None and d.span is not None:
+        key = span_key(d.span)
+        found = next((i for i, op in enumerate(ops) if isinstance(op, O.DrawOp)
+                      and any(span_key(stroke.span) == key for stroke in op.strokes)), None)
+    return found
 
 
 TIME_HELP_MARGIN = 1.05  # a "more time" help's share over the time the peak scales to: sampling, whole periods,

@@ -56,18 +56,79 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
     return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
 
 
+class PitchHelp(str):
+    """E0401's help that names one pitch to set, "set `pitch` (...) to -44°: it reaches the target
+    (-46°…37° do)", with what it asks for as data: ``setting`` (how the help names what sets the
+    pitch), ``pitch_deg``, ``elbow`` ("up"/"down" when it asks for the other elbow, else None),
+    ``reached`` (what it reaches) and ``intervals_deg`` (every pitch that reaches it). The words are
+    the reach's; the dry run then tries the pitch on the program and, where the arm would hit
+    something with it, names one of the others that keeps clear (``kept_clear``)."""
+
+    setting: str
+    pitch_deg: float
+    elbow: str | None
+    reached: str
+    intervals_deg: list
+    clear_of: tuple[float, str] | None  # (the pitch tried first, what the arm would hit with it)
+
+    def __new__(cls, setting: str, pitch_deg: float, elbow: str | None, reached: str, intervals_deg: list,
+                clear_of: tuple[float, str] | None = None):
+        change = f"set {setting} to {pitch_deg:g}°" if elbow is None else \
+            f"use `elbow {elbow}` and set {setting} to {pitch_deg:g}°"
+        reach = format_intervals_deg(intervals_deg)
+        if clear_of is None:
+            text = f"{change}: it reaches {reached} ({reach} do)"
+        elif clear_of[0] == pitch_deg:  # no pitch tried keeps clear
+            text = (f"{change}: it reaches {reached} ({reach} do), but the arm would then hit {clear_of[1]}, as at "
+                    "every other pitch tried: move the one away from the other")
+        else:
+            tried, hit = clear_of
+            text = (f"{change}: it reaches {reached} and keeps clear of {hit} ({reach} reach; at {tried:g}° the arm "
+                    f"would hit {hit})")
+        self = super().__new__(cls, text)
+        self.setting, self.pitch_deg, self.elbow, self.reached, self.intervals_deg = \
+            setting, pitch_deg, elbow, reached, list(intervals_deg)
+        self.clear_of = clear_of
+        return self
+
+    def __reduce__(self):  # (copied and pickled whole, not as a bare str)
+        return PitchHelp, (self.setting, self.pitch_deg, self.elbow, self.reached, self.intervals_deg, self.clear_of)
+
+    def candidates_deg(self, step_deg: float, most: int) -> list[float]:
+        """At most ``most`` other whole-degree pitches that reach (HELP_PITCH_ROOM_DEG inside the
+        edges where they can), spread over them (at least ``step_deg`` apart), nearest ``pitch_deg`` first."""
+        room = inner_intervals(self.intervals_deg, HELP_PITCH_ROOM_DEG)
+        out: list[float] = []
+        for lo, hi in room:
+            out += [float(c) for c in range(math.ceil(lo - 1e-6), math.floor(hi + 1e-6) + 1)]
+        step = max(step_deg, sum(hi - lo for lo, hi in room) / max(most, 1))
+        out.sort(key=lambda c: (abs(c - self.pitch_deg), c))
+        chosen: list[float] = []
+        for c in out:
+            if all(abs(c - d) >= step for d in chosen + [self.pitch_deg]):
+                chosen.append(c)
+        return chosen[:most]
+
+    def kept_clear(self, pitch_deg: float | None, hit: str) -> "PitchHelp":
+        """The same help naming ``pitch_deg``, which keeps clear of ``hit`` (what this one's pitch
+        hits); with None, this one's pitch, said to hit ``hit`` as every other tried does."""
+        if pitch_deg is None:
+            return PitchHelp(self.setting, self.pitch_deg, self.elbow, self.reached, self.intervals_deg,
+                             (self.pitch_deg, hit))
+        return PitchHelp(self.setting, pitch_deg, self.elbow, self.reached, self.intervals_deg,
+                         (self.pitch_deg, hit))
+
+
 def one_pitch_help(robot, points_mm, elbow: str, preferred_deg: float, setting: str, reached: str) -> str | None:
-    """"set `pitch` ... to -44°: it reaches ``reached`` (-46°…37° do)": the pitch nearest
-    ``preferred_deg``, HELP_PITCH_ROOM_DEG inside the edge where it can, that reaches every one of
-    ``points_mm`` (K, 3) with ``elbow``, else with the other elbow; None when neither has one."""
+    """"set `pitch` ... to -44°: it reaches ``reached`` (-46°…37° do)" (a ``PitchHelp``): the pitch
+    nearest ``preferred_deg``, HELP_PITCH_ROOM_DEG inside the edge where it can, that reaches every
+    one of ``points_mm`` (K, 3) with ``elbow``, else with the other elbow; None when neither has one."""
     points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     for which in (elbow, "down" if elbow == "up" else "up"):
         common = common_intervals(robot.pitch_intervals(points, which))
         best = nearest_pitch_deg(inner_intervals(common, HELP_PITCH_ROOM_DEG), preferred_deg)
         if best is not None:
-            change = f"set {setting} to {best:g}°" if which == elbow else \
-                f"use `elbow {which}` and set {setting} to {best:g}°"
-            return f"{change}: it reaches {reached} ({format_intervals_deg(common)} do)"
+            return PitchHelp(setting, best, None if which == elbow else which, reached, common)
     return None
 
 

@@ -27,7 +27,7 @@ from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
 from ...language.source import span_key
 from ...wording import counted
-from ..reach_help import HELP_PITCH_ROOM_DEG, motion_pitch_help, move_into_reach_words, one_pitch_help
+from ..reach_help import HELP_PITCH_ROOM_DEG, PitchHelp, motion_pitch_help, move_into_reach_words, one_pitch_help
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -269,10 +269,9 @@ class PlanContext:
             alt = self.kin_robot.pitch_intervals(point[None, :], other)[0] if best is None and setting else []
             alt_best = nearest_pitch_deg(inner_intervals(alt, HELP_PITCH_ROOM_DEG), preferred)
             if setting and best is not None:
-                help = f"set {setting} to {best:g}°: it reaches there ({format_intervals_deg(intervals)} do)"
+                help = PitchHelp(setting, best, None, "there", intervals)
             elif alt_best is not None:  # this elbow reaches it at no whole degree: the other does
-                help = (f"use `elbow {other}` and set {setting} to {alt_best:g}°: it reaches there "
-                        f"({format_intervals_deg(alt)} do)")
+                help = PitchHelp(setting, alt_best, other, "there", alt)
             else:
                 help = f"reachable there with pitch {format_intervals_deg(intervals)}"
         else:
