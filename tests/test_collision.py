@@ -627,6 +627,45 @@ def test_a_neighbour_in_the_way_is_told_how_far_to_move_and_that_far_clears(scen
     assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]  # the help, followed, cures
 
 
+@pytest.mark.parametrize("spot, draw", [
+    # the fingers setting the bottom cube down beside the paper of a drawing that comes later
+    ("spot tower at (230, 40)", "line (180, -40) -> (220, -40) -> (220, 0)\n  arc center (260, -20) radius 20 "
+                                "from 0 deg to 360 deg"),
+])
+def test_a_cube_set_down_beside_the_paper_is_told_how_far_to_move_its_spot_and_that_far_clears(spot, draw):
+    """At the cube's own level `clearance` lifts nothing: the help moves the command's own spot
+    away from the paper, tried with the paper of the whole program (its drawing comes after the
+    cube move, and a trial plans only up to the command: before, it saw no paper and told 5 mm)."""
+    src = (f'robot "openmanipulator-x"\ncube size 25 mm\nspot src at (180, -120)\n{spot}\nplace 3 cubes at src\n'
+           f'pen holder at (60, -160, 45)\npaper at z 5 mm\nstack src onto tower\npick pen\ndraw on paper {{\n'
+           f'  {draw}\n}}\nreturn pen\n')
+    _, dry = _dry(src)
+    (hit,) = [d for d in dry.diagnostics if d.is_error]
+    assert hit.code == "E0408" and hit.message == "the arm would hit the paper"
+    told = re.search(r"at the cube's own level here, where `clearance` does not lift them: put spot `tower` at least "
+                     r"(\d+) mm further from the paper \(to \((-?\d+), (-?\d+)\)\)", hit.help)
+    assert told, hit.help
+    moved = src.replace(spot, f"spot tower at ({told.group(2)}, {told.group(3)})")
+    assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]  # the help, followed, cures
+
+
+@pytest.mark.parametrize("dst, where", [
+    ("(95, -155)", "are at the cube's own level here, where `clearance` does not lift them"),  # setting it down
+    ("(90, -160)", "rise straight up from the spot here, where `clearance` does not move them aside"),  # after
+])
+def test_a_cube_set_down_beside_the_pen_holder_is_told_how_far_to_move_its_spot_not_a_higher_clearance(dst, where):
+    src = (f'robot "openmanipulator-x"\ncube size 25 mm\nspot src at (180, -60)\nspot dst at {dst}\n'
+           'place cube at src\npen holder at (60, -160, 45)\nmove cube src -> dst\n')
+    _, dry = _dry(src)
+    (hit,) = [d for d in dry.diagnostics if d.is_error]
+    assert hit.message == "the arm would hit the pen holder" and "clearance`," not in hit.help
+    told = re.search(re.escape(where) + r": put spot `dst` at least (\d+) mm further from the pen holder "
+                     r"\(to \((-?\d+), (-?\d+)\)\)", hit.help)
+    assert told, hit.help
+    moved = src.replace(f"spot dst at {dst}", f"spot dst at ({told.group(2)}, {told.group(3)})")
+    assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]
+
+
 # -- what a failing command leaves, and what stands where the arm cannot keep off it ----------------------
 
 

@@ -100,9 +100,12 @@ TOOL_PARTS = ("gripper", "finger_left", "finger_right")  # the parts that may to
 
 def paper_object(checked) -> SceneObject | None:
     """The paper, where the program draws: a sheet from the table up to ``paper at z`` (a board
-    when z is above 0), covering every point drawn on it and ``PAPER_BEYOND_DRAWING_MM`` more."""
+    when z is above 0), covering every point drawn on it and ``PAPER_BEYOND_DRAWING_MM`` more.
+    A trial's program (``trial_program``) has the whole program's, drawings after its cut too."""
     from ..language import ops as O
 
+    if "_paper" in checked.__dict__:
+        return checked.__dict__["_paper"]
     z = checked.scene.paper_z_mm
     drawings = [op for op in checked.ops if isinstance(op, O.DrawOp) and op.strokes]
     if z is None or not drawings:
@@ -115,6 +118,17 @@ def paper_object(checked) -> SceneObject | None:
     box = col.Box("paper", ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, top / 2), ((hi[0] - lo[0]) / 2,
                                                                                  (hi[1] - lo[1]) / 2, top / 2))
     return SceneObject(("paper",), box, "the paper")
+
+
+def trial_program(checked, ops: list, scene=None):
+    """``checked`` with ``ops`` (the program up to the command a help is tried on, changed) and,
+    given, another ``scene``: what a help's trial plans. The paper stays the whole program's: it
+    lies where every drawing is, also those after the cut (``paper_object``)."""
+    import dataclasses
+
+    trial = dataclasses.replace(checked, ops=ops, scene=scene if scene is not None else checked.scene)
+    trial.__dict__["_paper"] = paper_object(checked)
+    return trial
 
 
 def program_objects(checked, plan: "Plan") -> list[SceneObject]:
@@ -428,10 +442,15 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                     checked, plan, op_index, lift + margin - hit.distance_mm))
                 higher = f"`pen lift` ({needed:g} mm or more)" if needed else higher
             op = checked.ops[seg.op_index]
-            at_the_cube = (isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE
-                           and hit.words.startswith("the stack at "))
-            room = tried_once(checked, ("spot", op_index, hit.words), lambda: _spot_room(
-                checked, plan, op_index, hit.words.removeprefix("the stack at "), tool)) if at_the_cube else None
+            at_the_cube = isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and seg.label in _AT_THE_CUBE + _UP_FROM_THE_SPOT
+            if at_the_cube and hit.words.startswith("the stack at "):
+                room = tried_once(checked, ("spot", op_index, hit.words), lambda: _spot_room(
+                    checked, plan, op_index, hit.words.removeprefix("the stack at "), tool))
+            elif at_the_cube:  # the paper, the holder, the plate: the command's own spot moves away from it
+                room = tried_once(checked, ("own spot", op_index, hit.words), lambda: _own_spot_room(
+                    checked, plan, op_index, hit.words, tool))
+            else:
+                room = None
             at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
             help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
             help_ = help_ or _room_help(
@@ -453,6 +472,8 @@ _TASKS_WITH_CLEARANCE = (O.MoveCubeOp, O.FlipCubeOp, O.RotatePlateOp)
 
 #: a cube move's segments at the cube's own level, which `clearance` does not lift
 _AT_THE_CUBE = ("approach", "reach in", "grip the cube", "place", "release", "back out")
+#: and its way straight up from a spot, which `clearance` makes longer but does not move aside
+_UP_FROM_THE_SPOT = ("lift", "retreat")
 
 
 #: how far a neighbouring spot is moved away, in turn, to find the room a cube's grasp needs (mm)
@@ -472,34 +493,85 @@ def tried_once(checked, key: tuple, find):
 def _spot_room(checked, plan: Plan, op_index: int, neighbour: str, tool_mm) -> str | None:
     """"at least 10 mm further from `A` (to (200, 46))": how far the spot ``neighbour`` must move
     away from the command's spot the tool is at (``tool_mm``) for ``checked.ops[op_index]`` to
-    keep clear of the scene (``_clears_in_trial``), found by planning the program up to that
-    command with the spot moved by SPOT_ROOM_STEPS_MM (the furthest, then halving between: four
-    plans at most; a scene that cannot exist does not clear); None when the furthest does not
-    clear, or the neighbour is not a spot."""
+    keep clear of the scene (``_room_by_moving``); None when the furthest does not clear, or the
+    neighbour is not a spot."""
+    spots = checked.scene.spots
+    own = _command_spots(checked.ops[op_index], spots)
+    if neighbour not in spots or not own:
+        return None
+    at = _spot_nearest(own, spots, tool_mm)
+    found = _room_by_moving(checked, plan, op_index, neighbour, spots[at].position_mm)
+    return None if found is None else f"at least {found[0]:g} mm further from `{at}` (to {_xy(found[1])})"
+
+
+def _own_spot_room(checked, plan: Plan, op_index: int, obj_words: str, tool_mm) -> tuple[str, str | None] | None:
+    """(the spot, "at least 10 mm further from it (to (230, 52))" or None): how far the command's
+    spot the tool is at (``tool_mm``) must move away from the object ``obj_words`` ("the paper",
+    "the pen holder") for ``checked.ops[op_index]`` to keep clear of the scene at the cube's own
+    level (``_room_by_moving``); None for a command without a spot, or an object on which the spot stands."""
+    spots = checked.scene.spots
+    own = _command_spots(checked.ops[op_index], spots)
+    obj = next((o for o in program_objects(checked, plan) if o.words == obj_words), None)
+    if not own or obj is None or obj.key[0] not in ("paper", "holder", "plate"):
+        return None
+    at = _spot_nearest(own, spots, tool_mm)
+    nearest = _footprint_nearest(obj.shape, np.asarray(spots[at].position_mm, dtype=float)[:2])
+    if nearest is None:  # the spot stands on it (on the plate)
+        return None
+    found = _room_by_moving(checked, plan, op_index, at, nearest)
+    return at, None if found is None else f"at least {found[0]:g} mm further from it (to {_xy(found[1])})"
+
+
+def _spot_nearest(names: list[str], spots: dict, point_mm) -> str:
+    return min(names, key=lambda n: float(np.linalg.norm(np.subtract(spots[n].position_mm, point_mm)[:2])))
+
+
+def _xy(point_mm) -> str:
+    return f"({point_mm[0]:.0f}, {point_mm[1]:.0f})"
+
+
+def _footprint_nearest(shape, xy) -> np.ndarray | None:
+    """The point (2,) mm of ``shape``'s footprint on the table nearest ``xy``, or None when ``xy`` is inside it."""
+    if isinstance(shape, col.Box):
+        c, (hx, hy, _) = np.asarray(shape.center_mm[:2], dtype=float), shape.half_mm
+        cos, sin = math.cos(shape.yaw_rad), math.sin(shape.yaw_rad)
+        d = xy - c
+        local = np.array([cos * d[0] + sin * d[1], -sin * d[0] + cos * d[1]])
+        if abs(local[0]) < hx and abs(local[1]) < hy:
+            return None
+        near = np.clip(local, [-hx, -hy], [hx, hy])
+        return c + np.array([cos * near[0] - sin * near[1], sin * near[0] + cos * near[1]])
+    c = np.asarray(shape.center_xy_mm, dtype=float)
+    d = xy - c
+    dist = float(np.linalg.norm(d))
+    return None if dist < shape.radius_mm else c + d / dist * shape.radius_mm
+
+
+def _room_by_moving(checked, plan: Plan, op_index: int, spot: str, away_from_xy) -> tuple[float, np.ndarray] | None:
+    """(the step, where the spot goes): the least of SPOT_ROOM_STEPS_MM by which ``spot`` moved
+    straight away from ``away_from_xy`` lets ``checked.ops[op_index]`` keep clear of the scene's
+    objects (``_clears_in_trial``), found by planning the program up to that command with the spot
+    moved (the furthest, then halving between: four plans at most; a scene that cannot exist does
+    not clear); None when the furthest does not clear. The spot moves in whole mm, as the help
+    writes it: the point tried is the one told."""
     import dataclasses
 
     spots = checked.scene.spots
-    op = checked.ops[op_index]
-    own = _command_spots(op, spots)
-    if neighbour not in spots or not own:
-        return None
-    at = min(own, key=lambda n: float(np.linalg.norm(np.subtract(spots[n].position_mm, tool_mm)[:2])))
-    start = np.asarray(spots[neighbour].position_mm, dtype=float)
-    away = start[:2] - np.asarray(spots[at].position_mm, dtype=float)[:2]
+    start = np.asarray(spots[spot].position_mm, dtype=float)
+    away = start[:2] - np.asarray(away_from_xy, dtype=float)[:2]
     if float(np.linalg.norm(away)) < 1e-6:
         return None
     away /= np.linalg.norm(away)
 
-    def moved_by(step: float) -> np.ndarray:  # in whole mm, as the help writes it: the point tried is the one told
+    def moved_by(step: float) -> np.ndarray:
         moved = start.copy()
         moved[:2] = np.round(start[:2] + away * step)
         return moved
 
     def clears(step: float) -> bool:
-        moved = moved_by(step)
-        scene = dataclasses.replace(checked.scene, spots={**spots, neighbour: dataclasses.replace(
-            spots[neighbour], position_mm=moved)})
-        trial = dataclasses.replace(checked, scene=scene, ops=checked.ops[:op_index + 1])
+        scene = dataclasses.replace(checked.scene, spots={**spots, spot: dataclasses.replace(
+            spots[spot], position_mm=moved_by(step))})
+        trial = trial_program(checked, checked.ops[:op_index + 1], scene)
         return not any(d.is_error for d in declaration_diagnostics(trial)) and \
             _clears_in_trial(trial, plan, op_index, whole=False)
 
@@ -511,8 +583,7 @@ def _spot_room(checked, plan: Plan, op_index: int, neighbour: str, tool_mm) -> s
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if clears(steps[mid]) else (mid, hi)
-    moved = moved_by(steps[hi])
-    return f"at least {steps[hi]:g} mm further from `{at}` (to ({moved[0]:.0f}, {moved[1]:.0f}))"
+    return steps[hi], moved_by(steps[hi])
 
 
 #: the pitches a command that hits itself is tried at (``_self_room_help``): this far apart (deg), up to
@@ -592,7 +663,7 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
             for k in runs:
                 ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
                     ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
-        if _clears_in_trial(dataclasses.replace(checked, ops=ops[:max(runs) + 1]), plan, runs):
+        if _clears_in_trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs):
             if isinstance(op, _PEN_PITCH_OPS):
                 return (f"set `pen pitch` (in `settings`) to {pitch:g}°: the arm folds less there, and keeps clear "
                         "of itself")
@@ -619,7 +690,7 @@ def _lift_room(checked, plan: Plan, op_index: int, guess_mm: float) -> int | Non
     for lift in range(first, first + LIFT_ROOM_TRIES + 1):
         ops = list(checked.ops[:op_index + 1])
         ops[draw_index] = dataclasses.replace(ops[draw_index], pen_lift_mm=float(lift))
-        if _clears_in_trial(dataclasses.replace(checked, ops=ops), plan, op_index, whole=False):
+        if _clears_in_trial(trial_program(checked, ops), plan, op_index, whole=False):
             return lift
     return None
 
@@ -661,7 +732,7 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
             for k in runs:
                 ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
                     ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False, **elbow))
-        return _trial(dataclasses.replace(checked, ops=ops[:max(runs) + 1]), plan, runs)
+        return _trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs)
 
     clears, hit = tried(help_.pitch_deg)
     if clears or hit is None:  # it keeps clear, or fails for another reason than a collision: as it is
@@ -804,15 +875,25 @@ def _room_help(op, higher: str, hit: Hit, margin_mm: float, share: float, label:
     ``label``): what that command lets the program choose (a task's `clearance`, the pen's lift,
     a motion's own target, pitch and elbow, the spots of a cube's neighbours). ``opened``: how
     little the fingers were opened (``_fingers_opened_less``); ``room``: how far a neighbouring
-    spot must move (``_spot_room``)."""
+    spot must move (``_spot_room``), or (the command's own spot, how far) from an object that is
+    not a stack (``_own_spot_room``)."""
     first = "or a `move to` a point clear of it first"
-    if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE and hit.words.startswith("the stack"):
+    if isinstance(op, (O.MoveCubeOp, O.FlipCubeOp)) and label in _AT_THE_CUBE + _UP_FROM_THE_SPOT and (
+            hit.words.startswith("the stack") or isinstance(room, tuple)):
         flip = ", or move it without a flip (a flip grips the cube from the side)" if op.flip_rad else ""
-        where = "where the cube is set down" if label in ("place", "release", "back out") else "where it is taken"
+        where = "where the cube is set down" if label in ("place", "release", "back out", "retreat") \
+            else "where it is taken"
         fingers = "finger" in hit.part
         who, are, them = (f"the fingers{opened}", "are", "them") if fingers else (f"the {hit.part}", "is", "it")
-        return (f"{who} {are} at the cube's own level here, where `clearance` does not lift {them}: put "
-                f"spot `{hit.words.removeprefix('the stack at ')}` {room or f'further from {where}'}{flip}")
+        if isinstance(room, tuple):  # the command's own spot, away from the object
+            spot, far = room
+            put = f"`{spot}` " + (far.replace("from it", f"from {hit.words}") if far else f"further from {hit.words}")
+        else:
+            put = f"`{hit.words.removeprefix('the stack at ')}` {room or f'further from {where}'}"
+        rise = "rise" if fingers else "rises"
+        here = (f"{are} at the cube's own level here, where `clearance` does not lift {them}" if label in _AT_THE_CUBE
+                else f"{rise} straight up from the spot here, where `clearance` does not move {them} aside")
+        return f"{who} {here}: put spot {put}{flip}"
     at_the_knob = "knob" in label and "above" not in label
     if isinstance(op, O.RotatePlateOp) and at_the_knob and hit.words.startswith("the stack"):
         return ("the fingers open round the knob at the plate's edge, where `clearance` does not lift them: keep "
