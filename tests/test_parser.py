@@ -204,6 +204,11 @@ def test_an_example_is_said_only_where_the_parser_accepts_what_it_did(snippet, c
     ("robot openmanipulator\n", "expected a string, found `openmanipulator`", 'write `robot "openmanipulator-x"`'),
     ("draw on up paper {\n}\n", "expected `paper`, found `up`", "write `draw on paper { … }`"),
     ("line (200, 10)\n", "expected `->`, found end of line", "write `line (x, y) -> (x, y)`"),
+    # a clause's word is told how the clause is written, not the statement
+    ("move cube A -> B flip 90 deg\n", "expected `away` or `by` or `toward`, found `90`",
+     "write `flip toward`, `flip away` or `flip by 90 deg`"),
+    ("move to (200, 0, 50) elbow left\n", "expected `down` or `up`, found `left`", "write `elbow up` or `elbow down`"),
+    ("flip cube at A toward\n", "expected `by`, found `toward`", "write `flip cube at A by 90 deg`"),
 ])
 def test_a_word_the_statement_needs_is_named_with_how_the_statement_is_written(snippet, message, told):
     d = parse(snippet, "w.arm").diagnostics[0]

@@ -463,10 +463,21 @@ STATEMENT_FORMS = {
 }
 
 
+#: how the clauses whose first word takes one of a few words are written, by that word
+CLAUSE_FORMS = {
+    "flip": "`flip toward`, `flip away` or `flip by 90 deg`", "elbow": "`elbow up` or `elbow down`",
+}
+
+
 def statement_form(source: SourceFile, offset: int) -> str | None:
-    """How the statement holding ``offset`` is written, by its first word, or None."""
+    """How the clause or statement holding ``offset`` is written: the clause the word before it
+    starts (`flip`, `elbow`, ...), else the statement by its first word; or None."""
     text = code_only(source.text)
-    first = _FIRST_WORD.match(text, _statement_start(text, offset))
+    start = _statement_start(text, offset)
+    before = _WORD_BEFORE.search(text, start, offset).group(1) or ""
+    if before in CLAUSE_FORMS and _statement_start(text, offset) < offset - len(before):
+        return CLAUSE_FORMS[before]
+    first = _FIRST_WORD.match(text, start)
     return STATEMENT_FORMS.get(first.group(1)) if first else None
 
 
