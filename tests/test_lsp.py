@@ -304,6 +304,41 @@ def test_a_dry_run_help_that_names_a_change_is_a_quick_fix_that_writes_it(client
     assert client.diagnostics(uri, version=2) == []
 
 
+def test_fix_all_makes_every_fix_of_the_document_at_once_as_a_source_action(client, tmp_path):
+    """`source.fixAll` (the editor's source actions, or a fix on save): one action with every
+    fix's edits; applied, the program checks clean. A quick-fix request does not get it."""
+    text = ('robot "openmanipulator-x"\nsettings { pitch -90 deg }\nmove to (250, 0, 350)\n'
+            "line (250, 0, 50) -> (250, 100, 50)\n")
+    uri = client.open(tmp_path / "all.arm", text)
+    diags = client.diagnostics(uri)
+    assert [d["code"] for d in diags] == ["E0401", "E0401"]
+    anywhere = {"start": pos(text, "move to"), "end": pos(text, "move to")}
+
+    def actions(*only):
+        return client.request("textDocument/codeAction", {**doc(uri), "range": anywhere,
+                                                          "context": {"diagnostics": diags, "only": list(only)}})
+
+    (fix_all,) = actions("source.fixAll")
+    assert fix_all["kind"] == "source.fixAll" and fix_all["title"] == "Fix all: 2 fixes the diagnostics name"
+    assert len(fix_all["diagnostics"]) == 2
+    assert actions("source") == [fix_all]  # asked for every source action
+    assert all(a["kind"] == "quickfix" for a in actions("quickfix"))
+    edits = fix_all["edit"]["changes"][uri]
+    lines = text.splitlines(keepends=True)
+
+    def offset(p):
+        return sum(len(line) for line in lines[:p["line"]]) + p["character"]
+
+    fixed = text
+    for e in sorted(edits, key=lambda e: offset(e["range"]["start"]), reverse=True):
+        fixed = fixed[:offset(e["range"]["start"])] + e["newText"] + fixed[offset(e["range"]["end"]):]
+    assert "move to (250, 0, 350) pitch 32 deg\n" in fixed and "(250, 100, 50) pitch -72 deg\n" in fixed
+    client.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": 2},
+                                             "contentChanges": [{"text": fixed}]})
+    assert client.diagnostics(uri, version=2) == []
+    assert actions("source.fixAll") == []  # nothing left to fix
+
+
 def test_quick_fixes_replace_a_misspelling_with_what_the_diagnostic_suggests(client, tmp_path):
     text = PROGRAM.replace("move cube A -> B\n", "move cube A -> Bb\nwait 2 sx\n").replace("speed", "sped")
     text = text.replace("let lift = 2 cm", "let lift = 2 cm\nsettings {\n  sped 40 mm/s\n}")

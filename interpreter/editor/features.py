@@ -462,6 +462,19 @@ class Fix:
     diagnostic: object  # the Diagnostic it fixes
 
 
+def fix_all(an: Analysis) -> tuple[str, tuple, list] | None:
+    """(title, edits as (Span, text), the diagnostics fixed) of the document's every fix at once,
+    as one round of `arm check --fix` makes them (``help_edits.fix_edits``), or None when there
+    is none: the editor's `source.fixAll` action (what a fix-on-save runs)."""
+    from .help_edits import fix_edits
+
+    edits, done = fix_edits(an.program, an.source, an.diagnostics)
+    if not done:
+        return None
+    title = f"Fix all: {counted(len(done), 'fix', 'fixes')} the diagnostics name"
+    return title, tuple((an.source.span(e.start, e.end), e.text) for e in edits), [d for d, _ in done]
+
+
 def fixes_in(an: Analysis, start: int, end: int) -> list[Fix]:
     """Quick fixes for the diagnostics whose spans meet [start, end]: a misspelled name, unit,
     setting, profile or statement word replaced by the one the diagnostic suggests; and the change

@@ -168,9 +168,19 @@ def diagnostic_fix(program: ast.Program | None, source, diagnostic) -> tuple[str
 
 def apply_fixes(program: ast.Program | None, source, diagnostics) -> tuple[str, list]:
     """``source``'s text with every fix of ``diagnostics`` made (``arm check --fix``), and the
-    (diagnostic, title) of each fix made. A fix whose edits overlap one made already is left for
-    the next round (its diagnostic may be another's consequence); one that makes the same edits as
-    one made (two calls of a task's statement) is made once."""
+    (diagnostic, title) of each fix made (``fix_edits``)."""
+    made, done = fix_edits(program, source, diagnostics)
+    text = source.text
+    for e in sorted(made, key=lambda e: (e.start, e.end), reverse=True):
+        text = text[:e.start] + e.text + text[e.end:]
+    return text, done
+
+
+def fix_edits(program: ast.Program | None, source, diagnostics) -> tuple[list[Edit], list]:
+    """The edits that make every fix of ``diagnostics`` at once (none overlapping another), and
+    the (diagnostic, title) of each fix they make. A fix whose edits overlap one made already is
+    left for the next round (its diagnostic may be another's consequence); one that makes the same
+    edits as one made (two calls of a task's statement) is made once."""
     made: list[Edit] = []
     done = []
     for d in diagnostics:
@@ -184,10 +194,7 @@ def apply_fixes(program: ast.Program | None, source, diagnostics) -> tuple[str, 
             continue
         made += edits
         done.append((d, title))
-    text = source.text
-    for e in sorted(made, key=lambda e: (e.start, e.end), reverse=True):
-        text = text[:e.start] + e.text + text[e.end:]
-    return text, done
+    return made, done
 
 
 def _overlap(a: Edit, b: Edit) -> bool:

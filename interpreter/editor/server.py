@@ -247,16 +247,30 @@ def build_server() -> ArmLanguageServer:
 
         return [convert(s) for s in F.document_symbols(an)]
 
-    @ls.feature(T.TEXT_DOCUMENT_CODE_ACTION, T.CodeActionOptions(code_action_kinds=[T.CodeActionKind.QuickFix]))
+    @ls.feature(T.TEXT_DOCUMENT_CODE_ACTION, T.CodeActionOptions(
+        code_action_kinds=[T.CodeActionKind.QuickFix, T.CodeActionKind.SourceFixAll]))
     def code_actions(ls: ArmLanguageServer, params: T.CodeActionParams):
+        """Quick fixes at the range; with `source` or `source.fixAll` asked for (the editor's source
+        actions, a fix on save), every fix of the document at once (``features.fix_all``)."""
         uri = params.text_document.uri
         an = ls.analysis_for(uri)
-        start, end = ls.offset_of(an, params.range.start), ls.offset_of(an, params.range.end)
         codec, lines = ls.workspace.position_codec, an.text.splitlines(True)
+
+        def edit(edits) -> T.WorkspaceEdit:
+            return T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, span), text) for span, text in edits]})
+
+        # the kinds asked for ("source" asks for every source action, "source.fixAll" among them)
+        kinds = None if not params.context.only else {str(getattr(k, "value", k)) for k in params.context.only}
+        if kinds is not None and any(k and "source.fixAll".startswith(k) for k in kinds):
+            fixed = F.fix_all(an)
+            return [] if fixed is None else [T.CodeAction(
+                title=fixed[0], kind=T.CodeActionKind.SourceFixAll, edit=edit(fixed[1]),
+                diagnostics=[to_lsp_diagnostic(d, uri, codec, lines) for d in fixed[2]])]
+        if kinds is not None and "quickfix" not in kinds:
+            return []
+        start, end = ls.offset_of(an, params.range.start), ls.offset_of(an, params.range.end)
         return [T.CodeAction(title=f.title, kind=T.CodeActionKind.QuickFix, is_preferred=True,
-                             diagnostics=[to_lsp_diagnostic(f.diagnostic, uri, codec, lines)],
-                             edit=T.WorkspaceEdit(changes={uri: [T.TextEdit(ls.range_of(an, span), text)
-                                                                  for span, text in f.edits]}))
+                             diagnostics=[to_lsp_diagnostic(f.diagnostic, uri, codec, lines)], edit=edit(f.edits))
                 for f in F.fixes_in(an, start, end)]
 
     @ls.feature(T.TEXT_DOCUMENT_PREPARE_RENAME)
