@@ -132,3 +132,13 @@ def test_a_program_edited_through_a_symbolic_link_keeps_the_link(command, tmp_pa
     run(capsys, *command, str(link))
     assert link.is_symlink() and link.resolve() == real
     assert real.read_text() != before  # the file it names was rewritten
+
+
+def test_a_file_with_windows_line_endings_keeps_them(tmp_path, capsys):
+    program = next(p for p in HELPS if p.stem == "drawing_pen_pitch")  # a settings line is written in
+    path = tmp_path / "crlf.arm"
+    path.write_bytes(program.read_bytes().replace(b"\n", b"\r\n"))
+    code, out, _ = run(capsys, "check", "--fix", str(path))
+    data = path.read_bytes()
+    assert code == 0 and b"settings { pen pitch" in data and out.count("fixed ") == 2
+    assert data.count(b"\n") == data.count(b"\r\n") == program.read_bytes().count(b"\n") + 1

@@ -149,7 +149,8 @@ def _setting_edits(program: ast.Program, text: str, chain: list, changes: list[C
             line_start = text.rfind("\n", 0, before.span.start) + 1
             indent = text[line_start:before.span.start]
             indent = indent if not indent.strip() else ""
-            edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}\n"))
+            newline = "\r\n" if "\r\n" in text else "\n"  # the document's own line ending
+            edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}{newline}"))
     return edits
 
 
