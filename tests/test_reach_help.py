@@ -1,6 +1,7 @@
 """E0401's help is tried before it is said: the pitch and elbow it names reach every point of
 the motion, and the distance it names brings a point out of every pitch's reach into it."""
 
+import math
 import re
 
 import numpy as np
@@ -226,3 +227,43 @@ def test_where_every_pitch_that_reaches_hits_something_the_help_says_so():
     assert m, found.help
     after = errors(body.replace("pick pen", f"settings {{ pen pitch {m.group(1)} deg }}\npick pen"))
     assert after and {d.code for d in after} == {"E0408"} and all("stack at a" in d.message for d in after)
+
+
+FIT = ('pen holder at (40, -230, 45)\npaper at z 10 mm\n{settings}pick pen\ndraw on paper {{\n'
+       '  arc center ({x}, {y}) radius {r} from 0 deg to 360 deg\n}}\nreturn pen\n')
+
+
+@pytest.mark.parametrize("centre, radius, kinds", [
+    ((238, 198), 72, {"moved", "drawn"}),  # 10 mm nearer the robot, or at 80%
+    ((200, 0), 140, {"drawn"}),  # moved, it would come too near the base: at 70 % only
+])
+def test_a_drawing_no_one_pitch_reaches_is_told_how_to_move_or_shrink_it_and_each_way_works(centre, radius, kinds):
+    """No single pen pitch reaches the whole circle: the help says how it would be reached, moved
+    along its line from the base or drawn smaller about its centre, with the pen pitch then; each
+    way was planned on the program before it is told, and followed, the program checks clean."""
+    (found,) = errors(FIT.format(settings="", x=centre[0], y=centre[1], r=radius))
+    assert found.code == "E0401" and found.help.startswith("no single pitch reaches every point of the drawing")
+    told = set()
+    for step, way, pitch in re.findall(r"[Mm]oved (\d+) mm (nearer the robot|further from the robot), the drawing "
+                                       r"is reached with `pen pitch (-?\d+) deg`", found.help):
+        told.add("moved")
+        norm = math.hypot(*centre)
+        shift = float(step) * (-1 if way == "nearer the robot" else 1) / norm
+        x, y = (centre[0] * (1 + shift), centre[1] * (1 + shift))
+        assert errors(FIT.format(settings=f"settings {{ pen pitch {pitch} deg }}\n", x=x, y=y, r=radius)) == []
+    for share, x, y, pitch in re.findall(r"[Dd]rawn at (\d+)% of its size about \((-?\d+), (-?\d+)\), with "
+                                         r"`pen pitch (-?\d+) deg`", found.help):
+        told.add("drawn")
+        assert (int(x), int(y)) == centre
+        smaller = radius * int(share) / 100
+        assert errors(FIT.format(settings=f"settings {{ pen pitch {pitch} deg }}\n", x=x, y=y, r=smaller)) == []
+    assert told == kinds, found.help
+
+
+def test_a_way_to_fit_a_drawing_is_not_told_untried():
+    """Where the scene cannot exist (the paper under the pen holder), the motions are not checked
+    against it, so no way to move or shrink the drawing is tried, and none is told."""
+    body = FIT.format(settings="", x=200, y=0, r=140).replace("(40, -230, 45)", "(60, -160, 45)")
+    found = [d for d in errors(body) if d.code == "E0401"]
+    assert found and "no single pitch" in found[0].help
+    assert "Drawn at" not in found[0].help and "Moved" not in found[0].help

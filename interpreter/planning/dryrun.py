@@ -26,7 +26,7 @@ from ..wording import counted
 from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
-from .planner.pen import pen_scope
+from .planner.pen import drawing_fit_sets, pen_scope
 from .planner.runs import run_points, span_index
 from .reach_help import PitchHelp, blended_pitch_help, motion_pitch_help, one_pitch_help
 from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
@@ -126,15 +126,23 @@ def dry_run(checked, round_ahead: bool = False) -> DryRun:
 def _pitch_helps_kept_clear(checked, p: Plan, by_span: dict, diags: list[Diagnostic]) -> list[Diagnostic]:
     """``diags`` with each E0401's help that names a pitch tried on the program: where the arm
     would hit something at that pitch, the help names one that reaches and keeps clear
-    (``collisions.pitch_help_kept_clear``), so following it does not trade the error for another."""
+    (``collisions.pitch_help_kept_clear``), so following it does not trade the error for another;
+    and a drawing no one pitch reaches told the ways to move or shrink it that work
+    (``drawing_fit.fits_kept_clear``)."""
+    from .drawing_fit import FitHelp, fits_kept_clear
+
     out = []
     for d in diags:
-        op_index = _command_of(checked.ops, by_span, d) if d.code == "E0401" and isinstance(d.help, PitchHelp) \
-            else None
-        if op_index is not None:
+        tried = d.code == "E0401" and isinstance(d.help, (PitchHelp, FitHelp))
+        op_index = _command_of(checked.ops, by_span, d) if tried else None
+        if op_index is not None and isinstance(d.help, PitchHelp):
             help_ = collisions.tried_once(checked, ("clear pitch", op_index, str(d.help)),
-                                      lambda: collisions.pitch_help_kept_clear(checked, p, op_index, d.help))
+                                          lambda: collisions.pitch_help_kept_clear(checked, p, op_index, d.help))
             d = dataclasses.replace(d, help=help_) if help_ is not d.help else d
+        elif op_index is not None and isinstance(checked.ops[op_index], O.DrawOp):
+            help_ = collisions.tried_once(checked, ("fit", op_index, str(d.help)),
+                                          lambda: fits_kept_clear(checked, p, op_index, d.help))
+            d = dataclasses.replace(d, help=help_)
         out.append(d)
     return out
 
@@ -623,13 +631,15 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int, checked=None) -> str:
                              setting, f"every point of this motion in all {calls[1]} calls of its task")
         if one is not None:
             return one
+    fit = None
     if isinstance(op, (O.DrawOp, O.PickPenOp, O.ReturnPenOp)) and checked is not None:
         # one `pen pitch` takes the pen, draws and returns it: the help's must reach all of them
         scope, words = pen_scope(checked, op if isinstance(op, O.DrawOp) else None)
         points = np.vstack([points, scope])
         words = words if isinstance(op, O.DrawOp) else f"this motion and {words}"
+        fit = drawing_fit_sets(checked, op) if isinstance(op, O.DrawOp) else None
     return motion_pitch_help(robot, points, targets[row], elbow, math.degrees(float(s.pitch_rad[row])),
-                             setting, words, seg.span.file if seg.span else None)
+                             setting, words, seg.span.file if seg.span else None, fit)
 
 
 BASE_AXIS_MM = 10.0  # a Cartesian path this near the base's axis, across it, turns the base half a turn

@@ -32,13 +32,16 @@ def reach_command(program: str | None, z_mm: float) -> str:
 
 
 def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: float, setting: str,
-                      words: str, program: str | None = None) -> str:
+                      words: str, program: str | None = None, fit: tuple | None = None) -> str:
     """The help for a motion along ``points_mm`` (K, 3) held at one pitch, that fails at
     ``failing_mm`` (3,) with ``elbow`` ("up"/"down"): the pitch nearest ``preferred_deg`` named
     by ``setting`` (how the help names what sets the pitch), then the other elbow's, then the
     failing point's own pitches or how far to move it. ``words`` names the motion ("the line");
     ``program``, its file, for the `arm reach` command that shows where each pitch reaches.
-    The pitch named keeps HELP_PITCH_ROOM_DEG inside the edge of what reaches, where it can."""
+    The pitch named keeps HELP_PITCH_ROOM_DEG inside the edge of what reaches, where it can.
+    ``fit``: (a drawing's points, the points its pen pitch must reach as well), for a drawing
+    that one pitch does not reach: the help is a ``drawing_fit.FitHelp``, with the ways it may be
+    moved or drawn smaller so that one does, which the dry run tries before it tells them."""
     points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     failing = np.asarray(failing_mm, dtype=float)
     one = one_pitch_help(robot, np.vstack([points, failing]), elbow, preferred_deg, setting, f"every point of {words}")
@@ -50,9 +53,16 @@ def motion_pitch_help(robot, points_mm, failing_mm, elbow: str, preferred_deg: f
         here = robot.pitch_intervals(failing[None, :], which)[0]
         if here:
             elbow_words = "" if which == elbow else f" with `elbow {which}`"
-            return (f"no single pitch reaches every point of {words}: at {where} it must be "
-                    f"{format_intervals_deg(here)}{elbow_words}; split it there, or keep it nearer the middle of "
-                    f"the arm's reach ({reach_command(program, failing[2])} shows where each pitch reaches)")
+            head = f"no single pitch reaches every point of {words}: at {where} it must be " \
+                f"{format_intervals_deg(here)}{elbow_words}"
+            reach = f"{reach_command(program, failing[2])} shows where each pitch reaches"
+            if fit is not None:
+                from .drawing_fit import FitHelp, drawing_fits
+
+                fits = drawing_fits(robot, fit[0], fit[1], elbow, preferred_deg)
+                if fits:
+                    return FitHelp(head, reach, fits)
+            return f"{head}; split it there, or keep it nearer the middle of the arm's reach ({reach})"
     return f"no pitch and no elbow reaches {where}: {move_into_reach_words(robot, failing)}"
 
 

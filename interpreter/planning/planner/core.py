@@ -261,8 +261,12 @@ class PlanContext:
         elif calls is not None:  # a task's statement: one pitch on it for every call
             help = calls
         elif scope:  # one pitch for a line, an arc or a drawing: it must reach all of it
+            from .pen import drawing_fit_sets
+
+            drawing = self.checked.ops[self.op_index] if self.op_index < len(self.checked.ops) else None
+            fit = drawing_fit_sets(self.checked, drawing) if isinstance(drawing, O.DrawOp) else None
             help = motion_pitch_help(self.kin_robot, self.pitch_scope_mm, point, elbow, preferred, setting,
-                                     self.pitch_scope_words, self.op.span.file if self.op.span else None)
+                                     self.pitch_scope_words, self.op.span.file if self.op.span else None, fit)
         elif intervals:
             best = nearest_pitch_deg(inner_intervals(intervals, HELP_PITCH_ROOM_DEG), preferred)
             other = "down" if elbow == "up" else "up"

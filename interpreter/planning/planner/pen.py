@@ -83,6 +83,17 @@ def pen_scope(checked, drawing: O.DrawOp | None = None) -> tuple[np.ndarray, str
     return (np.concatenate(points) if points else np.zeros((0, 3))), words
 
 
+def drawing_fit_sets(checked, drawing: O.DrawOp) -> tuple[np.ndarray, np.ndarray]:
+    """(the drawing's points, the points its `pen pitch` must reach as well, which stay where they
+    are: the pen's way into its holder and the other drawings, where the pen's tip is the tool
+    point; ``pen_scope``): what a help moves or draws smaller to bring a drawing into one pitch's reach."""
+    alike = checked.robot.profile.pen_tip_mm <= 0
+    fixed = (holder_way_mm(checked) + [drawing_points(d) for d in checked.ops
+                                       if isinstance(d, O.DrawOp) and d is not drawing]) if alike else []
+    fixed = [np.atleast_2d(p) for p in fixed]
+    return drawing_points(drawing), (np.concatenate(fixed) if fixed else np.zeros((0, 3)))
+
+
 def pen_taken(ctx: PlanContext, op: O.PickPenOp) -> None:
     """The world after ``op`` when its motion cannot be planned: the pen in the closed fingers."""
     g = ctx.profile.gripper
