@@ -666,6 +666,25 @@ def test_a_cube_set_down_beside_the_pen_holder_is_told_how_far_to_move_its_spot_
     assert _dry(moved)[1].ok, [d.message for d in _dry(moved)[1].diagnostics]
 
 
+def test_a_pen_pitch_told_for_taking_the_pen_is_tried_on_the_drawing_it_is_taken_for():
+    """Taking the pen at -12° folds the gripper onto the base (E0409). -17° keeps it clear, but
+    then the drawing's first stroke starts 0.1 mm beyond reach: the help named -17° when its
+    trial planned the taking alone, and following it traded one error for the other. The trial
+    now plans the pen's whole session with the pitch (the taking, the drawing, the return)."""
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+           'pen holder at (60, -160, 45)\npaper at z 10 mm\nsettings { pitch -66 deg }\npick pen\n'
+           'settings { pen pitch -12 deg }\ndraw on paper {\n  line (317, 55) -> (346, 104)\n'
+           '  arc center (317, 55) radius 52 from 0 deg to 180 deg\n}\nreturn pen\n')
+    _, dry = _dry(src)
+    hits = [d for d in dry.diagnostics if d.code == "E0409"]
+    assert hits and all(d.span.line in (8, 14) for d in hits)
+    for d in hits:
+        told = re.search(r"set `pen pitch` \(in `settings`\) to (-?\d+)°", d.help)
+        if told:  # a pitch told must cure the taking and leave the drawing in reach
+            fixed = src.replace("pen pitch -12 deg", f"pen pitch {told.group(1)} deg")
+            assert _dry(fixed)[1].ok, [x.message for x in _dry(fixed)[1].diagnostics]
+
+
 # -- what a failing command leaves, and what stands where the arm cannot keep off it ----------------------
 
 

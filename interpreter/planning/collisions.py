@@ -653,11 +653,10 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
         rad = math.radians(pitch)
         ops = list(checked.ops)
         if isinstance(op, _PEN_PITCH_OPS):
-            for k, o in enumerate(ops):
-                if isinstance(o, _PEN_PITCH_OPS) and o.motion is not None:
-                    extra = {} if isinstance(o, O.DrawOp) else {"pen_pitch_rad": rad}
-                    ops[k] = dataclasses.replace(o, motion=dataclasses.replace(o.motion, pitch_rad=rad), **extra)
-            runs = [op_index]
+            runs = pen_pitch_scope(ops, op_index)
+            for k in runs:
+                extra = {} if isinstance(ops[k], O.DrawOp) else {"pen_pitch_rad": rad}
+                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(ops[k].motion, pitch_rad=rad), **extra)
         else:  # written on the statement, the pitch is every run's: each is tried with it
             runs = _statement_runs(ops, op_index)
             for k in runs:
@@ -721,12 +720,11 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
         ops = list(checked.ops)
         elbow = {} if help_.elbow is None else {"elbow_up": help_.elbow == "up"}
         if pen:
-            runs = [k for k, o in enumerate(ops) if isinstance(o, _PEN_PITCH_OPS) and o.motion is not None]
+            runs = pen_pitch_scope(ops, op_index)
             for k in runs:
                 extra = {} if isinstance(ops[k], O.DrawOp) else {"pen_pitch_rad": rad}
                 ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(ops[k].motion, pitch_rad=rad, **elbow),
                                              **extra)
-            runs = [k for k in runs if k <= op_index] or [op_index]
         else:
             runs = _statement_runs(ops, op_index)
             for k in runs:
@@ -741,7 +739,7 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
     for pitch in others:
         if tried(pitch)[0]:
             return help_.kept_clear(pitch, hit)
-    return help_.kept_clear(None, hit) if others else help_
+    return help_.kept_clear(None, hit, others_tried=bool(others))
 
 
 def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
@@ -779,6 +777,23 @@ def _trial(trial, plan: Plan, op_index, whole: bool = True) -> tuple[bool, str |
                                      for (seg, kind), hit in swept[0].items()
                                      if p.segments[seg].op_index in judged and (whole or kind == "object")]
     return (True, None) if not hits else (False, min(hits)[1])
+
+
+def pen_pitch_scope(ops, op_index: int) -> list[int]:
+    """The pen's commands (with a motion) that a `pen pitch` written for ``ops[op_index]`` holds
+    the pen at, which its trial plans with it and judges: the taking of the pen before it through
+    its return after it; and, for taking or returning the pen (which take the first drawing's
+    pitch), the first drawing's, from its taking to its return."""
+    def session(at: int) -> list[int]:
+        first = next((k for k in range(at, -1, -1) if isinstance(ops[k], O.PickPenOp)), at)
+        last = next((k for k in range(at, len(ops)) if isinstance(ops[k], O.ReturnPenOp)), at)
+        return [k for k in range(first, last + 1) if isinstance(ops[k], _PEN_PITCH_OPS) and ops[k].motion is not None]
+
+    scope = set(session(op_index)) | {op_index}
+    if isinstance(ops[op_index], (O.PickPenOp, O.ReturnPenOp)):
+        drawing = next((k for k, o in enumerate(ops) if isinstance(o, O.DrawOp)), None)
+        scope |= set(session(drawing)) if drawing is not None else set()
+    return sorted(k for k in scope if ops[k].motion is not None)
 
 
 def _statement_runs(ops, op_index: int) -> list[int]:

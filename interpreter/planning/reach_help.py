@@ -79,18 +79,20 @@ class PitchHelp(str):
     elbow: str | None
     reached: str
     intervals_deg: list
-    clear_of: tuple[float, str] | None  # (the pitch tried first, what the arm would hit with it)
+    clear_of: tuple | None  # (the pitch tried first, what the arm would hit with it[, "alone": no other tried])
 
     def __new__(cls, setting: str, pitch_deg: float, elbow: str | None, reached: str, intervals_deg: list,
-                clear_of: tuple[float, str] | None = None):
+                clear_of: tuple | None = None):
         change = f"set {setting} to {pitch_deg:g}°" if elbow is None else \
             f"use `elbow {elbow}` and set {setting} to {pitch_deg:g}°"
         reach = format_intervals_deg(intervals_deg)
         if clear_of is None:
             text = f"{change}: it reaches {reached} ({reach} do)"
-        elif clear_of[0] == pitch_deg:  # no pitch tried keeps clear
-            text = (f"{change}: it reaches {reached} ({reach} do), but the arm would then hit {clear_of[1]}, as at "
-                    "every other pitch tried: move the one away from the other")
+        elif clear_of[0] == pitch_deg:  # no pitch tried keeps clear ("alone": no other was tried)
+            also = "" if len(clear_of) > 2 and clear_of[2] == "alone" else ", as at every other pitch tried"
+            cure = ("keep what it reaches nearer the middle of the arm's reach, where it folds less"
+                    if clear_of[1] == "itself" else "move the one away from the other")
+            text = f"{change}: it reaches {reached} ({reach} do), but the arm would then hit {clear_of[1]}{also}: {cure}"
         else:
             tried, hit = clear_of
             text = (f"{change}: it reaches {reached} and keeps clear of {hit} ({reach} reach; at {tried:g}° the arm "
@@ -119,12 +121,12 @@ class PitchHelp(str):
                 chosen.append(c)
         return chosen[:most]
 
-    def kept_clear(self, pitch_deg: float | None, hit: str) -> "PitchHelp":
+    def kept_clear(self, pitch_deg: float | None, hit: str, others_tried: bool = True) -> "PitchHelp":
         """The same help naming ``pitch_deg``, which keeps clear of ``hit`` (what this one's pitch
-        hits); with None, this one's pitch, said to hit ``hit`` as every other tried does."""
+        hits); with None, this one's pitch, said to hit ``hit`` (as every other tried does)."""
         if pitch_deg is None:
             return PitchHelp(self.setting, self.pitch_deg, self.elbow, self.reached, self.intervals_deg,
-                             (self.pitch_deg, hit))
+                             (self.pitch_deg, hit) if others_tried else (self.pitch_deg, hit, "alone"))
         return PitchHelp(self.setting, pitch_deg, self.elbow, self.reached, self.intervals_deg,
                          (self.pitch_deg, hit))
 
