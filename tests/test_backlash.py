@@ -201,8 +201,11 @@ def test_the_views_draw_where_the_links_were_not_where_the_motors_led(tmp_path):
     exact, present = table.link, table.present
     at = exact_reads.match(report.read, present)[report.read_row != -1]
     truth = robot.fk(robot.ticks_to_joints(exact[at][:, :4], check=False))[0]
-    stroke = np.abs(truth[:, 2] - 15) < 0.7
-    assert stroke.sum() > 100
+    # on the stroke, and not just after a stall of the host (a loaded machine's: the servos then
+    # catch up with the goals' step, and may stand or turn back inside the play while they do)
+    after_stall = report.read_after_stall[report.read_row != -1]
+    stroke = (np.abs(truth[:, 2] - 15) < 0.7) & ~after_stall
+    assert stroke.sum() >= 20  # (about 320 unloaded; 45-110 beside two CPU-bound processes)
     off_links = np.linalg.norm(links - truth, axis=1)[stroke]
     off_motors = np.linalg.norm(motors - truth, axis=1)[stroke]
     # the links as the views draw them are off the emulator's by the reads' whole ticks (up to half
