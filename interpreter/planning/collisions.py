@@ -453,6 +453,11 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
                 room = None
             at_start = bool(np.allclose(s.q[row], plan.start_q, atol=1e-9))
             help_ = _base_room_help(checked, hit, margin) or (_start_room_help(checked, hit) if at_start else None)
+            if help_ is None and not at_the_cube and lift is None and isinstance(op, _OWN_PITCH_OPS + _PEN_PITCH_OPS):
+                # a command whose pitch the program sets: the pitch nearest its own that keeps clear, tried
+                pitch = tried_once(checked, ("object pitch", op_index, hit.words), lambda: _self_room_help(
+                    checked, plan, s, op_index, hit.words))
+                help_ = f"{pitch} (or a `move to` a point clear of it first)" if pitch else None
             help_ = help_ or _room_help(
                 op, higher, hit, margin, s.share[row], seg.label,
                 _fingers_opened_less(checked, max(seg.gripper_start_mm, seg.gripper_end_mm)), room)
@@ -597,13 +602,15 @@ _OWN_PITCH_OPS = (O.MoveToOp, O.MoveByOp, O.LineOp, O.ArcOp)
 _PEN_PITCH_OPS = (O.DrawOp, O.PickPenOp, O.ReturnPenOp)
 
 
-def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
+def _self_room_help(checked, plan: Plan, s, op_index: int, object_words: str | None = None) -> str | None:
     """'set `pen pitch` to -45°: ...' / '`pitch -60 deg` on the command ...': the pitch nearest the
-    command's own with which it keeps clear of itself, or None. The pitches SELF_ROOM_STEP_DEG
-    apart are screened first at SELF_ROOM_POINTS of its samples (the points it reaches, solved at
-    that pitch, clear of the margin between the paired parts), then the nearest SELF_ROOM_TRIALS
-    that pass are planned (the program up to it, ``_clears_in_trial``): the first that clears is told.
-    The pen's pitch is one setting for taking, drawing and returning: it is changed on all of them."""
+    command's own with which it keeps clear of itself (or, with ``object_words``, of that object,
+    E0408's "the stack at a"), or None. The pitches SELF_ROOM_STEP_DEG apart are screened first at
+    SELF_ROOM_POINTS of its samples (the points it reaches, solved at that pitch, clear of the
+    margin between the paired parts, or of the scene's objects), then the nearest SELF_ROOM_TRIALS
+    that pass are planned (the program up to it, ``_clears_in_trial``: reachable, within the limits
+    and clear of everything): the first that clears is told. The pen's pitch is one setting for
+    taking, drawing and returning: it is changed on the pen's session (``pen_pitch_scope``)."""
     import dataclasses
 
     op = checked.ops[op_index]
@@ -637,14 +644,19 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
     candidates = [c for d in steps for c in (now - d, now + d) if -180.0 <= c <= 180.0]
     model = checked.robot.profile.collision
     margin = model.margin_for(checked.scene.collision_margin_mm)
-    world = dataclasses.replace(plan.segments[int(s.segment[rows[-1]])], carried_mm=0.0)
+    if object_words is None:  # itself: the world's objects are not screened
+        objects, worlds = [], [dataclasses.replace(plan.segments[int(s.segment[rows[-1]])], carried_mm=0.0)]
+        world_of = np.zeros(len(rows), dtype=int)
+    else:  # the scene, as each sample's segment has it (its stacks, what it may touch)
+        objects, worlds = program_objects(checked, plan), list(plan.segments)
+        world_of = s.segment[rows]
     passed = []
     for pitch in candidates:
         q = robot.ik(points, pitch, "up" if elbow_up else "down").joints
         if not np.all(np.isfinite(q)):
             continue
         near = np.zeros(len(q), dtype=bool)
-        find_hits(checked.robot, [], [world], np.zeros(len(q), dtype=int), q, s.gripper_mm[rows], margin, near)
+        find_hits(checked.robot, objects, worlds, world_of, q, s.gripper_mm[rows], margin, near)
         if not near.any():
             passed.append(pitch)
         if len(passed) >= SELF_ROOM_TRIALS:
@@ -663,10 +675,11 @@ def _self_room_help(checked, plan: Plan, s, op_index: int) -> str | None:
                 ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
                     ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
         if _clears_in_trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs):
+            why = "the arm folds less there, and keeps clear of itself" if object_words is None else \
+                f"the arm keeps clear of {object_words} there"
             if isinstance(op, _PEN_PITCH_OPS):
-                return (f"set `pen pitch` (in `settings`) to {pitch:g}°: the arm folds less there, and keeps clear "
-                        "of itself")
-            return f"give it `pitch {pitch:g} deg`: the arm folds less there, and keeps clear of itself"
+                return f"set `pen pitch` (in `settings`) to {pitch:g}°: {why}"
+            return f"give it `pitch {pitch:g} deg`: {why}"
     return None
 
 
