@@ -6,6 +6,7 @@ nothing; `--format json` gives each diagnostic's fix as edits."""
 import difflib
 import io
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -142,3 +143,23 @@ def test_a_file_with_windows_line_endings_keeps_them(tmp_path, capsys):
     data = path.read_bytes()
     assert code == 0 and b"settings { pen pitch" in data and out.count("fixed ") == 2
     assert data.count(b"\n") == data.count(b"\r\n") == program.read_bytes().count(b"\n") + 1
+
+
+@pytest.mark.parametrize("between", [
+    "repeat 2 {\n  settings { pen pitch -52 deg }\n}\n",  # a repeat's settings outlast it
+    "task low() {\n  settings { pen pitch -52 deg }\n}\nlow()\n",  # so do a called task's
+])
+def test_a_setting_set_again_after_the_last_settings_line_is_written_just_before_the_command(between, tmp_path,
+                                                                                             capsys):
+    """The help's `pen pitch` changed in the top-level `settings` would be set again by the block
+    between (the fix then cured nothing): it is written on a line just before the drawing."""
+    path = tmp_path / "again.arm"
+    path.write_text('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 10 mm\n'
+                    f"settings {{ pen pitch -41 deg }}\n{between}pick pen\ndraw on paper {{\n"
+                    "  line (296, -120) -> (336, -155)\n  arc center (296, -120) radius 35 from 0 deg to 180 deg\n}\n"
+                    "return pen\n")
+    code, out, _ = run(capsys, "check", "--fix", str(path))
+    text = path.read_text()
+    assert code == 0 and f"{path}: ok" in out, out
+    assert "settings { pen pitch -41 deg }" in text  # left as it was
+    assert re.search(r"pick pen\nsettings \{ pen pitch -?\d+ deg \}\ndraw on paper", text), text

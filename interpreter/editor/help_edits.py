@@ -143,6 +143,8 @@ def _setting_edits(program: ast.Program, text: str, chain: list, changes: list[C
         last = None
         for s in settings:
             last = next((i for i in reversed(s.items) if i.key == change.key), last)
+        if last is not None and _set_between(program, change.key, last.span.end, before.span.start):
+            last = None  # another may set it after that one (in a repeat, a task called): set it just before
         if last is not None:
             edits.append(Edit(last.span.start, last.span.end, f"{change.key} {change.value}"))
         else:
@@ -152,6 +154,32 @@ def _setting_edits(program: ast.Program, text: str, chain: list, changes: list[C
             newline = "\r\n" if "\r\n" in text else "\n"  # the document's own line ending
             edits.append(Edit(line_start, line_start, f"{indent}settings {{ {change.key} {change.value} }}{newline}"))
     return edits
+
+
+def _statements(body):
+    """Every statement of ``body`` and of the blocks in it, nested."""
+    for s in body:
+        yield s
+        yield from _statements(getattr(s, "body", ()) or ())
+
+
+def _sets(body, key: str) -> bool:
+    return any(isinstance(s, ast.Settings) and any(i.key == key for i in s.items) for s in _statements(body))
+
+
+def _set_between(program: ast.Program, key: str, start: int, end: int) -> bool:
+    """Whether the setting ``key`` may be set again between offsets ``start`` and ``end`` as the
+    program runs: a `settings` in any block written there (a repeat's, a task's), or a call there
+    of a task that sets it."""
+    tasks = {s.name.text: s for s in _statements(program.statements) if isinstance(s, ast.TaskDef)}
+    for s in _statements(program.statements):
+        if not start <= s.span.start < end:
+            continue
+        if isinstance(s, ast.Settings) and any(i.key == key for i in s.items):
+            return True
+        if isinstance(s, ast.Call) and s.name.text in tasks and _sets(tasks[s.name.text].body, key):
+            return True
+    return False
 
 
 def diagnostic_fix(program: ast.Program | None, source, diagnostic) -> tuple[str, list[Edit]] | None:
