@@ -155,11 +155,24 @@ def test_a_tasks_statement_failing_in_several_calls_is_told_one_pitch_for_every_
     assert errors(fixed) == []
 
 
-def test_a_tasks_statement_whose_calls_share_no_pitch_is_told_each_calls_own():
-    found = errors("task t(p) {\n  move to p\n}\nt((370, 0, 20))\nt((10, 0, 315))\n")
-    assert len(found) == 2
-    assert not any("calls of its task" in d.help for d in found)
-    assert all(re.search(r"to -?\d+°: it reaches there", d.help) for d in found), [d.help for d in found]
+@pytest.mark.parametrize("body, words", [
+    ("task t(p) {\n  move to p\n}\nt((370, 0, 20))\nt((10, 0, 315))\n",
+     "in all 2 calls of its task (with elbow up): (370, 0, 20) mm -23°…4°, (10, 0, 315) mm 6°…108°; pass each call "
+     "its own: a parameter of the task written as its pitch"),
+    ("move to (268, 261, 55) pitch -15 deg\nrepeat 2 {\n  up 46 mm\n}\n",
+     "in all 2 runs of its repeat (with elbow up): (268, 261, 101) mm -9°…17°, (268, 261, 147) mm no pitch; write "
+     "the runs as commands of their own"),
+])
+def test_a_statement_whose_runs_share_no_pitch_is_told_what_each_needs_not_one_runs_pitch(body, words):
+    """One pitch written on the statement is every run's: where none reaches every run's target,
+    the help says what each needs, and names no pitch to write (each run's own, written, moved the
+    error to the other run, and back: a fix that never ended)."""
+    from armscript.interpreter.editor.help_edits import help_changes
+
+    found = errors(body)
+    assert found and all(d.help.startswith("no one pitch reaches the target") and words in d.help for d in found), \
+        [d.help for d in found]
+    assert all(help_changes(d.help) == [] for d in found)
 
 
 @pytest.mark.parametrize("body, statement, runs", [

@@ -289,8 +289,9 @@ class PlanContext:
     def calls_help(self, point, elbow: str, preferred_deg: float, setting: str) -> str | None:
         """E0401's help for a statement that runs more than once (in a task called with other
         arguments, in a repeat): the one pitch that reaches what every run reaches
-        (``runs.run_points``), so following it for one run does not put another out of reach; None
-        when there is no such pitch or nothing to share."""
+        (``runs.run_points``), so following it for one run does not put another out of reach; for a
+        move's target no pitch reaches in every run, what each run's needs; None when there is nothing
+        to share, or no such pitch for a line's or an arc's."""
         from .runs import run_points, span_index
 
         if self._span_index is None:
@@ -306,8 +307,19 @@ class PlanContext:
             runs = "calls of its task"
         else:
             runs = "runs of its repeat" if not self.op.call_stack else "runs of it"
-        return one_pitch_help(self.kin_robot, np.vstack([points, np.asarray(point, dtype=float)[None, :]]), elbow,
-                              preferred_deg, setting, f"{what} in all {n} {runs}")
+        every = np.vstack([points, np.asarray(point, dtype=float)[None, :]])
+        one = one_pitch_help(self.kin_robot, every, elbow, preferred_deg, setting, f"{what} in all {n} {runs}")
+        if one is None and isinstance(self.op, (O.MoveToOp, O.MoveByOp)):
+            # no pitch written on it reaches every run's target: one run's pitch would move the error
+            # to another, so say what each needs instead of naming one
+            targets = list({tuple(np.round(t, 3)): t for t in every}.values())
+            each = [f"({t[0]:.0f}, {t[1]:.0f}, {t[2]:.0f}) mm {format_intervals_deg(iv)}"
+                    for t, iv in zip(targets, self.kin_robot.pitch_intervals(np.array(targets), elbow))]
+            apart = ("pass each call its own: a parameter of the task written as its pitch (`pitch a`)"
+                     if not self.op.repeats else "write the runs as commands of their own")
+            return (f"no one pitch reaches {what} in all {n} {runs} (with elbow {elbow}): {', '.join(each)}; "
+                    f"{apart}, or bring the targets nearer each other")
+        return one
 
     def fit_segments(self, start: int, seconds: float, what: str, shares: int = 1) -> None:
         """Make the segments from ``start`` on take ``seconds`` in all (a command's `in T`): the
