@@ -280,3 +280,19 @@ def test_a_way_to_fit_a_drawing_is_not_told_untried():
     found = [d for d in errors(body) if d.code == "E0401"]
     assert found and "no single pitch" in found[0].help
     assert "Drawn at" not in found[0].help and "Moved" not in found[0].help
+
+
+@pytest.mark.parametrize("body, line", [
+    # the line passes near the base's axis: between the 48 points the help was found at, -64° left
+    # the wrist past its limit
+    ("line (150, -253, 7) -> (-26, 92, 156)\n", 2),
+    # the `up` turns the tool from the pitch it has to its own: on the way, -28° left the wrist past its limit
+    ("move to (-16, 30, 119) pitch auto\nup 114 mm\n", 3),
+])
+def test_a_pitch_that_reaches_the_points_but_not_the_way_between_is_not_told_one_that_plans_is(body, line):
+    (found,) = [d for d in errors(body) if d.span.line == line]
+    m = re.search(r"set (?:a )?`pitch` .*? to (-?\d+)°", found.help)
+    assert m, found.help
+    lines = body.splitlines()
+    lines[line - 2] += f" pitch {m.group(1)} deg"
+    assert [d for d in errors("\n".join(lines) + "\n") if d.span.line == line and d.code == "E0401"] == []

@@ -716,8 +716,9 @@ CLEAR_PITCH_STEP_DEG = 5.0
 def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
     """E0401's ``help_`` (a ``reach_help.PitchHelp``) for ``checked.ops[op_index]``, tried: the
     program up to the command planned with the pitch (and elbow) it names, on every run of the
-    statement, or, for the pen's pitch, on every command that holds the pen. Where that reaches
-    but the arm would hit something, up to CLEAR_PITCH_TRIALS other pitches that reach are tried,
+    statement, or, for the pen's pitch, on every command that holds the pen. Where the arm would
+    hit something with it, or the motion fails on its way (between the samples the help was found
+    at, or turning from the tool's pitch), up to CLEAR_PITCH_TRIALS other pitches that reach are tried,
     spread over what reaches, nearest first, and the help names the first that keeps clear; else
     it says the arm would hit that at every pitch tried (it still cures the reach, and the
     collision is told once the reach is cured)."""
@@ -746,13 +747,15 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
         return _trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs)
 
     clears, hit = tried(help_.pitch_deg)
-    if clears or hit is None:  # it keeps clear, or fails for another reason than a collision: as it is
+    if clears:
         return help_
+    # it collides, or the motion fails on the way (a sample between those the help was found at, a
+    # pitch that turns on the way from the tool's): the others that reach, nearest first
     others = help_.candidates_deg(CLEAR_PITCH_STEP_DEG, CLEAR_PITCH_TRIALS)
     for pitch in others:
         if tried(pitch)[0]:
-            return help_.kept_clear(pitch, hit)
-    return help_.kept_clear(None, hit, others_tried=bool(others))
+            return help_.kept_clear(pitch, hit) if hit else help_.with_pitch(pitch)
+    return help_.kept_clear(None, hit, others_tried=bool(others)) if hit else help_
 
 
 def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:

@@ -121,6 +121,10 @@ class PitchHelp(str):
                 chosen.append(c)
         return chosen[:most]
 
+    def with_pitch(self, pitch_deg: float) -> "PitchHelp":
+        """The same help naming ``pitch_deg`` (one tried on the program where this one's failed)."""
+        return PitchHelp(self.setting, pitch_deg, self.elbow, self.reached, self.intervals_deg)
+
     def kept_clear(self, pitch_deg: float | None, hit: str, others_tried: bool = True) -> "PitchHelp":
         """The same help naming ``pitch_deg``, which keeps clear of ``hit`` (what this one's pitch
         hits); with None, this one's pitch, said to hit ``hit`` (as every other tried does)."""
