@@ -685,6 +685,17 @@ def test_a_pen_pitch_told_for_taking_the_pen_is_tried_on_the_drawing_it_is_taken
             assert _dry(fixed)[1].ok, [x.message for x in _dry(fixed)[1].diagnostics]
 
 
+def test_the_commands_that_start_where_a_collision_left_the_arm_have_its_error_not_their_own():
+    """The second run of the `move by` ends folded into itself (E0409 at 100% of the way); `home`
+    and the moves after start there, in the same collision: before, each was an E0409 of its own
+    (four errors, and their pitch helps cured nothing). One mistake, one error."""
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+           "repeat 2 {\n  move by (-19, 10, -55)\n}\nhome\nmove to (76, -233, 101) pitch auto\n"
+           "move by (52, 59, -31)\n")
+    _, dry = _dry(src)
+    assert [(d.code, d.span.line) for d in dry.diagnostics if d.is_error] == [("E0401", 6), ("E0409", 6)]
+
+
 # -- what a failing command leaves, and what stands where the arm cannot keep off it ----------------------
 
 

@@ -419,7 +419,17 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
         if known is None or (seg.op_index, hit.distance_mm) < (known[0], known[1].distance_mm):
             per_statement[key] = (seg.op_index, hit, int(rows[hit.sample]))
     out = []
+    # a command that starts where one told before it left the arm, in the same collision, has that
+    # one's error: one mistake, one error (a move that folds the arm, then `home` from there)
+    op_of_row = np.array([plan.segments[g].op_index if g >= 0 else -1 for g in s.segment])
+    told_ends: dict[tuple, list] = {}  # (kind, what) -> the poses where the commands told ended
     for (_, kind), (op_index, hit, row) in sorted(per_statement.items(), key=lambda kv: kv[1][2]):
+        what = (kind, hit.words if kind == "object" else hit.part + hit.words)
+        first = int(np.flatnonzero(op_of_row == op_of_row[row])[0])
+        if first > 0 and any(np.allclose(s.q[first - 1], end, atol=1e-9) for end in told_ends.get(what, ())):
+            continue  # it starts in that collision, where the command told left the arm
+        if row + 1 == len(op_of_row) or op_of_row[row + 1] != op_of_row[row]:  # told where the command ends
+            told_ends.setdefault(what, []).append(s.q[row])
         seg = plan.segments[int(s.segment[row])]
         tool = checked.robot.fk(s.q[row:row + 1])[0][0]
         notes = [f"during `{seg.label}`, {100 * s.share[row]:.0f}% of the way, at t = {s.t_s[row]:.2f} s, the tool "
