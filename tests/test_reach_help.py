@@ -296,3 +296,20 @@ def test_a_pitch_that_reaches_the_points_but_not_the_way_between_is_not_told_one
     lines = body.splitlines()
     lines[line - 2] += f" pitch {m.group(1)} deg"
     assert [d for d in errors("\n".join(lines) + "\n") if d.span.line == line and d.code == "E0401"] == []
+
+
+def test_a_tasks_line_whose_calls_share_no_pitch_is_told_what_this_call_needs_not_a_pitch_to_write():
+    from armscript.interpreter.editor.help_edits import help_changes
+
+    found = errors("task l(p) {\n  line p -> p + (0, 40, 0)\n}\nl((360, 0, 10))\nl((60, 0, 360))\n")
+    assert len(found) == 2
+    needs = [re.search(r"in all 2 calls of its task \(with elbow up\): this one needs (-?\d+)°…(-?\d+)°, which leaves "
+                       r"another out of reach; pass each call its own", d.help) for d in found]
+    assert all(needs), [d.help for d in found]
+    assert all(help_changes(d.help) == [] for d in found)
+    # what each call needs, passed as the task's parameter, checks
+    lo1, hi1 = map(int, needs[0].groups())
+    lo2, hi2 = map(int, needs[1].groups())
+    body = (f"task l(p, a) {{\n  line p -> p + (0, 40, 0) pitch a\n}}\nl((360, 0, 10), {(lo1 + hi1) // 2} deg)\n"
+            f"l((60, 0, 360), {(lo2 + hi2) // 2} deg)\n")
+    assert [d for d in errors(body) if d.code == "E0401"] == []

@@ -28,7 +28,7 @@ from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
 from .planner.pen import drawing_fit_sets, pen_scope
 from .planner.runs import run_points, span_index
-from .reach_help import PitchHelp, blended_pitch_help, motion_pitch_help, one_pitch_help
+from .reach_help import PitchHelp, blended_pitch_help, motion_pitch_help, one_pitch_help, runs_share_no_pitch_help
 from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
 
 JUMP_RAD = math.radians(20)  # more than this in one control period is a jump between branches...
@@ -629,6 +629,8 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int, checked=None) -> str:
     if calls is not None:  # a task's line or arc: one pitch on it for every call (``runs.run_points``)
         one = one_pitch_help(robot, np.vstack([points, calls[0]]), elbow, math.degrees(float(s.pitch_rad[row])),
                              setting, f"every point of this motion in all {calls[1]} calls of its task")
+        one = one or runs_share_no_pitch_help(robot, points, elbow, "every point of this motion",
+                                              f"{calls[1]} calls of its task", False)
         if one is not None:
             return one
     fit = None

@@ -148,6 +148,25 @@ def one_pitch_help(robot, points_mm, elbow: str, preferred_deg: float, setting: 
     return None
 
 
+def runs_apart_words(repeats: bool) -> str:
+    """What to do where the runs of a statement share no pitch: a task's calls pass their own, a
+    repeat's runs are written apart."""
+    return ("pass each call its own: a parameter of the task written as its pitch (`pitch a`)" if not repeats
+            else "write the runs as commands of their own")
+
+
+def runs_share_no_pitch_help(robot, this_mm, elbow: str, what: str, runs: str, repeats: bool) -> str | None:
+    """E0401's help for a line or an arc that runs more than once (``runs``: "2 calls of its
+    task") where no one pitch reaches every run's points but this run's ``this_mm`` (K, 3) are
+    reached at one: what this one needs, and to give the runs their own, not a pitch to write
+    (written, one run's pitch puts another out of reach); None when this run alone has no pitch."""
+    common = common_intervals(robot.pitch_intervals(np.atleast_2d(np.asarray(this_mm, dtype=float)), elbow))
+    if nearest_pitch_deg(inner_intervals(common, HELP_PITCH_ROOM_DEG), 0.0) is None:
+        return None
+    return (f"no one pitch reaches {what} in all {runs} (with elbow {elbow}): this one needs "
+            f"{format_intervals_deg(common)}, which leaves another out of reach; {runs_apart_words(repeats)}")
+
+
 def blended_pitch_help(robot, points_mm, shares, start_deg: float, elbow: str, preferred_deg: float,
                        setting: str) -> str:
     """The help for a straight move along ``points_mm`` (K, 3) whose pitch turns from

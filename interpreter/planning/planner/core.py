@@ -27,7 +27,8 @@ from ...language import ops as O
 from ...language.diagnostics import Diagnostic, error, warning
 from ...language.source import span_key
 from ...wording import counted
-from ..reach_help import HELP_PITCH_ROOM_DEG, PitchHelp, motion_pitch_help, move_into_reach_words, one_pitch_help
+from ..reach_help import (HELP_PITCH_ROOM_DEG, PitchHelp, motion_pitch_help, move_into_reach_words, one_pitch_help,
+                          runs_apart_words, runs_share_no_pitch_help)
 from ..trajectory import accel_factor, peak_factor
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
@@ -290,8 +291,9 @@ class PlanContext:
         """E0401's help for a statement that runs more than once (in a task called with other
         arguments, in a repeat): the one pitch that reaches what every run reaches
         (``runs.run_points``), so following it for one run does not put another out of reach; for a
-        move's target no pitch reaches in every run, what each run's needs; None when there is nothing
-        to share, or no such pitch for a line's or an arc's."""
+        move's target no pitch reaches in every run, what each run's needs, and for a line's or an
+        arc's, what this run's needs (``reach_help.runs_share_no_pitch_help``); None when there is
+        nothing to share, or this run alone has no pitch."""
         from .runs import run_points, span_index
 
         if self._span_index is None:
@@ -315,10 +317,11 @@ class PlanContext:
             targets = list({tuple(np.round(t, 3)): t for t in every}.values())
             each = [f"({t[0]:.0f}, {t[1]:.0f}, {t[2]:.0f}) mm {format_intervals_deg(iv)}"
                     for t, iv in zip(targets, self.kin_robot.pitch_intervals(np.array(targets), elbow))]
-            apart = ("pass each call its own: a parameter of the task written as its pitch (`pitch a`)"
-                     if not self.op.repeats else "write the runs as commands of their own")
             return (f"no one pitch reaches {what} in all {n} {runs} (with elbow {elbow}): {', '.join(each)}; "
-                    f"{apart}, or bring the targets nearer each other")
+                    f"{runs_apart_words(bool(self.op.repeats))}, or bring the targets nearer each other")
+        if one is None and self.pitch_scope_mm is not None and len(self.pitch_scope_mm):  # a line's, an arc's
+            return runs_share_no_pitch_help(self.kin_robot, self.pitch_scope_mm, elbow, what, f"{n} {runs}",
+                                            bool(self.op.repeats))
         return one
 
     def fit_segments(self, start: int, seconds: float, what: str, shares: int = 1) -> None:
