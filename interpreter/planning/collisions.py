@@ -754,7 +754,7 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
             for k in runs:
                 ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
                     ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False, **elbow))
-        return _trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs)
+        return trial_outcome(trial_program(checked, ops[:max(runs) + 1]), plan, runs)
 
     clears, hit = tried(help_.pitch_deg)
     if clears:
@@ -776,10 +776,10 @@ def _clears_in_trial(trial, plan: Plan, op_index, whole: bool = True) -> bool:
     ``op_index`` may be several commands (every run of one statement, ``_statement_runs``). With
     ``whole`` or several, each must be planned: one that fails has an error at its own span, which
     ``plan`` had an error at too."""
-    return _trial(trial, plan, op_index, whole)[0]
+    return trial_outcome(trial, plan, op_index, whole)[0]
 
 
-def _trial(trial, plan: Plan, op_index, whole: bool = True) -> tuple[bool, str | None]:
+def trial_outcome(trial, plan: Plan, op_index, whole: bool = True) -> tuple[bool, str | None]:
     """(``_clears_in_trial``, and what the judged commands would hit when that is why not: "the
     stack at a", "itself"; None when they clear or fail for another reason)."""
     from .planner import plan as make_plan

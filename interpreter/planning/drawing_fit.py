@@ -148,7 +148,7 @@ def fits_kept_clear(checked, plan, op_index: int, help_: FitHelp) -> str:
     ``checked.ops[op_index]`` moved or scaled, every command that holds the pen at the way's pitch,
     the scene declared sound with the paper where the drawing now lies, and the program up to the
     pen's return planned with every sample of those commands reachable, within the joints' limits
-    and clear of everything (``collisions._trial``)."""
+    and clear of everything (``collisions.trial_outcome``)."""
     from . import collisions
 
     ops = list(checked.ops)
@@ -174,6 +174,6 @@ def fits_kept_clear(checked, plan, op_index: int, help_: FitHelp) -> str:
         if any(d.is_error for d in collisions.declaration_diagnostics(whole)):
             continue  # the paper where it would lie: under the holder or the plate, on a spot
         judged = [k for k in pen_ops if k <= end]
-        if collisions._trial(collisions.trial_program(whole, changed[:end + 1]), plan, judged)[0]:
+        if collisions.trial_outcome(collisions.trial_program(whole, changed[:end + 1]), plan, judged)[0]:
             kept.append(fit)
     return help_.told(kept)
