@@ -201,17 +201,21 @@ def test_the_views_draw_where_the_links_were_not_where_the_motors_led(tmp_path):
     exact, present = table.link, table.present
     at = exact_reads.match(report.read, present)[report.read_row != -1]
     truth = robot.fk(robot.ticks_to_joints(exact[at][:, :4], check=False))[0]
-    # on the stroke, and not just after a stall of the host (a loaded machine's: the servos then
-    # catch up with the goals' step, and may stand or turn back inside the play while they do)
-    after_stall = report.read_after_stall[report.read_row != -1]
-    stroke = (np.abs(truth[:, 2] - 15) < 0.7) & ~after_stall
-    assert stroke.sum() >= 20  # (about 320 unloaded; 45-110 beside two CPU-bound processes)
+    stroke = np.abs(truth[:, 2] - 15) < 0.7
+    assert stroke.sum() > 100
     off_links = np.linalg.norm(links - truth, axis=1)[stroke]
     off_motors = np.linalg.norm(motors - truth, axis=1)[stroke]
     # the links as the views draw them are off the emulator's by the reads' whole ticks (up to half
     # a tick a joint, 0.4 mm here), no more; the motors lead by half the play, 1.2 mm at 200 mm
-    assert np.percentile(off_links, 95) < 0.6 and np.percentile(off_motors, 95) > 1.0
-    assert np.percentile(off_links, 95) < np.percentile(off_motors, 95) / 2
+    assert np.median(off_links) < 0.3 and np.median(off_motors) > 1.0
+    assert np.median(off_links) < np.median(off_motors) / 4
+    # so at nearly every read, away from the host's stalls: after one the servos catch up with the
+    # goals' step and may stand or turn back inside the play (on a busy host at 8 times real time most
+    # reads are after one: beside two CPU-bound processes the p95 over every read was 0.83 mm, over
+    # the 12 to 110 reads away from stalls 0.16-0.28 mm)
+    calm = ~report.read_after_stall[report.read_row != -1][stroke]
+    if calm.sum() >= 20:
+        assert np.percentile(off_links[calm], 95) < 0.6 and np.percentile(off_motors[calm], 95) > 1.0
 
 
 @settings(max_examples=150, deadline=None)
