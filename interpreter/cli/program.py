@@ -64,14 +64,15 @@ def run_check(args) -> int:
     texts = _read_all(args.programs)
     if args.diff:
         return _show_fixes(texts)
-    if args.fix:
-        texts = _make_fixes(texts, sys.stderr if args.format == "json" else sys.stdout)
+    checks: dict = {}
+    if args.fix:  # (the fixed programs are checked already)
+        texts, checks = _make_fixes(texts, sys.stderr if args.format == "json" else sys.stdout)
     all_diags: list[Diagnostic] = []
     sources = {}
     reports = []
     fixes = []
     for path in texts:
-        parsed, checked, diags, _ = check_file(path, source=texts[path])
+        parsed, checked, diags, _ = checks.get(path) or check_file(path, source=texts[path])
         sources[path] = parsed.source
         all_diags += diags
         reports.append((path, checked, diags))
@@ -99,38 +100,45 @@ def run_check(args) -> int:
 MAX_FIX_ROUNDS = 5
 
 
-def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str]]:
+def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str], tuple]:
     """``source`` with the fixes its diagnostics name made (``help_edits.apply_fixes``), checked
     and fixed again until none is left (at most ``MAX_FIX_ROUNDS`` rounds; a round that would
-    bring back an earlier text is not made), and a line for each fix made: "file:line:col CODE:
-    title", where it was in the text of its round."""
+    bring back an earlier text, or would not parse, is not made), a line for each fix made:
+    "file:line:col CODE: title", where it was in the text of its round; and the check of the
+    text returned (``check_file``'s result: the caller need not check it again)."""
     from ..editor.help_edits import apply_fixes
 
     made: list[str] = []
     seen = {source.text}
+    result = check_file(source.path, source=source)
     for _ in range(MAX_FIX_ROUNDS):
-        parsed, _, diags, _ = check_file(source.path, source=source)
+        parsed, _, diags, _ = result
         text, done = apply_fixes(parsed.program, parsed.source, diags)
-        if not done or text in seen or parse(text, source.path).program is None:
+        if not done or text in seen:
+            break
+        candidate = SourceFile(source.path, text)
+        after = check_file(source.path, source=candidate)
+        if after[0].program is None:
             break  # (a fix that would not parse is not made: the file is left as the last round's)
         made += [f"{d.span}: {d.code}: {title}" for d, title in done]
         seen.add(text)
-        source = SourceFile(source.path, text)
-    return source, made
+        source, result = candidate, after
+    return source, made, result
 
 
-def _make_fixes(texts: dict, out_stream) -> dict:
+def _make_fixes(texts: dict, out_stream) -> tuple[dict, dict]:
     """Each program with its fixes made and written (atomically), each fix made listed on
-    ``out_stream`` (the standard output; the standard error under the JSON)."""
-    out = {}
+    ``out_stream`` (the standard output; the standard error under the JSON), and each fixed
+    program's check."""
+    out, checks = {}, {}
     for path, source in texts.items():
-        fixed, made = fixed_source(source)
+        fixed, made, checks[path] = fixed_source(source)
         if made:
             rewrite_in_place(path, fixed.text)
         for line in made:
             out_stream.write(f"fixed {line}\n")
         out[path] = fixed
-    return out
+    return out, checks
 
 
 def _show_fixes(texts: dict) -> int:
@@ -139,7 +147,7 @@ def _show_fixes(texts: dict) -> int:
 
     count = 0
     for path, source in texts.items():
-        fixed, made = fixed_source(source)
+        fixed, made, _ = fixed_source(source)
         count += len(made)
         for line in difflib.unified_diff(source.text.splitlines(keepends=True),
                                          fixed.text.splitlines(keepends=True), path, path):

@@ -421,7 +421,8 @@ def check_collisions(checked, plan: Plan, s: Samples) -> list[Diagnostic]:
     out = []
     # a command that starts where one told before it left the arm, in the same collision, has that
     # one's error: one mistake, one error (a move that folds the arm, then `home` from there)
-    op_of_row = np.array([plan.segments[g].op_index if g >= 0 else -1 for g in s.segment])
+    seg_ops = np.array([g.op_index for g in plan.segments] + [-1])  # (the start row's segment, -1, is the last)
+    op_of_row = seg_ops[s.segment]
     told_ends: dict[tuple, list] = {}  # (kind, what) -> the poses where the commands told ended
     for (_, kind), (op_index, hit, row) in sorted(per_statement.items(), key=lambda kv: kv[1][2]):
         what = (kind, hit.words if kind == "object" else hit.part + hit.words)
@@ -672,18 +673,8 @@ def _self_room_help(checked, plan: Plan, s, op_index: int, object_words: str | N
         if len(passed) >= SELF_ROOM_TRIALS:
             break
     for pitch in passed:
-        rad = math.radians(pitch)
-        ops = list(checked.ops)
-        if isinstance(op, _PEN_PITCH_OPS):
-            runs = pen_pitch_scope(ops, op_index)
-            for k in runs:
-                extra = {} if isinstance(ops[k], O.DrawOp) else {"pen_pitch_rad": rad}
-                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(ops[k].motion, pitch_rad=rad), **extra)
-        else:  # written on the statement, the pitch is every run's: each is tried with it
-            runs = _statement_runs(ops, op_index)
-            for k in runs:
-                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
-                    ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False))
+        runs = pitch_runs(checked.ops, op_index)
+        ops = with_pitch(checked.ops, runs, math.radians(pitch))
         if _clears_in_trial(trial_program(checked, ops[:max(runs) + 1]), plan, runs):
             why = "the arm folds less there, and keeps clear of itself" if object_words is None else \
                 f"the arm keeps clear of {object_words} there"
@@ -732,28 +723,16 @@ def pitch_help_kept_clear(checked, plan: Plan, op_index: int, help_):
     spread over what reaches, nearest first, and the help names the first that keeps clear; else
     it says the arm would hit that at every pitch tried (it still cures the reach, and the
     collision is told once the reach is cured)."""
-    import dataclasses
-
     op = checked.ops[op_index]
     pen = help_.setting.startswith("`pen pitch`")
     if not isinstance(op, _PEN_PITCH_OPS if pen else _OWN_PITCH_OPS) or op.motion is None:
         return help_
 
+    runs = pitch_runs(checked.ops, op_index)
+    elbow_up = None if help_.elbow is None else help_.elbow == "up"
+
     def tried(pitch_deg: float):
-        rad = math.radians(pitch_deg)
-        ops = list(checked.ops)
-        elbow = {} if help_.elbow is None else {"elbow_up": help_.elbow == "up"}
-        if pen:
-            runs = pen_pitch_scope(ops, op_index)
-            for k in runs:
-                extra = {} if isinstance(ops[k], O.DrawOp) else {"pen_pitch_rad": rad}
-                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(ops[k].motion, pitch_rad=rad, **elbow),
-                                             **extra)
-        else:
-            runs = _statement_runs(ops, op_index)
-            for k in runs:
-                ops[k] = dataclasses.replace(ops[k], motion=dataclasses.replace(
-                    ops[k].motion, pitch_rad=rad, pitch_auto=False, keep_pitch=False, **elbow))
+        ops = with_pitch(checked.ops, runs, math.radians(pitch_deg), elbow_up)
         return trial_outcome(trial_program(checked, ops[:max(runs) + 1]), plan, runs)
 
     clears, hit = tried(help_.pitch_deg)
@@ -803,6 +782,33 @@ def trial_outcome(trial, plan: Plan, op_index, whole: bool = True) -> tuple[bool
                                      for (seg, kind), hit in swept[0].items()
                                      if p.segments[seg].op_index in judged and (whole or kind == "object")]
     return (True, None) if not hits else (False, min(hits)[1])
+
+
+def pitch_runs(ops, op_index: int) -> list[int]:
+    """The ops a pitch written for ``ops[op_index]`` is every one's, which a trial of it changes and
+    judges: for the pen's commands, those that hold the pen at it (``pen_pitch_scope``); else every
+    run of the statement (``_statement_runs``)."""
+    return pen_pitch_scope(ops, op_index) if isinstance(ops[op_index], _PEN_PITCH_OPS) else \
+        _statement_runs(ops, op_index)
+
+
+def with_pitch(ops, runs, pitch_rad: float, elbow_up: bool | None = None) -> list:
+    """``ops`` with ``pitch_rad`` (and the elbow, given) written on each of ``runs``: a pen
+    command's pitch (taking and returning the pen, their `pen pitch` too), else a motion's own
+    (no longer `pitch auto` nor the tool's kept)."""
+    import dataclasses
+
+    out = list(ops)
+    elbow = {} if elbow_up is None else {"elbow_up": elbow_up}
+    for k in runs:
+        o = out[k]
+        if isinstance(o, _PEN_PITCH_OPS):
+            extra = {} if isinstance(o, O.DrawOp) else {"pen_pitch_rad": pitch_rad}
+            out[k] = dataclasses.replace(o, motion=dataclasses.replace(o.motion, pitch_rad=pitch_rad, **elbow), **extra)
+        else:
+            out[k] = dataclasses.replace(o, motion=dataclasses.replace(
+                o.motion, pitch_rad=pitch_rad, pitch_auto=False, keep_pitch=False, **elbow))
+    return out
 
 
 def pen_pitch_scope(ops, op_index: int) -> list[int]:

@@ -159,17 +159,8 @@ def fits_kept_clear(checked, plan, op_index: int, help_: FitHelp) -> str:
     for fit in help_.fits:
         if any(f.kind == fit.kind for f in kept):
             continue
-        rad = math.radians(fit.pitch_deg)
-        changed = list(ops)
-        for k in pen_ops:
-            o = changed[k]
-            if k == op_index:
-                changed[k] = moved_drawing(o, fit)
-            elif isinstance(o, O.DrawOp):
-                changed[k] = dataclasses.replace(o, motion=dataclasses.replace(o.motion, pitch_rad=rad))
-            else:
-                changed[k] = dataclasses.replace(o, pen_pitch_rad=rad,
-                                                 motion=dataclasses.replace(o.motion, pitch_rad=rad))
+        changed = collisions.with_pitch(ops, pen_ops, math.radians(fit.pitch_deg))
+        changed[op_index] = moved_drawing(ops[op_index], fit)
         whole = dataclasses.replace(checked, ops=changed)
         if any(d.is_error for d in collisions.declaration_diagnostics(whole)):
             continue  # the paper where it would lie: under the holder or the plate, on a spot
