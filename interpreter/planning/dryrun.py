@@ -27,7 +27,7 @@ from . import collisions
 from .planner import Plan, plan
 from .planner.core import pitch_setting_for, tool_point_to_tip
 from .planner.pen import drawing_fit_sets, pen_scope
-from .planner.runs import run_points, span_index
+from .planner.runs import run_points, runs_words, span_index
 from .reach_help import PitchHelp, blended_pitch_help, motion_pitch_help, one_pitch_help, runs_share_no_pitch_help
 from .sampler import Samples, beyond_tool_mm, sample, sample_pens_mm
 
@@ -626,11 +626,12 @@ def _pitch_help(p: Plan, s: Samples, robot, row: int, checked=None) -> str:
                                   math.degrees(float(pitches[0])), elbow, math.degrees(float(pitches[-1])), setting)
     points, words = targets[rows], "this motion"
     calls = run_points(p.ops, seg.op_index, span_index(p.ops)) if isinstance(op, (O.LineOp, O.ArcOp)) else None
-    if calls is not None:  # a task's line or arc: one pitch on it for every call (``runs.run_points``)
+    if calls is not None:  # a line or arc that runs more than once: one pitch on it for every run
+        runs = f"{calls[1]} {runs_words(op)}"
         one = one_pitch_help(robot, np.vstack([points, calls[0]]), elbow, math.degrees(float(s.pitch_rad[row])),
-                             setting, f"every point of this motion in all {calls[1]} calls of its task")
-        one = one or runs_share_no_pitch_help(robot, points, elbow, "every point of this motion",
-                                              f"{calls[1]} calls of its task", False)
+                             setting, f"every point of this motion in all {runs}")
+        one = one or runs_share_no_pitch_help(robot, points, elbow, "every point of this motion", runs,
+                                              bool(op.repeats))
         if one is not None:
             return one
     fit = None

@@ -294,7 +294,7 @@ class PlanContext:
         move's target no pitch reaches in every run, what each run's needs, and for a line's or an
         arc's, what this run's needs (``reach_help.runs_share_no_pitch_help``); None when there is
         nothing to share, or this run alone has no pitch."""
-        from .runs import run_points, span_index
+        from .runs import run_points, runs_words, span_index
 
         if self._span_index is None:
             self._span_index = span_index(self.checked.ops)
@@ -305,10 +305,7 @@ class PlanContext:
         points, n = calls
         what = "the target" if isinstance(self.op, (O.MoveToOp, O.MoveByOp)) else \
             f"every point of {self.pitch_scope_words}"
-        if not self.op.repeats:
-            runs = "calls of its task"
-        else:
-            runs = "runs of its repeat" if not self.op.call_stack else "runs of it"
+        runs = runs_words(self.op)
         every = np.vstack([points, np.asarray(point, dtype=float)[None, :]])
         one = one_pitch_help(self.kin_robot, every, elbow, preferred_deg, setting, f"{what} in all {n} {runs}")
         if one is None and isinstance(self.op, (O.MoveToOp, O.MoveByOp)):

@@ -18,6 +18,14 @@ from ...language.source import span_key
 _STILL = (O.GripOp, O.WaitOp)
 
 
+def runs_words(op) -> str:
+    """How a help names the runs of ``op``'s statement: "calls of its task", "runs of its repeat",
+    or, for a repeat in a task, "runs of it"."""
+    if not op.repeats:
+        return "calls of its task"
+    return "runs of its repeat" if not op.call_stack else "runs of it"
+
+
 def span_index(ops) -> dict:
     """``span_key`` of each statement -> the indices of its ops in ``ops`` (every call and run of it)."""
     out: dict = {}
