@@ -127,8 +127,9 @@ def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_re
     # A held answer is found as the answer to the retry (the SDK checks the ID and the length, not
     # when it was asked): it said where the servos were a timeout before, while the arm moved 600
     # ticks. Every read a late answer was held in must say where the servos are when it returns:
-    # at rest by then (a move takes 0.2 s, a timeout over 0.5 s), give or take what they move
-    # while an emulator the OS holds answers late (10 ticks, against hundreds for a stale answer).
+    # where they were between the asking and the checking, whatever the OS does to the emulator's
+    # timing (a bound of 10 ticks from where they are after the read was crossed on a loaded host:
+    # 11.6 ticks moved toward the next goal before the check; a stale answer is hundreds off).
     import numpy as np
 
     from armscript.robot.bus import DynamixelBus
@@ -149,11 +150,16 @@ def test_an_answer_that_came_after_the_bus_gave_up_is_never_taken_for_a_later_re
             goal[:4] = 2048 + (300 if k % 2 == 0 else -300)
             bus.write_goals(goal)
             held = sum(e.kind == "late" for e in chain.trace)
+            before = np.array([chain.positions()[sid] for sid in IDS[:4]])
             state = bus.read_state()
             if sum(e.kind == "late" for e in chain.trace) > held:
                 checked += 1
                 now = np.array([chain.positions()[sid] for sid in IDS[:4]])
-                assert np.all(np.abs(state.position[:4] - now) <= 10), (k, state.position[:4], now)
+                # between where the servos were when it was asked and where they are now (they move
+                # one way, to the goal just sent), to the tick; a stale answer is hundreds off
+                lo, hi = np.minimum(before, now) - 1, np.maximum(before, now) + 1
+                assert np.all((state.position[:4] >= lo) & (state.position[:4] <= hi)), \
+                    (k, state.position[:4], before, now)
         assert checked >= 4 and bus.asked_again >= checked
         bus.close()
     finally:
