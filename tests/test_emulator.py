@@ -296,6 +296,7 @@ def test_realism_stops_short_and_the_base_has_play():
     clock, chain, s = _sim_servo(Realism.typical(11))
     _write(chain, s, "Drive_Mode", 4)
     _write(chain, s, "Profile_Velocity", 500)
+    _write(chain, s, "Profile_Acceleration", 150)
     _write(chain, s, "Torque_Enable", 1)
     _write(chain, s, "Goal_Position", 2548)
     clock.advance(1.0)
@@ -307,6 +308,68 @@ def test_realism_stops_short_and_the_base_has_play():
     clock.advance(1.0)
     s.update(clock.now())
     assert abs(s.motor - 2548) <= 3
+
+
+def _stream(chain, s, goals, period_s=0.010, profile_ms=(20, 10), step_s=0.001):
+    """Send ``goals`` one a period with a time-based profile (the runtime's streaming one by
+    default: 20 ms, 10 ms ramps) and return, at every millisecond, (motor ticks, the trajectory's
+    ticks, the trajectory's speed ticks/s)."""
+    _write(chain, s, "Drive_Mode", 4)
+    _write(chain, s, "Profile_Velocity", profile_ms[0])
+    _write(chain, s, "Profile_Acceleration", profile_ms[1])
+    _write(chain, s, "Torque_Enable", 1)
+    track = []
+    for goal in goals:
+        _write(chain, s, "Goal_Position", goal)
+        for _ in range(round(period_s / step_s)):
+            chain.clock.advance(step_s)
+            s.update(chain.clock.now())
+            now = chain.clock.now()
+            track.append((s.motor, s.profile.at(now)[0], s.profile.velocity(now)))
+    return np.array(track)
+
+
+#: the Moving Threshold's default (10 units of 0.229 rpm), ticks/s: under it a servo counts as at rest
+REST_SPEED = 10 * 0.229 * 4096 / 60
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_servo_stops_short_only_where_it_creeps_to_rest(seed):
+    """The report saw time-based servos stop before the goal (its §3.2): static friction holds a
+    motor that creeps into its goal. A long move (a second, a third of it ramps) ends 1-3 ticks
+    short, and the motor stopped only once its trajectory slowed under the Moving Threshold; a
+    stream of goals (8 ticks a period, each 12 ahead, taken over by the next while it still runs
+    fast) is followed on its trajectory all the way."""
+    clock, chain, s = _sim_servo(Realism.typical(12))
+    s.rng = np.random.default_rng(seed)
+    track = _stream(chain, s, [2548], period_s=1.2, profile_ms=(1000, 333))
+    stuck = np.flatnonzero(track[:, 0] != track[:, 1])
+    assert 1 <= 2548 - track[-1, 0] <= 3 and track[-1, 1] == 2548
+    assert np.abs(track[stuck, 2]).max() <= REST_SPEED  # it stuck creeping, not at speed
+    s.read(clock.now(), 0, 147)
+    assert s.get("Moving") == 0 and 1 <= 2548 - s.get("Present_Position") <= 3
+    goals = [2048 + 12 + 8 * k for k in range(40)]
+    clock, chain, s = _sim_servo(Realism.typical(12))
+    s.rng = np.random.default_rng(seed)
+    streamed = _stream(chain, s, goals)
+    clock, chain, ideal = _sim_servo()
+    assert np.abs(streamed[:, 0] - _stream(chain, ideal, goals)[:, 0]).max() < 0.2  # as an ideal servo
+
+
+def test_a_servo_stuck_short_breaks_free_onto_the_trajectory_when_a_goal_comes():
+    """A goal that comes while the servo is stuck short and its trajectory still creeps on: the
+    new trajectory starts where the old one is, and the servo is back on it at once, so the miss
+    does not last into the moves after."""
+    clock, chain, s = _sim_servo(Realism(shortfall_ticks=3))
+    s.rng = np.random.default_rng(1)
+    track = _stream(chain, s, [2248], period_s=0.99, profile_ms=(1000, 333))
+    assert s.stuck and 1 <= 2248 - s.motor <= 3
+    assert track[-1, 1] - track[-1, 0] > 0.5  # the trajectory went on, the motor did not
+    track = _stream(chain, s, [2250, 2252, 2254], profile_ms=(20, 10))
+    assert np.abs(track[:, 0] - track[:, 1]).max() < 1e-9 and not s.stuck
+    clock.advance(0.05)
+    s.update(clock.now())
+    assert s.motor == pytest.approx(2254.0, abs=1e-6)  # goals under 7 ticks away are reached
 
 
 def test_gripper_stalls_on_an_object_with_the_goal_current():

@@ -32,7 +32,7 @@ INDIRECT_DATA = indirect_data_addresses()  # Indirect Data address -> its Indire
 class Realism:
     """Imperfections of one servo. ``Realism()`` is ideal; ``Realism.typical(id)`` is a real arm's."""
 
-    shortfall_ticks: int = 0  # time-based moves end 1..N ticks short of the goal
+    shortfall_ticks: int = 0  # a time-based move comes to rest 1..N ticks short of its goal
     backlash_ticks: float = 0.0  # play between motor and link (the encoder sees the motor)
     max_speed_rpm: float = 46.0  # no-load speed at 12 V
 
@@ -59,6 +59,27 @@ class _Profile:
     total: float
     kind: int  # Moving Status bits 5:4: 3 trapezoid, 2 triangle, 1 rectangle, 0 step
     v0: float = 0.0
+    rest: float | None = None  # where the motor comes to rest, short of ``end`` (None: on it)
+
+    def motor_target(self, target: float, motor: float) -> tuple[float, bool]:
+        """(where the motor is driven, whether it is stuck there), ticks, given the trajectory's
+        ``target`` and the motor's position: the trajectory, up to ``rest``."""
+        if self.rest is None or (target - self.rest) * (self.end - self.start) <= 0:
+            return target, False
+        return (self.rest if (motor - self.rest) * (self.end - self.start) <= 0 else motor), True
+
+    def creep_ticks(self, rest_speed: float) -> float:
+        """How far (ticks) before its end this trajectory slows under ``rest_speed`` (ticks/s) in
+        its last deceleration, where the speed falls linearly to 0: v^2 / 2a. 0 for a profile
+        without one (a rectangle stops at its end at full speed)."""
+        ta = min(self.ta, self.total / 2)
+        if ta <= 0 or self.total <= ta:
+            return 0.0
+        # the last ramp's speed: share_rate less what the carried speed lowers the cruise by (carried_rate)
+        decel = (self.end - self.start - 0.5 * ta * self.v0) / (ta * (self.total - ta))  # ticks/s^2
+        if decel * (self.end - self.start) <= 0:
+            return 0.0
+        return rest_speed * rest_speed / (2.0 * abs(decel))
 
     def at(self, t: float) -> tuple[float, bool]:
         """Position at time t and whether the profile is still running."""
@@ -98,6 +119,7 @@ class EmulatedServo:
         self.registered: tuple[int, bytes] | None = None
         self.obstacle: tuple[float, int] | None = None  # (tick, direction that is blocked: -1 or +1)
         self.stalled = False
+        self.stuck = False  # come to rest short of the goal (Realism.shortfall_ticks)
         self.silenced = False
         self.goal_log: list[tuple[float, int, int]] = []  # (time, goal tick, accepted 1/0)
         # the load (the arm's weight): the PWM it pushes with (+tick direction), what the position
@@ -308,17 +330,21 @@ class EmulatedServo:
         return self._present_register(), self._register_of(self.link)
 
     def _plan(self, now: float, goal_register: int) -> None:
-        start = self.motor
+        start, speed = self.motor, self.velocity_ticks_s  # 0 at rest, with no profile and with torque off
+        if self.stuck and self.profile is not None:
+            trajectory, running = self.profile.at(now)
+            if running:  # stuck short while its trajectory still ran: it breaks free, back onto it
+                start, speed = trajectory, self.profile.velocity(now)
         end = self._to_internal(goal_register)
         delta = abs(end - start)
         pv, pa = self.get("Profile_Velocity"), self.get("Profile_Acceleration")
-        v0 = 0.0
+        v0, rest = 0.0, None
         if self.get("Drive_Mode") & DRIVE_TIME_BASED:
             # a goal that finds the servo moving starts from its present speed (Velocity Override)
-            v0 = self.velocity_ticks_s  # 0 at rest, with no profile and with torque off
+            v0 = speed
             short = self.realism.shortfall_ticks
             if short and delta > 2 * short:
-                end -= math.copysign(int(self.rng.integers(1, short + 1)), end - start)
+                rest = int(self.rng.integers(1, short + 1))  # the static friction's draw for this goal
             total = pv / 1000.0
             ta = min(pa / 1000.0, total / 2)
             kind = 0 if total <= 0 else (2 if ta * 2 >= total and ta > 0 else (3 if ta > 0 else 1))
@@ -338,6 +364,12 @@ class EmulatedServo:
             if not pv:
                 kind = 0
         self.profile = _Profile(now, start, end, ta, total, kind, v0)  # a rectangle carries none (carried_s)
+        if rest is not None:
+            # the trajectory reaches the goal; the motor, creeping into it slower than the Moving
+            # Threshold, sticks short of it by the draw, or where it began to creep if that is nearer
+            rest_speed = self.get("Moving_Threshold") * VELOCITY_UNIT_TICKS_MS * 1000.0  # ticks/s
+            short = min(rest, self.profile.creep_ticks(rest_speed))
+            self.profile.rest = end - math.copysign(short, end - start) if short > 0 else None
 
     def update(self, now: float) -> None:
         """Advance the motion to ``now``: follow the profile, no faster than the motor can."""
@@ -350,10 +382,11 @@ class EmulatedServo:
         speed = 0.0
         if self.profile is not None and self.torque_on:
             target, running = self.profile.at(now)
+            target, self.stuck = self.profile.motor_target(target, self.motor)
             step = self.realism.max_speed_ticks_s * dt
             if abs(target - self.motor) <= step:  # tracking the profile
                 self.motor = target
-                speed = self.profile.velocity(now)
+                speed = 0.0 if self.stuck else self.profile.velocity(now)
             else:  # lagging behind: the motor runs flat out, towards the target
                 direction = 1.0 if target > self.motor else -1.0
                 self.motor += direction * step
@@ -395,7 +428,7 @@ class EmulatedServo:
         if self.profile is None or not self.torque_on:
             return False
         _, running = self.profile.at(now)
-        return running or abs(self.motor - self.profile.end) > 0.5
+        return running or (abs(self.motor - self.profile.end) > 0.5 and not self.stuck)
 
     def _refresh_status_registers(self, now: float) -> None:
         present = self._present_register()
