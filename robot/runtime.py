@@ -45,7 +45,7 @@ SETTLE_MAX_TOTAL_TICKS = 24
 class RunOptions:
     release: bool = False  # torque off at the end (default: hold)
     progress: str = "auto"  # auto | line | json | none
-    settle_tolerance_ticks: int = 2
+    settle_tolerance_ticks: int = 1  # a settled joint reads at most this far from its target
     settle_timeout_s: float = 1.0
     approach_speed_share: float = 0.25  # of the servo's top speed, for the move to the first pose
     hardware_check_every: int = 10  # cycles between Hardware Error Status reads
@@ -318,8 +318,8 @@ class Runtime:
         deadline = self.clock.now() + servo_s / self.opt.time_scale + self.opt.settle_timeout_s
         state = self._read_state(APPROACH_ROW)
         while np.abs(state.position[:4] - safe[:4]).max() > self.opt.settle_tolerance_ticks:
-            if self.clock.now() > deadline or self.stop_event.is_set():
-                break
+            if self.clock.now() > deadline or self.stop_event.is_set() or not state.moving[:4].any():
+                break  # arrived, as near as the servos' own profile goes (the approach settles after)
             self.clock.sleep_until(self.clock.now() + self.period)
             state = self._read_state(APPROACH_ROW)
         self.bus.set_profile_ms(*self.bus.stream_profile_ms)
@@ -655,8 +655,7 @@ class Runtime:
             err = target[:4] - state.position[:4]
             if np.all(np.abs(err) <= tol) or self.clock.now() > deadline or self.stop_event.is_set():
                 break
-            step = np.clip(np.rint(err * share).astype(np.int64), -SETTLE_MAX_CORRECTION_TICKS,
-                           SETTLE_MAX_CORRECTION_TICKS)
+            step = settle_step(err, share, tol)
             push = np.clip(push + step, -SETTLE_MAX_TOTAL_TICKS, SETTLE_MAX_TOTAL_TICKS)
             goal = target.copy()
             goal[:4] = target[:4] + push
@@ -847,6 +846,18 @@ def _moving_weight(velocity_ticks) -> np.ndarray:
     """Per joint (4,), how much of the moving bias applies and learns at a plan speed of
     ``velocity_ticks`` a period: none below FOLLOW_SLOW_TICKS / 2, all above FOLLOW_SLOW_TICKS."""
     return np.clip(2.0 * np.abs(np.asarray(velocity_ticks, dtype=float)) / FOLLOW_SLOW_TICKS - 1.0, 0.0, 1.0)
+
+
+def settle_step(error_ticks, share: float, tolerance_ticks: int) -> np.ndarray:
+    """How far (ticks, int (4,)) one try of the settle moves the aim: ``share`` of the error
+    (target less read, ticks), at most ``SETTLE_MAX_CORRECTION_TICKS``; a joint still more than
+    ``tolerance_ticks`` off moves a tick at least, so a small share never leaves it waiting out
+    the timeout 2 ticks short."""
+    err = np.asarray(error_ticks)
+    step = np.rint(err * share).astype(np.int64)
+    off = np.abs(err) > tolerance_ticks
+    step[off] = np.sign(err[off]).astype(np.int64) * np.maximum(np.abs(step[off]), 1)
+    return np.clip(step, -SETTLE_MAX_CORRECTION_TICKS, SETTLE_MAX_CORRECTION_TICKS)
 
 
 def tool_deviation_mm(robot, read_ticks, read_pos, planned_ticks, planned_periods) -> np.ndarray:

@@ -34,7 +34,7 @@ def test_every_example_program_runs_to_the_end(program):
     settle_rows = {int(np.flatnonzero(timeline.segment == i)[-1]) for i, s in enumerate(timeline.segments)
                    if s["settle"]}
     assert settle_rows <= set(rows.tolist())
-    assert report.settles and max(abs(s.error_ticks).max() for s in report.settles) <= 2
+    assert report.settles and max(abs(s.error_ticks).max() for s in report.settles) <= 1  # the settle tolerance
     assert_no_goal_outside_limits(chain, ROBOT)
     # the emulated arm ends where the plan ends
     final = np.array([chain.positions()[sid] for sid in ROBOT.profile.servo_ids[:4]])
