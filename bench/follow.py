@@ -17,8 +17,8 @@ Each run is also judged by the emulator's exact reads (``--emulator-exact-reads`
 positions against the plan, and the ink (the links, after the backlash) against the ideal path.
 ``--emulated-play`` runs with a profile that knows the emulator's play (docs/planning.md, "Backlash").
 
-The emulated servos stop 1-3 ticks short of a far goal at random (docs/emulator.md), so runs vary:
-give ``--repeats`` for the spread. ``--emulator-speed`` runs faster than real time (the servos'
+The emulated servos stop 1-3 ticks short at random where they creep to rest (docs/emulator.md), and
+the host's cycles come late at random, so runs vary: give ``--repeats`` for the spread. ``--emulator-speed`` runs faster than real time (the servos'
 own time is the same; the host's stalls are not).
 """
 
