@@ -167,7 +167,9 @@ def main() -> None:
                       f" | ink (the links, after the backlash) {figures(m['ink'][inked])}")
                 if name == "all" and args.program.name == "draw.arm" and calm.any():
                     met = dev[calm].max() <= 0.5
-                    print(f"  target (largest <= 0.5 mm on draw.arm): {'met' if met else 'NOT met'}")
+                    exact_met = m["exact"][calm].max() <= 0.5
+                    print(f"  target (largest <= 0.5 mm on draw.arm): {'met' if met else 'NOT met'} by the reads,"
+                          f" {'met' if exact_met else 'NOT met'} by the exact positions")
 
 
 if __name__ == "__main__":
