@@ -320,3 +320,21 @@ def test_from_a_line_the_arm_approaches_that_pose_and_plays_only_what_follows(tm
         first_row_of_line(t, "other.arm:4")  # a line of another file was "no command at or after that line"
     proc = arm_run(str(prog), "--from", f"{prog.name}:99", "--quiet")  # its own name with a line: as the line
     assert proc.returncode == 2 and "no command of the program at or after that line" in proc.stderr
+
+
+@pytest.mark.parametrize("tolerance", [0, 3])
+def test_the_settle_tolerance_is_the_users_to_set(short_program, tolerance):
+    """`--settle-tolerance TICKS`: every settle point ends within it (the emulated servos reach a
+    correction's few ticks exactly, so 0 is met too); outside 0..12 it is bad usage."""
+    proc = arm_run(str(short_program), "--quiet", "--emulator-speed", "4", "--json",
+                   "--settle-tolerance", str(tolerance))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["completed"] and summary["settles"]
+    assert max(max(abs(e) for e in s["error_ticks"]) for s in summary["settles"]) <= tolerance
+
+
+@pytest.mark.parametrize("bad", ["-1", "13", "1.5", "tight"])
+def test_a_settle_tolerance_outside_whole_ticks_0_to_12_is_bad_usage(short_program, bad):
+    proc = arm_run(str(short_program), "--settle-tolerance", bad)
+    assert proc.returncode == 2 and "--settle-tolerance" in proc.stderr and "Traceback" not in proc.stderr

@@ -11,7 +11,7 @@ from armscript.robot.errors import ArmError, UsageError
 from armscript.robot.files import check_path, refuse_overwriting
 
 from ..wording import counted
-from .args import finite_float
+from .args import finite_float, settle_tolerance_ticks
 
 #: The baud rates both the XM430 (Baud Rate register) and the SDK's PortHandler accept.
 BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -51,6 +51,9 @@ def register(sub) -> None:
     rn.add_argument("--no-load-model", action="store_true",
                     help="no feed-forward of the arm's weight from the profile's [load]; the running correction "
                          "alone follows the load (to compare)")
+    rn.add_argument("--settle-tolerance", type=settle_tolerance_ticks, default=1, metavar="TICKS",
+                    help="the end-of-move correction goes on until every joint reads within TICKS of its "
+                         "target, or 1 s (default 1; a tick is 0.088 deg, 0.3-0.5 mm at the tool)")
     rn.add_argument("--from", dest="from_line", metavar="LINE",
                     help="start at this source line of the program (LINE or FILE:LINE): the arm approaches the "
                          "pose the program has there; the world is as the program has made it by then")
@@ -380,7 +383,8 @@ def run_run(args) -> int:
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
                          time_scale=args.time_scale, speed_share=share,
                          start_row=start_row, follow=not args.no_follow, lead=not args.no_lead,
-                         load_model=not args.no_load_model, feedback=not args.no_feedback)
+                         load_model=not args.no_load_model, feedback=not args.no_feedback,
+                         settle_tolerance_ticks=args.settle_tolerance)
     hooks = _EmulatorHooks(chain, robot.profile, objects=not args.emulator_without_objects) if chain else None
     runtime = Runtime(timeline, robot, bus, options, hooks=hooks)
     # Ctrl-C, SIGTERM, SIGHUP and SIGQUIT stop the stream and hold. They stay caught to the end of
