@@ -10,6 +10,7 @@ import time
 import dynamixel_sdk.port_handler as sdk_port
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite, PacketHandler,
 )
@@ -354,6 +355,28 @@ def test_a_servo_stops_short_only_where_it_creeps_to_rest(seed):
     streamed = _stream(chain, s, goals)
     clock, chain, ideal = _sim_servo()
     assert np.abs(streamed[:, 0] - _stream(chain, ideal, goals)[:, 0]).max() < 0.2  # as an ideal servo
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0.02, 2.0), st.floats(0.1, 0.5), st.floats(-2000, 2000).filter(lambda d: abs(d) > 7),
+       st.floats(-0.5, 0.5), st.floats(50, 400))
+def test_the_creep_is_where_the_last_deceleration_falls_under_the_rest_speed(total, ramp, delta, carried, rest):
+    """``_Profile.creep_ticks``: the trajectory is that far before its end just where its speed
+    falls to ``rest`` ticks/s (checked against the profile's own positions and speeds), whatever
+    speed it was taken up at (Velocity Override)."""
+    from armscript.robot.emulator.servo import _Profile
+
+    ta = ramp * total
+    v0 = carried * abs(delta) / total * np.sign(delta)  # up to half the mean speed, either way
+    prof = _Profile(0.0, 0.0, delta, ta, total, 3, v0)
+    d = prof.creep_ticks(rest)
+    ts = np.linspace(total - ta, total, 4001)[:-1]  # the last deceleration
+    speeds = np.array([abs(prof.velocity(t)) for t in ts])
+    assert d > 0.0 and np.all(np.diff(speeds) <= 1e-6)  # it slows all the way in
+    k = int(np.argmin(np.abs(speeds - rest)))
+    if not (speeds[0] > rest > speeds[-1]):
+        return  # it creeps all its last ramp: only the draw says where it stops
+    assert abs(delta - prof.at(ts[k])[0]) == pytest.approx(d, rel=0.02, abs=0.02)
 
 
 def test_a_servo_stuck_short_breaks_free_onto_the_trajectory_when_a_goal_comes():

@@ -338,13 +338,13 @@ class EmulatedServo:
         end = self._to_internal(goal_register)
         delta = abs(end - start)
         pv, pa = self.get("Profile_Velocity"), self.get("Profile_Acceleration")
-        v0, rest = 0.0, None
+        v0, draw = 0.0, None
         if self.get("Drive_Mode") & DRIVE_TIME_BASED:
             # a goal that finds the servo moving starts from its present speed (Velocity Override)
             v0 = speed
             short = self.realism.shortfall_ticks
             if short and delta > 2 * short:
-                rest = int(self.rng.integers(1, short + 1))  # the static friction's draw for this goal
+                draw = int(self.rng.integers(1, short + 1))  # the static friction's, for this goal
             total = pv / 1000.0
             ta = min(pa / 1000.0, total / 2)
             kind = 0 if total <= 0 else (2 if ta * 2 >= total and ta > 0 else (3 if ta > 0 else 1))
@@ -364,11 +364,11 @@ class EmulatedServo:
             if not pv:
                 kind = 0
         self.profile = _Profile(now, start, end, ta, total, kind, v0)  # a rectangle carries none (carried_s)
-        if rest is not None:
+        if draw is not None:
             # the trajectory reaches the goal; the motor, creeping into it slower than the Moving
             # Threshold, sticks short of it by the draw, or where it began to creep if that is nearer
             rest_speed = self.get("Moving_Threshold") * VELOCITY_UNIT_TICKS_MS * 1000.0  # ticks/s
-            short = min(rest, self.profile.creep_ticks(rest_speed))
+            short = min(draw, self.profile.creep_ticks(rest_speed))
             self.profile.rest = end - math.copysign(short, end - start) if short > 0 else None
 
     def update(self, now: float) -> None:
