@@ -2,6 +2,7 @@
 tampered timelines, and the emulator's trace proving no goal outside the limits reached a servo."""
 
 import json
+import re
 import resource
 import shutil
 import signal
@@ -211,6 +212,28 @@ def test_run_log_and_summary(tmp_path, short_program):
     # the realistic emulator's base has play: its link is off the motor by up to half of it
     play = np.abs(e.link[at][:, 0] - present[:, 0])
     assert play.max() <= 4.0 + 1e-9 and play.max() > 1.0
+    # the summary gives the largest by the exact positions too, over the reads its own figure is over
+    with np.load(log) as z:
+        counted = ~z["read_after_stall"][own]
+    assert summary["max_deviation_mm"] == pytest.approx(by_read[counted].max(), abs=1e-3)
+    assert summary["max_exact_deviation_mm"] == pytest.approx(by_exact[counted].max(), abs=1e-3)
+
+
+def test_the_summary_says_the_deviation_between_the_ticks_on_the_emulator(short_program):
+    """Without --emulator-exact-reads the built-in emulator's exact positions are still kept, for
+    the summary's figure between the ticks, and nothing is left behind."""
+    import tempfile
+
+    before = set(Path(tempfile.gettempdir()).glob("arm-run-*"))
+    proc = arm_run(str(short_program), "--emulator-speed", "4", "--progress", "none")
+    assert proc.returncode == 0, proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("largest tool deviation"))
+    said = re.fullmatch(r"largest tool deviation from the plan at its moment: ([0-9.]+) mm at \S+"
+                        r"(?: \([^)]*\))?; ([0-9.]+) mm by the emulated servos' exact positions, between the ticks", line)
+    assert said, line
+    read_mm, exact_mm = float(said[1]), float(said[2])
+    assert 0 < exact_mm and abs(read_mm - exact_mm) < 1.0, line  # within what the ticks' rounding moves the tool
+    assert set(Path(tempfile.gettempdir()).glob("arm-run-*")) == before
 
 
 def test_exact_reads_that_cannot_be_written_are_a_warning_and_the_run_still_completes(tmp_path, short_program):

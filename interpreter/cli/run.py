@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from armscript.robot.errors import ArmError, UsageError
@@ -374,10 +375,14 @@ def run_run(args) -> int:
     tl.validate(timeline, robot, args.program)
     start_row = args.start_row = first_row_of_line(timeline, args.from_line) if args.from_line else 0
     kind = "ideal" if args.ideal_emulator else "realistic"
+    # on the built-in emulator its exact positions are always kept, for the summary's figure
+    # between the ticks; in a scratch folder unless --emulator-exact-reads names a file
+    scratch = tempfile.TemporaryDirectory(prefix="arm-run-") if not args.port and not args.emulator_exact_reads else None
+    exact_path = args.emulator_exact_reads or (os.path.join(scratch.name, "exact.npz") if scratch else None)
     bus, chain = open_bus(robot, args.port, args.baud,
                           f"no --port: running on the built-in emulator ({kind} XM430 chain at {{port}})",
                           ideal=args.ideal_emulator, faults=args.emulator_faults, speed=args.emulator_speed,
-                          exact_reads=args.emulator_exact_reads)
+                          exact_reads=exact_path)
     port = bus.port_path
     args.time_scale = args.emulator_speed if chain is not None else 1.0  # (the summary says it)
     options = RunOptions(release=args.release, progress="none" if args.quiet else args.progress,
@@ -401,8 +406,14 @@ def run_run(args) -> int:
             keys.stop()
         if chain is not None:
             problem = chain.stop()
-            if problem:
+            if problem and not scratch:
                 sys.stderr.write(f"warning: could not write the exact reads: {problem}\n")
+    if chain is not None and exact_path:
+        from armscript.robot.emulator.exact_reads import largest_deviation_mm
+
+        args.exact_deviation_mm = largest_deviation_mm(exact_path, robot, timeline, report)
+    if scratch is not None:
+        scratch.cleanup()
     if args.log:
         try:
             report.save_log(args.log, {"program": args.program, "timeline_digest": timeline.digest,
@@ -421,6 +432,10 @@ def run_run(args) -> int:
     _print_summary(args, timeline, report)
     ignore_stop_signals()  # the run is over and the arm holds: a late Ctrl-C must not kill the exit
     return report.exit_code
+
+
+def _rounded(mm: float | None) -> float | None:
+    return None if mm is None else round(mm, 3)
 
 
 def _compensation(args) -> dict[str, bool]:
@@ -443,6 +458,8 @@ def _print_summary(args, timeline, report) -> None:
         "max_deviation_mm": round(report.max_deviation_mm, 3), "max_deviation_at": report.max_deviation_at or None,
         "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
         "deviation_reads": report.deviation_reads,  # the reads max_deviation_mm is over (0: not measured)
+        # the same by the built-in emulator's exact positions (None on a real arm: an encoder reads whole ticks)
+        "max_exact_deviation_mm": _rounded(getattr(args, "exact_deviation_mm", None)),
         "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
@@ -511,7 +528,10 @@ def _print_summary(args, timeline, report) -> None:
         out.write("largest tool deviation from the plan at its moment: not measured, every read came just after "
                   f"{held_up} ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")
     else:
-        out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}\n")
+        exact = getattr(args, "exact_deviation_mm", None)
+        between = f"; {exact:.2f} mm by the emulated servos' exact positions, between the ticks" if exact is not None else ""
+        out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}"
+                  f"{between}\n")
     for w in report.warnings:
         sys.stderr.write(f"warning: {w}\n")
 

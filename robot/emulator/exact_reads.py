@@ -73,3 +73,30 @@ def match(read_ticks, present) -> np.ndarray | None:
             return None
         at = out[k] = candidates[later]
     return out
+
+
+def largest_deviation_mm(path: str, robot, timeline, report) -> float | None:
+    """The largest distance (mm) between the tool where the emulated servos' exact positions put it
+    and the plan at each read's moment, over the reads the run's own figure is over (the
+    program's, those just after a stall apart: ``RunReport.max_deviation_mm``): that figure
+    without the encoder's whole ticks. None when the file cannot be read or is not this run's."""
+    from ..runtime import tool_deviation_mm
+
+    try:
+        e = load(path)
+    except UsageError:
+        return None
+    ids = list(robot.profile.servo_ids)
+    if not set(ids) <= set(e.ids.tolist()) or not len(report.read):
+        return None
+    columns = [int(np.flatnonzero(e.ids == sid)[0]) for sid in ids]
+    at = match(report.read, e.present[:, columns])
+    if at is None:
+        return None
+    counted = ~np.isnan(report.read_pos) & ~report.read_after_stall
+    if not counted.any():
+        return None
+    present = e.present[at][counted][:, columns[:4]]
+    times = np.rint(timeline.t_s / robot.profile.control_period_s)
+    dev = tool_deviation_mm(robot, present, report.read_pos[counted], timeline.ticks, times)
+    return float(np.nanmax(dev)) if np.isfinite(dev).any() else None
