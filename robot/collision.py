@@ -69,16 +69,24 @@ def link_points(links: list[LinkShape], frames: np.ndarray, opening_mm: np.ndarr
     return a, b, np.array([link.radius_mm for link in links])
 
 
-def _box_local(p: np.ndarray, box: Box) -> np.ndarray:
-    """Points (..., 3) mm in the box's own axes, its centre the origin."""
+def box_local(p: np.ndarray, box: Box) -> np.ndarray:
+    """Points (..., 3) mm in the box's own axes, its centre the origin (``box_world`` undoes it)."""
     c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
     d = p - np.asarray(box.center_mm, dtype=float)
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], axis=-1)
 
 
+def box_world(local: np.ndarray, box: Box) -> np.ndarray:
+    """Points (..., 3) mm in the box's own axes back in the robot frame (``box_local``'s inverse)."""
+    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
+    q = np.asarray(local, dtype=float)
+    turned = np.stack([c * q[..., 0] - s * q[..., 1], s * q[..., 0] + c * q[..., 1], q[..., 2]], axis=-1)
+    return turned + np.asarray(box.center_mm, dtype=float)
+
+
 def point_box_distance(p: np.ndarray, box: Box) -> np.ndarray:
     """Signed distance (...,) mm from points (..., 3) to an oriented box."""
-    q = np.abs(_box_local(p, box)) - np.asarray(box.half_mm)
+    q = np.abs(box_local(p, box)) - np.asarray(box.half_mm)
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
     inside = np.minimum(q.max(axis=-1), 0.0)
     return outside + inside
@@ -89,7 +97,7 @@ def segment_box_lower_bound(a: np.ndarray, b: np.ndarray, box: Box) -> np.ndarra
     closed form: the gap between the box and the segment's bounding box in the box's own axes
     (every point of the segment is in that bounding box). Zero where they overlap."""
     half = np.asarray(box.half_mm, dtype=float)
-    la, lb = _box_local(a, box), _box_local(b, box)
+    la, lb = box_local(a, box), box_local(b, box)
     gap = np.maximum(np.maximum(np.minimum(la, lb) - half, -half - np.maximum(la, lb)), 0.0)
     return np.linalg.norm(gap, axis=-1)
 

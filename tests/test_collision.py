@@ -822,3 +822,14 @@ def test_a_command_that_hits_itself_is_told_a_pitch_that_keeps_it_clear_and_it_d
         cured = src.replace(line, re.sub(r"pitch -?\d+ deg", f"pitch {pitch} deg", line))
     assert cured != src
     assert errors(cured) == []
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-400, 400), min_size=3, max_size=3), st.floats(-math.pi, math.pi),
+       st.lists(st.floats(-300, 300), min_size=3, max_size=3))
+def test_a_point_in_a_boxs_own_axes_goes_back_where_it_was(center, yaw, point):
+    box = col.Box("b", tuple(center), (20.0, 10.0, 5.0), yaw_rad=yaw)
+    p = np.array(point)
+    local = col.box_local(p, box)
+    assert np.allclose(col.box_world(local, box), p, atol=1e-9)
+    assert np.linalg.norm(local) == pytest.approx(np.linalg.norm(p - np.array(center)), abs=1e-9)  # a turn

@@ -549,14 +549,12 @@ def _xy(point_mm) -> str:
 def _footprint_nearest(shape, xy) -> np.ndarray | None:
     """The point (2,) mm of ``shape``'s footprint on the table nearest ``xy``, or None when ``xy`` is inside it."""
     if isinstance(shape, col.Box):
-        c, (hx, hy, _) = np.asarray(shape.center_mm[:2], dtype=float), shape.half_mm
-        cos, sin = math.cos(shape.yaw_rad), math.sin(shape.yaw_rad)
-        d = xy - c
-        local = np.array([cos * d[0] + sin * d[1], -sin * d[0] + cos * d[1]])
+        hx, hy, _ = shape.half_mm
+        local = col.box_local(np.array([xy[0], xy[1], shape.center_mm[2]], dtype=float), shape)
         if abs(local[0]) < hx and abs(local[1]) < hy:
             return None
-        near = np.clip(local, [-hx, -hy], [hx, hy])
-        return c + np.array([cos * near[0] - sin * near[1], sin * near[0] + cos * near[1]])
+        near = np.array([np.clip(local[0], -hx, hx), np.clip(local[1], -hy, hy), 0.0])
+        return col.box_world(near, shape)[:2]
     c = np.asarray(shape.center_xy_mm, dtype=float)
     d = xy - c
     dist = float(np.linalg.norm(d))
