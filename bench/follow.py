@@ -110,12 +110,10 @@ def deviations(program: Path, log: Path, exact: Path | None = None, profile: str
     out["strokes"] = np.isin(labels[t.segment[np.clip(rows, 0, len(t.segment) - 1)]], STROKES)
     out["stalled"] = d["read_after_stall"][own] if "read_after_stall" in d else np.zeros(len(pos), dtype=bool)
     if exact is not None:
-        e = exact_reads.load(str(exact))
-        columns = [int(np.flatnonzero(e.ids == sid)[0]) for sid in robot.profile.servo_ids]
-        at = exact_reads.match(d["read"], e.present[:, columns])
-        if at is None:
+        behind = exact_reads.behind(exact_reads.load(str(exact)), list(robot.profile.servo_ids), d["read"])
+        if behind is None:
             sys.exit(f"{exact}: the exact reads do not match the run's log")
-        present, link = e.present[at][own][:, columns[:4]], e.link[at][own][:, columns[:4]]
+        present, link = (b[own][:, :4] for b in behind)
         out["exact"] = tool_deviation_mm(robot, present, pos, t.ticks, periods)
         out["ink"] = ideal_deviation_mm(robot, link, pos, ideal, periods)
     return out

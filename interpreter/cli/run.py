@@ -434,10 +434,6 @@ def run_run(args) -> int:
     return report.exit_code
 
 
-def _rounded(mm: float | None) -> float | None:
-    return None if mm is None else round(mm, 3)
-
-
 def _compensation(args) -> dict[str, bool]:
     """Which of the runtime's compensations the run had on (docs/runtime.md, "In time")."""
     off = {flag: bool(getattr(args, flag, False)) for flag in ("no_lead", "no_feedback", "no_follow", "no_load_model")}
@@ -446,6 +442,7 @@ def _compensation(args) -> dict[str, bool]:
 
 
 def _print_summary(args, timeline, report) -> None:
+    exact_mm = getattr(args, "exact_deviation_mm", None)  # on the built-in emulator (run_run)
     worst_settle = max(report.settles, key=lambda s: abs(s.error_ticks).max(), default=None)
     summary = {
         "completed": report.completed, "stopped_at": report.stopped_at or None, "reason": report.stop_reason or None,
@@ -459,7 +456,7 @@ def _print_summary(args, timeline, report) -> None:
         "deviation_after_stalls_mm": round(report.deviation_after_stalls_mm, 3),
         "deviation_reads": report.deviation_reads,  # the reads max_deviation_mm is over (0: not measured)
         # the same by the built-in emulator's exact positions (None on a real arm: an encoder reads whole ticks)
-        "max_exact_deviation_mm": _rounded(getattr(args, "exact_deviation_mm", None)),
+        "max_exact_deviation_mm": None if exact_mm is None else round(exact_mm, 3),
         "compensation": _compensation(args),
         "settles": [{"line": st.line, "error_ticks": [int(v) for v in st.error_ticks], "error_mm": round(st.error_mm, 3),
                      "corrections": st.tries} for st in report.settles],
@@ -528,8 +525,8 @@ def _print_summary(args, timeline, report) -> None:
         out.write("largest tool deviation from the plan at its moment: not measured, every read came just after "
                   f"{held_up} ({report.deviation_after_stalls_mm:.1f} mm at most){slower}\n")
     else:
-        exact = getattr(args, "exact_deviation_mm", None)
-        between = f"; {exact:.2f} mm by the emulated servos' exact positions, between the ticks" if exact is not None else ""
+        between = f"; {exact_mm:.2f} mm by the emulated servos' exact positions, between the ticks" \
+            if exact_mm is not None else ""
         out.write(f"largest tool deviation from the plan at its moment: {report.max_deviation_mm:.2f} mm{at}{stalled}"
                   f"{between}\n")
     for w in report.warnings:

@@ -75,6 +75,19 @@ def match(read_ticks, present) -> np.ndarray | None:
     return out
 
 
+def behind(e: ExactReads, servo_ids, read_ticks) -> tuple[np.ndarray, np.ndarray] | None:
+    """(present, link) (K, len(servo_ids)) ticks: the exact positions behind each of a run log's
+    reads ``read_ticks`` (K, n, the servos in the order of ``servo_ids``), in that order; None when
+    a servo is not in ``e`` or the reads are not this file's (``match``)."""
+    if not set(servo_ids) <= set(e.ids.tolist()):
+        return None
+    columns = [int(np.flatnonzero(e.ids == sid)[0]) for sid in servo_ids]
+    at = match(read_ticks, e.present[:, columns])
+    if at is None:
+        return None
+    return e.present[at][:, columns], e.link[at][:, columns]
+
+
 def largest_deviation_mm(path: str, robot, timeline, report) -> float | None:
     """The largest distance (mm) between the tool where the emulated servos' exact positions put it
     and the plan at each read's moment, over the reads the run's own figure is over (the
@@ -86,17 +99,11 @@ def largest_deviation_mm(path: str, robot, timeline, report) -> float | None:
         e = load(path)
     except UsageError:
         return None
-    ids = list(robot.profile.servo_ids)
-    if not set(ids) <= set(e.ids.tolist()) or not len(report.read):
-        return None
-    columns = [int(np.flatnonzero(e.ids == sid)[0]) for sid in ids]
-    at = match(report.read, e.present[:, columns])
-    if at is None:
-        return None
+    exact = behind(e, list(robot.profile.servo_ids), report.read) if len(report.read) else None
     counted = ~np.isnan(report.read_pos) & ~report.read_after_stall
-    if not counted.any():
+    if exact is None or not counted.any():
         return None
-    present = e.present[at][counted][:, columns[:4]]
+    present = exact[0][counted][:, :4]
     times = np.rint(timeline.t_s / robot.profile.control_period_s)
     dev = tool_deviation_mm(robot, present, report.read_pos[counted], timeline.ticks, times)
     return float(np.nanmax(dev)) if np.isfinite(dev).any() else None
