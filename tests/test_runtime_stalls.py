@@ -48,20 +48,28 @@ class StallingClock(HostClock):
 
 
 class ReadStallingClock(HostClock):
-    """The host's clock, but the stream stalls ``stall_s`` inside the given reads of the servos'
-    state (counted from 1): just after the read's own first look at the clock."""
+    """The host's clock, but the stream stalls ``stall_s`` inside the given reads of the program's
+    own stream (counted from 1; a settle's tries, whose number the host's timing changes, are not
+    counted): just after the read's own first look at the clock. ``stalled`` lists the stalled
+    reads' places among all the run's reads (counted from 1)."""
 
     def __init__(self, stall_at, stall_s):
-        self.stall_at, self.stall_s, self.reads, self._in_read = set(stall_at), stall_s, 0, False
+        self.stall_at, self.stall_s, self._in_read = set(stall_at), stall_s, False
+        self.reads = self.stream_reads = 0
+        self.stalled: list[int] = []
 
     def now(self):
         t = super().now()
-        if sys._getframe(1).f_code.co_name == "_read_state":
+        frame = sys._getframe(1)
+        if frame.f_code.co_name == "_read_state":
             self._in_read = not self._in_read
             if self._in_read:  # the look before the read
                 self.reads += 1
-                if self.reads in self.stall_at:
-                    time.sleep(self.stall_s)
+                if frame.f_locals.get("since") is not None:
+                    self.stream_reads += 1
+                    if self.stream_reads in self.stall_at:
+                        self.stalled.append(self.reads)
+                        time.sleep(self.stall_s)
         return t
 
 
@@ -201,7 +209,8 @@ def test_a_stall_inside_a_read_counts_the_read_where_the_timeline_stood():
     assert report.completed, report.stop_reason
     program = ~np.isnan(report.read_deviation_mm)
     assert report.read_deviation_mm[program].max() < 5.0
-    assert report.read_after_stall[[300 - 1, 500 - 1]].all()  # the stalled reads (counted from 1) themselves
+    assert len(clock.stalled) == 2
+    assert report.read_after_stall[np.array(clock.stalled) - 1].all()  # the stalled reads themselves
     moments = report.read_pos[program]
     assert np.diff(moments).max() <= 2 * MAX_ADVANCE_ROWS + 1e-9
 
