@@ -3,6 +3,7 @@ misspelling's replacement, a dry run help's pitch, elbow, time or setting) made 
 program checked again, and what is left reported; `--diff` shows the same fixes and changes
 nothing; `--format json` gives each diagnostic's fix as edits."""
 
+import dataclasses
 import difflib
 import io
 import json
@@ -14,6 +15,7 @@ import pytest
 
 from armscript.interpreter.cli import main
 from armscript.interpreter.editor.help_edits import diagnostic_fix
+from armscript.interpreter.planning.reach_help import STILL_HITS
 from armscript.interpreter.pipeline import check_file
 
 HELPS = sorted((Path(__file__).parent / "programs" / "helps").glob("*.arm"))
@@ -37,7 +39,11 @@ def test_fix_makes_every_fix_and_leaves_no_error_that_has_one(program, tmp_path,
     path = tmp_path / program.name
     shutil.copy(program, path)
     before, fixable = fixable_errors(path)
-    assert fixable, "each program here has an error whose help names a change"
+    if not fixable:  # every help here names a pitch that reaches but hits something: no fix is offered
+        assert any(STILL_HITS in (d.help or "") for d in before), program.name
+        code, out, _ = run(capsys, "check", "--fix", str(path))
+        assert code == 1 and "fixed" not in out and path.read_text() == program.read_text()
+        return
 
     code, out, _ = run(capsys, "check", "--fix", str(path))
 
@@ -77,6 +83,51 @@ def test_a_misspelled_spot_is_replaced_and_the_program_then_checks(tmp_path, cap
     assert f"fixed {path}:5:11: E0303: Replace `Aa` with `A`" in out, out + err
     assert "move cube A -> B\n" in path.read_text()
     assert code == 0 and f"{path}: ok" in out
+
+
+#: a drawing beside a stack of three cubes: the pen pitch that reaches it brings the gripper into
+#: the stack, as every other pitch does (tests/test_reach_help.py)
+BESIDE_THE_STACK = ('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+                    "pen holder at (60, -160, 45)\npaper at z 10 mm\npick pen\ndraw on paper {\n"
+                    "  line (234, -125) -> (279, -140)\n  arc center (234, -125) radius 14 from 0 deg to 180 deg\n}\n"
+                    "return pen\n")
+
+
+def test_a_help_whose_pitch_reaches_but_hits_something_offers_no_fix_and_the_file_is_left(tmp_path, capsys):
+    """The help names the pitch that cures the reach and says the arm would then hit the stack:
+    writing it would trade one error for two, so neither --fix nor --diff nor the JSON's fix makes it."""
+    path = tmp_path / "beside.arm"
+    path.write_text(BESIDE_THE_STACK)
+    code, out, err = run(capsys, "check", "--fix", str(path))
+    assert code == 1 and "fixed" not in out and "error[E0401]" in err and "would then hit the stack" in err
+    assert path.read_text() == BESIDE_THE_STACK
+    assert run(capsys, "check", "--diff", str(path))[::2] == (0, "no fixes to make\n")
+    code, out, _ = run(capsys, "check", "--format", "json", str(path))
+    assert [(d["code"], d["fix"]) for d in json.loads(out)] == [("E0401", None)]
+
+
+def test_a_fix_that_would_bring_a_collision_its_help_did_not_foresee_is_not_made(monkeypatch, tmp_path, capsys):
+    """--fix checks each round's text: a pitch (or elbow, pen pitch, pen lift) that puts the arm
+    into something in the command it was written for cures nothing, so it is not made, and it is
+    said why ("not fixed ... (with it, the arm would hit the stack at a: E0408)"). Here the help is
+    made not to know (its last words cut), as a help that tried no pitch on the program would not."""
+    import armscript.interpreter.cli.program as program
+
+    def unforeseeing(path, **kw):
+        parsed, checked, diags, dry = check_file(path, **kw)
+        return parsed, checked, [dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
+                                 for d in diags], dry
+
+    monkeypatch.setattr(program, "check_file", unforeseeing)
+    path = tmp_path / "beside.arm"
+    path.write_text(BESIDE_THE_STACK)
+    code, out, err = run(capsys, "check", "--fix", str(path))
+    assert path.read_text() == BESIDE_THE_STACK and code == 1
+    assert "\nfixed " not in "\n" + out
+    assert re.search(rf"^not fixed {re.escape(str(path))}:8:1: E0401: Set `pen pitch -?\d+ deg` in `settings` "
+                     r"\(with it, the arm would hit the stack at a: E0408\)$", out, re.M), out
+    code, diff, err = run(capsys, "check", "--diff", str(path))
+    assert code == 0 and diff == "" and "not fixed" in err and err.endswith("no fixes to make\n")
 
 
 def test_a_program_without_fixes_is_not_written(tmp_path, capsys):

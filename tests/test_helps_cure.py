@@ -15,6 +15,7 @@ import pytest
 from armscript.interpreter.language.checker import check
 from armscript.interpreter.language.parser import parse
 from armscript.interpreter.planning.dryrun import dry_run
+from armscript.interpreter.planning.reach_help import STILL_HITS
 
 HERE = Path(__file__).parent / "programs" / "helps"
 PROGRAMS = sorted(HERE.glob("*.arm"))
@@ -103,11 +104,14 @@ def test_the_editors_quick_fix_makes_the_change_the_help_names_and_cures_its_err
 
     text = path.read_text()
     an = analyze(text, str(path))
-    fixed = 0
+    fixed = withheld = 0
     for d in [d for d in an.diagnostics if d.is_error]:
         fixes = [f for f in fixes_in(an, d.span.start, d.span.start) if f.diagnostic is d]
-        if follow(text.split("\n"), d.span.line, d.help or "") is None:
-            assert not fixes, (d.help, fixes)  # a help that names nothing to write offers no fix
+        if follow(text.split("\n"), d.span.line, d.help or "") is None or STILL_HITS in (d.help or ""):
+            # a help that names nothing to write offers no fix, nor one whose pitch cures the reach
+            # but brings a collision (tests/test_check_fix.py)
+            assert not fixes, (d.help, fixes)
+            withheld += STILL_HITS in (d.help or "")
             continue
         (fix,) = fixes
         new = _apply(text, fix.edits)
@@ -115,4 +119,4 @@ def test_the_editors_quick_fix_makes_the_change_the_help_names_and_cures_its_err
         after = [e for e in errors(new, path.name) if e.code == d.code and e.span.line == d.span.line + moved]
         assert not after, (d.span.line, d.help, fix.title, after[0].message, after[0].help)
         fixed += 1
-    assert fixed, "no quick fix here: the program no longer tests one"
+    assert fixed or withheld, "no quick fix here, and none withheld: the program no longer tests one"

@@ -100,30 +100,45 @@ def run_check(args) -> int:
 MAX_FIX_ROUNDS = 5
 
 
-def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str], tuple]:
-    """``source`` with the fixes its diagnostics name made (``help_edits.apply_fixes``), checked
+def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str], tuple, list[str]]:
+    """``source`` with the fixes its diagnostics name made (``help_edits.fix_edits``), checked
     and fixed again until none is left (at most ``MAX_FIX_ROUNDS`` rounds; a round that would
     bring back an earlier text, or would not parse, is not made), a line for each fix made:
-    "file:line:col CODE: title", where it was in the text of its round; and the check of the
-    text returned (``check_file``'s result: the caller need not check it again)."""
-    from ..editor.help_edits import apply_fixes
+    "file:line:col CODE: title", where it was in the text of its round; the check of the
+    text returned (``check_file``'s result: the caller need not check it again); and a line for
+    each fix not made because the arm would then hit something in its command
+    (``help_edits.collision_left``): the round is made again without it."""
+    from ..editor.help_edits import apply_edits, collision_left, fix_edits
 
     made: list[str] = []
+    declined: list[str] = []
     seen = {source.text}
     result = check_file(source.path, source=source)
     for _ in range(MAX_FIX_ROUNDS):
         parsed, _, diags, _ = result
-        text, done = apply_fixes(parsed.program, parsed.source, diags)
-        if not done or text in seen:
-            break
-        candidate = SourceFile(source.path, text)
-        after = check_file(source.path, source=candidate)
-        if after[0].program is None:
-            break  # (a fix that would not parse is not made: the file is left as the last round's)
+        offered = list(diags)
+        while True:
+            edits, done = fix_edits(parsed.program, parsed.source, offered)
+            text = apply_edits(parsed.source.text, edits)
+            if not done or text in seen:
+                return source, made, result, declined
+            candidate = SourceFile(source.path, text)
+            after = check_file(source.path, source=candidate)
+            if after[0].program is None:
+                return source, made, result, declined  # (a fix that would not parse is not made)
+            left = [(d, title, hit) for d, title in done
+                    if (hit := collision_left(parsed.program, parsed.source, d, edits, after[2])) is not None]
+            if not left:
+                break
+            for d, title, hit in left:
+                line = f"{d.span}: {d.code}: {title} (with it, {hit.message}: {hit.code})"
+                if line not in declined:
+                    declined.append(line)
+            offered = [d for d in offered if all(d is not x for x, _, _ in left)]
         made += [f"{d.span}: {d.code}: {title}" for d, title in done]
         seen.add(text)
         source, result = candidate, after
-    return source, made, result
+    return source, made, result, declined
 
 
 def _make_fixes(texts: dict, out_stream) -> tuple[dict, dict]:
@@ -132,11 +147,13 @@ def _make_fixes(texts: dict, out_stream) -> tuple[dict, dict]:
     program's check."""
     out, checks = {}, {}
     for path, source in texts.items():
-        fixed, made, checks[path] = fixed_source(source)
+        fixed, made, checks[path], declined = fixed_source(source)
         if made:
             rewrite_in_place(path, fixed.text)
         for line in made:
             out_stream.write(f"fixed {line}\n")
+        for line in declined:
+            out_stream.write(f"not fixed {line}\n")
         out[path] = fixed
     return out, checks
 
@@ -147,8 +164,10 @@ def _show_fixes(texts: dict) -> int:
 
     count = 0
     for path, source in texts.items():
-        fixed, made, _ = fixed_source(source)
+        fixed, made, _, declined = fixed_source(source)
         count += len(made)
+        for line in declined:
+            sys.stderr.write(f"not fixed {line}\n")
         for line in difflib.unified_diff(source.text.splitlines(keepends=True),
                                          fixed.text.splitlines(keepends=True), path, path):
             sys.stdout.write(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n")

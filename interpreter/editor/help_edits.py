@@ -3,7 +3,8 @@
 The dry run's helps are tried before they are said (docs/planning.md): "set `pitch` (on the
 command or in `settings`) to -44°", "give it `pitch -60 deg`", "use `elbow down` and ...",
 "`in 2.4 s` or more", "set `pen pitch` (in `settings` ...) to -63°", "a higher `pen lift` (12 mm
-or more)", "set `profile quintic` in `settings`". ``help_changes`` reads what such a help asks for; ``help_edits`` turns it into text
+or more)", "set `profile quintic` in `settings`". ``help_changes`` reads what such a help asks
+for (nothing, where it says the change brings a collision); ``help_edits`` turns it into text
 edits of the document: an option written on the command (replacing the one it has), or a
 setting changed where the program sets it last before the command, else a `settings` line put
 before it. tests/test_lsp.py follows every such quick fix in tests/programs/helps and checks
@@ -16,6 +17,7 @@ import re
 from dataclasses import dataclass
 
 from ..language import ast
+from ..planning.reach_help import STILL_HITS
 from .analysis import statements_at
 
 _NUMBER = r"(-?\d+(?:\.\d+)?)"
@@ -56,6 +58,8 @@ class Edit:
 def help_changes(help_text: str | None) -> list[Change]:
     """What ``help_text`` asks to write, or [] for a help that names no change to write."""
     text = help_text or ""
+    if STILL_HITS in text:  # the change cures the reach, not the collision it brings
+        return []
     for pattern, kind in _HELPS:
         m = pattern.search(text)
         if m is None:
@@ -199,10 +203,14 @@ def apply_fixes(program: ast.Program | None, source, diagnostics) -> tuple[str, 
     """``source``'s text with every fix of ``diagnostics`` made (``arm check --fix``), and the
     (diagnostic, title) of each fix made (``fix_edits``)."""
     made, done = fix_edits(program, source, diagnostics)
-    text = source.text
-    for e in sorted(made, key=lambda e: (e.start, e.end), reverse=True):
+    return apply_edits(source.text, made), done
+
+
+def apply_edits(text: str, edits: list[Edit]) -> str:
+    """``text`` with ``edits`` of it (none overlapping) made."""
+    for e in sorted(edits, key=lambda e: (e.start, e.end), reverse=True):
         text = text[:e.start] + e.text + text[e.end:]
-    return text, done
+    return text
 
 
 def fix_edits(program: ast.Program | None, source, diagnostics) -> tuple[list[Edit], list]:
@@ -224,6 +232,36 @@ def fix_edits(program: ast.Program | None, source, diagnostics) -> tuple[list[Ed
         made += edits
         done.append((d, title))
     return made, done
+
+
+#: what the arm would hit (the table, an object, itself): what a change of its posture can bring
+COLLISION_CODES = frozenset({"E0404", "E0408", "E0409"})
+#: the changes that move the arm another way, not only at another time
+POSTURE_KEYS = frozenset({"pitch", "elbow", "pen pitch", "pen lift"})
+
+
+def shifted(offset: int, edits: list[Edit]) -> int:
+    """Where the character at ``offset`` of a text is once ``edits`` of it (none overlapping) are
+    made: an insertion at ``offset`` itself comes before it."""
+    return offset + sum(len(e.text) - (e.end - e.start) for e in edits if e.end <= offset)
+
+
+def collision_left(program: ast.Program | None, source, diagnostic, edits: list[Edit], after) -> object | None:
+    """The error of ``after`` (the diagnostics of ``source`` with ``edits`` made, this fix's and the
+    others of its round) that says the arm would hit something (COLLISION_CODES) in the command
+    ``diagnostic``'s fix changed, when that fix moves the arm another way (POSTURE_KEYS): such a
+    fix trades its error for a collision, which cures nothing, so `arm check --fix` does not make
+    it. None when there is none, or the fix is a replacement or only a time."""
+    if diagnostic.replacement or program is None or diagnostic.span is None:
+        return None
+    if not any(c.key in POSTURE_KEYS for c in help_changes(diagnostic.help)):
+        return None
+    chain = statements_at(program, diagnostic.span.start)
+    if not chain:
+        return None
+    start, end = shifted(chain[-1].span.start, edits), shifted(chain[-1].span.end, edits)
+    return next((d for d in after if d.is_error and d.code in COLLISION_CODES and d.span is not None
+                 and d.span.file == source.path and start <= d.span.start <= end), None)
 
 
 def _overlap(a: Edit, b: Edit) -> bool:

@@ -21,6 +21,9 @@ HELP_PITCH_ROOM_DEG = 2.0
 #: radial steps (mm) a point out of every pitch's and elbow's reach is moved by to find where it is reached
 MOVE_STEP_MM = 5.0
 MOVE_MOST_MM = 300.0
+#: a pitch help's words when the pitch that reaches brings a collision (as every other tried does):
+#: it names no change to make (``editor.help_edits.help_changes``)
+STILL_HITS = "but the arm would then hit"
 
 
 def reach_command(program: str | None, z_mm: float) -> str:
@@ -92,7 +95,7 @@ class PitchHelp(str):
             also = "" if len(clear_of) > 2 and clear_of[2] == "alone" else ", as at every other pitch tried"
             cure = ("keep what it reaches nearer the middle of the arm's reach, where it folds less"
                     if clear_of[1] == "itself" else "move the one away from the other")
-            text = f"{change}: it reaches {reached} ({reach} do), but the arm would then hit {clear_of[1]}{also}: {cure}"
+            text = f"{change}: it reaches {reached} ({reach} do), {STILL_HITS} {clear_of[1]}{also}: {cure}"
         else:
             tried, hit = clear_of
             text = (f"{change}: it reaches {reached} and keeps clear of {hit} ({reach} reach; at {tried:g}° the arm "
