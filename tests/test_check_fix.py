@@ -130,6 +130,20 @@ def test_a_fix_that_would_bring_a_collision_its_help_did_not_foresee_is_not_made
     assert code == 0 and diff == "" and "not fixed" in err and err.endswith("no fixes to make\n")
 
 
+def test_a_pitch_fix_is_made_where_its_command_hit_the_table_before_it_too(tmp_path, capsys):
+    """The `move by` ends in the table and passes through the stack: the help's pitch keeps it
+    clear of the stack, and is made; the table, which no pitch changes, was hit before the fix as
+    after it, so it is not the fix's doing (it is left, with its own help)."""
+    path = tmp_path / "below.arm"
+    path.write_text('robot "openmanipulator-x"\ncube size 25 mm\nspot a at (150, -100)\nplace 3 cubes at a\n'
+                    "move to (309, -181, 45) pitch auto\nsettings { pitch -62 deg }\nmove by (-73, -23, -51)\n")
+    assert sorted(d.code for d in fixable_errors(path)[0]) == ["E0404", "E0408"]
+    code, out, err = run(capsys, "check", "--fix", str(path))
+    assert re.search(rf"^fixed {re.escape(str(path))}:7:1: E0408: Write `pitch -?\d+ deg` on the command$", out, re.M)
+    assert "not fixed" not in out and code == 1
+    assert [d.code for d in fixable_errors(path)[0]] == ["E0404"]
+
+
 def test_a_program_without_fixes_is_not_written(tmp_path, capsys):
     path = tmp_path / "clean.arm"
     path.write_text('robot "openmanipulator-x"\nmove to (200, 0, 80)\n')

@@ -127,7 +127,7 @@ def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str], tuple, list
             if after[0].program is None:
                 return source, made, result, declined  # (a fix that would not parse is not made)
             left = [(d, title, hit) for d, title in done
-                    if (hit := collision_left(parsed.program, parsed.source, d, edits, after[2])) is not None]
+                    if (hit := collision_left(parsed.program, parsed.source, d, edits, diags, after[2])) is not None]
             if not left:
                 break
             for d, title, hit in left:

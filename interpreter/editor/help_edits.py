@@ -246,12 +246,13 @@ def shifted(offset: int, edits: list[Edit]) -> int:
     return offset + sum(len(e.text) - (e.end - e.start) for e in edits if e.end <= offset)
 
 
-def collision_left(program: ast.Program | None, source, diagnostic, edits: list[Edit], after) -> object | None:
+def collision_left(program: ast.Program | None, source, diagnostic, edits: list[Edit], before, after) -> object | None:
     """The error of ``after`` (the diagnostics of ``source`` with ``edits`` made, this fix's and the
     others of its round) that says the arm would hit something (COLLISION_CODES) in the command
-    ``diagnostic``'s fix changed, when that fix moves the arm another way (POSTURE_KEYS): such a
-    fix trades its error for a collision, which cures nothing, so `arm check --fix` does not make
-    it. None when there is none, or the fix is a replacement or only a time."""
+    ``diagnostic``'s fix changed, and that ``before`` (the diagnostics of ``source``) did not say
+    there, when that fix moves the arm another way (POSTURE_KEYS): such a fix trades its error for
+    a collision, which cures nothing, so `arm check --fix` does not make it. None when there is
+    none, or the fix is a replacement or only a time."""
     if diagnostic.replacement or program is None or diagnostic.span is None:
         return None
     if not any(c.key in POSTURE_KEYS for c in help_changes(diagnostic.help)):
@@ -259,9 +260,16 @@ def collision_left(program: ast.Program | None, source, diagnostic, edits: list[
     chain = statements_at(program, diagnostic.span.start)
     if not chain:
         return None
-    start, end = shifted(chain[-1].span.start, edits), shifted(chain[-1].span.end, edits)
-    return next((d for d in after if d.is_error and d.code in COLLISION_CODES and d.span is not None
-                 and d.span.file == source.path and start <= d.span.start <= end), None)
+    span = chain[-1].span
+    had = {(d.code, d.message) for d in _errors_within(before, source.path, span.start, span.end)}
+    return next((d for d in _errors_within(after, source.path, shifted(span.start, edits), shifted(span.end, edits))
+                 if d.code in COLLISION_CODES and (d.code, d.message) not in had), None)
+
+
+def _errors_within(diagnostics, path: str, start: int, end: int) -> list:
+    """The errors of ``diagnostics`` that start in ``path`` between offsets ``start`` and ``end``."""
+    return [d for d in diagnostics if d.is_error and d.span is not None and d.span.file == path
+            and start <= d.span.start <= end]
 
 
 def _overlap(a: Edit, b: Edit) -> bool:
