@@ -38,6 +38,20 @@ def test_a_line_or_arc_out_of_reach_is_told_the_elbow_and_pitch_that_reach_all_o
     assert [d.code for d in errors(fixed + "\n")] == []
 
 
+def test_a_target_only_the_other_elbow_reaches_is_told_a_pitch_to_write_that_keeps_clear_and_it_cures():
+    """No elbow-down pitch reaches the target; elbow up does from -84° to 17°. The help names the
+    other elbow with one pitch, tried on the program (the middle of the interval, -34°, would put
+    the gripper into the stack at a), so the editor's fix and `arm check --fix` can write it."""
+    move = "move to (207, -120, 63) elbow down\n"
+    (found,) = errors(SCENE + move)
+    assert found.code == "E0401"
+    m = re.search(r"^use `elbow (up)` and set `pitch` \(on the command or in `settings`\) to (-?\d+)°: it reaches "
+                  r"there \(-84°…17° do\)", found.help)
+    assert m, found.help  # before: "reachable with elbow up and pitch -84°…17°", to pick from
+    assert [d.code for d in errors(SCENE + "move to (207, -120, 63) elbow up pitch -34 deg\n")] == ["E0408"]
+    assert errors(SCENE + move.replace("elbow down", f"elbow up pitch {m.group(2)} deg")) == []
+
+
 def test_with_no_one_pitch_for_a_line_the_help_says_so_and_where():
     found = errors("line (157, -138, 67) -> (260, -159, 288) pitch 17 deg\n")
     assert found and found[0].code == "E0401"

@@ -282,8 +282,14 @@ class PlanContext:
         else:
             other = "down" if elbow == "up" else "up"
             alt = self.kin_robot.pitch_intervals(point[None, :], other)[0]
-            help = (f"reachable with elbow {other} and pitch {format_intervals_deg(alt)}" if alt
-                    else f"no pitch and no elbow reaches it: {move_into_reach_words(self.kin_robot, point)}")
+            # the other elbow's pitch nearest the one asked, as one to write (the dry run tries it on
+            # the program, and names one that keeps clear where it would hit something)
+            alt_best = nearest_pitch_deg(inner_intervals(alt, HELP_PITCH_ROOM_DEG), preferred) if setting else None
+            if alt_best is not None:
+                help = PitchHelp(setting, alt_best, other, "there", alt)
+            else:
+                help = (f"reachable with elbow {other} and pitch {format_intervals_deg(alt)}" if alt
+                        else f"no pitch and no elbow reaches it: {move_into_reach_words(self.kin_robot, point)}")
         label = reason or f"no pitch reaches {where}"
         self.fail("E0401", f"{what} is out of reach", label, help=help, notes=(f"the target is {where}",))
 
