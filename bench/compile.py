@@ -1,8 +1,9 @@
 """Compile a long drawing (>= 60,000 samples) and compare with the CLI's own start-up, same run.
 
 Prints samples per second and the ratio of compile time to `arm --version` start-up time
-(target <= 2x; the two run in turn, nine times, and the pairs' median ratio is the verdict), and checks that `arm check` does not import matplotlib. Then the check's cost per
-line: `arm check` of programs of N and 5N lines of `wait` (the start-up subtracted), which must be
+(target <= 2x; the two run in turn, nine times, and the pairs' median ratio is the verdict; the
+package's bytecode is compiled first, as an install has it), and checks that `arm check` does
+not import matplotlib. Then the check's cost per line: `arm check` of programs of N and 5N lines of `wait` (the start-up subtracted), which must be
 linear (per line, the second costs at most 1.2x the first) and is reported in ms per line.
 
     python bench/compile.py [--lines 10000]
@@ -94,6 +95,11 @@ def main() -> None:
     ap.add_argument("--lines", type=int, default=10_000)
     args = ap.parse_args()
     arm = [sys.executable, "-m", "armscript.interpreter"]
+    # the bytecode an install has (the Makefile compiles it once): where PYTHONDONTWRITEBYTECODE is
+    # set, a module edited since is compiled from its source at every start, which is not the CLI's cost
+    root = Path(__file__).resolve().parent.parent
+    folders = [str(root / d) for d in ("interpreter", "robot", "grammar")]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *folders], check=True, capture_output=True)
     with tempfile.TemporaryDirectory() as tmp:
         prog = Path(tmp) / "long.arm"
         prog.write_text(DRAWING)
