@@ -461,3 +461,29 @@ def test_a_joint_move_that_dips_into_the_table_is_told_to_go_straight():
     (found,) = errors(src)
     assert found.code == "E0404" and "dips below the table" in found.help and "`straight`" in found.help, found
     assert errors(src.replace("pitch 0 deg\n", "pitch 0 deg straight\n")) == []
+
+
+SPOTS = 'robot "openmanipulator-x"\nspot A at (150, -100)\nspot B at (220, 0)\nplace cube at A\n'
+
+
+@pytest.mark.parametrize("body, label, told", [
+    # a task's parameter given a point: the call is to pass a spot's name, and the point can be one
+    ("task go(s, d) {\n  move cube s -> d\n}\ngo((200, 80), B)\n", "the point (200, 80) here",
+     r"give `s` a spot's name in the call at m\.arm:8:1 \(for that point, declare `spot NAME at \(200, 80\)` "
+     r"and pass NAME\)"),
+    ("task go(s, d) {\n  move cube s -> d\n}\ngo(5 mm, B)\n", "5 mm here",
+     r"give `s` a spot's name in the call at m\.arm:8:1$"),
+    # a `let` of a point: a spot is declared with `spot`, at that point
+    ("let C = (200, 80)\nmove cube A -> C\n", "the point (200, 80) here",
+     r"declare it as one, `spot C at \(200, 80\)`, in place of its `let`"),
+    # a task's name: names share one space, so "declare `spot go at`" would be E0102
+    ("task go() {\n  home\n}\nmove cube A -> go\n", "a task here", r"give a spot's name here$"),
+])
+def test_a_name_that_is_something_else_than_a_spot_is_told_what_it_is_and_how_to_give_a_spot(body, label, told):
+    """Before, every such name was told "declare it: `spot s at (x, y)`", which for a name already
+    defined is a second definition (E0102), and a `let` used as a spot was also "never used"."""
+    found = diagnostics(SPOTS + body)
+    (e,) = [d for d in found if d.is_error]
+    assert e.code == "E0303" and e.label == label, (e.label, e.help)
+    assert re.search(told, e.help), e.help
+    assert "declare it: `spot" not in e.help and not [d for d in found if d.code == "W0001"]

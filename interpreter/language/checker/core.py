@@ -29,7 +29,7 @@ from .. import units as U
 from ..diagnostics import Diagnostic, error, warning
 from ..source import Span
 from .settings import KIND_DIMS, SETTINGS
-from .values import Scalar, Unknown, Vector, bare_to, kind_phrase, show_scalar, unit_hint
+from .values import Scalar, Unknown, Vector, bare_to, kind_phrase, show_scalar, unit_hint, value_words
 
 MAX_STEPS = 200_000  # statements evaluated, all repeats and calls unrolled
 MAX_CUBES_PER_SPOT = 100
@@ -555,10 +555,16 @@ class Checker:
             self.note_use(name.span, b)
         if b is None and name.text in self.broken_spots:
             raise Abort  # its declaration is an error already
+        if b is None and name.text in self.task_bindings:
+            b = self.task_bindings[name.text]
         if b is None or b.kind != "spot":
+            if b is not None:
+                b.used = True  # (it is used, as what it is not: no "never used" beside the error)
+                self.err("E0303", f"`{name.text}` is not a spot", name.span, f"{self._not_a_spot_words(b)} here",
+                         help=self._not_a_spot_help(name.text, b))
+                raise Abort
             close = difflib.get_close_matches(name.text, list(self.spots), n=1)
-            what = "not a spot" if b is not None else "no such spot"
-            self.err("E0303", f"`{name.text}` is not a spot", name.span, what,
+            self.err("E0303", f"`{name.text}` is not a spot", name.span, "no such spot",
                      help=f"did you mean `{close[0]}`?" if close else f"declare it: `spot {name.text} at (x, y)`",
                      replacement=close[0] if close else None)
             raise Abort
@@ -566,6 +572,25 @@ class Checker:
         if self.trace is not None:
             self.trace.spot(name.span, b.value.name)
         return b.value
+
+    @staticmethod
+    def _not_a_spot_words(b: Binding) -> str:
+        """What a name that is not a spot is: "a task", "the point (1, 2)", "5 mm"."""
+        return "a task" if b.kind == "task" else value_words(b.value)
+
+    def _not_a_spot_help(self, name: str, b: Binding) -> str:
+        """E0303's help where the name is defined, as something else than a spot: a task's
+        parameter given a value (the call is to give a spot's name), a `let` (a spot is declared
+        with `spot`), or a task."""
+        point = b.value if isinstance(b.value, Vector) else None
+        at = "(" + ", ".join(f"{c:g}" for c in np.round(point.values[:3], 1)) + ")" if point is not None else "(x, y)"
+        if b.kind == "param":
+            call = f" in the call at {self.frames[-1].call_span}" if self.frames else ""
+            return (f"cubes move between spots: give `{name}` a spot's name{call}"
+                    + (f" (for that point, declare `spot NAME at {at}` and pass NAME)" if point is not None else ""))
+        if b.kind == "let":
+            return f"cubes move between spots: declare it as one, `spot {name} at {at}`, in place of its `let`"
+        return "cubes move between spots: give a spot's name here"
 
     def motion(self, options, straight_default: bool = False, kind: str = "joint",
                keep_pitch_default: bool = False, whole_command: bool = False, blends: bool | str = False) -> O.Motion:

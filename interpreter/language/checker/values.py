@@ -50,3 +50,12 @@ def kind_phrase(kind: str) -> str:
 def unit_hint(kind: str) -> str:
     return {"length": "mm, cm or m", "angle": "deg or rad", "time": "s or ms", "speed": "mm/s (or deg/s for joints)",
             "angular speed": "deg/s or rad/s", "percent": "%", "count": "a plain number"}[kind]
+
+
+def value_words(v) -> str:
+    """How a diagnostic names a value: "the point (150, -100)", "5 mm", "an angle of 30°"."""
+    if isinstance(v, Vector):
+        return "the point (" + ", ".join(f"{c:g}" for c in np.round(v.values, 1)) + ")"
+    if isinstance(v, Scalar):
+        return show_scalar(v)
+    return "a value"
