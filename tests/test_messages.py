@@ -487,3 +487,26 @@ def test_a_name_that_is_something_else_than_a_spot_is_told_what_it_is_and_how_to
     assert e.code == "E0303" and e.label == label, (e.label, e.help)
     assert re.search(told, e.help), e.help
     assert "declare it: `spot" not in e.help and not [d for d in found if d.code == "W0001"]
+
+
+@pytest.mark.parametrize("setting, value, takes", [
+    ("speed", "20 mm/s", "a speed"), ("pitch", "-45 deg", "an angle or `auto`"), ("clearance", "40 mm", "a length"),
+    ("grip force", "30 %", "a percentage"),
+])
+def test_a_setting_given_a_name_without_parentheses_is_told_to_write_them_and_the_fix_does(setting, value, takes):
+    """`settings { speed v }` reads `v` as a word (`profile quintic`); before, the message was
+    "`speed` takes a value or " (its choices, none) and the `let` was also "never used"."""
+    src = f'robot "openmanipulator-x"\nlet v = {value}\nsettings {{ {setting} v }}\nwait 1 s\n'
+    found = diagnostics(src)
+    (e,) = [d for d in found if d.is_error]
+    assert (e.code, e.message, e.label) == ("E0208", f"`{setting}` takes {takes}", "`v` is read as a word here")
+    assert e.help.endswith(f"`{setting} (v)`") and e.replacement == "(v)"
+    assert not [d for d in found if d.code == "W0001"]
+    fixed = src[:e.span.start] + e.replacement + src[e.span.end:]
+    assert errors(fixed) == []
+
+
+def test_a_setting_given_a_word_it_does_not_take_names_what_it_takes():
+    (e,) = errors('robot "openmanipulator-x"\nsettings { speed fast }\n')
+    assert (e.code, e.message, e.label) == ("E0208", "`speed` takes a speed", "`fast` is not one of them")
+    assert e.replacement is None and "`speed 50 mm/s`" in e.help

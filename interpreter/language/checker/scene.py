@@ -11,6 +11,7 @@ from .. import ops as O
 from .. import units as U
 from .core import MAX_CUBES_PER_SPOT, Abort, Checker
 from .settings import SETTINGS, ZERO_GRIP_FORCE_HELP, example_value
+from .values import kind_phrase
 
 
 CUBE_ROOM_MM = 4.0  # the open gripper is this much wider than the widest cube it can take (2 mm a side)
@@ -130,7 +131,18 @@ def _setting(ck: Checker, item: ast.Setting) -> None:
     if isinstance(item.value, ast.Word) or spec.kind == "word":
         word = item.value.text if isinstance(item.value, ast.Word) else None
         if word is None or word not in spec.choices:
-            choices = " | ".join(spec.choices) if spec.kind == "word" else "a value or " + " | ".join(spec.choices)
+            if spec.kind == "word":
+                choices = " | ".join(spec.choices)
+            else:
+                choices = kind_phrase(spec.kind) + "".join(f" or `{c}`" for c in spec.choices)
+            named = next((scope[word] for scope in reversed(ck.scopes) if word in scope), None) \
+                if word is not None and spec.kind != "word" else None
+            if named is not None:  # a name from `let` or a parameter: read as a word unless in parentheses
+                named.used = True  # (meant as used: no "never used" beside the error)
+                ck.err("E0208", f"`{item.key}` takes {choices}", item.value.span,
+                       f"`{word}` is read as a word here", help=f"a setting's value that is a name goes in "
+                       f"parentheses: `{item.key} ({word})`", replacement=f"({word})")
+                raise Abort
             ck.err("E0208", f"`{item.key}` takes {choices}", item.value.span,
                    f"`{word}` is not one of them" if word else "not a word",
                    help=f"for example `{item.key} {spec.choices[0] if spec.kind == 'word' else example_value(spec)}`")
