@@ -510,3 +510,15 @@ def test_a_setting_given_a_word_it_does_not_take_names_what_it_takes():
     (e,) = errors('robot "openmanipulator-x"\nsettings { speed fast }\n')
     assert (e.code, e.message, e.label) == ("E0208", "`speed` takes a speed", "`fast` is not one of them")
     assert e.replacement is None and "`speed 50 mm/s`" in e.help
+
+
+@pytest.mark.parametrize("defined, label, told", [
+    ("let c = (200, 80, 50)\n", "a `let`", "`c` is the point (200, 80, 50), which the tool goes to with `move to c`"),
+    ("spot c at (150, -100)\n", "a spot", "`c` is a spot, which the tool goes to with `move to c` and cubes move to "
+                                          "and from with `move cube c -> ...`"),
+    ("let c = 5 mm\n", "a `let`", "`c` is 5 mm, a value"),
+])
+def test_a_call_of_a_name_that_is_not_a_task_says_what_it_is_and_how_it_is_used(defined, label, told):
+    (e,) = errors('robot "openmanipulator-x"\n' + defined + "c()\n")
+    assert (e.code, e.label) == ("E0105", label)
+    assert e.help == "only tasks can be called: " + told

@@ -9,7 +9,7 @@ import difflib
 from .. import ast, hints
 from ...wording import counted
 from .core import MAX_STEPS, Abort, Binding, Checker, Frame, calls_in
-from .values import Unknown
+from .values import Unknown, Vector, value_words
 
 
 def declare_task(ck: Checker, t: ast.TaskDef) -> None:
@@ -134,6 +134,20 @@ def repeat(ck: Checker, s):
             ck.repeats.pop()
 
 
+#: how a diagnostic names what a name is
+_NAME_KINDS = {"let": "a `let`", "spot": "a spot", "param": "a task's parameter"}
+
+
+def _not_a_task_help(name: str, b) -> str:
+    """E0105's help for a name that is defined as something else than a task: what it is, and
+    how such a name is used."""
+    if b.kind == "spot" or isinstance(b.value, Vector):
+        what = "a spot" if b.kind == "spot" else value_words(b.value)
+        return f"only tasks can be called: `{name}` is {what}, which the tool goes to with `move to {name}`" + (
+            f" and cubes move to and from with `move cube {name} -> ...`" if b.kind == "spot" else "")
+    return f"only tasks can be called: `{name}` is {value_words(b.value)}, a value"
+
+
 def call(ck: Checker, s):
     name = s.name.text
     task = ck.tasks.get(name)
@@ -141,8 +155,8 @@ def call(ck: Checker, s):
         other = next((sc[name] for sc in reversed(ck.scopes) if name in sc), None)
         if other is not None:
             other.used = True
-            ck.err("E0105", f"`{name}` is not a task", s.name.span, f"a {other.kind}",
-                   related=((other.span, "defined here"),), help="only tasks can be called")
+            ck.err("E0105", f"`{name}` is not a task", s.name.span, _NAME_KINDS.get(other.kind, f"a {other.kind}"),
+                   related=((other.span, "defined here"),), help=_not_a_task_help(name, other))
         else:
             close = difflib.get_close_matches(name, list(ck.tasks), n=1)
             instead = hints.foreign_word(name)
