@@ -175,6 +175,21 @@ def test_damaged_json_timelines_are_errors_not_crashes(tmp_path, name, text):
     assert proc.returncode == 1
 
 
+@pytest.mark.parametrize("name, write, told", [
+    ("not a zip", lambda p: p.write_bytes(b"garbage, or a pickle: never unpickled"), "it is not a zip archive"),
+    ("arrays missing", lambda p: np.savez(p, t_s=np.zeros(3)), "it has no ticks, goal_current, segment, "
+                                                               "segments_json, meta_json arrays"),
+])
+def test_a_damaged_npz_timeline_says_what_is_wrong_with_it(tmp_path, name, write, told):
+    """numpy takes a file that is not a zip for a pickle and says "if you trust the file you can
+    load it unsafely": the error says what is wrong instead, and to compile again."""
+    path = tmp_path / "bad.npz"
+    write(path)
+    proc = arm_run(path, "--quiet")
+    assert proc.returncode == 1 and f"bad.npz: not a readable timeline (ValueError: {told})" in proc.stderr
+    assert "pickle" not in proc.stderr and "Traceback" not in proc.stderr and "arm compile" in proc.stderr
+
+
 def test_what_is_not_a_regular_file_is_refused_unread(tmp_path):
     fifo = tmp_path / "t.npz"
     os.mkfifo(fifo)

@@ -247,9 +247,18 @@ def _numeric(values, dtype, name: str) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=dtype)
 
 
+#: the arrays an .npz timeline holds (``_save_npz``)
+NPZ_ARRAYS = ("t_s", "ticks", "goal_current", "segment", "segments_json", "meta_json")
+
+
 def _load_npz(path: str):
+    if not zipfile.is_zipfile(path):  # (np.load would take it for a pickle, and say so)
+        raise ValueError("it is not a zip archive, as an .npz is")
     with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
+        missing = [name for name in NPZ_ARRAYS if name not in z.files]
+        if missing:
+            raise ValueError(f"it has no {', '.join(missing)} array{'s' if len(missing) > 1 else ''}")
+        arrays = {k: z[k] for k in NPZ_ARRAYS}
     meta = json.loads(bytes(arrays["meta_json"]).decode())
     segments = json.loads(bytes(arrays["segments_json"]).decode())
     return arrays["t_s"], arrays["ticks"], arrays["goal_current"], arrays["segment"], segments, meta
