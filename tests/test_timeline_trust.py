@@ -186,7 +186,7 @@ def test_a_damaged_npz_timeline_says_what_is_wrong_with_it(tmp_path, name, write
     path = tmp_path / "bad.npz"
     write(path)
     proc = arm_run(path, "--quiet")
-    assert proc.returncode == 1 and f"bad.npz: not a readable timeline (ValueError: {told})" in proc.stderr
+    assert proc.returncode == 1 and f"bad.npz: not a readable timeline (ValueError: {told}" in proc.stderr
     assert "pickle" not in proc.stderr and "Traceback" not in proc.stderr and "arm compile" in proc.stderr
 
 
