@@ -90,6 +90,26 @@ def test_animation_has_the_expected_frame_count(square_plan, tmp_path):
     assert seen and seen[-1] == (m, m) and [d for d, _ in seen] == sorted(d for d, _ in seen)
 
 
+@pytest.mark.parametrize("terminal", [True, False])
+def test_animate_shows_its_progress_bar_at_a_terminal_only(terminal, tmp_path, monkeypatch, capsys):
+    """The bar rewrites its line with carriage returns, about 40 times: at a terminal that is one
+    line moving on; in a log or a pipe it would be all of them run together, so there it is not shown."""
+    import io
+    import sys
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    prog = tmp_path / "square.arm"
+    prog.write_text(SQUARE)
+    err = Terminal() if terminal else io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["animate", str(prog), "-o", str(tmp_path / "square.gif"), "--every", "4"]) == 0
+    assert ("frames [" in err.getvalue()) == terminal
+    assert "wrote" in capsys.readouterr().out
+
+
 def test_reach_map_takes_the_program_s_pitch_at_that_height_unless_told(tmp_path, capsys):
     prog = tmp_path / "p.arm"  # a drawing at pen pitch -45: the map a user asks for is at -45
     prog.write_text('robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\n'

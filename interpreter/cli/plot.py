@@ -126,8 +126,10 @@ def run_animate(args) -> int:
             sys.stderr.flush()
 
     with atomic_output(args.output, "animation") as tmp:
+        # (a line that rewrites itself is for a terminal: in a log or a pipe it is 40 lines run together)
+        shown = not args.quiet and sys.stderr is not None and sys.stderr.isatty()
         n = plotting.animate_program(checked, dry, tmp, fps=args.fps, title=Path(args.program).name,
-                                     every_s=args.every, progress=None if args.quiet else progress)
+                                     every_s=args.every, progress=progress if shown else None)
     print(f"wrote {args.output} ({counted(n, 'frame')})")
     return 0 if dry.ok else 1
 
