@@ -170,11 +170,12 @@ CUBES = 'robot "openmanipulator-x"\ncube size 25 mm\nspot A at (150, -100)\nspot
 
 
 def test_the_time_a_cube_move_is_told_is_the_whole_commands():
-    # `in T` on a cube move is the whole move; the help once gave one motion's time (`in 0.4 s`)
-    src = CUBES + "move cube A -> B at 300 mm/s\n"
+    # `in T` on a cube move is the whole move; the help once gave one motion's time (`in 0.4 s`).
+    # (`at 300 mm/s` was too sudden too: the planner now times the move's own parts for the joints)
+    src = CUBES + "move cube A -> B in 3 s\n"
     (found,) = errors(src)
     assert float(told_time(found)) > 4.0
-    assert errors(src.replace("at 300 mm/s", f"in {told_time(found)} s")) == []
+    assert errors(src.replace("in 3 s", f"in {told_time(found)} s")) == []
 
 
 def test_a_unit_without_its_number_is_named_as_a_unit():
@@ -321,9 +322,11 @@ def test_the_time_told_for_a_squeezed_cube_move_is_near_what_it_needs(given):
                                      "stack A onto C at 198 mm/s"])
 def test_a_command_with_its_own_speed_is_told_a_time_that_works_in_place_of_it(command):
     # `in T` cannot go with `at`, so following the help replaces the speed: the time was tried
-    # with the command's `at` kept (a plan nobody can write), and told 48.9 s where 59.2 s works
+    # with the command's `at` kept (a plan nobody can write), and told 48.9 s where 59.2 s works.
+    # (At `profile linear`: each motion starts at its speed, a step the planner's timing for the
+    # joints leaves to the dry run; a smooth profile's it now times itself.)
     src = (CUBES.replace("place cube at A\n", "spot C at (222, 150)\nplace 2 cubes at A\nplace cube at C\n")
-           + "settings {\n  speed 95 mm/s\n  profile trapezoid\n}\n" + command + "\n")
+           + "settings {\n  speed 95 mm/s\n  profile linear\n}\n" + command + "\n")
     found = [d for d in errors(src) if d.code in ("E0405", "E0406")]
     assert found, errors(src)
     speed = re.search(r" at [0-9.]+ mm/s", command).group(0)

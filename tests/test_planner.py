@@ -565,3 +565,32 @@ def test_a_line_corner_reached_in_a_sliver_of_pitch_is_planned_or_refused_not_a_
     d = dry_run(checked.program)
     assert [x.code for x in d.diagnostics if x.is_error] == ["E0401"], d.diagnostics
     assert any(x.message == "the line is out of reach" for x in d.diagnostics), d.diagnostics
+
+
+@pytest.mark.parametrize("speed", [50, 120])
+def test_a_cube_moves_own_straight_parts_are_timed_for_the_joints_acceleration(speed):
+    """Placing the second 20 mm cube on B, the arm is folded low and far: the retreat's 6 mm
+    upward, timed by the tool's speed and budget (0.24 s), turned the elbow at 1,691°/s² (limit
+    1,500) at any speed, an E0406 the user could only answer with an `in` for the whole command.
+    The planner times its own motions: the retreat takes 0.29 s, and `--explain` says so."""
+    src = ("cube size 20 mm\nspot A at (150, -120)\nspot B at (230, 0)\nplace 2 cubes at A\n"
+           f"settings {{ clearance 20 mm; speed {speed} mm/s }}\nmove cube A -> B\nmove cube A -> B\n")
+    program, d = planned(src)
+    assert [x.code for x in d.diagnostics if x.is_error] == []
+    told = [line for line in explain(program) if "`retreat` timed for the joints' speed and acceleration" in line]
+    assert told and re.search(r"timed for the joints' speed and acceleration: 0\.\d+ s, not 0\.\d+ s", told[0])
+
+
+@pytest.mark.parametrize("option, ok", [("", True), (" at 300 mm/s", True), (" in 0.2 s", False)])
+def test_a_straight_move_at_a_speed_is_timed_for_the_joints_but_one_in_a_time_keeps_it(option, ok):
+    """A speed is the most the tool goes at: a lift from low and far, where the elbow turns fast
+    for each mm, is slowed for it. `in T` is the time asked for: too short, it stays E0406, with
+    the time that works."""
+    program, d = planned(f"move to (230, 0, 30) pitch -90 deg\nup 25 mm{option}\n")
+    errors = [x for x in d.diagnostics if x.is_error]
+    if ok:
+        assert errors == []
+    else:
+        assert [x.code for x in errors] == ["E0406"] and "`in 0." in errors[0].help
+    lines = " ".join(explain(program))
+    assert ("timed for the joints' speed and acceleration" in lines) == (option == " at 300 mm/s")

@@ -29,7 +29,7 @@ from ...language.source import span_key
 from ...wording import counted
 from ..reach_help import (HELP_PITCH_ROOM_DEG, PitchHelp, motion_pitch_help, move_into_reach_words, one_pitch_help,
                           runs_apart_words, runs_share_no_pitch_help)
-from ..trajectory import accel_factor, peak_factor
+from ..trajectory import accel_factor, peak_factor, time_scaling
 
 VERTICAL = -math.pi / 2  # the gripper pointing straight down, rad
 HORIZONTAL = 0.0
@@ -42,6 +42,11 @@ BLEND_ACCEL_ROOM = 0.98  # a blended path's joints accelerate at most this share
 BLEND_ACCEL_AIM = 0.9  # ...and one that does not is timed again for this share (a joint's peak is not all the budget's)
 BLEND_CRUISE_SHARE = 0.9  # a peak where the tool is slower than this share of its speed is its acceleration's
 BLEND_SLOW_SPREAD = 5  # periods either side of a peak at speed that the tool is slowed for
+#: a straight motion or an arc timed by a speed is stretched for its joints' acceleration at most
+#: this many times over (more is not a short lever but a singularity or a jump, which time does not cure)
+STRAIGHT_STRETCH_MOST = 4.0
+STRAIGHT_BOUND_MARGIN = 1.5  # the bounds from a path's few points are taken this much over, for what lies between
+STRAIGHT_JUMP_RAD = math.radians(20)  # a joint turning more than this in a period: a jump (dryrun.JUMP_RAD)
 
 
 @dataclass
@@ -437,6 +442,14 @@ class PlanContext:
         duration = duration_s if duration_s is not None else self.duration(
             length_mm, speed, motion, motion.profile, motion.ramp_share, self.joint_accel * TOOL_LEVER_MM)
         q_end = self.solve(end_point, end_pitch, motion.elbow_up, what or f"the end of the {label}")
+        if duration_s is None and motion.duration_s is None and speed is not None and motion.profile != "linear":
+            # timed by the tool's speed and budget: where the arm folds or reaches far, its lever
+            # is shorter than the budget's, and a joint would turn or accelerate past its limits
+            timed = self._timed_for_joints(path, duration, motion.profile, motion.ramp_share, motion.elbow_up)
+            if timed > duration:
+                self.explain(f"`{label}` timed for the joints' speed and acceleration: {timed:.2f} s, "
+                             f"not {duration:.2f} s")
+                duration = timed
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "cartesian", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end, path=path, tip_mm=self.tip_mm,
@@ -444,6 +457,65 @@ class PlanContext:
             gripper_start_mm=self.gripper_mm, gripper_end_mm=self.gripper_mm, force_percent=self.force(),
             settle=settle, **self.world()))
         self.q = q_end.copy()
+
+    def _timed_for_joints(self, path, duration_s: float, profile: str, ramp: float, elbow_up: bool) -> float:
+        """``duration_s`` (whole periods) for a Cartesian ``path`` at ``profile``, or a longer one
+        where a joint would turn faster than its servo's speed or accelerate past its limit (past
+        BLEND_ACCEL_ROOM of either): speeds scale with 1 / T and a smooth profile's accelerations
+        with 1 / T², so it is stretched for the larger of the peaks' shares of BLEND_ACCEL_AIM of
+        the limits (at most BLEND_ACCEL_TRIES times and STRAIGHT_STRETCH_MOST over; after those
+        the first timing stays, and the dry run reports what is left, as for a blended line)."""
+        vmax, amax = self.profile.limits.max_speed_rad_s, self.profile.limits.max_acceleration_rad_s2
+        bounds = self._joint_motion_bounds(path, duration_s, profile, ramp, elbow_up)
+        if bounds is not None and bounds[0] <= vmax * BLEND_ACCEL_ROOM and bounds[1] <= amax * BLEND_ACCEL_ROOM:
+            return duration_s  # far within the limits everywhere: no need to solve every period
+        timed = duration_s
+        for attempt in range(BLEND_ACCEL_TRIES + 1):
+            peaks = self._peak_joint_motion(path, timed, profile, ramp, elbow_up)
+            if peaks is None or (peaks[0] <= vmax * BLEND_ACCEL_ROOM and peaks[1] <= amax * BLEND_ACCEL_ROOM):
+                return timed
+            stretch = max(peaks[0] / (vmax * BLEND_ACCEL_AIM), math.sqrt(peaks[1] / (amax * BLEND_ACCEL_AIM)), 1.0)
+            if attempt == BLEND_ACCEL_TRIES or timed * stretch > duration_s * STRAIGHT_STRETCH_MOST:
+                return duration_s  # not a lever a little short: what is left, the dry run reports
+            timed = math.ceil(timed * stretch / self.period - 1e-9) * self.period
+        return duration_s
+
+    def _joint_motion_bounds(self, path, duration_s: float, profile: str, ramp: float, elbow_up: bool):
+        """Bounds (rad/s, rad/s²) of the joints' speed and acceleration along a Cartesian ``path``
+        taken in ``duration_s`` at ``profile``, from JOINT_RATE_POINTS points of it: with s(t) the
+        profile's progress, q' = q_s s' and q'' = q_ss s'² + q_s s'', and s' and s'' at most the
+        profile's peak factors over T and T², each derivative taken at its largest
+        (STRAIGHT_BOUND_MARGIN over, for what lies between the points). None when a point is out
+        of reach."""
+        s = np.linspace(0.0, 1.0, JOINT_RATE_POINTS)
+        points, pitch = path(s)
+        raw = kin.inverse(self.kin_robot.geometry, points, pitch, elbow_up, self.q[0])
+        if (raw.status != kin.IKStatus.OK).any():
+            return None
+        ds = s[1] - s[0]
+        dq = np.remainder(np.diff(raw.q, axis=0) + math.pi, 2 * math.pi) - math.pi
+        q_s = float(np.abs(dq).max()) / ds
+        q_ss = float(np.abs(np.diff(dq, axis=0)).max()) / (ds * ds) if len(dq) > 1 else 0.0
+        speed, accel = peak_factor(profile, ramp) / duration_s, (accel_factor(profile, ramp) or 0.0) / duration_s ** 2
+        return (STRAIGHT_BOUND_MARGIN * q_s * speed,
+                STRAIGHT_BOUND_MARGIN * (q_ss * speed * speed + q_s * accel))
+
+    def _peak_joint_motion(self, path, duration_s: float, profile: str, ramp: float, elbow_up: bool):
+        """The largest joint speed (rad/s) and acceleration (rad/s²) along a Cartesian ``path``
+        taken in ``duration_s`` at ``profile``, at every control period as the dry run measures
+        them (at rest before and after); None when a point is out of reach or a joint jumps between
+        solutions (the dry run reports those: E0401, E0407)."""
+        n = max(1, round(duration_s / self.period))
+        frac = time_scaling(profile, np.arange(n + 1) / n, ramp)
+        points, pitch = path(frac)
+        raw = kin.inverse(self.kin_robot.geometry, points, pitch, elbow_up, self.q[0])
+        if (raw.status != kin.IKStatus.OK).any():
+            return None
+        step = np.remainder(np.diff(raw.q, axis=0) + math.pi, 2 * math.pi) - math.pi  # (the way round)
+        if step.size and float(np.abs(step).max()) > STRAIGHT_JUMP_RAD:
+            return None
+        vel = np.vstack([np.zeros((1, 4)), step / self.period, np.zeros((1, 4))])
+        return float(np.abs(vel).max()), float(np.abs(np.diff(vel, axis=0)).max()) / self.period
 
     def _peak_joint_rate(self, path, elbow_up: bool) -> float:
         """The fastest any joint turns along ``path`` (s in [0, 1] -> points, pitch), in rad per
