@@ -594,3 +594,15 @@ def test_a_straight_move_at_a_speed_is_timed_for_the_joints_but_one_in_a_time_ke
         assert [x.code for x in errors] == ["E0406"] and "`in 0." in errors[0].help
     lines = " ".join(explain(program))
     assert ("timed for the joints' speed and acceleration" in lines) == (option == " at 300 mm/s")
+
+
+def test_a_joint_move_at_a_tool_speed_that_turns_the_joints_far_about_one_point_is_timed_for_the_joints():
+    """`move to P at 50 mm/s` is a joint move timed by the tool's straight distance: 2 mm here,
+    while the wrist turns 90° (the pitch from -90° to 0°). It was 0.1 s, 3,289°/s on the wrist
+    (E0405); now never faster than the joints' own speed and acceleration, and `--explain` says so."""
+    program, d = planned("move to (200, 0, 60) pitch -90 deg\nmove to (200, 0, 62) pitch 0 deg at 50 mm/s\n")
+    assert [x.code for x in d.diagnostics if x.is_error] == []
+    lines = " ".join(explain(program))
+    assert re.search(r"`joint move` timed for the joints' speed and acceleration: \d+\.\d+ s, not 0\.10 s", lines)
+    wrist = np.degrees(np.abs(np.diff(d.samples.q[:, 3])) / np.diff(d.samples.t_s)).max()
+    assert wrist <= math.degrees(load_robot().profile.limits.max_speed_rad_s)

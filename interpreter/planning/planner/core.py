@@ -417,6 +417,15 @@ class PlanContext:
             speed = min(speed or self.profile.limits.planning_speed_rad_s, self.profile.limits.planning_speed_rad_s)
         accel = self.joint_accel if distance == delta else self.joint_accel * TOOL_LEVER_MM
         duration = self.duration(distance, speed, motion, motion.profile, motion.ramp_share, accel)
+        if distance != delta and motion.duration_s is None:
+            # timed by the tool's straight distance, which can be short where the joints turn far
+            # (a pitch or an elbow changed about one point): never faster than the joints go
+            joints = self.duration(delta, self.profile.limits.planning_speed_rad_s, motion, motion.profile,
+                                   motion.ramp_share, self.joint_accel)
+            if joints > duration:
+                self.explain(f"`{label}` timed for the joints' speed and acceleration: {joints:.2f} s, "
+                             f"not {duration:.2f} s")
+                duration = joints
         self.out.segments.append(Segment(
             self.op_index, self.op.span, self.op.call_stack, label, "joint", duration, motion.profile,
             motion.ramp_share, q_start=self.q.copy(), q_end=q_end.copy(), elbow_up=motion.elbow_up,
