@@ -194,6 +194,37 @@ def test_ctrl_c_while_the_command_loads_is_interrupted_not_a_traceback():
         assert "Traceback" not in err or pythons_own, err
 
 
+def _ctrl_c_inside_set_name():
+    """What Python 3.11 raises for a Ctrl-C inside a class's ``__set_name__`` while a module loads
+    (``platform.uname_result`` under numpy): a RuntimeError caused by the KeyboardInterrupt."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as interrupt:
+        raise RuntimeError("Error calling __set_name__ on 'cached_property' instance") from interrupt
+
+
+@pytest.mark.parametrize("stage", ["loading", "running"])
+def test_a_ctrl_c_python_wrapped_in_another_error_is_still_interrupted(monkeypatch, capsys, stage):
+    from armscript.interpreter import cli
+    from armscript.interpreter.cli import app
+
+    if stage == "loading":  # while ``main`` imports the commands
+        monkeypatch.setattr(app, "main", lambda argv=None: _ctrl_c_inside_set_name())
+        code = cli.main(["check", "x.arm"])
+    else:  # while a command runs: the last line of defence would have called it a bug
+        monkeypatch.setattr(app, "build_parser", lambda: _Parser())
+        code = app.main(["check", "x.arm"])
+    err = capsys.readouterr().err
+    assert (code, err) == (1, "interrupted\n")
+
+
+class _Parser:
+    def parse_args(self, argv):
+        class Args:
+            handler = staticmethod(lambda args: _ctrl_c_inside_set_name())
+        return Args()
+
+
 def test_a_closed_standard_output_still_gives_the_exit_code():
     for args, code in (((ROOT / "programs" / "draw.arm",), 0), (("/nonexistent.arm",), 2)):
         proc = subprocess.run([*ARM, "check", *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,

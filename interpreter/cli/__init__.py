@@ -21,18 +21,36 @@ def _unraisable(hook_args) -> None:
     sys.__unraisablehook__(hook_args)
 
 
+def is_interrupt(exc: BaseException) -> bool:
+    """A Ctrl-C, or an error Python raised because of one: a KeyboardInterrupt inside a class's
+    ``__set_name__`` while a module loads comes out as a RuntimeError caused by it (Python 3.11)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _say_interrupted() -> int:
+    try:
+        sys.stderr.write("interrupted\n")
+    except (OSError, ValueError, AttributeError):
+        pass
+    return 1
+
+
 def main(argv=None) -> int:
     sys.unraisablehook = _unraisable
     try:
         from .app import main as run_main
 
         return run_main(argv)
-    except KeyboardInterrupt:
-        try:
-            sys.stderr.write("interrupted\n")
-        except (OSError, ValueError, AttributeError):
-            pass
-        return 1
+    except BaseException as exc:  # noqa: BLE001 - a Ctrl-C, however Python wrapped it
+        if not is_interrupt(exc):
+            raise
+        return _say_interrupted()
 
 
 def __getattr__(name: str):

@@ -14,7 +14,7 @@ from importlib import metadata
 
 from armscript.robot.errors import ArmError
 
-from . import calibrate, editor, emulator, jog, kinematics, plot, program, run, view, where
+from . import calibrate, editor, is_interrupt, emulator, jog, kinematics, plot, program, run, view, where
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 
@@ -84,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         code = EXIT_OK
     except Exception as exc:  # pragma: no cover - the last line of defence
+        if is_interrupt(exc):  # a Ctrl-C Python wrapped in another error
+            sys.stderr.write("interrupted\n")
+            return EXIT_ERRORS
         if os.environ.get("ARM_DEBUG"):
             traceback.print_exc()
         sys.stderr.write(f"internal error: {type(exc).__name__}: {exc}\n"
