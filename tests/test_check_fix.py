@@ -112,6 +112,7 @@ def test_a_fix_that_would_bring_a_collision_its_help_did_not_foresee_is_not_made
     said why ("not fixed ... (with it, the arm would hit the stack at a: E0408)"). Here the help is
     made not to know (its last words cut), as a help that tried no pitch on the program would not."""
     import armscript.interpreter.cli.program as program
+    import armscript.interpreter.editor.fix_rounds as fix_rounds
 
     def unforeseeing(path, **kw):
         parsed, checked, diags, dry = check_file(path, **kw)
@@ -119,6 +120,7 @@ def test_a_fix_that_would_bring_a_collision_its_help_did_not_foresee_is_not_made
                                  for d in diags], dry
 
     monkeypatch.setattr(program, "check_file", unforeseeing)
+    monkeypatch.setattr(fix_rounds, "check_file", unforeseeing)
     path = tmp_path / "beside.arm"
     path.write_text(BESIDE_THE_STACK)
     code, out, err = run(capsys, "check", "--fix", str(path))

@@ -10,7 +10,7 @@ from armscript.robot.files import refuse_overwriting, rewrite_in_place
 from ..language.diagnostics import Diagnostic, render_concise, render_full, render_json, summary_line
 from ..language.formatter import format_program
 from ..language.parser import parse
-from ..language.source import STDIN, STDIN_NAME, SourceFile, read_source
+from ..language.source import STDIN, STDIN_NAME, read_source
 from ..pipeline import check_file
 from ..wording import counted
 
@@ -96,65 +96,22 @@ def run_check(args) -> int:
     return 1 if any(d.is_error for d in all_diags) else 0
 
 
-#: rounds of fixing and checking again: a fix can bring the next command's error to light
-MAX_FIX_ROUNDS = 5
-
-
-def fixed_source(source: SourceFile) -> tuple[SourceFile, list[str], tuple, list[str]]:
-    """``source`` with the fixes its diagnostics name made (``help_edits.fix_edits``), checked
-    and fixed again until none is left (at most ``MAX_FIX_ROUNDS`` rounds; a round that would
-    bring back an earlier text, or would not parse, is not made), a line for each fix made:
-    "file:line:col CODE: title", where it was in the text of its round; the check of the
-    text returned (``check_file``'s result: the caller need not check it again); and a line for
-    each fix not made because the arm would then hit something in its command
-    (``help_edits.collision_left``): the round is made again without it."""
-    from ..editor.help_edits import apply_edits, collision_left, fix_edits
-
-    made: list[str] = []
-    declined: list[str] = []
-    seen = {source.text}
-    result = check_file(source.path, source=source)
-    for _ in range(MAX_FIX_ROUNDS):
-        parsed, _, diags, _ = result
-        offered = list(diags)
-        while True:
-            edits, done = fix_edits(parsed.program, parsed.source, offered)
-            text = apply_edits(parsed.source.text, edits)
-            if not done or text in seen:
-                return source, made, result, declined
-            candidate = SourceFile(source.path, text)
-            after = check_file(source.path, source=candidate)
-            if after[0].program is None:
-                return source, made, result, declined  # (a fix that would not parse is not made)
-            left = [(d, title, hit) for d, title in done
-                    if (hit := collision_left(parsed.program, parsed.source, d, edits, diags, after[2])) is not None]
-            if not left:
-                break
-            for d, title, hit in left:
-                line = f"{d.span}: {d.code}: {title} (with it, {hit.message}: {hit.code})"
-                if line not in declined:
-                    declined.append(line)
-            offered = [d for d in offered if all(d is not x for x, _, _ in left)]
-        made += [f"{d.span}: {d.code}: {title}" for d, title in done]
-        seen.add(text)
-        source, result = candidate, after
-    return source, made, result, declined
-
-
 def _make_fixes(texts: dict, out_stream) -> tuple[dict, dict]:
     """Each program with its fixes made and written (atomically), each fix made listed on
     ``out_stream`` (the standard output; the standard error under the JSON), and each fixed
     program's check."""
+    from ..editor.fix_rounds import fixed_source
+
     out, checks = {}, {}
     for path, source in texts.items():
-        fixed, made, checks[path], declined = fixed_source(source)
-        if made:
-            rewrite_in_place(path, fixed.text)
-        for line in made:
+        rounds = fixed_source(source)
+        if rounds.made:
+            rewrite_in_place(path, rounds.source.text)
+        for line in rounds.made:
             out_stream.write(f"fixed {line}\n")
-        for line in declined:
+        for line in rounds.declined:
             out_stream.write(f"not fixed {line}\n")
-        out[path] = fixed
+        out[path], checks[path] = rounds.source, rounds.check
     return out, checks
 
 
@@ -162,14 +119,16 @@ def _show_fixes(texts: dict) -> int:
     """``--diff``: the fixes as a unified diff on the standard output, no file changed; 1 if any."""
     import difflib
 
+    from ..editor.fix_rounds import fixed_source
+
     count = 0
     for path, source in texts.items():
-        fixed, made, _, declined = fixed_source(source)
-        count += len(made)
-        for line in declined:
+        rounds = fixed_source(source)
+        count += len(rounds.made)
+        for line in rounds.declined:
             sys.stderr.write(f"not fixed {line}\n")
         for line in difflib.unified_diff(source.text.splitlines(keepends=True),
-                                         fixed.text.splitlines(keepends=True), path, path):
+                                         rounds.source.text.splitlines(keepends=True), path, path):
             sys.stdout.write(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n")
     sys.stderr.write(f"{counted(count, 'fix', 'fixes')} would be made\n" if count else "no fixes to make\n")
     return 1 if count else 0

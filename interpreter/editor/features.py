@@ -463,16 +463,36 @@ class Fix:
 
 
 def fix_all(an: Analysis) -> tuple[str, tuple, list] | None:
-    """(title, edits as (Span, text), the diagnostics fixed) of the document's every fix at once,
-    as one round of `arm check --fix` makes them (``help_edits.fix_edits``), or None when there
-    is none: the editor's `source.fixAll` action (what a fix-on-save runs)."""
-    from .help_edits import fix_edits
+    """(title, edits as (Span, text) of the document, the diagnostics fixed) of every fix
+    `arm check --fix` would make (``fix_rounds.fixed_source``: round after round, each checked
+    again, a fix that brings a collision into its command left out), or None when there is none:
+    the editor's `source.fixAll` action (what a fix-on-save runs). The edits replace the lines
+    that change; the title counts the fixes made and the ones left out."""
+    from .fix_rounds import fixed_source
 
-    edits, done = fix_edits(an.program, an.source, an.diagnostics)
-    if not done:
+    if an.program is None:
         return None
-    title = f"Fix all: {counted(len(done), 'fix', 'fixes')} the diagnostics name"
-    return title, tuple((an.source.span(e.start, e.end), e.text) for e in edits), [d for d, _ in done]
+    rounds = fixed_source(an.source, (an.program, an.diagnostics))
+    if not rounds.made:
+        return None
+    title = f"Fix all: {counted(len(rounds.made), 'fix', 'fixes')} the diagnostics name"
+    if rounds.declined:
+        title += f" ({counted(len(rounds.declined), 'other')} not made: the arm would then hit something)"
+    return title, _line_edits(an.source, rounds.source.text), rounds.first
+
+
+def _line_edits(source, new_text: str) -> tuple:
+    """(Span, text) edits that turn ``source``'s text into ``new_text``, whole lines at a time
+    (the lines that differ; the others, and a cursor on them, stay as they are)."""
+    import difflib
+
+    old_lines, new_lines = source.text.splitlines(keepends=True), new_text.splitlines(keepends=True)
+    starts = [0]
+    for line in old_lines:
+        starts.append(starts[-1] + len(line))
+    matcher = difflib.SequenceMatcher(None, old_lines, new_lines, autojunk=False)
+    return tuple((source.span(starts[i1], starts[i2]), "".join(new_lines[j1:j2]))
+                 for op, i1, i2, j1, j2 in matcher.get_opcodes() if op != "equal")
 
 
 def fixes_in(an: Analysis, start: int, end: int) -> list[Fix]:

@@ -1,0 +1,88 @@
+"""The editor's "Fix all" (`source.fixAll`, what a fix on save runs) makes what `arm check --fix`
+makes: round after round, each checked again, a fix that would bring a collision into its own
+command left out, and says so. Its edits replace only the lines that change."""
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import pytest
+
+from armscript.interpreter.cli import main
+from armscript.interpreter.editor import fix_rounds
+from armscript.interpreter.editor.analysis import analyze
+from armscript.interpreter.editor.features import fix_all
+from armscript.interpreter.pipeline import check_file
+
+from test_check_fix import BESIDE_THE_STACK
+
+HELPS = Path(__file__).parent / "programs" / "helps"
+
+
+def applied(text: str, edits) -> str:
+    for span, new in sorted(edits, key=lambda e: e[0].start, reverse=True):
+        text = text[:span.start] + new + text[span.end:]
+    return text
+
+
+@pytest.mark.parametrize("name", ["linear_reversal_into_the_next_move", "linear_stop_after_a_task_call"])
+def test_fix_all_makes_the_fixes_of_every_round_as_check_fix_does(name, tmp_path, capsys):
+    """These need more than one round: the first fixes bring the next command's error to light
+    (a move given more time joins the next at another speed). One round left an error with a fix."""
+    program = HELPS / f"{name}.arm"
+    an = analyze(program.read_text(), str(program))
+    title, edits, fixed_diagnostics = fix_all(an)
+    in_the_editor = applied(an.text, edits)
+    path = tmp_path / program.name
+    shutil.copy(program, path)
+    main(["check", "--fix", str(path)])
+    made = [line for line in capsys.readouterr().out.splitlines() if line.startswith("fixed ")]
+    assert in_the_editor == path.read_text() != an.text
+    assert title == f"Fix all: {len(made)} fixes the diagnostics name"
+    assert fixed_diagnostics and all(d in an.diagnostics for d in fixed_diagnostics)  # the document's own
+    after = analyze(in_the_editor, str(program))
+    assert fix_all(after) is None  # nothing with a fix is left
+    # whole lines, and only those that change
+    lines = an.text.splitlines(keepends=True)
+    for span, new in edits:
+        assert span.start in {sum(map(len, lines[:k])) for k in range(len(lines) + 1)}
+        assert an.text[span.start:span.end] != new
+
+
+def test_fix_all_leaves_out_a_fix_that_would_bring_a_collision_and_says_so(monkeypatch, tmp_path):
+    """The help is made not to know that its pen pitch brings the gripper into the stack (its last
+    words cut), as a help that tried no pitch on the program would not: Fix all does not make it,
+    and its title says one was left out, as `arm check --fix` prints "not fixed"."""
+    def unforeseeing(path, **kw):
+        parsed, checked, diags, dry = check_file(path, **kw)
+        return parsed, checked, [cut(d) for d in diags], dry
+
+    def cut(d):
+        return dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
+
+    monkeypatch.setattr(fix_rounds, "check_file", unforeseeing)
+    an = analyze(BESIDE_THE_STACK, str(tmp_path / "beside.arm"))
+    assert any("would then hit" in (d.help or "") for d in an.diagnostics)
+    an.diagnostics = [cut(d) for d in an.diagnostics]
+    assert fix_all(an) is None  # its only fix left out: nothing to make
+    rounds = fix_rounds.fixed_source(an.source, (an.program, an.diagnostics))
+    assert rounds.made == [] and len(rounds.declined) == 1 and "E0408" in rounds.declined[0]
+
+
+def test_fix_all_names_the_fixes_left_out_beside_the_ones_it_makes(monkeypatch, tmp_path):
+    """A move out of reach at its pitch after the drawing above: its pitch is made, the pen
+    pitch's is not, and the title says both."""
+    text = BESIDE_THE_STACK + "move to (250, 0, 350) pitch -90 deg\n"
+    def unforeseeing(path, **kw):
+        parsed, checked, diags, dry = check_file(path, **kw)
+        return parsed, checked, [dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
+                                 for d in diags], dry
+
+    monkeypatch.setattr(fix_rounds, "check_file", unforeseeing)
+    an = analyze(text, str(tmp_path / "beside.arm"))
+    an.diagnostics = [dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
+                      for d in an.diagnostics]
+    title, edits, fixed_diagnostics = fix_all(an)
+    assert title == "Fix all: 1 fix the diagnostics name (1 other not made: the arm would then hit something)"
+    assert applied(an.text, edits) == text.replace("pitch -90 deg", "pitch 32 deg")
+    assert [d.span.line for d in fixed_diagnostics] == [text.count("\n")]
