@@ -127,6 +127,7 @@ NEAR_WHOLE_TICK = 0.1  # a path this near a whole tick is rounded to it (the oth
 
 @settings(max_examples=60, deadline=None)
 @example(1.001953125, 521)
+@example(1.9921875, 9101574)
 @given(st.floats(0.3, 4.0), st.integers(0, 2**32 - 1))
 def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(speed, seed):
     """The rounded plan takes, per sample, the tick below or above the path (``rounding``: for the
@@ -135,13 +136,16 @@ def test_the_lead_follows_the_path_the_ticks_were_rounded_from_not_their_steps(s
     themselves are (a lead from the ticks alone passes their steps on: as far off as they are,
     and up to 1.15 times, in 300 random plans); and never more than 1.25 ticks off it."""
     rng = np.random.default_rng(seed)
-    path = 1000 + np.arange(60) * speed
+    # long enough that a tenth closer is not a matter of luck: over 60 periods a run of coin tosses
+    # left 0.91 of the ticks' error (hypothesis found speed 1.99219, seed 9101574)
+    n = 400
+    path = 1000 + np.arange(n) * speed
     # as the rounding does: a sample at (or within a tenth of) a whole tick takes that
     # tick; between, the tick below or the one above, for the tool (here at random). (A coin toss
     # there too put the plan a whole tick off a path 0.002 ticks above its tick, which the
     # rounding, scoring the tool's error, does not do: hypothesis found speed 1.00195, seed 521.)
     near = np.abs(path - np.rint(path)) < NEAR_WHOLE_TICK
-    plan = np.where(near, np.rint(path), np.floor(path) + (rng.random(60) < 0.5))
+    plan = np.where(near, np.rint(path), np.floor(path) + (rng.random(n) < 0.5))
     err = _stream(plan, path=path)[5:]  # once past its first periods
     rms = lambda e: float(np.sqrt(np.mean(np.square(e))))  # noqa: E731
     ticks_off = rms((plan - path)[5:])
