@@ -3,11 +3,6 @@ makes: round after round, each checked again, a fix that would bring a collision
 command left out, and says so. Its edits replace only the lines that change."""
 
 import dataclasses
-import shutil
-from pathlib import Path
-
-import pytest
-
 from armscript.interpreter.cli import main
 from armscript.interpreter.editor import fix_rounds
 from armscript.interpreter.editor.analysis import analyze
@@ -16,8 +11,6 @@ from armscript.interpreter.pipeline import check_file
 
 from test_check_fix import BESIDE_THE_STACK
 
-HELPS = Path(__file__).parent / "programs" / "helps"
-
 
 def applied(text: str, edits) -> str:
     for span, new in sorted(edits, key=lambda e: e[0].start, reverse=True):
@@ -25,23 +18,29 @@ def applied(text: str, edits) -> str:
     return text
 
 
-@pytest.mark.parametrize("name", ["linear_reversal_into_the_next_move", "linear_stop_after_a_task_call"])
-def test_fix_all_makes_the_fixes_of_every_round_as_check_fix_does(name, tmp_path, capsys):
-    """These need more than one round: the first fixes bring the next command's error to light
-    (a move given more time joins the next at another speed). One round left an error with a fix."""
-    program = HELPS / f"{name}.arm"
-    an = analyze(program.read_text(), str(program))
+#: a misspelled spot: the check stops at it, so the dry run's errors (two moves out of reach at
+#: the settings' pitch) come to light only once it is fixed, in the second round
+TWO_ROUNDS = ('robot "openmanipulator-x"\nspot far at (250, 0)\nsettings {\n  pitch -90 deg\n}\n'
+              "move to far + (0, 0, 350)\nmove to fra + (0, 0, 50)\n")
+
+
+def test_fix_all_makes_the_fixes_of_every_round_as_check_fix_does(tmp_path, capsys):
+    """The first round's fix (the spot's name) brings the next errors to light: Fix all makes
+    those too, as `arm check --fix` does. One round left two errors with a fix."""
+    path = tmp_path / "two.arm"
+    path.write_text(TWO_ROUNDS)
+    an = analyze(TWO_ROUNDS, str(path))
+    assert [d.code for d in an.diagnostics if d.is_error] == ["E0101"]
     title, edits, fixed_diagnostics = fix_all(an)
     in_the_editor = applied(an.text, edits)
-    path = tmp_path / program.name
-    shutil.copy(program, path)
     main(["check", "--fix", str(path)])
     made = [line for line in capsys.readouterr().out.splitlines() if line.startswith("fixed ")]
-    assert in_the_editor == path.read_text() != an.text
-    assert title == f"Fix all: {len(made)} fixes the diagnostics name"
-    assert fixed_diagnostics and all(d in an.diagnostics for d in fixed_diagnostics)  # the document's own
-    after = analyze(in_the_editor, str(program))
-    assert fix_all(after) is None  # nothing with a fix is left
+    assert len(made) == 3 and in_the_editor == path.read_text()
+    assert "move to far + (0, 0, 50) pitch" in in_the_editor and "move to far + (0, 0, 350) pitch" in in_the_editor
+    assert title == "Fix all: 3 fixes the diagnostics name"
+    assert fixed_diagnostics == [d for d in an.diagnostics if d.is_error]  # the document's own: the first round's
+    after = analyze(in_the_editor, str(path))
+    assert [d for d in after.diagnostics if d.is_error] == [] and fix_all(after) is None
     # whole lines, and only those that change
     lines = an.text.splitlines(keepends=True)
     for span, new in edits:

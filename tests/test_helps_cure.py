@@ -1,7 +1,8 @@
 """A help that names a change is followed, and the error goes: tests/programs/helps holds programs
 from a generator of random programs, one for each kind of help that names the pitch, the elbow,
-the pen pitch, the pen lift, the settings' profile or the time to write. Each error's help is applied to its
-line (as a user would write it) and the program checked again: that error is gone from that line.
+the pen pitch, the pen lift, the profile (in the settings or on the command) or the time to write.
+Each error's help is applied to its line (as a user would write it) and the program checked again:
+that error is gone from that line.
 (The generator found 22 of 302 helps that did not cure: a line's start told its own pitch, a time
 tried from the wrong start, a pitch on the edge of what reaches. A later one found 5 of 127 that
 did not, a time tried with the command's own `at` kept, and `pick pen` and `return pen` told an
@@ -23,6 +24,7 @@ PROGRAMS = sorted(HERE.glob("*.arm"))
 _PITCH = re.compile(r"\spitch (-?\d+(\.\d+)?|auto)( deg)?")
 _ELBOW = re.compile(r"\selbow (up|down)")
 _TIME = re.compile(r"\s(in [\d.]+ s|at [\d.]+ (mm|deg)/s)")
+_PROFILE = re.compile(r"\sprofile \w+")
 
 
 def errors(text: str, name: str):
@@ -31,9 +33,10 @@ def errors(text: str, name: str):
     return [d for d in dry_run(checked.program).diagnostics if d.is_error]
 
 
-def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | None:
+def follow(lines: list[str], line: int, help: str, the_time: bool = False) -> tuple[list[str], int] | None:
     """The program's lines with ``help`` done to line ``line`` (1-based), and how far that line
-    moved; None for a help that names no change to write (or one that says what does not work)."""
+    moved; None for a help that names no change to write (or one that says what does not work).
+    ``the_time``: of a help that names the profile first, its time instead."""
     out, at = list(lines), line - 1
     text = out[at]
     if m := re.search(r"set `pitch` \(on the command or in `settings`\) to (-?\d+)°", help):
@@ -62,6 +65,8 @@ def follow(lines: list[str], line: int, help: str) -> tuple[list[str], int] | No
         setting = next(k for k, text in enumerate(out) if re.fullmatch(r"\s*profile \w+", text))
         out[setting] = re.sub(r"profile \w+", "profile quintic", out[setting])
         return out, 0
+    elif "write `profile quintic` on the command" in help and not the_time:  # a linear motion's step: the profile first
+        text = _PROFILE.sub("", text) + " profile quintic"
     elif (m := re.search(r"`in ([\d.]+) s` or more", help)) or (m := re.search(r"without `in` it takes ([\d.]+) s",
                                                                               help)):
         text = _TIME.sub("", text) + f" in {m.group(1)} s"
@@ -77,14 +82,16 @@ def test_every_help_that_names_a_change_cures_its_error(path):
     lines = text.split("\n")
     followed = 0
     for d in errors(text, path.name):
-        done = follow(lines, d.span.line, d.help or "")
-        if done is None:
-            continue
-        new, moved = done
-        after = [e for e in errors("\n".join(new), path.name)
-                 if e.code == d.code and e.span.line == d.span.line + moved]
-        assert not after, (d.span.line, d.help, after[0].message, after[0].label, after[0].help)
-        followed += 1
+        # a help that names the profile first names the time after it: both cure
+        for the_time in (False, True) if "write `profile quintic`" in (d.help or "") else (False,):
+            done = follow(lines, d.span.line, d.help or "", the_time)
+            if done is None:
+                continue
+            new, moved = done
+            after = [e for e in errors("\n".join(new), path.name)
+                     if e.code == d.code and e.span.line == d.span.line + moved]
+            assert not after, (d.span.line, d.help, the_time, after[0].message, after[0].label, after[0].help)
+            followed += 1
     assert followed, "no help here names a change to write: the program no longer tests one"
 
 

@@ -96,6 +96,40 @@ def test_too_sudden_help_gives_a_duration_that_works_and_no_quintic_for_quintic(
     assert linear and "profile quintic" in linear[0].help
 
 
+@pytest.mark.parametrize("given_s, first", [(2, "profile"), (5.5, "time")])
+def test_a_linear_move_too_sudden_is_told_the_profile_first_where_the_time_would_more_than_double(given_s, first):
+    """A `linear` motion starts at its full speed within one period: the time that cures that is far
+    longer than the motion (6.8 s for a move given 2 s), while `profile quintic` cures it as it is.
+    Where the time would more than double the command's, the profile comes first; else the time."""
+    src = f'robot "openmanipulator-x"\nmove to (150, 150, 60) in {given_s:g} s profile linear\n'
+    (sudden,) = errors(src)
+    assert sudden.code == "E0406"
+    need = float(told_time(sudden))
+    if first == "profile":
+        assert sudden.help.startswith("write `profile quintic` on the command: a `linear` motion starts and stops")
+        assert need > 2 * given_s
+        assert errors(src.replace("profile linear", "profile quintic")) == []
+    else:
+        assert sudden.help.startswith(f"give it more time: `in {need:g} s` or more, or `profile quintic`")
+        assert need <= 2 * given_s
+    assert errors(src.replace(f"in {given_s:g} s", f"in {need:g} s")) == []  # the time, as the help says
+
+
+def test_a_linear_stack_too_sudden_is_told_the_profile_its_quick_fix_writes(tmp_path):
+    """A stack of three cubes at 150 mm/s with `profile linear`: more time cures it only at 238 s,
+    the profile at the 35 s it takes. The help names the profile, and `arm check --fix` writes it."""
+    from armscript.interpreter.cli import main
+
+    src = (ROOT / "tests" / "programs" / "helps" / "linear_stack_too_sudden.arm").read_text()
+    (sudden,) = errors(src)
+    assert sudden.code == "E0406" and sudden.help.startswith("write `profile quintic` on the command")
+    assert float(told_time(sudden)) > 100
+    path = tmp_path / "stack.arm"
+    path.write_text(src)
+    assert main(["check", "--fix", str(path)]) == 0
+    assert path.read_text() == src.replace("stack A onto B", "stack A onto B profile quintic")
+
+
 def test_straight_behind_the_base_is_reachable_and_the_gap_is_named():
     assert base_direction_help(ROBOT, (-150.0, 0.0, 60.0)) is None  # -180° is inside the base's range
     text = base_direction_help(ROBOT, (-150.0, 0.01, 60.0))

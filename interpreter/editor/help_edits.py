@@ -3,12 +3,13 @@
 The dry run's helps are tried before they are said (docs/planning.md): "set `pitch` (on the
 command or in `settings`) to -44°", "give it `pitch -60 deg`", "use `elbow down` and ...",
 "`in 2.4 s` or more", "set `pen pitch` (in `settings` ...) to -63°", "a higher `pen lift` (12 mm
-or more)", "set `profile quintic` in `settings`". ``help_changes`` reads what such a help asks
-for (nothing, where it says the change brings a collision); ``help_edits`` turns it into text
-edits of the document: an option written on the command (replacing the one it has), or a
-setting changed where the program sets it last before the command, else a `settings` line put
-before it. tests/test_lsp.py follows every such quick fix in tests/programs/helps and checks
-that its error is gone, as tests/test_helps_cure.py does with the help's own words.
+or more)", "set `profile quintic` in `settings`", "write `profile quintic` on the command".
+``help_changes`` reads what such a help asks for (nothing, where it says the change brings a
+collision); ``help_edits`` turns it into text edits of the document: an option written on the
+command (replacing the one it has), or a setting changed where the program sets it last before
+the command, else a `settings` line put before it. tests/test_lsp.py follows every such quick
+fix in tests/programs/helps and checks that its error is gone, as tests/test_helps_cure.py does
+with the help's own words.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ _HELPS = (
     (re.compile(r"give it `pitch " + _NUMBER + " deg`"), "pitch"),
     (re.compile(r"set `pen pitch` \(in `settings`[^)]*\) to " + _NUMBER + "°"), "pen pitch"),
     (re.compile(r"a higher `pen lift` \(" + _NUMBER + " mm or more\\)"), "pen lift"),
+    (re.compile(r"write `profile (quintic)` on the command"), "profile option"),
     (re.compile(r"`in " + _NUMBER + " s` or more"), "in"),
     (re.compile(r"without `in` it takes " + _NUMBER + " s"), "in"),  # the time at the set speeds
     (re.compile(r"set `profile (quintic)` in `settings`"), "profile"),
@@ -69,6 +71,8 @@ def help_changes(help_text: str | None) -> list[Change]:
             return [Change("option", "elbow", m.group(1)), Change("option", "pitch", f"{round(middle):g} deg")]
         if kind in _SETTING_WORDS:
             return [Change("setting", kind, f"{m.group(1)}{_SETTING_WORDS[kind]}")]
+        if kind == "profile option":
+            return [Change("option", "profile", m.group(1))]
         out = [Change("option", kind, f"{m.group(1)} {_OPTION_WORDS[kind]}")]
         if elbow := _ELBOW.search(text):
             out.insert(0, Change("option", "elbow", elbow.group(1)))

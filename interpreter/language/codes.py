@@ -118,7 +118,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0406": ("too sudden for a joint", "A joint would accelerate faster than the profile allows: more time or a "
               "smoother profile. A command both too fast and too sudden is one error, the one whose time is longer "
               "(it cures both), the other in a note; on a cube move, a flip or a plate turn the time is the whole "
-              "command's. The help's `in T` is tried on the command (planned with it) before it is given."),
+              "command's. The help's `in T` is tried on the command (planned with it) before it is given; a "
+              "`linear` motion whose cure in time would more than double it is told `profile quintic` on the command "
+              "first, where that checks."),
     "E0407": ("jump between solutions", "A joint would turn more than 20° in one control period: the path crosses "
               "the base axis or a branch of the inverse kinematics, or goes round behind the robot, past the base's "
               "range."),

@@ -206,30 +206,11 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
         return dataclasses.replace(m, **{field: t}, speed_mm_s=speeds[0] if keep_speeds else None,
                                    joint_speed_rad_s=speeds[1] if keep_speeds else None, unset_speeds=None)
 
-    # the statement's every op takes the `in T` written on it: a stack's cube moves, a repeat's
-    # runs, a task's calls (they share its span); the trial plans up to the last of them
-    where = span_key(op.span)
-    same = frozenset(k for k, o in enumerate(checked.ops) if span_key(o.span) == where)
-    last = max(same | {op_index})
-    # and with the command after it (not one left out): where the two join, the arm changes its
-    # speed from this command's to the next's (a reversal is a larger change than a stop); a plan
-    # that ends with the statement stops the arm at rest there, as it does where the next command
-    # is left out later (a command that fails is, in the dry run's passes after)
-    after = next((k for k in range(last + 1, len(checked.ops)) if k not in skip), None)
-
-    def trial_plan(t: float | None, upto: int = last):
-        ops = [dataclasses.replace(o, motion=timed(o.motion, t)) if k in same else o
-               for k, o in enumerate(checked.ops[:upto + 1])]
-        trial = dataclasses.replace(checked, ops=ops)
-        return trial, plan(trial, frozenset(k for k in skip if k <= upto and k not in same))
+    def trial_plan(t: float | None):
+        return _trial(checked, op_index, skip, lambda m: timed(m, t), check=False)[0]
 
     def passes(t: float) -> bool:
-        for upto in (last, after) if after is not None else (last,):
-            _, p = trial_plan(t, upto)
-            if [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
-                    if d.code in ("E0405", "E0406") and span_key(d.span) == where]:
-                return False
-        return True
+        return _trial(checked, op_index, skip, lambda m: timed(m, t))[1]
 
     lo = now_s  # the longest time known to fail
     for _ in range(TIME_HELP_TRIES):
@@ -248,7 +229,7 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
             lo = wider
         else:
             # the time the command takes without `in`, at the set speeds, if that one checks
-            own_s = math.ceil(sum(g.duration_s for g in trial_plan(None)[1].segments if g.op_index == op_index)
+            own_s = math.ceil(sum(g.duration_s for g in trial_plan(None).segments if g.op_index == op_index)
                               * 10 - 1e-9) / 10
             if getattr(op, "stack", None) is None and own_s > lo and passes(own_s):
                 return own_s
@@ -264,6 +245,58 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
             break
         lo, hi = (lo, mid) if passes(mid) else (mid, hi)
     return hi
+
+
+def _trial(checked, op_index: int, skip: frozenset, change, check: bool = True) -> tuple[Plan, bool]:
+    """(the plan up to the statement of command ``op_index`` with ``change`` (Motion -> Motion) made
+    to the motion of its every op, whether it then checks for speed and acceleration there). Every
+    op of the statement takes what is written on it (a stack's cube moves, a repeat's runs, a
+    task's calls: they share its span), and the program is planned to the last of them; and with
+    the command after it (not one in ``skip``, the failing ones the dry run leaves out, which the
+    trial leaves out too): where the two join, the arm changes its speed from this command's to the
+    next's (a reversal is a larger change than a stop), while a plan that ends with the statement
+    stops the arm at rest there, as it does where the next command is left out later. Without
+    ``check``, the plan alone (and True)."""
+    import dataclasses
+
+    where = span_key(checked.ops[op_index].span)
+    same = frozenset(k for k, o in enumerate(checked.ops) if span_key(o.span) == where)
+    last = max(same | {op_index})
+    after = next((k for k in range(last + 1, len(checked.ops)) if k not in skip), None)
+
+    def trial_plan(upto: int) -> Plan:
+        ops = [dataclasses.replace(o, motion=change(o.motion)) if k in same else o
+               for k, o in enumerate(checked.ops[:upto + 1])]
+        trial = dataclasses.replace(checked, ops=ops)
+        return plan(trial, frozenset(k for k in skip if k <= upto and k not in same))
+
+    first = trial_plan(last)
+    if not check:
+        return first, True
+    for upto in (last, after) if after is not None else (last,):
+        p = first if upto == last else trial_plan(upto)
+        if [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
+                if d.code in ("E0405", "E0406") and span_key(d.span) == where]:
+            return first, False
+    return first, True
+
+
+#: a linear motion too sudden whose cure in time would take it more than this many times as long is
+#: told `profile quintic` first, where that cures it
+LINEAR_TIME_FACTOR = 2.0
+#: the alternative a linear motion's "too sudden" help names after the time
+QUINTIC_ALTERNATIVE = ", or `profile quintic` (smoother starts and stops)"
+
+
+def _quintic_cures(checked, op_index: int, skip: frozenset) -> bool:
+    """Whether command ``op_index``, too sudden with the `linear` profile, checks with `profile
+    quintic` written on it (``_trial``): a linear motion starts and stops at its full speed in one
+    period, which more time only makes slower, while a smooth profile starts it from rest."""
+    import dataclasses
+
+    if not isinstance(checked.ops[op_index], _WHOLE_TIME_OPS + _OWN_TIME_OPS):
+        return False
+    return _trial(checked, op_index, skip, lambda m: dataclasses.replace(m, profile="quintic"))[1]
 
 
 def _segment_op(p: Plan, seg) -> O.Op | None:
@@ -469,7 +502,13 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             shares = 1 if stack is None else len(stacks[stack])
             told = f"`in {math.ceil(abs(tried) * shares * 10 - 1e-9) / 10:g} s`"
             # a time that works, or (every try failed) more than the longest one tried
-            help = help.replace(f"`in {need:g} s` or more", f"{told} or more" if tried > 0 else f"more than {told}")
+            longer = f"{told} or more" if tried > 0 else f"more than {told}"
+            help = help.replace(f"`in {need:g} s` or more", longer)
+            if first is a and help.endswith(QUINTIC_ALTERNATIVE) and (tried < 0 or tried > LINEAR_TIME_FACTOR * now) \
+                    and _quintic_cures(checked, worst, skip):
+                # a time that would more than double it, against a step no time takes away
+                help = ("write `profile quintic` on the command: a `linear` motion starts and stops at its full speed "
+                        f"within one period, which only a far slower one makes gentle enough ({longer})")
         also = f"it is also {other[1]}: {other[2]}" if both else ""
         report("E0405" if first is f else "E0406", row, message, label, help, "speed" if first is f else "accel",
                also)
