@@ -38,6 +38,18 @@ def arm_check(tmp_path, content: bytes, name="p.arm"):
     (b'robot "openmanipulator-x"\nrepeat 1000000000000 {\n  home\n}\n', 1, "E0308"),
     (b'robot "openmanipulator-x"\nrepeat 1000 { repeat 1000 { repeat 1000 { home } } }\n', 1, "E0308"),
     (b'robot "openmanipulator-x"\ntask a() { b() }\ntask b() { c() }\ntask c() { a() }\na()\n', 1, "a → b → c → a"),
+    # a speed of next to nothing: the motion would last aeons. A blended line's joints were solved at
+    # each of its periods before its length was weighed (462 TiB asked of numpy; the fuzzer found it)
+    (b'robot "openmanipulator-x"\npen holder at (60, -160, 45)\npaper at z 15 mm\nsettings { speed 1e-308 mm/s }\n'
+     b'pick pen\ndraw on paper {\n  line (150, -40) -> (230, -40) -> (230, 40) -> (150, 40) -> close\n}\n', 1,
+     "this motion alone would take"),
+    (b'robot "openmanipulator-x"\nsettings { speed 1e-308 mm/s }\nline (200, 0, 60) -> (220, 0, 60) -> (220, 20, 60)\n',
+     1, "E0309"),
+    (b'robot "openmanipulator-x"\nsettings { joint speed 1e-308 deg/s }\nmove to (200, 0, 100) pitch 0 deg\n', 1,
+     "would take forever"),  # the time, infinite, was an OverflowError
+    (b'robot "openmanipulator-x"\nsettings { joint speed 1e-9 deg/s }\nmove to (200, 0, 100) pitch 0 deg\n', 1,
+     "E0309"),
+    (b'robot "openmanipulator-x"\nmove to (200, 0, 100) in 1e300 s\n', 1, "E0205"),
 ])
 def test_abusive_input_gets_a_clear_answer(tmp_path, content, code, words):
     proc = arm_check(tmp_path, content)

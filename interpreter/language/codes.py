@@ -86,7 +86,8 @@ CODES: dict[str, tuple[str, str]] = {
     "E0309": ("the program lasts too long", "Every control period of a motion is planned, checked and "
               "compiled before the arm moves; more than two hours of motion (waits do not count: each costs "
               "two samples), or a program longer than a week, is refused at the command that crosses the "
-              "limit. Split it, or wait less."),
+              "limit. Split it, or wait less. A single motion that long (a speed of next to nothing) is "
+              "refused where it is timed: give it a higher speed or a shorter `in`."),
     "E0310": ("a move that goes nowhere", "A cube moved onto its own spot without a flip, a stack onto itself."),
     "E0311": ("opening the gripper drops the pen", "Use `return pen` to put it back."),
     "E0312": ("cubes the gripper cannot hold", "`cube size` leaves the open gripper less than 4 mm of room around "

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from ...language import ops as O
 from . import cubes, moves, pen, plate
-from .core import Plan, PlanContext, PlanError, Segment
+from .core import MAX_MOTION_S, Plan, PlanContext, PlanError, Segment
 from .plate import object_alignment
 
 HANDLERS = {
@@ -44,11 +44,6 @@ WORLD_CHANGES = {O.MoveCubeOp: cubes.cube_moved, O.RotatePlateOp: plate.plate_tu
 #: themselves, without the travel to their start): what the help calls them.
 WHOLE_COMMAND_OPS = {O.MoveCubeOp: "cube move", O.FlipCubeOp: "flip", O.RotatePlateOp: "turn of the plate"}
 
-#: The longest motion armscript plans: every control period of it becomes a sample and a timeline
-#: row (about 150 bytes each while checking), so two hours is about 110 MB. Holds (``wait``) cost
-#: two samples whatever their length and do not count. A longer program is refused at the command
-#: that crosses the limit, before anything is sampled.
-MAX_MOTION_S = 2 * 3600.0
 #: The longest program, waits included: a week (an arm is not left holding a pose longer unattended).
 MAX_PROGRAM_S = 7 * 24 * 3600.0
 

@@ -47,6 +47,11 @@ BLEND_SLOW_SPREAD = 5  # periods either side of a peak at speed that the tool is
 STRAIGHT_STRETCH_MOST = 4.0
 STRAIGHT_BOUND_MARGIN = 1.5  # the bounds from a path's few points are taken this much over, for what lies between
 STRAIGHT_JUMP_RAD = math.radians(20)  # a joint turning more than this in a period: a jump (dryrun.JUMP_RAD)
+#: The longest motion armscript plans: every control period of it becomes a sample and a timeline
+#: row (about 150 bytes each while checking), so two hours is about 110 MB. Holds (``wait``) cost
+#: two samples whatever their length and do not count. A longer program is refused at the command
+#: that crosses the limit, before anything is sampled.
+MAX_MOTION_S = 2 * 3600.0
 
 
 @dataclass
@@ -202,6 +207,23 @@ class PlanContext:
 
     def explain(self, text: str) -> None:
         self.out.explain.setdefault(self.op_index, []).append(text)
+
+    def periods(self, duration_s: float) -> int:
+        """The whole control periods (at least 1) of a motion of ``duration_s`` about to be solved
+        at each of them (``_refuse_too_long`` first, before an array of its periods is made)."""
+        self._refuse_too_long(duration_s)
+        return max(1, round(duration_s / self.period))
+
+    def _refuse_too_long(self, duration_s: float) -> None:
+        """E0309 for one motion longer than ``MAX_MOTION_S`` alone (a speed of a billionth of a
+        mm/s; one so small that the time is infinite): refused where it is timed, before anything
+        is made of its periods. (A program whose motions add up past it is refused in ``plan``.)"""
+        if not duration_s <= MAX_MOTION_S:  # (NaN and infinity too)
+            hours = f"{duration_s / 3600:.3g} hours" if math.isfinite(duration_s) else "forever"
+            self.fail("E0309", "the program lasts too long",
+                      f"this motion alone would take {hours} (the most is {MAX_MOTION_S / 3600:g} hours of motion)",
+                      help="every control period of a motion is planned and checked before the arm moves: "
+                           "give it a higher speed or a shorter `in`")
 
     def fail(self, code: str, message: str, label: str, help: str | None = None, notes=()) -> None:
         notes = tuple(notes) + tuple(f"in a task called at {s}" for s in reversed(self.op.call_stack))
@@ -394,6 +416,7 @@ class PlanContext:
                 d = max(d, math.sqrt(factor * distance / accel))
         else:  # no time and no speed to time it by: never a jump (the dry run judges one period's speed)
             d = self.period if distance > 0 else 0.0
+        self._refuse_too_long(d)
         return math.ceil(d / self.period - 1e-9) * self.period
 
     @property
@@ -514,7 +537,7 @@ class PlanContext:
         taken in ``duration_s`` at ``profile``, at every control period as the dry run measures
         them (at rest before and after); None when a point is out of reach or a joint jumps between
         solutions (the dry run reports those: E0401, E0407)."""
-        n = max(1, round(duration_s / self.period))
+        n = self.periods(duration_s)
         frac = time_scaling(profile, np.arange(n + 1) / n, ramp)
         points, pitch = path(frac)
         raw = kin.inverse(self.kin_robot.geometry, points, pitch, elbow_up, self.q[0])
@@ -624,7 +647,7 @@ class PlanContext:
         """Along a blended path, at every control period as the dry run measures it (at rest
         before and after): the largest joint acceleration (n,) rad/s², the distance done (n,) mm
         and the tool's speed (n,) mm/s. None when a point is out of reach (the dry run reports it)."""
-        n = max(1, round(blended.duration_s / self.period))
+        n = self.periods(blended.duration_s)
         s = np.arange(n + 1) / n
         res = self.kin_robot.ik(blended.path(s), pitch_deg=np.degrees(self._blend_pitch(blended, pitch)(s)),
                             elbow="up" if elbow_up else "down", base_hint_rad=self.q[0])
