@@ -48,21 +48,29 @@ def test_fix_all_makes_the_fixes_of_every_round_as_check_fix_does(tmp_path, caps
         assert an.text[span.start:span.end] != new
 
 
-def test_fix_all_leaves_out_a_fix_that_would_bring_a_collision_and_says_so(monkeypatch, tmp_path):
-    """The help is made not to know that its pen pitch brings the gripper into the stack (its last
-    words cut), as a help that tried no pitch on the program would not: Fix all does not make it,
-    and its title says one was left out, as `arm check --fix` prints "not fixed"."""
-    def unforeseeing(path, **kw):
+def unforeseeing(d):
+    """``d`` with its help made not to know that its pitch brings the arm into something (its last
+    words cut), as a help that tried no pitch on the program would not."""
+    return dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
+
+
+def unforeseen_analysis(monkeypatch, text: str, path: str):
+    """The editor's analysis of ``text``, and every check of a fix round, with unforeseeing helps."""
+    def check(path, **kw):
         parsed, checked, diags, dry = check_file(path, **kw)
-        return parsed, checked, [cut(d) for d in diags], dry
+        return parsed, checked, [unforeseeing(d) for d in diags], dry
 
-    def cut(d):
-        return dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
-
-    monkeypatch.setattr(fix_rounds, "check_file", unforeseeing)
-    an = analyze(BESIDE_THE_STACK, str(tmp_path / "beside.arm"))
+    monkeypatch.setattr(fix_rounds, "check_file", check)
+    an = analyze(text, path)
     assert any("would then hit" in (d.help or "") for d in an.diagnostics)
-    an.diagnostics = [cut(d) for d in an.diagnostics]
+    an.diagnostics = [unforeseeing(d) for d in an.diagnostics]
+    return an
+
+
+def test_fix_all_leaves_out_a_fix_that_would_bring_a_collision_and_says_so(monkeypatch, tmp_path):
+    """The drawing's pen pitch brings the gripper into the stack, which its help is made not to
+    know: Fix all does not make it, as `arm check --fix` does not ("not fixed ...")."""
+    an = unforeseen_analysis(monkeypatch, BESIDE_THE_STACK, str(tmp_path / "beside.arm"))
     assert fix_all(an) is None  # its only fix left out: nothing to make
     rounds = fix_rounds.fixed_source(an.source, (an.program, an.diagnostics))
     assert rounds.made == [] and len(rounds.declined) == 1 and "E0408" in rounds.declined[0]
@@ -72,15 +80,7 @@ def test_fix_all_names_the_fixes_left_out_beside_the_ones_it_makes(monkeypatch, 
     """A move out of reach at its pitch after the drawing above: its pitch is made, the pen
     pitch's is not, and the title says both."""
     text = BESIDE_THE_STACK + "move to (250, 0, 350) pitch -90 deg\n"
-    def unforeseeing(path, **kw):
-        parsed, checked, diags, dry = check_file(path, **kw)
-        return parsed, checked, [dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
-                                 for d in diags], dry
-
-    monkeypatch.setattr(fix_rounds, "check_file", unforeseeing)
-    an = analyze(text, str(tmp_path / "beside.arm"))
-    an.diagnostics = [dataclasses.replace(d, help=d.help.split(", but the arm")[0]) if d.help else d
-                      for d in an.diagnostics]
+    an = unforeseen_analysis(monkeypatch, text, str(tmp_path / "beside.arm"))
     title, edits, fixed_diagnostics = fix_all(an)
     assert title == "Fix all: 1 fix the diagnostics name (1 other not made: the arm would then hit something)"
     assert applied(an.text, edits) == text.replace("pitch -90 deg", "pitch 32 deg")
