@@ -20,6 +20,7 @@ angles of the report's DH model: ``theta1 = alpha0 - q2``, ``theta2 = -alpha0 - 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -195,16 +196,21 @@ def inverse(
         phi, pitch_unit_rad = phi * pitch_unit_rad, 1.0
     up = np.asarray(elbow_up, dtype=bool)
     hint = np.asarray(base_hint_rad, dtype=float)
-    shape = np.broadcast_shapes(t.shape[:-1], phi.shape, up.shape, hint.shape)
+    if t.ndim == 2 and up.ndim <= 1 and hint.ndim <= 1 and all(
+            v.ndim == 0 or v.shape == t.shape[:1] for v in (phi, up, hint)):
+        shape = t.shape[:1]  # a list of targets, each with its own (or one shared) pitch: no broadcasting
+        x, y, z = t[:, 0], t[:, 1], t[:, 2]
+    else:
+        shape = np.broadcast_shapes(t.shape[:-1], phi.shape, up.shape, hint.shape)
+        x, y, z = (np.broadcast_to(t[..., k], shape).reshape(-1) for k in range(3))  # views when 1-D
+        # Scalars stay scalars: one tan for a whole motion at a fixed pitch.
+        phi = phi if phi.ndim == 0 else np.broadcast_to(phi, shape).reshape(-1)
+        up = up if up.ndim == 0 else np.broadcast_to(up, shape).reshape(-1)
+        hint = hint if hint.ndim == 0 else np.broadcast_to(hint, shape).reshape(-1)
     n = int(np.prod(shape))
-    x, y, z = (np.broadcast_to(t[..., k], shape).reshape(-1) for k in range(3))  # views when 1-D
-    # Scalars stay scalars: one tan for a whole motion at a fixed pitch.
-    phi = phi if phi.ndim == 0 else np.broadcast_to(phi, shape).reshape(-1)
-    up = up if up.ndim == 0 else np.broadcast_to(up, shape).reshape(-1)
-    hint = hint if hint.ndim == 0 else np.broadcast_to(hint, shape).reshape(-1)
     q_t = np.empty((4, n))  # joint-major inside: every write below is contiguous
     ok = np.empty(n, dtype=bool)
-    kernel = _Kernel(geo, min(n, _CHUNK), pitch_unit_rad)
+    kernel = _kernel(geo, min(n, _CHUNK), pitch_unit_rad)
     # Chunks keep every temporary in cache, in buffers reused from chunk to chunk.
     for a in range(0, n, _CHUNK):
         b = min(a + _CHUNK, n)
@@ -219,6 +225,27 @@ def inverse(
 _CHUNK = 16384
 _TWO_PI = 2 * np.pi
 _COS_TOLERANCE = 1e-12  # a wrist this far (as cos of the elbow angle) past full reach still counts
+
+
+_KERNELS = threading.local()  # per thread: the last kernel made for each (geometry, pitch unit)
+_SMALL_KERNEL = 256  # a kernel is made at least this large, so that small solves share one
+
+
+def _kernel(geo: "ArmGeometry", size: int, pitch_unit_rad: float) -> "_Kernel":
+    """A ``_Kernel`` for ``geo`` with buffers for ``size`` rows: the thread's last one for the same
+    geometry and pitch unit when it is large enough (a planner solves hundreds of short paths, and
+    making the kernel was a sixth of each solve), else a new one, kept."""
+    cache = getattr(_KERNELS, "by_key", None)
+    if cache is None:
+        cache = _KERNELS.by_key = {}
+    key = (id(geo), pitch_unit_rad)
+    kernel = cache.get(key)
+    if kernel is None or kernel.geo is not geo or kernel.size < size:
+        kernel = _Kernel(geo, max(size, min(_SMALL_KERNEL, _CHUNK)), pitch_unit_rad)
+        if len(cache) > 8:  # geometries come and go (calibrations, tests): keep a few
+            cache.clear()
+        cache[key] = kernel
+    return kernel
 
 
 def _part(v: np.ndarray, a: int, b: int):
@@ -243,6 +270,7 @@ class _Kernel:
 
     def __init__(self, geo: ArmGeometry, size: int, pitch_unit_rad: float = 1.0):
         self.geo = geo
+        self.size = size
         self.pitch_unit_rad = pitch_unit_rad
         l1, l2, l3 = geo.upper_mm, geo.forearm_mm, geo.tool_mm
         self.l3 = l3
