@@ -196,6 +196,21 @@ def test_an_example_is_said_only_where_the_parser_accepts_what_it_did(snippet, c
     assert "block" not in d.message + d.help and "`->`" not in d.message + d.help
 
 
+@pytest.mark.parametrize("snippet, close, flip", [
+    ("move to (1, 2, 3) pich 0 deg\n", "pitch", False),
+    ("move cube A -> B flap toward\n", "flip", True),  # right after a cube move's target, `flip` may stand
+    ("move cube A -> B pitch 0 deg flp toward\n", None, False),  # not after an option
+    ("home quickly\n", None, False),
+])
+def test_an_unknown_option_is_told_the_nearest_and_the_options_with_placeholders_that_are_not_names(
+        snippet, close, flip):
+    d = parse(snippet, "o.arm").diagnostics[0]
+    assert d.code == "E0014"
+    assert d.help.startswith(f"did you mean `{close}`?") == (close is not None), d.help
+    assert ("`flip toward|away|by ANGLE`" in d.help) == flip
+    assert "pitch ANGLE, elbow up|down, in TIME" in d.help and "pitch A," not in d.help
+
+
 @pytest.mark.parametrize("snippet, message, told", [
     ("cube at A\n", "expected `size`, found `at`", "write `cube size 25 mm`"),
     ("paper z 15 mm\n", "expected `at`, found `z`", "write `paper at z 15 mm`"),
@@ -209,6 +224,11 @@ def test_an_example_is_said_only_where_the_parser_accepts_what_it_did(snippet, c
      "write `flip toward`, `flip away` or `flip by 90 deg`"),
     ("move to (200, 0, 50) elbow left\n", "expected `down` or `up`, found `left`", "write `elbow up` or `elbow down`"),
     ("flip cube at A toward\n", "expected `by`, found `toward`", "write `flip cube at A by 90 deg`"),
+    # `at` is a motion option's word too, but here the statement's own: it was "unknown motion
+    # option `A`", its help listing `pitch A` among the options; and the statement's first word is
+    # not the clause (`flip A` was told how a cube move's `flip` is written)
+    ("flip cube A by 90 deg\n", "expected `at`, found `A`", "write `flip cube at A by 90 deg`"),
+    ("flip A by 90 deg\n", "expected `cube`, found `A`", "write `flip cube at A by 90 deg`"),
 ])
 def test_a_word_the_statement_needs_is_named_with_how_the_statement_is_written(snippet, message, told):
     d = parse(snippet, "w.arm").diagnostics[0]

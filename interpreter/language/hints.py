@@ -474,10 +474,11 @@ def statement_form(source: SourceFile, offset: int) -> str | None:
     starts (`flip`, `elbow`, ...), else the statement by its first word; or None."""
     text = code_only(source.text)
     start = _statement_start(text, offset)
-    before = _WORD_BEFORE.search(text, start, offset).group(1) or ""
-    if before in CLAUSE_FORMS and _statement_start(text, offset) < offset - len(before):
-        return CLAUSE_FORMS[before]
+    word = _WORD_BEFORE.search(text, start, offset)
     first = _FIRST_WORD.match(text, start)
+    # a clause's word, not the statement's first (`flip A` is the statement `flip cube at A ...`)
+    if word.group(1) in CLAUSE_FORMS and not (first and first.start(1) == word.start(1)):
+        return CLAUSE_FORMS[word.group(1)]
     return STATEMENT_FORMS.get(first.group(1)) if first else None
 
 
@@ -512,12 +513,18 @@ _WORD_BEFORE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*|\S)?[ \t]*$")
 OPTION_TERMINALS = frozenset(w.upper() for w in MOTION_OPTION_WORDS)
 
 
-def unknown_option(source: SourceFile, offset: int, word: str) -> Diagnostic:
-    """The word at ``offset`` where a motion option may stand, not one."""
-    close = closest(word, MOTION_OPTION_WORDS)
+#: the motion options as the helps list them (the placeholders are not names: `pitch A` read as a spot)
+OPTIONS_WORDS = ("options are: pitch ANGLE, elbow up|down, in TIME, at SPEED, profile NAME, straight, and on a line "
+                 "blend RADIUS")
+
+
+def unknown_option(source: SourceFile, offset: int, word: str, flip: bool = False) -> Diagnostic:
+    """The word at ``offset`` where a motion option may stand, not one; ``flip``: where a cube
+    move's `flip` may stand too (right after its target)."""
+    close = closest(word, MOTION_OPTION_WORDS + (("flip",) if flip else ()))
+    flips = "here a cube move takes `flip toward|away|by ANGLE`, and the " if flip else ""
     return error("E0014", f"unknown motion option `{word}`", source.span(offset, offset + len(word)),
-                 "not a motion option", help=(f"did you mean `{close}`? " if close else "")
-                 + "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a line blend R")
+                 "not a motion option", help=(f"did you mean `{close}`? " if close else "") + flips + OPTIONS_WORDS)
 
 
 def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, accepts: frozenset[str],
@@ -562,8 +569,8 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
     if first == "line" and found_type in ("NAME", "LPAR", "NUMBER"):
         return error("E0015", f"expected `->`, found {shown}", here, "expected `->` here",
                      help="write `line P -> Q`: `->` goes between the points")
-    if found_type == "NAME" and accepts & OPTION_TERMINALS:
-        return unknown_option(source, offset, found)
+    if found_type == "NAME" and len(accepts & OPTION_TERMINALS) > 1:  # (`at` alone: a statement's own word)
+        return unknown_option(source, offset, found, flip="FLIP" in accepts)
     if "_SEP" not in accepts:
         return None
     if found_type == "UNIT":

@@ -237,8 +237,7 @@ SYNTAX_EXAMPLES: dict[_Example, list[str]] = {
     _Example("E0013", "expected a block", "expected `{` here", "write the statements between `{` and `}`"): [
         "repeat 3 home\n", "draw on paper home\n", "settings speed 5\n", "task t() home\n",
     ],
-    _Example("E0014", "unknown motion option", "not a motion option",
-             "options are: pitch A, elbow up|down, in T, at SPEED, profile NAME, straight, and on a line blend R"): [
+    _Example("E0014", "unknown motion option", "not a motion option", hints.OPTIONS_WORDS): [
         "move to (1, 2, 3) quickly\n", "home fast\n", "up 5 mm slowly\n",
     ],
     _Example("E0015", "expected `->`", "expected `->` here", "write `move cube A -> B` or `line P -> Q`"): [
@@ -421,8 +420,9 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         if (example.code == "E0020") if example is not None else _VALUE_START <= accepts:  # a value left out
             return error("E0020", f"expected a value, found {found}", span, "a value goes here",
                          help=hints.value_wanted(source, min(offset, len(source.text))))
-        if tok.type == "NAME" and accepts & hints.OPTION_TERMINALS:
-            return hints.unknown_option(source, offset, tok.value)
+        if tok.type == "NAME" and len(accepts & hints.OPTION_TERMINALS) > 1:
+            # where the motion options may stand (`at` alone is a statement's own word: `flip cube at A`)
+            return hints.unknown_option(source, offset, tok.value, flip="FLIP" in accepts)
         if example is not None:
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
         expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in accepts})
