@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -188,7 +189,9 @@ def inverse(
     ``elbow_up`` picks the branch (scalar or (N,) bool). ``base_hint_rad`` is the base angle used
     for targets on the base axis, where atan2(y, x) is undefined. Arrays broadcast against each
     other, so targets (N, 1, 3) with pitch (1, M) solve an N x M grid. Joint angles are wrapped
-    into [-pi, pi].
+    into [-pi, pi]. A small solve (``REMEMBERED_ROWS`` targets or fewer) asked again with the same
+    inputs is answered from the last ones (``_SOLVED``): a planner asks the same path again for a
+    repeat's runs, for each help it tries, and an editor for every check of a program.
     """
     t = np.asarray(targets_mm, dtype=float)
     phi = np.asarray(pitch, dtype=float)
@@ -196,6 +199,61 @@ def inverse(
         phi, pitch_unit_rad = phi * pitch_unit_rad, 1.0
     up = np.asarray(elbow_up, dtype=bool)
     hint = np.asarray(base_hint_rad, dtype=float)
+    if t.size > 3 * REMEMBERED_ROWS:
+        return _inverse(geo, t, phi, up, hint, pitch_unit_rad)
+    key = (id(geo), pitch_unit_rad, t.shape, phi.shape, up.shape, hint.shape, t.tobytes(), phi.tobytes(),
+           up.tobytes(), hint.tobytes())
+    found = _SOLVED.get(geo, key)
+    if found is None:
+        found = _SOLVED.put(geo, key, _inverse(geo, t, phi, up, hint, pitch_unit_rad))
+    return found
+
+
+REMEMBERED_ROWS = 256  # a solve of at most this many targets is remembered
+REMEMBERED_SOLVES = 1024  # the last this many: 5 MB for the planner's 64-point paths, 20 MB at the most
+
+
+class _Solved:
+    """The last small solves by their inputs (bytes, shapes and the geometry's identity), least
+    recently used first out. Answers are copies: a caller may write into what it is given. Shared
+    by threads (a lock)."""
+
+    def __init__(self, most: int):
+        self.most = most
+        self.entries: OrderedDict = OrderedDict()
+        self.lock = threading.Lock()
+
+    def get(self, geo: ArmGeometry, key: tuple) -> IKRaw | None:
+        with self.lock:
+            hit = self.entries.get(key)
+            if hit is None or hit[0] is not geo:  # (the geometry is held, so its id is not reused)
+                return None
+            self.entries.move_to_end(key)
+        return _copied(hit[1])
+
+    def put(self, geo: ArmGeometry, key: tuple, raw: IKRaw) -> IKRaw:
+        with self.lock:
+            self.entries[key] = (geo, _copied(raw))
+            self.entries.move_to_end(key)
+            while len(self.entries) > self.most:
+                self.entries.popitem(last=False)
+        return raw
+
+    def clear(self) -> None:
+        with self.lock:
+            self.entries.clear()
+
+
+def _copied(raw: IKRaw) -> IKRaw:
+    return IKRaw(raw.q.copy(), raw.status.copy(), raw.excess.copy(), raw.limit_joint.copy())
+
+
+_SOLVED = _Solved(REMEMBERED_SOLVES)
+
+
+def _inverse(geo: ArmGeometry, t: np.ndarray, phi: np.ndarray, up: np.ndarray, hint: np.ndarray,
+             pitch_unit_rad: float) -> IKRaw:
+    """``inverse`` of arrays already made (``phi`` a scalar in rad, or in ``pitch_unit_rad``)."""
     if t.ndim == 2 and up.ndim <= 1 and hint.ndim <= 1 and all(
             v.ndim == 0 or v.shape == t.shape[:1] for v in (phi, up, hint)):
         shape = t.shape[:1]  # a list of targets, each with its own (or one shared) pitch: no broadcasting

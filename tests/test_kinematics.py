@@ -1,5 +1,6 @@
 """Kinematics: the zero pose, round trips (hypothesis), reasons and reachable pitch intervals."""
 
+import dataclasses
 import math
 import warnings
 
@@ -228,3 +229,24 @@ def test_far_point_unreachable_at_horizontal_but_reachable_pointing_down():
     assert not res.reachable[0]
     ((lo, hi),) = res.pitch_intervals_deg[0]
     assert lo < hi < 0  # reachable only pointing down
+
+
+def test_a_small_solve_asked_again_is_the_same_answer_and_a_copy():
+    """A small solve is remembered by its inputs (a planner asks the same path for every help it
+    tries, an editor at every check): asked again it gives the same joints, the caller may write
+    into what it was given, and another geometry with the same inputs gets its own answer."""
+    geo = ROBOT.geometry
+    targets = np.array([[200.0, 0.0, 60.0], [220.0, 30.0, 80.0], [600.0, 0.0, 0.0]])
+    pitch = np.radians([-60.0, -30.0, 0.0])
+    first = kin.inverse(geo, targets, pitch, True, 0.0)
+    first.q[:] = 0.0  # the caller's own copy
+    again = kin.inverse(geo, targets.copy(), pitch.copy(), True, 0.0)
+    kin._SOLVED.clear()
+    fresh = kin.inverse(geo, targets, pitch, True, 0.0)
+    np.testing.assert_array_equal(again.q, fresh.q)
+    np.testing.assert_array_equal(again.status, fresh.status)
+    assert again.status[2] == IKStatus.BEYOND_REACH and np.isfinite(again.q[:2]).all()
+    longer = dataclasses.replace(geo, forearm_mm=geo.forearm_mm + 30.0)
+    other = kin.inverse(longer, targets, pitch, True, 0.0)
+    assert not np.allclose(other.q[:2], fresh.q[:2])
+    assert kin.inverse(geo, targets, pitch, False, 0.0).q[0, 2] != fresh.q[0, 2]  # the elbow is in the key
