@@ -56,7 +56,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0108": ("not a stroke", "Inside `draw on paper { }` go `line`, `arc`, `let`, `repeat` and calls of tasks that "
               "draw (their lines and arcs are the drawing's strokes); anything else there, also inside such a task, "
               "and a `draw` inside a drawing, is this error."),
-    "E0109": ("scene changed after the first task", "The scene declarations describe the initial state."),
+    "E0109": ("scene changed after the first command", "The scene declarations describe the initial state."),
     "E0110": ("cannot load the robot profile", "The `robot` line names no built-in profile and no readable file."),
     # values and units
     "E0201": ("wrong kind of unit", "A length where an angle belongs, a speed where a duration belongs, ..."),

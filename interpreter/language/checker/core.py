@@ -529,10 +529,12 @@ class Checker:
                         self.warn("W0001", f"`{name}` is never used", b.span, "defined here", help="remove it, or use it")
 
     def before_scene_change(self, s) -> None:
+        """E0109 for a scene declaration after the first command. The declaration still counts for
+        what follows (one mistake, one error: the pen holder declared late is not also "there is
+        no pen holder" at every `pick pen` after it)."""
         if self.commands_seen:
-            self.err("E0109", f"`{keyword_of(s)}` describes the initial scene", s.span, "after the first task",
+            self.err("E0109", f"`{keyword_of(s)}` describes the initial scene", s.span, "after the first command",
                      help="declare the scene before the first command")
-            raise Abort
 
     def declare_once(self, s) -> None:
         """Record a scene declaration a program makes at most once (the second is ``E0102``).
