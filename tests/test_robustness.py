@@ -50,6 +50,12 @@ def arm_check(tmp_path, content: bytes, name="p.arm"):
     (b'robot "openmanipulator-x"\nsettings { joint speed 1e-9 deg/s }\nmove to (200, 0, 100) pitch 0 deg\n', 1,
      "E0309"),
     (b'robot "openmanipulator-x"\nmove to (200, 0, 100) in 1e300 s\n', 1, "E0205"),
+    # a relative move blended into from a straight move, out of reach: its help asked where its
+    # runs start, which only a move planned on its own had recorded (random programs found it)
+    (b'robot "openmanipulator-x"\nmove to (200, 0, 100) pitch 0 deg straight blend 5 mm\nup 300 mm\n', 1,
+     "the `up` target is out of reach"),
+    (b'robot "openmanipulator-x"\nrepeat 2 {\n  move to (200, 0, 100) pitch 0 deg straight blend 5 mm\n'
+     b'  up 300 mm\n}\n', 1, "the `up` target is out of reach"),
 ])
 def test_abusive_input_gets_a_clear_answer(tmp_path, content, code, words):
     proc = arm_check(tmp_path, content)

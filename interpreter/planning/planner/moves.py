@@ -177,7 +177,9 @@ def blended_moves(ctx: PlanContext, ops, i: int, j: int) -> bool:
     motion = ops[i].motion
     pitch = pitch0 if motion.keep_pitch else motion.pitch_rad
     targets, p = [], here
-    for op in ops[i:j + 1]:
+    for k, op in enumerate(ops[i:j + 1], start=i):
+        if isinstance(op, O.MoveByOp):  # where each run of it starts, as ``move_by`` records it (``runs``)
+            ctx.run_starts.setdefault(span_key(op.span), {})[k] = np.asarray(p, dtype=float)
         p = op.target_mm if isinstance(op, O.MoveToOp) else p + op.delta_mm
         targets.append(np.asarray(p, dtype=float))
     pts = np.vstack([here[None, :]] + [t[None, :] for t in targets])

@@ -47,8 +47,10 @@ def run_points(ops, i: int, index: dict, starts: dict | None = None) -> tuple[np
     ``index``: ``span_index(ops)``."""
     op = ops[i]
     if isinstance(op, O.MoveByOp):
+        if not starts:  # no run of it planned from a known place: nothing to follow
+            return None
         found: dict = {}
-        for k in sorted(starts or {i: None}):
+        for k in sorted(starts):
             if k not in found:
                 for run, target in _relative_targets(ops, k, starts[k], index):
                     found.setdefault(run, target)
