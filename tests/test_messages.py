@@ -559,3 +559,12 @@ def test_a_call_of_a_name_that_is_not_a_task_says_what_it_is_and_how_it_is_used(
     (e,) = errors('robot "openmanipulator-x"\n' + defined + "c()\n")
     assert (e.code, e.label) == ("E0105", label)
     assert e.help == "only tasks can be called: " + told
+
+
+@pytest.mark.parametrize("paper_z, where", [(0, "on"), (15, "under")])
+def test_a_spot_where_the_paper_lies_is_on_it_on_the_table_and_under_it_on_a_board(paper_z, where):
+    """Paper on the table (z 0): a cube at the spot would stand on it, not under it."""
+    src = ('robot "openmanipulator-x"\ncube size 25 mm\nspot A at (200, 40)\nplace cube at A\n'
+           f'pen holder at (60, -160, 45)\npaper at z {paper_z} mm\npick pen\ndraw on paper {{\n'
+           "  line (180, 20) -> (230, 60)\n}\nreturn pen\n")
+    assert [d.message for d in errors(src)] == [f"the spot is {where} the paper"]

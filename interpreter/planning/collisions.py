@@ -1106,7 +1106,8 @@ def _spot_diagnostics(checked) -> list[Diagnostic]:
         if paper is not None and p[2] < paper.shape.half_mm[2] * 2 - 1e-6:
             off = np.abs(p[:2] - np.asarray(paper.shape.center_mm[:2])) - np.asarray(paper.shape.half_mm[:2])
             if np.all(off < size / 2):
-                out.append(error("E0313", "the spot is under the paper", spot.span,
+                where = "under" if checked.scene.paper_z_mm > 0 else "on"  # (paper on the table: a cube on it)
+                out.append(error("E0313", f"the spot is {where} the paper", spot.span,
                                  f"at z {p[2]:g} mm, where the paper (z {checked.scene.paper_z_mm:g} mm, around what "
                                  "is drawn on it) lies", help="move the spot away from the drawing, at least "
                                  f"{PAPER_BEYOND_DRAWING_MM:g} mm beyond it and half a cube more"))
