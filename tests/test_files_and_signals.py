@@ -188,8 +188,12 @@ def test_ctrl_c_while_the_command_loads_is_interrupted_not_a_traceback():
         err = p.communicate(timeout=30)[1]
         # Finished first, or "interrupted". On a busy machine the signal may still come while Python
         # itself starts (site, runpy), before any armscript code runs: Python's own message then,
-        # which names no armscript file. Once armscript's code runs, nothing but "interrupted".
-        pythons_own = "armscript" not in err and p.returncode in (-signal.SIGINT, 1, 120)
+        # which names no file of armscript's code (the editable install's finder, which `site`
+        # loads, is the installer's: "Fatal Python error: init_import_site" was told through it).
+        # Once armscript's code runs, nothing but "interrupted".
+        ours = [str(ROOT / folder) + os.sep for folder in ("interpreter", "robot", "grammar")]
+        pythons_own = not any(folder in err for folder in ours) and p.returncode in (
+            -signal.SIGINT, -signal.SIGABRT, 1, 120)
         assert p.returncode in (0, 1) or pythons_own, err
         assert "Traceback" not in err or pythons_own, err
 
