@@ -2,8 +2,9 @@
 help tried and every fix round) and `arm compile`, in process. Whatever the program, the answer is
 exit 0, 1 or 2 with diagnostics, never an "internal error"; a program that compiles has a timeline
 inside the profile's limits. The programs are made of what a user writes (spots in reach or
-nearly, cube moves, flips and stacks, drawings, moves with every option, repeats), so most get
-through the parser and many through the dry run, where the mutations of test_fuzz.py seldom go.
+nearly, cube moves, flips and stacks, drawings, moves with every option, repeats, the plate, a
+task called with lets), so all get through the parser and most through the dry run, where the
+mutations of test_fuzz.py seldom go.
 
 A few dozen seeded programs run in `make test`; set ARM_RANDOM_PROGRAMS=2000 for a longer run. A
 failure prints the seed and the program, so it repeats. (A run of 1,450 found an `up` blended into
@@ -115,6 +116,14 @@ def random_program(rng: random.Random) -> str:
         if rng.random() < 0.3:
             body = [f"repeat {rng.randint(1, 3)} {{"] + ["  " + b for b in body] + ["}"]
         commands += body
+    if rng.random() < 0.3:  # the turntable, turned by its knob
+        lines.append("plate center (0, 220, 30) radius 60 knob height 25")
+        commands.append(rng.choice(["rotate_plate by 90 deg", "rotate_plate to 0 deg",
+                                    "rotate_plate by -45 deg in 20 s"]))
+    if rng.random() < 0.4:  # a task with a parameter, called with a `let` and a distance
+        lines += [f"let lift = {rng.choice(['20 mm', '2 cm', '35 mm'])}", f"let p = {_point(rng)}",
+                  "task hop(d) {", "  up d", "  move by (10, 0, 0)" + _options(rng), "  down d", "}"]
+        commands += [f"hop({rng.choice(['lift', '10 mm', '40 mm'])})", "move to p" + _options(rng), "hop(lift)"]
     return "\n".join(lines + commands) + "\n"
 
 
