@@ -299,7 +299,7 @@ def _kernel(geo: "ArmGeometry", size: int, pitch_unit_rad: float) -> "_Kernel":
     key = (id(geo), pitch_unit_rad)
     kernel = cache.get(key)
     if kernel is None or kernel.geo is not geo or kernel.size < size:
-        kernel = _Kernel(geo, max(size, min(_SMALL_KERNEL, _CHUNK)), pitch_unit_rad)
+        kernel = _Kernel(geo, max(size, _SMALL_KERNEL), pitch_unit_rad)
         if len(cache) > 8:  # geometries come and go (calibrations, tests): keep a few
             cache.clear()
         cache[key] = kernel

@@ -14,7 +14,7 @@ from importlib import metadata
 
 from armscript.robot.errors import ArmError
 
-from . import calibrate, editor, is_interrupt, emulator, jog, kinematics, plot, program, run, view, where
+from . import calibrate, editor, emulator, is_interrupt, jog, kinematics, plot, program, run, view, where
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 
@@ -78,19 +78,16 @@ def main(argv: list[str] | None = None) -> int:
     except ArmError as exc:
         sys.stderr.write(exc.render() + "\n")
         code = exc.exit_code
-    except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
-        code = EXIT_ERRORS
     except BrokenPipeError:
         code = EXIT_OK
-    except Exception as exc:  # pragma: no cover - the last line of defence
-        if is_interrupt(exc):  # a Ctrl-C Python wrapped in another error
+    except (Exception, KeyboardInterrupt) as exc:  # pragma: no cover - the last line of defence
+        if is_interrupt(exc):  # a Ctrl-C, or an error Python raised because of one
             sys.stderr.write("interrupted\n")
-            return EXIT_ERRORS
-        if os.environ.get("ARM_DEBUG"):
-            traceback.print_exc()
-        sys.stderr.write(f"internal error: {type(exc).__name__}: {exc}\n"
-                         "  help: this is a bug in armscript; run again with ARM_DEBUG=1 and report it\n")
+        else:
+            if os.environ.get("ARM_DEBUG"):
+                traceback.print_exc()
+            sys.stderr.write(f"internal error: {type(exc).__name__}: {exc}\n"
+                             "  help: this is a bug in armscript; run again with ARM_DEBUG=1 and report it\n")
         code = EXIT_ERRORS
     try:
         sys.stdout.flush()

@@ -518,6 +518,14 @@ OPTIONS_WORDS = ("options are: pitch ANGLE, elbow up|down, in TIME, at SPEED, pr
                  "blend RADIUS")
 
 
+def unknown_option_at(source: SourceFile, offset: int, word: str, accepts: frozenset[str]) -> Diagnostic | None:
+    """E0014 for the name ``word`` at ``offset`` where the parser ``accepts`` the motion options,
+    else None: `at` alone is a statement's own word (`flip cube at A`), not the options' place."""
+    if len(accepts & OPTION_TERMINALS) < 2:
+        return None
+    return unknown_option(source, offset, word, flip="FLIP" in accepts)
+
+
 def unknown_option(source: SourceFile, offset: int, word: str, flip: bool = False) -> Diagnostic:
     """The word at ``offset`` where a motion option may stand, not one; ``flip``: where a cube
     move's `flip` may stand too (right after its target)."""
@@ -569,8 +577,8 @@ def after_a_name(source: SourceFile, offset: int, found: str, found_type: str, a
     if first == "line" and found_type in ("NAME", "LPAR", "NUMBER"):
         return error("E0015", f"expected `->`, found {shown}", here, "expected `->` here",
                      help="write `line P -> Q`: `->` goes between the points")
-    if found_type == "NAME" and len(accepts & OPTION_TERMINALS) > 1:  # (`at` alone: a statement's own word)
-        return unknown_option(source, offset, found, flip="FLIP" in accepts)
+    if found_type == "NAME" and (option := unknown_option_at(source, offset, found, accepts)) is not None:
+        return option
     if "_SEP" not in accepts:
         return None
     if found_type == "UNIT":

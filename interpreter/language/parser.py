@@ -420,9 +420,8 @@ def _syntax_diagnostic(source: SourceFile, exc: UnexpectedInput, base: int, chun
         if (example.code == "E0020") if example is not None else _VALUE_START <= accepts:  # a value left out
             return error("E0020", f"expected a value, found {found}", span, "a value goes here",
                          help=hints.value_wanted(source, min(offset, len(source.text))))
-        if tok.type == "NAME" and len(accepts & hints.OPTION_TERMINALS) > 1:
-            # where the motion options may stand (`at` alone is a statement's own word: `flip cube at A`)
-            return hints.unknown_option(source, offset, tok.value, flip="FLIP" in accepts)
+        if tok.type == "NAME" and (unknown := hints.unknown_option_at(source, offset, tok.value, accepts)) is not None:
+            return unknown
         if example is not None:
             return error(example.code, f"{example.message}, found {found}", span, example.label, help=example.help)
         expected = sorted({_TOKEN_WORDS.get(t, f"`{_keyword(t)}`") for t in accepts})

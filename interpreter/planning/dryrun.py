@@ -206,11 +206,8 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
         return dataclasses.replace(m, **{field: t}, speed_mm_s=speeds[0] if keep_speeds else None,
                                    joint_speed_rad_s=speeds[1] if keep_speeds else None, unset_speeds=None)
 
-    def trial_plan(t: float | None):
-        return _trial(checked, op_index, skip, lambda m: timed(m, t), check=False)[0]
-
     def passes(t: float) -> bool:
-        return _trial(checked, op_index, skip, lambda m: timed(m, t))[1]
+        return _trial(checked, op_index, skip, lambda m: timed(m, t))
 
     lo = now_s  # the longest time known to fail
     for _ in range(TIME_HELP_TRIES):
@@ -229,7 +226,8 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
             lo = wider
         else:
             # the time the command takes without `in`, at the set speeds, if that one checks
-            own_s = math.ceil(sum(g.duration_s for g in trial_plan(None).segments if g.op_index == op_index)
+            own = _trial_plan(checked, op_index, skip, lambda m: timed(m, None))
+            own_s = math.ceil(sum(g.duration_s for g in own.segments if g.op_index == op_index)
                               * 10 - 1e-9) / 10
             if getattr(op, "stack", None) is None and own_s > lo and passes(own_s):
                 return own_s
@@ -247,38 +245,41 @@ def _verified_time(checked, op_index: int, need_s: float, now_s: float = 0.0, sk
     return hi
 
 
-def _trial(checked, op_index: int, skip: frozenset, change, check: bool = True) -> tuple[Plan, bool]:
-    """(the plan up to the statement of command ``op_index`` with ``change`` (Motion -> Motion) made
-    to the motion of its every op, whether it then checks for speed and acceleration there). Every
-    op of the statement takes what is written on it (a stack's cube moves, a repeat's runs, a
-    task's calls: they share its span), and the program is planned to the last of them; and with
-    the command after it (not one in ``skip``, the failing ones the dry run leaves out, which the
-    trial leaves out too): where the two join, the arm changes its speed from this command's to the
-    next's (a reversal is a larger change than a stop), while a plan that ends with the statement
-    stops the arm at rest there, as it does where the next command is left out later. Without
-    ``check``, the plan alone (and True)."""
-    import dataclasses
-
+def _statement(checked, op_index: int) -> tuple[tuple, frozenset, int]:
+    """(the span key of command ``op_index``'s statement, the ops of it: a stack's cube moves, a
+    repeat's runs, a task's calls, which share its span, the last of them)."""
     where = span_key(checked.ops[op_index].span)
     same = frozenset(k for k, o in enumerate(checked.ops) if span_key(o.span) == where)
-    last = max(same | {op_index})
+    return where, same, max(same | {op_index})
+
+
+def _trial_plan(checked, op_index: int, skip: frozenset, change, upto: int | None = None) -> Plan:
+    """The plan up to op ``upto`` (default: the last op of command ``op_index``'s statement) with
+    ``change`` (Motion -> Motion) made to the motion of every op of the statement, and the failing
+    ops of ``skip`` (which the dry run leaves out) left out too."""
+    import dataclasses
+
+    _, same, last = _statement(checked, op_index)
+    upto = last if upto is None else upto
+    ops = [dataclasses.replace(o, motion=change(o.motion)) if k in same else o
+           for k, o in enumerate(checked.ops[:upto + 1])]
+    return plan(dataclasses.replace(checked, ops=ops), frozenset(k for k in skip if k <= upto and k not in same))
+
+
+def _trial(checked, op_index: int, skip: frozenset, change) -> bool:
+    """Whether command ``op_index`` checks for speed and acceleration with ``change`` made to its
+    statement (``_trial_plan``), planned to the statement's last op and to the command after it
+    (not one in ``skip``): where the two join, the arm changes its speed from this command's to the
+    next's (a reversal is a larger change than a stop), while a plan that ends with the statement
+    stops the arm at rest there, as it does where the next command is left out later."""
+    where, _, last = _statement(checked, op_index)
     after = next((k for k in range(last + 1, len(checked.ops)) if k not in skip), None)
-
-    def trial_plan(upto: int) -> Plan:
-        ops = [dataclasses.replace(o, motion=change(o.motion)) if k in same else o
-               for k, o in enumerate(checked.ops[:upto + 1])]
-        trial = dataclasses.replace(checked, ops=ops)
-        return plan(trial, frozenset(k for k in skip if k <= upto and k not in same))
-
-    first = trial_plan(last)
-    if not check:
-        return first, True
     for upto in (last, after) if after is not None else (last,):
-        p = first if upto == last else trial_plan(upto)
+        p = _trial_plan(checked, op_index, skip, change, upto)
         if [d for d in _check_samples(p, sample(p, checked.robot), checked.robot)
                 if d.code in ("E0405", "E0406") and span_key(d.span) == where]:
-            return first, False
-    return first, True
+            return False
+    return True
 
 
 #: a linear motion too sudden whose cure in time would take it more than this many times as long is
@@ -296,7 +297,7 @@ def _quintic_cures(checked, op_index: int, skip: frozenset) -> bool:
 
     if not isinstance(checked.ops[op_index], _WHOLE_TIME_OPS + _OWN_TIME_OPS):
         return False
-    return _trial(checked, op_index, skip, lambda m: dataclasses.replace(m, profile="quintic"))[1]
+    return _trial(checked, op_index, skip, lambda m: dataclasses.replace(m, profile="quintic"))
 
 
 def _segment_op(p: Plan, seg) -> O.Op | None:
@@ -482,7 +483,7 @@ def _check_samples(p: Plan, s: Samples, robot, checked=None, skip: frozenset = f
             need = _time_needed(p, seg, (float(np.abs(acc[k]).max()) / amax) ** power * TIME_HELP_MARGIN)
             more_time = f"give it more time: `in {need:g} s` or more"
             help = more_time if seg.profile == "quintic" or timed_by_blend else \
-                f"{more_time}, or `profile quintic` (smoother starts and stops)"
+                f"{more_time}{QUINTIC_ALTERNATIVE}"
             label = (f"{math.degrees(abs(acc[r, j])):.0f}°/s² at {100 * s.share[row]:.0f}% "
                      f"(limit {math.degrees(amax):.0f}°/s²)")
             keep(sudden, seg.op_index, row, f"too sudden for joint {j + 1}", label, need, help)

@@ -585,7 +585,7 @@ class Checker:
         parameter given a value (the call is to give a spot's name), a `let` (a spot is declared
         with `spot`), or a task."""
         point = b.value if isinstance(b.value, Vector) else None
-        at = "(" + ", ".join(f"{c:g}" for c in np.round(point.values[:3], 1)) + ")" if point is not None else "(x, y)"
+        at = value_words(point).removeprefix("the point ") if point is not None else "(x, y)"
         if b.kind == "param":
             call = f" in the call at {self.frames[-1].call_span}" if self.frames else ""
             return (f"cubes move between spots: give `{name}` a spot's name{call}"

@@ -54,6 +54,14 @@ STRAIGHT_JUMP_RAD = math.radians(20)  # a joint turning more than this in a peri
 MAX_MOTION_S = 2 * 3600.0
 
 
+def _rest_to_rest(step, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The joints' velocity (n + 2, 4) rad/s and acceleration (n + 1, 4) rad/s² for steps (n, 4)
+    rad one control period apart, at rest before and after, as the dry run measures them."""
+    rest = np.zeros((1, step.shape[1]))
+    vel = np.vstack([rest, step / period_s, rest])
+    return vel, np.diff(vel, axis=0) / period_s
+
+
 @dataclass
 class Segment:
     """One motion between two poses. ``space``: joint | cartesian | hold."""
@@ -546,8 +554,8 @@ class PlanContext:
         step = np.remainder(np.diff(raw.q, axis=0) + math.pi, 2 * math.pi) - math.pi  # (the way round)
         if step.size and float(np.abs(step).max()) > STRAIGHT_JUMP_RAD:
             return None
-        vel = np.vstack([np.zeros((1, 4)), step / self.period, np.zeros((1, 4))])
-        return float(np.abs(vel).max()), float(np.abs(np.diff(vel, axis=0)).max()) / self.period
+        vel, acc = _rest_to_rest(step, self.period)
+        return float(np.abs(vel).max()), float(np.abs(acc).max())
 
     def _peak_joint_rate(self, path, elbow_up: bool) -> float:
         """The fastest any joint turns along ``path`` (s in [0, 1] -> points, pitch), in rad per
@@ -653,9 +661,8 @@ class PlanContext:
                             elbow="up" if elbow_up else "down", base_hint_rad=self.q[0])
         if not res.reachable.all():
             return None
-        q = np.unwrap(res.joints, axis=0)
-        vel = np.vstack([np.zeros((1, 4)), np.diff(q, axis=0) / self.period, np.zeros((1, 4))])
-        acc = np.abs(np.diff(vel, axis=0)).max(axis=1) / self.period
+        _, acc = _rest_to_rest(np.diff(np.unwrap(res.joints, axis=0), axis=0), self.period)
+        acc = np.abs(acc).max(axis=1)
         u = blended.progress(s) * blended.length_mm
         speed = np.gradient(u, self.period) if n > 1 else np.zeros_like(u)
         return acc, u, speed
